@@ -45,6 +45,9 @@ int RunSynthesizer(int argc, char** argv) {
   manager.Add("Subject.data_path", &options.data_path,
               "Shared data folder holding ict_facekit/ and heads/ (empty: $DPFACE_SHARED_DIR/data "
               "or ../shared/data beside the source tree)");
+  manager.Add("Subject.gt_visible_only", &options.gt_visible_only,
+              "Ground truth = the surface a scanner rig sees (drops nostril/mouth insides, "
+              "interior shells)");
   manager.Add("Render.supersampling", &options.render.supersampling,
               "Samples per pixel along each axis (odd)");
   manager.Add("Render.ambient", &options.render.ambient, "Ambient light");

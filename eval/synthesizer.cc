@@ -388,6 +388,67 @@ SyntheticSubject MakeCanonicalSubject(const SynthesizerOptions& options) {
 
 }  // namespace
 
+TriangleMesh VisibleGroundTruth(const SyntheticSubject& subject, const Eigen::Vector3d& target_world,
+                                int num_threads) {
+  const TriangleMesh& gt = subject.gt_mesh;
+  // Occluders: the render mesh when it shares the GT's vertices and starts with its faces (ICT's
+  // closed eye and mouth openings then hide what is behind them, as in the images).
+  RenderMesh occluder;
+  const RenderMesh& shown = subject.render_mesh;
+  const int num_gt_faces = gt.NumFaces();
+  const bool use_render_mesh =
+      shown.vertices.rows() == gt.NumVertices() && shown.faces.rows() >= num_gt_faces &&
+      shown.vertices == gt.vertices && shown.faces.topRows(num_gt_faces) == gt.faces;
+  occluder.vertices = gt.vertices;
+  occluder.faces = use_render_mesh ? shown.faces : gt.faces;
+  RenderOptions options;
+  options.supersampling = 1;
+  options.noise_sigma = 0;
+  options.num_threads = num_threads;
+  constexpr int kSize = 1024;
+  constexpr double kDistanceMm = 600;
+  constexpr double kFocalPx = 2.2 * kSize;  // a 280 mm field of view at 600 mm
+  std::vector<char> seen(num_gt_faces, 0);
+  for (int yaw = -80; yaw <= 80; yaw += 20) {
+    for (int pitch = -20; pitch <= 20; pitch += 20) {
+      const RenderCamera camera =
+          MakeLookAtCamera(kSize, kSize, kFocalPx, target_world, kDistanceMm, yaw, pitch, 0);
+      const RenderResult render = Render(occluder, camera, options);
+      for (int row = 0; row < kSize; ++row) {
+        const int32_t* line = render.face_index.ptr<int32_t>(row);
+        for (int col = 0; col < kSize; ++col) {
+          if (line[col] >= 0 && line[col] < num_gt_faces) seen[line[col]] = 1;
+        }
+      }
+    }
+  }
+  std::vector<int> new_index(gt.NumVertices(), -1);
+  std::vector<Eigen::RowVector3i> faces;
+  std::vector<Eigen::RowVector3d> vertices;
+  for (int f = 0; f < num_gt_faces; ++f) {
+    if (!seen[f]) continue;
+    Eigen::RowVector3i face;
+    for (int k = 0; k < 3; ++k) {
+      int& index = new_index[gt.faces(f, k)];
+      if (index < 0) {
+        index = static_cast<int>(vertices.size());
+        vertices.push_back(gt.vertices.row(gt.faces(f, k)));
+      }
+      face(k) = index;
+    }
+    faces.push_back(face);
+  }
+  TriangleMesh visible;
+  visible.vertices.resize(vertices.size(), 3);
+  for (size_t v = 0; v < vertices.size(); ++v) visible.vertices.row(v) = vertices[v];
+  visible.faces.resize(faces.size(), 3);
+  for (size_t f = 0; f < faces.size(); ++f) visible.faces.row(f) = faces[f];
+  LOG(INFO) << "Visible ground truth: " << visible.NumFaces() << " of " << num_gt_faces
+            << " triangles, " << visible.NumVertices() << " of " << gt.NumVertices()
+            << " vertices";
+  return visible;
+}
+
 void SynthesizerOptions::Check() const {
   if (subject != "ict" && subject != "lps" && subject != "canonical") {
     throw UsageError(StrCat("SynthesizerOptions.subject must be ict, lps or canonical, got '",
@@ -494,7 +555,10 @@ void SynthesizeDataset(const SynthesizerOptions& options, const fs::path& output
   CreateDirectories(output / "images");
   CreateDirectories(output / "depth");
   CreateDirectories(output / "landmarks_gt");
-  WritePly(output / "gt_mesh.ply", subject.gt_mesh);
+  WritePly(output / "gt_mesh.ply",
+           options.gt_visible_only
+               ? VisibleGroundTruth(subject, target, options.render.num_threads)
+               : subject.gt_mesh);
   WriteLandmarks3d(output / "gt_landmarks3d.json", subject.landmarks);
 
   nlohmann::json cameras = {{"units", "mm"},
@@ -585,6 +649,9 @@ void SynthesizeDataset(const SynthesizerOptions& options, const fs::path& output
   description["focal_px"] = focal_px;
   description["jitter"] = options.jitter;
   description["image_size"] = {options.width, options.height};
+  description["gt_mesh"] = options.gt_visible_only
+                               ? "the surface seen from a rig of yaws -80..80 x pitches -20..20 deg"
+                               : "the whole subject mesh";
   description["target_mm"] = {target.x(), target.y(), target.z()};
   description["render"] = {{"supersampling", options.render.supersampling},
                            {"ambient", options.render.ambient},

@@ -71,6 +71,12 @@ struct SynthesizerOptions {
   // The shared data folder holding ict_facekit/ and heads/ (ict and lps subjects). Empty:
   // $DPFACE_SHARED_DIR/data, else ../shared/data beside the source tree.
   std::string data_path;
+  // Score against the outer surface a scanner sees, not the whole mesh: the GT keeps the
+  // triangles seen (z-buffer) from a rig of 9 yaws in [-80, 80] x 3 pitches in [-20, 20] deg at
+  // 1024 x 1024 px around the face, and drops the rest (the inside of the nostrils and mouth,
+  // interior shells of closed scans, the back of the head). A real scan of a face is such a
+  // surface; points no camera can see would otherwise dominate the error.
+  bool gt_visible_only = true;
   // Rendering; its seed is replaced by `seed` * 1000 + view index.
   RenderOptions render;
 
@@ -100,6 +106,13 @@ struct SyntheticSubject {
 };
 // Builds the subject of `options` (reads the shared data or models/ as needed).
 SyntheticSubject MakeSyntheticSubject(const SynthesizerOptions& options);
+
+// The part of `subject.gt_mesh` seen from the scanner rig described at
+// SynthesizerOptions::gt_visible_only, looking at `target_world` (mm), with unused vertices
+// removed. The render mesh occludes (its faces must start with the GT's when the vertices are the
+// same; otherwise the GT mesh occludes itself).
+TriangleMesh VisibleGroundTruth(const SyntheticSubject& subject, const Eigen::Vector3d& target_world,
+                                int num_threads = -1);
 
 // Renders the dataset into `output` (created if needed; existing files are replaced).
 void SynthesizeDataset(const SynthesizerOptions& options, const fs::path& output);

@@ -95,6 +95,44 @@ void CheckDataset(const fs::path& folder, size_t num_views) {
   }
 }
 
+// An axis-aligned box of half-size h centred at c (12 triangles, outward).
+void AddBox(const Eigen::Vector3d& c, double h, std::vector<Eigen::RowVector3d>* vertices,
+            std::vector<Eigen::RowVector3i>* faces) {
+  const int base = static_cast<int>(vertices->size());
+  for (int i = 0; i < 8; ++i) {
+    vertices->push_back((c + h * Eigen::Vector3d(i & 1 ? 1 : -1, i & 2 ? 1 : -1, i & 4 ? 1 : -1))
+                            .transpose());
+  }
+  const int quads[6][4] = {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4},
+                           {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};
+  for (const auto& q : quads) {
+    faces->emplace_back(base + q[0], base + q[1], base + q[2]);
+    faces->emplace_back(base + q[0], base + q[2], base + q[3]);
+  }
+}
+
+TEST(Synthesizer, VisibleGroundTruthDropsHiddenSurfaces) {
+  // A 100 mm box with a 20 mm box inside it: the inner box and the outer box's back (-z) face
+  // are never seen from the frontal rig; the front (+z) and the sides are.
+  std::vector<Eigen::RowVector3d> vertices;
+  std::vector<Eigen::RowVector3i> faces;
+  AddBox(Eigen::Vector3d::Zero(), 50, &vertices, &faces);
+  AddBox(Eigen::Vector3d::Zero(), 10, &vertices, &faces);
+  SyntheticSubject subject;
+  subject.gt_mesh.vertices.resize(vertices.size(), 3);
+  for (size_t v = 0; v < vertices.size(); ++v) subject.gt_mesh.vertices.row(v) = vertices[v];
+  subject.gt_mesh.faces.resize(faces.size(), 3);
+  for (size_t f = 0; f < faces.size(); ++f) subject.gt_mesh.faces.row(f) = faces[f];
+  const TriangleMesh visible = VisibleGroundTruth(subject, Eigen::Vector3d::Zero(), 2);
+  EXPECT_EQ(visible.NumVertices(), 8);  // only the outer box's corners remain
+  EXPECT_EQ(visible.NumFaces(), 10);    // its 6 faces but the back one
+  for (int f = 0; f < visible.NumFaces(); ++f) {
+    double z = 0;
+    for (int k = 0; k < 3; ++k) z += visible.vertices(visible.faces(f, k), 2);
+    EXPECT_GT(z, -150 + 1e-9) << "a triangle of the back face is left";
+  }
+}
+
 TEST(Synthesizer, CanonicalTwoViewDataset) {
   DPFACE_REQUIRE_MODELS();
   testing::TemporaryDirectory folder;
