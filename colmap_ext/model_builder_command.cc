@@ -52,6 +52,12 @@ int RunModelBuilder(int argc, char** argv) {
               "geometry_pipeline_metadata_landmarks.binarypb (empty: the models folder)");
   manager.Add("GpModel.subdivisions", &options.subdivisions,
               "subdivision levels of the 468-vertex face (0-3; 1 gives ~1.8k vertices)");
+  manager.Add("GpModel.extension_rings", &options.extension_rings,
+              "rings grown beyond the canonical face's outline (forehead, temples, under the chin)");
+  manager.Add("GpModel.extension_spacing_mm", &options.extension_spacing_mm,
+              "spacing of those rings, mm");
+  manager.Add("GpModel.extension_pull", &options.extension_pull,
+              "per-ring pull of the rings onto the head ellipsoid fitted to the face's outer band");
   manager.Add("GpModel.num_eigenfunctions", &options.num_eigenfunctions,
               "scalar eigenfunctions kept (the model has 3x as many modes)");
   manager.Add("GpModel.max_direct_vertices", &options.max_direct_vertices,
