@@ -269,6 +269,9 @@ nlohmann::json AutomaticReconstructorOptions::ToJson() const {
                   {"single_camera", pose.single_camera},
                   {"use_exif", pose.use_exif},
                   {"shape_sigma_mm", pose.shape_sigma_mm}};
+  json["dense"] = {{"max_image_size", dense.max_image_size},
+                   {"mask_margin_px", dense.mask_margin_px},
+                   {"mask_scale", dense.mask_scale}};
   json["patch_match"] = patch_match.ToJson();
   json["fusion"] = {{"input_type", fusion.input_type},
                     {"min_num_pixels", fusion.min_num_pixels},

@@ -52,6 +52,10 @@ int RunAutomaticReconstructor(int argc, char** argv) {
   manager.Add("PoseEstimation.shape_sigma_mm", &options.pose.shape_sigma_mm,
               "Joint refinement of all poses with the prior's shape free under this Gaussian "
               "sigma, mm (0: off)");
+  manager.Add("DenseWorkspace.mask_scale", &options.dense.mask_scale,
+              "Scale of the landmark hull that masks stereo and fusion (>= 1)");
+  manager.Add("DenseWorkspace.mask_margin_px", &options.dense.mask_margin_px,
+              "Dilation of that mask in px (>= 0)");
   manager.Add("StereoFusion.min_num_pixels", &options.fusion.min_num_pixels,
               "Pixels fused into one point at least (2 suits two views)");
   manager.Add("ModelFit.estimate_scale", &options.fit.estimate_scale,

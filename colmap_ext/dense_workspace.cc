@@ -92,6 +92,9 @@ void DenseWorkspaceOptions::Check() const {
   if (max_image_size == 0 || max_image_size < -1) {
     throw UsageError(StrCat("max_image_size = ", max_image_size, " (expected -1 or > 0)"));
   }
+  if (!(mask_scale >= 1) || !std::isfinite(mask_scale)) {
+    throw UsageError(StrCat("mask_scale = ", mask_scale, " (expected >= 1)"));
+  }
   if (!(mask_margin_px >= 0) || !std::isfinite(mask_margin_px)) {
     throw UsageError(StrCat("mask_margin_px = ", mask_margin_px, " (expected >= 0)"));
   }
@@ -130,7 +133,7 @@ void StereoFusionOptions::Check() const {
 }
 
 cv::Mat FaceMaskFromPoints(const std::vector<Eigen::Vector2d>& points_px, int width, int height,
-                           double margin_px) {
+                           double margin_px, double scale) {
   cv::Mat mask(height, width, CV_8UC1, cv::Scalar(0));
   if (points_px.size() < 3) return mask;
   std::vector<cv::Point2f> points;
@@ -141,6 +144,10 @@ cv::Mat FaceMaskFromPoints(const std::vector<Eigen::Vector2d>& points_px, int wi
   std::vector<cv::Point2f> hull;
   cv::convexHull(points, hull);
   if (hull.size() < 3) return mask;
+  cv::Point2f centroid(0, 0);
+  for (const cv::Point2f& p : hull) centroid += p;
+  centroid *= 1.0f / static_cast<float>(hull.size());
+  for (cv::Point2f& p : hull) p = centroid + static_cast<float>(scale) * (p - centroid);
   const cv::Rect2f box = cv::boundingRect(hull);
   const int col_begin = std::max(0, static_cast<int>(std::floor(box.x - margin_px)));
   const int row_begin = std::max(0, static_cast<int>(std::floor(box.y - margin_px)));
@@ -159,7 +166,7 @@ cv::Mat FaceMaskFromPoints(const std::vector<Eigen::Vector2d>& points_px, int wi
   return mask;
 }
 
-fs::path WriteFaceMasks(const fs::path& dense_dir, double margin_px) {
+fs::path WriteFaceMasks(const fs::path& dense_dir, double margin_px, double scale) {
   Reconstruction model;
   model.Read(dense_dir / "sparse");
   const fs::path mask_dir = dense_dir / "masks";
@@ -176,7 +183,7 @@ fs::path WriteFaceMasks(const fs::path& dense_dir, double margin_px) {
       continue;
     }
     const cv::Mat mask = FaceMaskFromPoints(points, static_cast<int>(camera.width),
-                                            static_cast<int>(camera.height), margin_px);
+                                            static_cast<int>(camera.height), margin_px, scale);
     const fs::path path = mask_dir / (image.name + ".png");
     CreateDirectories(path.parent_path());
     AtomicWriteWith(path, [&](const fs::path& temporary) {
@@ -270,8 +277,9 @@ DenseWorkspace CreateDenseWorkspace(const fs::path& sparse_dir, const fs::path& 
   if (options.write_masks) {
     const bool masks_current =
         reuse && fs::is_directory(mask_dir, error) &&
-        ReadJson(marker_path).value("mask_margin_px", -1.0) == options.mask_margin_px;
-    if (!masks_current) WriteFaceMasks(dense_dir, options.mask_margin_px);
+        ReadJson(marker_path).value("mask_margin_px", -1.0) == options.mask_margin_px &&
+        ReadJson(marker_path).value("mask_scale", -1.0) == options.mask_scale;
+    if (!masks_current) WriteFaceMasks(dense_dir, options.mask_margin_px, options.mask_scale);
     workspace.mask_path = mask_dir;
   } else if (fs::is_directory(mask_dir, error)) {
     fs::remove_all(mask_dir, error);  // masks of other options must not limit the fusion
@@ -284,6 +292,7 @@ DenseWorkspace CreateDenseWorkspace(const fs::path& sparse_dir, const fs::path& 
   marker["max_image_size"] = options.max_image_size;
   marker["principal_point_shift_px"] = kDensePrincipalPointShiftPx;
   marker["mask_margin_px"] = options.write_masks ? options.mask_margin_px : -1.0;
+  marker["mask_scale"] = options.write_masks ? options.mask_scale : -1.0;
   marker["num_images"] = workspace.images.size();
   WriteJson(marker_path, marker);
   LogElapsed(timer, "Dense workspace");

@@ -52,6 +52,10 @@ struct DenseWorkspaceOptions {
   // Dilation of the landmark hull in px of the undistorted image (>= 0). The FaceMesh hull ends
   // near the hairline and jaw; a few px more keep the face's border in the fusion.
   double mask_margin_px = 8.0;
+  // Scale of the hull about its centroid before the margin (>= 1). The NoW-style evaluation crop
+  // and the default model reach ~30 mm beyond the FaceMesh outline (upper forehead, temples, under
+  // the chin); 1.3 lets stereo see that band.
+  double mask_scale = 1.3;
   // Redo a workspace that is already finished (dpface_workspace.json exists); otherwise it is
   // reused as is, so a pipeline resumes without undistorting again.
   bool overwrite = false;
@@ -78,15 +82,15 @@ DenseWorkspace CreateDenseWorkspace(const fs::path& sparse_dir, const fs::path& 
                                     const DenseWorkspaceOptions& options = {});
 
 // A W x H face mask (CV_8UC1, 255 inside) of the convex hull of `points_px` (pixel-index
-// coordinates: the centre of pixel (col, row) at (col, row)), dilated by `margin_px`. Fewer than 3
-// points give an empty (all 0) mask.
+// coordinates: the centre of pixel (col, row) at (col, row)), scaled by `scale` about the hull's
+// vertex centroid, then dilated by `margin_px`. Fewer than 3 points give an empty (all 0) mask.
 cv::Mat FaceMaskFromPoints(const std::vector<Eigen::Vector2d>& points_px, int width, int height,
-                           double margin_px);
+                           double margin_px, double scale = 1.0);
 
 // Writes WS/dense/masks/<name>.png for every image of WS/dense/sparse with >= 3 points2D and
 // returns the mask folder. Images with fewer points get no mask file (fusion then uses all of
 // their pixels) and a LOG(WARNING).
-fs::path WriteFaceMasks(const fs::path& dense_dir, double margin_px);
+fs::path WriteFaceMasks(const fs::path& dense_dir, double margin_px, double scale = 1.0);
 
 // `colmap stereo_fusion` options (COLMAP 3.8 names and meanings, --StereoFusion.*).
 struct StereoFusionOptions {

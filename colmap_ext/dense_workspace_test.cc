@@ -198,6 +198,7 @@ TEST(DenseWorkspace, FaceMasksLimitTheFusion) {
   const SphereScene scene = WriteSphereScene(directory.path(), cap_deg);
   DenseWorkspaceOptions options;
   options.mask_margin_px = 2;
+  options.mask_scale = 1;
   const fs::path dense_dir = directory / "dense";
   const DenseWorkspace workspace =
       CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, dense_dir, options);
@@ -245,6 +246,11 @@ TEST(DenseWorkspace, FaceMaskFromPointsIsTheDilatedHull) {
   const double expected = 41 * 41 + 4 * 41 * 5 + M_PI * 25;  // pixel centres 20..60
   EXPECT_NEAR(area, expected, 0.03 * expected);
   EXPECT_EQ(cv::countNonZero(FaceMaskFromPoints({{1, 1}, {2, 2}}, 10, 10, 3)), 0);
+  // Scaled 1.5x about the hull's centre (40, 40): the square spans 10..70, then the margin.
+  const cv::Mat scaled = FaceMaskFromPoints(square, 100, 80, 5.0, 1.5);
+  EXPECT_EQ(scaled.at<uint8_t>(40, 75), 255);
+  EXPECT_EQ(scaled.at<uint8_t>(40, 76), 0);
+  EXPECT_EQ(scaled.at<uint8_t>(40, 6), 255);
 }
 
 TEST(DenseWorkspace, BadInputsAreInputErrors) {

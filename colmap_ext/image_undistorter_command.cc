@@ -27,6 +27,8 @@ int RunImageUndistorter(int argc, char** argv) {
               "write face masks (hull of each image's points2D) to OUTPUT/masks");
   manager.Add("mask_margin_px", &options.mask_margin_px,
               "dilation of the face-mask hull in px (>= 0)");
+  manager.Add("mask_scale", &options.mask_scale,
+              "scale of the face-mask hull about its centre before the dilation (>= 1)");
   manager.Add("overwrite", &options.overwrite,
               "redo a finished workspace made from the same model with the same options");
   manager.Parse(argc, argv);
