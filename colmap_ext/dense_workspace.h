@@ -52,10 +52,10 @@ struct DenseWorkspaceOptions {
   // Dilation of the landmark hull in px of the undistorted image (>= 0). The FaceMesh hull ends
   // near the hairline and jaw; a few px more keep the face's border in the fusion.
   double mask_margin_px = 8.0;
-  // Scale of the hull about its centroid before the margin (>= 1). The NoW-style evaluation crop
-  // and the default model reach ~30 mm beyond the FaceMesh outline (upper forehead, temples, under
-  // the chin); 1.3 lets stereo see that band.
-  double mask_scale = 1.3;
+  // Scale of the hull about its centroid before the margin (>= 1). The default model reaches
+  // ~25 mm beyond the FaceMesh outline; a larger mask lets stereo see that band, but on the
+  // synthetic benchmark 1.3 changed no error by more than 0.04 mm and cost 1.7x the stereo time.
+  double mask_scale = 1.0;
   // Redo a workspace that is already finished (dpface_workspace.json exists); otherwise it is
   // reused as is, so a pipeline resumes without undistorting again.
   bool overwrite = false;
