@@ -255,6 +255,7 @@ nlohmann::json AutomaticReconstructorOptions::ToJson() const {
   json["model"] = model;
   json["ict_path"] = ict_path;
   json["stereo_backend"] = stereo_backend;
+  json["max_stereo_references"] = max_stereo_references;
   json["fit_landmarks"] = fit_landmarks;
   json["fpr_warm_start"] = fpr_warm_start;
   json["refine"] = refine;
@@ -479,6 +480,7 @@ AutomaticReconstructorSummary RunAutomaticReconstruction(
     colmap::DenseWorkspaceOptions dense_options = options.dense;
     dense_options.overwrite = options.overwrite;
     colmap::CreateDenseWorkspace(ws.Sparse(), options.image_path, ws.Dense(), dense_options);
+    colmap::LimitStereoReferences(ws.Dense(), options.max_stereo_references);
     bool warm_start = false;
     if (k > 0) {
       for (const char* folder : {"depth_maps", "normal_maps"}) {

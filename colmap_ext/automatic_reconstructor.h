@@ -73,6 +73,10 @@ struct AutomaticReconstructorOptions {
   // Warm-start each FPR iteration's stereo from the previous iteration's maps (faster; off:
   // every iteration's stereo starts afresh).
   bool fpr_warm_start = false;
+  // Most views that get depth maps (stereo references; all views stay sources), spread over the
+  // viewing directions (colmap::LimitStereoReferences); <= 0: every view. With 50 views, 12
+  // references keep stereo near 2 min on 2 cores while the face stays covered.
+  int max_stereo_references = 12;
   // Tie the fit to the landmarks too (2-D reprojection into every registered view).
   bool fit_landmarks = true;
   // Also deform the fitted face towards the fused points (WS/face/face_deformed.ply).

@@ -52,6 +52,8 @@ int RunAutomaticReconstructor(int argc, char** argv) {
   manager.Add("PoseEstimation.shape_sigma_mm", &options.pose.shape_sigma_mm,
               "Joint refinement of all poses with the prior's shape free under this Gaussian "
               "sigma, mm (0: off)");
+  manager.Add("max_stereo_references", &options.max_stereo_references,
+              "Most views that get depth maps, spread over the viewing directions (<= 0: all)");
   manager.Add("DenseWorkspace.mask_scale", &options.dense.mask_scale,
               "Scale of the landmark hull that masks stereo and fusion (>= 1)");
   manager.Add("DenseWorkspace.mask_margin_px", &options.dense.mask_margin_px,

@@ -4,11 +4,14 @@
 #include <cmath>
 #include <fstream>
 #include <functional>
+#include <limits>
+#include <map>
 
 #include <glog/logging.h>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "mvs_bridge/patch_match_config.h"
 #include "util/error.h"
 #include "util/timer.h"
 
@@ -164,6 +167,60 @@ cv::Mat FaceMaskFromPoints(const std::vector<Eigen::Vector2d>& points_px, int wi
     }
   }
   return mask;
+}
+
+std::vector<std::string> LimitStereoReferences(const fs::path& dense_dir, int max_references) {
+  const fs::path cfg_path = dense_dir / "stereo" / "patch-match.cfg";
+  std::vector<PatchMatchConfigEntry> entries = ReadPatchMatchConfig(cfg_path);
+  std::vector<std::string> names;
+  for (const PatchMatchConfigEntry& entry : entries) names.push_back(entry.reference);
+  if (max_references <= 0 || static_cast<int>(entries.size()) <= max_references) return names;
+  Reconstruction model;
+  model.Read(dense_dir / "sparse");
+  std::map<std::string, Eigen::Vector3d> axis_of;
+  for (const auto& [id, image] : model.images) {
+    axis_of[image.name] = image.cam_from_world.rotation.inverse() * Eigen::Vector3d::UnitZ();
+  }
+  std::vector<Eigen::Vector3d> axes;
+  for (const std::string& name : names) {
+    const auto it = axis_of.find(name);
+    if (it == axis_of.end()) {
+      throw InputError(StrCat(cfg_path.string(), " names ", name, ", which is not in ",
+                              (dense_dir / "sparse").string()));
+    }
+    axes.push_back(it->second);
+  }
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (const Eigen::Vector3d& axis : axes) mean += axis;
+  std::vector<double> nearest(axes.size(), std::numeric_limits<double>::infinity());
+  std::vector<char> kept(axes.size(), 0);
+  size_t next = 0;
+  for (size_t i = 0; i < axes.size(); ++i) {
+    if (axes[i].dot(mean) > axes[next].dot(mean)) next = i;
+  }
+  for (int count = 0; count < max_references; ++count) {
+    kept[next] = 1;
+    for (size_t i = 0; i < axes.size(); ++i) {
+      nearest[i] = std::min(nearest[i], (axes[i] - axes[next]).squaredNorm());
+    }
+    for (size_t i = 0; i < axes.size(); ++i) {
+      if (!kept[i] && (kept[next] || nearest[i] > nearest[next])) next = i;
+    }
+  }
+  std::vector<PatchMatchConfigEntry> limited;
+  std::vector<std::string> kept_names;
+  for (size_t i = 0; i < entries.size(); ++i) {
+    if (!kept[i]) continue;
+    limited.push_back(entries[i]);
+    kept_names.push_back(entries[i].reference);
+  }
+  WritePatchMatchConfig(cfg_path, limited);
+  std::string fusion_list;
+  for (const std::string& name : kept_names) fusion_list += name + "\n";
+  AtomicWriteFile(dense_dir / "stereo" / "fusion.cfg", fusion_list);
+  LOG(INFO) << "Stereo references: " << kept_names.size() << " of " << entries.size()
+            << " views, spread over the viewing directions";
+  return kept_names;
 }
 
 fs::path WriteFaceMasks(const fs::path& dense_dir, double margin_px, double scale) {

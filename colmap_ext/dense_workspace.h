@@ -87,6 +87,14 @@ DenseWorkspace CreateDenseWorkspace(const fs::path& sparse_dir, const fs::path& 
 cv::Mat FaceMaskFromPoints(const std::vector<Eigen::Vector2d>& points_px, int width, int height,
                            double margin_px, double scale = 1.0);
 
+// Limits the stereo references of WS/dense (its sparse model and WS/dense/stereo/patch-match.cfg)
+// to `max_references` views spread over the viewing directions: farthest-point sampling of the
+// cameras' optical axes in the world, starting from the view nearest their mean. Every image stays
+// a possible source. Rewrites patch-match.cfg (the kept references' entries as they were) and
+// fusion.cfg (the images COLMAP's fusion reads) atomically and returns the kept names, in cfg
+// order; with max_references <= 0 or no more references than that, changes nothing.
+std::vector<std::string> LimitStereoReferences(const fs::path& dense_dir, int max_references);
+
 // Writes WS/dense/masks/<name>.png for every image of WS/dense/sparse with >= 3 points2D and
 // returns the mask folder. Images with fewer points get no mask file (fusion then uses all of
 // their pixels) and a LOG(WARNING).

@@ -13,6 +13,7 @@
 #include "colmap_ext/sphere_scene_test_util.h"
 #include "mvs_bridge/dense_map.h"
 #include "mvs_bridge/fused_points.h"
+#include "mvs_bridge/patch_match_config.h"
 #include "tests/testing.h"
 #include "util/error.h"
 
@@ -251,6 +252,50 @@ TEST(DenseWorkspace, FaceMaskFromPointsIsTheDilatedHull) {
   EXPECT_EQ(scaled.at<uint8_t>(40, 75), 255);
   EXPECT_EQ(scaled.at<uint8_t>(40, 76), 0);
   EXPECT_EQ(scaled.at<uint8_t>(40, 6), 255);
+}
+
+TEST(DenseWorkspace, LimitStereoReferencesSpreadsTheKeptViews) {
+  testing::TemporaryDirectory directory;
+  const fs::path dense_dir = directory.path();
+  Reconstruction model;
+  Camera camera;
+  camera.camera_id = 1;
+  camera.width = 100;
+  camera.height = 100;
+  camera.params = {100, 50, 50};
+  model.cameras[1] = camera;
+  // Nine cameras on a yaw arc from -40 to 40 deg, all looking at the origin.
+  std::vector<PatchMatchConfigEntry> entries;
+  for (int i = 0; i < 9; ++i) {
+    Image image;
+    image.image_id = i + 1;
+    image.camera_id = 1;
+    image.name = StrCat("view_", i, ".png");
+    const double yaw = (-40 + 10 * i) * M_PI / 180;
+    const Eigen::Quaterniond world_from_cam(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitY()));
+    image.cam_from_world.rotation = world_from_cam.inverse();
+    image.cam_from_world.translation = Eigen::Vector3d(0, 0, 500);
+    model.images[image.image_id] = image;
+    PatchMatchConfigEntry entry;
+    entry.reference = image.name;
+    entries.push_back(entry);
+  }
+  CreateDirectories(dense_dir / "sparse");
+  model.WriteBinary(dense_dir / "sparse");
+  CreateDirectories(dense_dir / "stereo");
+  const fs::path cfg = dense_dir / "stereo" / "patch-match.cfg";
+  WritePatchMatchConfig(cfg, entries);
+  EXPECT_EQ(LimitStereoReferences(dense_dir, 0).size(), 9u);   // no limit
+  EXPECT_EQ(LimitStereoReferences(dense_dir, 20).size(), 9u);  // fewer views than the limit
+  EXPECT_EQ(ReadPatchMatchConfig(cfg).size(), 9u);
+  // Three kept: the central view and both ends of the arc, in cfg order.
+  const std::vector<std::string> kept = LimitStereoReferences(dense_dir, 3);
+  EXPECT_EQ(kept, (std::vector<std::string>{"view_0.png", "view_4.png", "view_8.png"}));
+  const std::vector<PatchMatchConfigEntry> written = ReadPatchMatchConfig(cfg);
+  ASSERT_EQ(written.size(), 3u);
+  EXPECT_EQ(written[1].reference, "view_4.png");
+  EXPECT_EQ(written[1].num_auto_sources, 20);
+  EXPECT_EQ(ReadFileToString(dense_dir / "stereo" / "fusion.cfg"), "view_0.png\nview_4.png\nview_8.png\n");
 }
 
 TEST(DenseWorkspace, BadInputsAreInputErrors) {

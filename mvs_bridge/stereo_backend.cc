@@ -231,7 +231,7 @@ StereoSummary RunStereo(const DenseStereoProblem& problem, const StereoOptions& 
       if (done[i]) continue;
       const StereoView& view = problem.views[i];
       if (view.source_indices.empty()) {
-        LOG(WARNING) << "view " << view.name << " has no source view: skipped";
+        VLOG(1) << "view " << view.name << " is not a reference or has no source view: skipped";
         summary.views[i].status = "skipped: no source view";
         ++summary.num_skipped;
         continue;
@@ -291,8 +291,8 @@ StereoSummary RunStereo(const DenseStereoProblem& problem, const StereoOptions& 
         LOG(INFO) << StereoPassName(pass) << " maps of " << view.name << " exist: kept";
         continue;
       }
-      if (view.source_indices.empty()) {
-        LOG(WARNING) << "view " << view.name << " has no source view: skipped";
+      if (view.source_indices.empty()) {  // the loader warned about references without sources
+        VLOG(1) << "view " << view.name << " is not a reference or has no source view: skipped";
         report.status = "skipped: no source view";
         if (pass == StereoPass::kPhotometric) ++summary.num_skipped;
         continue;
