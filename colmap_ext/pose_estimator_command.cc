@@ -77,6 +77,22 @@ int RunPoseEstimator(int argc, char** argv) {
   manager.Add("PoseEstimation.shape_sigma_mm", &options.shape_sigma_mm,
               "Joint refinement of all poses and the shape with the prior as a regulariser of "
               "this sigma, mm (0: off)");
+  manager.Add("PoseEstimation.image_matches", &options.image_matches,
+              "Also match the face between the images and use the matches in the joint "
+              "refinement");
+  manager.Add("PoseEstimation.match_weight", &options.match_weight,
+              "Weight of one image match relative to one landmark");
+  manager.Add("PoseEstimation.match_loss_scale_px", &options.match_loss_scale_px,
+              "Cauchy loss scale of the image matches, pixels");
+  manager.AddChoice("FaceMatching.method", &options.matching.method, {"warped_lk", "sift"},
+                    "Image matches: corners tracked by Lucas-Kanade into the other view warped "
+                    "by the landmarks, or SIFT");
+  manager.Add("FaceMatching.window_size_px", &options.matching.window_size_px,
+              "Lucas-Kanade window side, pixels (odd)");
+  manager.Add("FaceMatching.max_features", &options.matching.max_features,
+              "Corners or SIFT features per image");
+  manager.Add("FaceMatching.ransac_max_error_px", &options.matching.ransac_max_error_px,
+              "Fundamental-matrix RANSAC threshold, pixels");
   manager.Add("FocalEstimation.min_focal_factor", &options.focal_estimation.min_focal_factor,
               "Focal search range start, x the larger image side");
   manager.Add("FocalEstimation.max_focal_factor", &options.focal_estimation.max_focal_factor,
@@ -108,6 +124,7 @@ int RunPoseEstimator(int argc, char** argv) {
   std::sort(landmark_files.begin(), landmark_files.end());
   std::vector<ImageObservations> observations;
   std::vector<double> exif_focal_px;
+  std::vector<cv::Mat> pictures;  // kept for the image matches
   for (const fs::path& file : landmark_files) {
     const std::string name = file.stem().string();  // "<image name>.json"
     if (image_names.count(name) == 0) {
@@ -129,6 +146,7 @@ int RunPoseEstimator(int argc, char** argv) {
     if (exif.found) {
       LOG(INFO) << name << ": EXIF focal " << exif.focal_length_px << " px (" << exif.source << ")";
     }
+    if (options.image_matches) pictures.push_back(decoded);
     observations.push_back(std::move(observation));
     LOG(INFO) << "Read landmarks of image " << observations.size() << " / "
               << landmark_files.size() << ": " << name;
@@ -145,7 +163,14 @@ int RunPoseEstimator(int argc, char** argv) {
 
   const FacePriorModel prior = LoadFacePriorModel(prior_spec);
   LOG(INFO) << "Face prior: " << prior.name;
-  const PoseEstimationSummary summary = EstimatePoses(observations, prior, options, exif_focal_px);
+  std::vector<ImageMatches> matches;
+  if (options.image_matches) {
+    Timer matching_timer;
+    matches = MatchFaceViews(observations, pictures, options.face_index, options.matching);
+    LogElapsed(matching_timer, "Face matching");
+  }
+  const PoseEstimationSummary summary =
+      EstimatePoses(observations, prior, options, exif_focal_px, matches);
   LOG(INFO) << "Poses:\n" << summary.Report();
   if (color_points) model_options.image_path = image_path;
   const colmap::Reconstruction model = colmap::BuildFaceReconstruction(summary, model_options);

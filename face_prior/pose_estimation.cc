@@ -11,6 +11,8 @@
 #include <sstream>
 #include <tuple>
 
+#include <Eigen/Geometry>
+#include <Eigen/SVD>
 #include <ceres/ceres.h>
 #include <ceres/rotation.h>
 #include <opencv2/calib3d.hpp>
@@ -137,16 +139,22 @@ double Median(std::vector<double> values) {
   return values[middle];
 }
 
-// The options with the pixel thresholds scaled to the face's size in the image.
-AbsolutePoseOptions ScaledForFace(const AbsolutePoseOptions& options,
-                                  const std::vector<Eigen::Vector2d>& points2D) {
-  if (options.reference_face_size_px <= 0 || points2D.empty()) return options;
+// Factor (>= 1) by which the pixel thresholds grow for a face larger than the reference size.
+double FaceSizeScale(const AbsolutePoseOptions& options,
+                     const std::vector<Eigen::Vector2d>& points2D) {
+  if (options.reference_face_size_px <= 0 || points2D.empty()) return 1.0;
   Eigen::Vector2d low = points2D.front(), high = points2D.front();
   for (const Eigen::Vector2d& point : points2D) {
     low = low.cwiseMin(point);
     high = high.cwiseMax(point);
   }
-  const double scale = std::max(1.0, (high - low).maxCoeff() / options.reference_face_size_px);
+  return std::max(1.0, (high - low).maxCoeff() / options.reference_face_size_px);
+}
+
+// The options with the pixel thresholds scaled to the face's size in the image.
+AbsolutePoseOptions ScaledForFace(const AbsolutePoseOptions& options,
+                                  const std::vector<Eigen::Vector2d>& points2D) {
+  const double scale = FaceSizeScale(options, points2D);
   AbsolutePoseOptions scaled = options;
   scaled.ransac_max_error_px *= scale;
   scaled.loss_scale_px *= scale;
@@ -531,6 +539,14 @@ void PoseEstimationOptions::Check() const {
   if (face_index < 0) {
     throw UsageError(StrCat("PoseEstimation.face_index must be >= 0 (got ", face_index, ")"));
   }
+  matching.Check();
+  if (!(match_weight >= 0) || !std::isfinite(match_weight)) {
+    throw UsageError(StrCat("PoseEstimation.match_weight must be >= 0 (got ", match_weight, ")"));
+  }
+  if (!(match_loss_scale_px > 0) || !std::isfinite(match_loss_scale_px)) {
+    throw UsageError(StrCat("PoseEstimation.match_loss_scale_px must be > 0 (got ",
+                            match_loss_scale_px, ")"));
+  }
 }
 
 int PoseEstimationSummary::NumRegistered() const {
@@ -679,17 +695,86 @@ bool EstimateSharedFocal(const RowMatrixX3d& prior, const std::vector<double>& w
   return true;
 }
 
-// The joint refinement of PoseEstimationOptions::shape_sigma_mm over the registered views.
+// One image match between two registered views, with its triangulated point (mm).
+struct MatchTrack {
+  int view_a = 0;
+  int view_b = 0;
+  Eigen::Vector2d point_a_px;
+  Eigen::Vector2d point_b_px;
+  Eigen::Vector3d point_mm;
+  double loss_scale_px = 1;
+};
+
+// Linear (DLT) triangulation of one match; false when the point is not in front of both cameras.
+bool Triangulate(const ImagePose& a, const ImagePose& b, const Eigen::Vector2d& point_a_px,
+                 const Eigen::Vector2d& point_b_px, Eigen::Vector3d* point_mm) {
+  Eigen::Matrix4d system;
+  int row = 0;
+  for (const auto& [image, pixel] :
+       {std::make_pair(&a, point_a_px), std::make_pair(&b, point_b_px)}) {
+    Eigen::Matrix<double, 3, 4> projection;
+    projection.leftCols<3>() = image->cam_from_world.rotation.toRotationMatrix();
+    projection.col(3) = image->cam_from_world.translation;
+    const Eigen::Vector2d normalized =
+        (pixel - image->principal_point_px) / image->focal_length_px;
+    system.row(row++) = normalized.x() * projection.row(2) - projection.row(0);
+    system.row(row++) = normalized.y() * projection.row(2) - projection.row(1);
+  }
+  const Eigen::Vector4d solution =
+      Eigen::JacobiSVD<Eigen::Matrix4d>(system, Eigen::ComputeFullV).matrixV().col(3);
+  if (std::abs(solution[3]) < 1e-12) return false;
+  *point_mm = solution.head<3>() / solution[3];
+  return (a.cam_from_world * *point_mm).z() > 0 && (b.cam_from_world * *point_mm).z() > 0;
+}
+
+// Tracks of `matches` between registered views of `summary`, triangulated with the current poses;
+// matches whose triangulation reprojects farther than the RANSAC threshold are left out.
+std::vector<MatchTrack> MakeMatchTracks(const std::vector<ImageMatches>& matches,
+                                        const PoseEstimationOptions& options,
+                                        const PoseEstimationSummary& summary) {
+  std::map<std::string, int> view_of_image;
+  for (size_t v = 0; v < summary.images.size(); ++v) {
+    if (summary.images[v].success) view_of_image[summary.images[v].image] = static_cast<int>(v);
+  }
+  std::vector<MatchTrack> tracks;
+  for (const ImageMatches& pair : matches) {
+    DPFACE_CHECK(pair.points_a_px.size() == pair.points_b_px.size());
+    const auto a = view_of_image.find(pair.image_a), b = view_of_image.find(pair.image_b);
+    if (a == view_of_image.end() || b == view_of_image.end() || a->second == b->second) continue;
+    const ImagePose& view_a = summary.images[a->second];
+    const ImagePose& view_b = summary.images[b->second];
+    const AbsolutePoseOptions scaled = ScaledForFace(options.absolute_pose, view_a.landmarks_px);
+    const double loss_scale_px = options.match_loss_scale_px *
+                                 FaceSizeScale(options.absolute_pose, view_a.landmarks_px);
+    for (size_t k = 0; k < pair.points_a_px.size(); ++k) {
+      MatchTrack track{a->second, b->second, pair.points_a_px[k], pair.points_b_px[k],
+                       Eigen::Vector3d::Zero(), loss_scale_px};
+      if (!Triangulate(view_a, view_b, track.point_a_px, track.point_b_px, &track.point_mm)) {
+        continue;
+      }
+      const double error_a = (PinholeCamera{view_a.focal_length_px, view_a.principal_point_px}
+                                  .Project(view_a.cam_from_world * track.point_mm) -
+                              track.point_a_px)
+                                 .norm();
+      const double error_b = (PinholeCamera{view_b.focal_length_px, view_b.principal_point_px}
+                                  .Project(view_b.cam_from_world * track.point_mm) -
+                              track.point_b_px)
+                                 .norm();
+      if (std::max(error_a, error_b) > scaled.ransac_max_error_px) continue;
+      tracks.push_back(track);
+    }
+  }
+  return tracks;
+}
+
+// The joint refinement of PoseEstimationOptions::shape_sigma_mm (and the image matches) over the
+// registered views.
 void RefinePosesAndShape(const RowMatrixX3d& prior, const std::vector<double>& weights,
-                         const PoseEstimationOptions& options, PoseEstimationSummary* summary) {
-  ceres::Problem problem;
+                         const PoseEstimationOptions& options,
+                         const std::vector<ImageMatches>& matches,
+                         PoseEstimationSummary* summary) {
   const int num_points = static_cast<int>(prior.rows());
   RowMatrixX3d points = prior;
-  for (int i = 0; i < num_points; ++i) {
-    problem.AddResidualBlock(ShapePriorCost::Create(prior.row(i).transpose(),
-                                                    options.shape_sigma_mm),
-                             nullptr, points.row(i).data());
-  }
   std::map<int, double> focal_of_group;
   std::map<int, bool> estimated_group;
   std::vector<std::array<double, 6>> parameters(summary->images.size());
@@ -704,40 +789,112 @@ void RefinePosesAndShape(const RowMatrixX3d& prior, const std::vector<double>& w
       parameters[v][3 + k] = image.cam_from_world.translation[k];
     }
   }
-  for (size_t v = 0; v < summary->images.size(); ++v) {
-    ImagePose& image = summary->images[v];
-    if (!image.success) continue;
-    double* focal = &focal_of_group[image.camera_group];
+  std::vector<MatchTrack> tracks = MakeMatchTracks(matches, options, *summary);
+  auto cauchy = [](double scale) -> ceres::LossFunction* {
+    return scale > 0 ? new ceres::CauchyLoss(scale) : nullptr;
+  };
+
+  // Solves with the tracks in `tracks`; false when Ceres gave no usable solution.
+  auto solve = [&](ceres::Solver::Summary* solver_summary) {
+    ceres::Problem problem;
     for (int i = 0; i < num_points; ++i) {
-      const double weight = weights[i] * (image.inliers[i] ? 1.0 : 0.0);
-      if (weight <= 0) continue;
-      ceres::LossFunction* loss = options.absolute_pose.loss_scale_px > 0
-                                      ? new ceres::CauchyLoss(options.absolute_pose.loss_scale_px)
-                                      : nullptr;
-      if (weight != 1.0) loss = new ceres::ScaledLoss(loss, weight, ceres::TAKE_OWNERSHIP);
-      problem.AddResidualBlock(
-          FreePointReprojectionCost::Create(image.landmarks_px[i], image.principal_point_px), loss,
-          parameters[v].data(), parameters[v].data() + 3, focal, points.row(i).data());
+      if (options.shape_sigma_mm > 0) {
+        problem.AddResidualBlock(
+            ShapePriorCost::Create(prior.row(i).transpose(), options.shape_sigma_mm), nullptr,
+            points.row(i).data());
+      }
     }
-  }
-  for (auto& [group, focal] : focal_of_group) {
-    if (!estimated_group[group]) problem.SetParameterBlockConstant(&focal);
-  }
-  ceres::Solver::Options solver_options;
-  solver_options.max_num_iterations = options.absolute_pose.refine_max_iterations;
-  solver_options.linear_solver_type = ceres::SPARSE_SCHUR;
-  solver_options.sparse_linear_algebra_library_type =
-      ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::SUITE_SPARSE) ? ceres::SUITE_SPARSE
-                                                                             : ceres::EIGEN_SPARSE;
-  solver_options.num_threads = EffectiveNumThreads(options.num_threads);
+    for (size_t v = 0; v < summary->images.size(); ++v) {
+      ImagePose& image = summary->images[v];
+      if (!image.success) continue;
+      double* focal = &focal_of_group[image.camera_group];
+      for (int i = 0; i < num_points; ++i) {
+        const double weight = weights[i] * (image.inliers[i] ? 1.0 : 0.0);
+        if (weight <= 0) continue;
+        ceres::LossFunction* loss = cauchy(options.absolute_pose.loss_scale_px);
+        if (weight != 1.0) loss = new ceres::ScaledLoss(loss, weight, ceres::TAKE_OWNERSHIP);
+        problem.AddResidualBlock(
+            FreePointReprojectionCost::Create(image.landmarks_px[i], image.principal_point_px),
+            loss, parameters[v].data(), parameters[v].data() + 3, focal, points.row(i).data());
+      }
+    }
+    if (options.shape_sigma_mm <= 0) {
+      for (int i = 0; i < num_points; ++i) {
+        if (problem.HasParameterBlock(points.row(i).data())) {
+          problem.SetParameterBlockConstant(points.row(i).data());
+        }
+      }
+    }
+    if (options.match_weight > 0) {
+      for (MatchTrack& track : tracks) {
+        for (const auto& [view, pixel] : {std::make_pair(track.view_a, track.point_a_px),
+                                          std::make_pair(track.view_b, track.point_b_px)}) {
+          const ImagePose& image = summary->images[view];
+          ceres::LossFunction* loss = new ceres::ScaledLoss(
+              cauchy(track.loss_scale_px), options.match_weight, ceres::TAKE_OWNERSHIP);
+          problem.AddResidualBlock(
+              FreePointReprojectionCost::Create(pixel, image.principal_point_px), loss,
+              parameters[view].data(), parameters[view].data() + 3,
+              &focal_of_group[image.camera_group], track.point_mm.data());
+        }
+      }
+    }
+    for (auto& [group, focal] : focal_of_group) {
+      if (!estimated_group[group] && problem.HasParameterBlock(&focal)) {
+        problem.SetParameterBlockConstant(&focal);
+      }
+    }
+    ceres::Solver::Options solver_options;
+    solver_options.max_num_iterations = options.absolute_pose.refine_max_iterations;
+    solver_options.linear_solver_type = ceres::SPARSE_SCHUR;
+    solver_options.sparse_linear_algebra_library_type =
+        ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::SUITE_SPARSE)
+            ? ceres::SUITE_SPARSE
+            : ceres::EIGEN_SPARSE;
+    solver_options.num_threads = EffectiveNumThreads(options.num_threads);
+    ceres::Solve(solver_options, &problem, solver_summary);
+    return solver_summary->IsSolutionUsable();
+  };
+
   ceres::Solver::Summary solver_summary;
-  ceres::Solve(solver_options, &problem, &solver_summary);
+  bool usable = solve(&solver_summary);
+  if (usable && !tracks.empty() && options.match_weight > 0) {
+    // Once more without the matches the refined geometry does not explain (3 loss scales).
+    const size_t before = tracks.size();
+    tracks.erase(
+        std::remove_if(tracks.begin(), tracks.end(),
+                       [&](const MatchTrack& track) {
+                         for (const auto& [view, pixel] :
+                              {std::make_pair(track.view_a, track.point_a_px),
+                               std::make_pair(track.view_b, track.point_b_px)}) {
+                           const ImagePose& image = summary->images[view];
+                           const Rigid3d pose(
+                               FromAngleAxis(Eigen::Vector3d(parameters[view][0],
+                                                             parameters[view][1],
+                                                             parameters[view][2])),
+                               Eigen::Vector3d(parameters[view][3], parameters[view][4],
+                                               parameters[view][5]));
+                           const Eigen::Vector3d in_cam = pose * track.point_mm;
+                           const PinholeCamera camera{focal_of_group[image.camera_group],
+                                                      image.principal_point_px};
+                           if (in_cam.z() <= 0 ||
+                               (camera.Project(in_cam) - pixel).norm() >
+                                   3 * track.loss_scale_px) {
+                             return true;
+                           }
+                         }
+                         return false;
+                       }),
+        tracks.end());
+    if (tracks.size() < before) usable = solve(&solver_summary);
+  }
   LOG(INFO) << "Joint refinement of poses and shape (sigma " << options.shape_sigma_mm
-            << " mm): cost " << solver_summary.initial_cost << " -> " << solver_summary.final_cost
-            << ", mean point shift "
+            << " mm, " << tracks.size() << " image matches): final cost "
+            << solver_summary.final_cost << ", mean point shift "
             << (points - prior).rowwise().norm().mean() << " mm";
-  if (!solver_summary.IsSolutionUsable()) return;
+  if (!usable) return;
   summary->points3D_mm = points;
+  summary->num_matches_used = options.match_weight > 0 ? static_cast<int>(tracks.size()) : 0;
   for (size_t v = 0; v < summary->images.size(); ++v) {
     ImagePose& image = summary->images[v];
     if (!image.success) continue;
@@ -762,7 +919,8 @@ void RefinePosesAndShape(const RowMatrixX3d& prior, const std::vector<double>& w
 PoseEstimationSummary EstimatePoses(const std::vector<ImageObservations>& observations,
                                     const FacePriorModel& prior,
                                     const PoseEstimationOptions& options,
-                                    const std::vector<double>& exif_focal_px) {
+                                    const std::vector<double>& exif_focal_px,
+                                    const std::vector<ImageMatches>& matches) {
   options.Check();
   DPFACE_CHECK(prior.points.rows() == kNumFaceMeshLandmarks);
   DPFACE_CHECK(exif_focal_px.empty() || exif_focal_px.size() == observations.size());
@@ -863,8 +1021,14 @@ PoseEstimationSummary EstimatePoses(const std::vector<ImageObservations>& observ
   }
 
   summary.points3D_mm = prior.points;
-  if (options.shape_sigma_mm > 0 && summary.NumRegistered() >= 2) {
-    RefinePosesAndShape(prior.points, weights, options, &summary);
+  const bool with_matches = options.image_matches && options.match_weight > 0 &&
+                            std::any_of(matches.begin(), matches.end(),
+                                        [](const ImageMatches& pair) {
+                                          return !pair.points_a_px.empty();
+                                        });
+  if ((options.shape_sigma_mm > 0 || with_matches) && summary.NumRegistered() >= 2) {
+    RefinePosesAndShape(prior.points, weights, options,
+                        with_matches ? matches : std::vector<ImageMatches>(), &summary);
   }
 
   // Views whose error is far above the others' (needs 3 views to tell which one is off).

@@ -26,8 +26,11 @@
 // for every image when given), else EXIF, else are estimated (face_prior/focal_estimation.h), shared
 // by all images of one size (or all images with single_camera); if the estimate fails the fallback
 // is 1.2 x max(width, height) (COLMAP's default). Estimated focals are polished by a joint
-// refinement of all poses of the camera and f. Views with too few inliers, degenerate landmarks (all
-// on a line) or a median reprojection error far above the others' are flagged and left out.
+// refinement of all poses of the camera and f. With image matches between the views (on by default,
+// PoseEstimationOptions::image_matches) or shape_sigma_mm > 0, a last joint refinement of all
+// poses, the estimated focals and the matches' points follows. Views with too few inliers,
+// degenerate landmarks (all on a line) or a median reprojection error far above the others' are
+// flagged and left out.
 //
 // The prior is only a 468 x 3 point set: the pipeline calls this again with new landmarks (Face
 // Pose Refinement) or with the fitted face's 468 embedded points as the prior.
@@ -37,6 +40,7 @@
 
 #include <Eigen/Core>
 
+#include "face_prior/face_matching.h"
 #include "face_prior/face_prior_model.h"
 #include "face_prior/focal_estimation.h"
 #include "face_prior/landmarks.h"
@@ -171,6 +175,21 @@ struct PoseEstimationOptions {
   // with P_i the prior's points and sigma this value in mm (the prior's expected deviation from
   // the face). Only with 2 or more registered views.
   double shape_sigma_mm = 0;
+  // Image correspondences in the joint refinement: callers that have the images compute
+  // ImageMatches (face_prior/face_matching.h, MatchFaceViews with `matching`) when this is set and
+  // pass them to EstimatePoses. Each match is a track with its own free 3-D point, adding
+  //   sum_matches sum_{v in a, b} match_weight rho_m(|| pi_v(Y_k) - y_{k,v} ||^2)
+  // (rho_m = Cauchy with scale match_loss_scale_px) to the cost above; the landmarks and the prior
+  // fix the frame, the scale and the shape, the matches the relative geometry. With
+  // shape_sigma_mm = 0 the landmark points stay the prior's.
+  bool image_matches = true;
+  FaceMatchingOptions matching;
+  // Weight of one match's residuals relative to one landmark's, >= 0. Large: the landmarks'
+  // errors are correlated and ~10x the matches' (scripts/bench_pose.sh: 1000 beat 100 and 300).
+  double match_weight = 1000.0;
+  // Cauchy scale of the match residuals, pixels, > 0 (for a face of
+  // AbsolutePoseOptions::reference_face_size_px, scaled like the landmark thresholds).
+  double match_loss_scale_px = 0.5;
 
   // Throws UsageError naming the field and value when an option is out of range.
   void Check() const;
@@ -199,17 +218,22 @@ struct PoseEstimationSummary {
   std::vector<ImagePose> images;  // in input order
   // The 468 points after the joint refinement with shape_sigma_mm > 0 (else the prior's), mm.
   RowMatrixX3d points3D_mm;
+  // Image matches used in the joint refinement (after its outlier rejection).
+  int num_matches_used = 0;
   int NumRegistered() const;
   // One line per image: name, success, focal (source), inliers, errors, reason.
   std::string Report() const;
 };
 
 // Poses of all images against `prior`. exif_focal_px[i] > 0 is image i's EXIF focal length in
-// pixels (may be empty). Throws UsageError for bad options and InputError when single_camera is
-// asked for images of different sizes; per-image failures are reported in the summary.
+// pixels (may be empty). `matches` (may be empty; images named as in `observations`) join the
+// joint refinement (PoseEstimationOptions::image_matches). Throws UsageError for bad options and
+// InputError when single_camera is asked for images of different sizes; per-image failures are
+// reported in the summary.
 PoseEstimationSummary EstimatePoses(const std::vector<ImageObservations>& observations,
                                     const FacePriorModel& prior,
                                     const PoseEstimationOptions& options,
-                                    const std::vector<double>& exif_focal_px = {});
+                                    const std::vector<double>& exif_focal_px = {},
+                                    const std::vector<ImageMatches>& matches = {});
 
 }  // namespace dpface

@@ -1,5 +1,7 @@
 #include "face_prior/pose_estimation.h"
 
+#include <glog/logging.h>
+
 #include <cmath>
 #include <random>
 #include <set>
@@ -51,6 +53,9 @@ TEST(PoseEstimationOptions, BadValuesNameTheField) {
   FocalEstimationOptions focal;
   focal.max_focal_factor = 0.1;
   EXPECT_THROW(focal.Check(), UsageError);
+  pose_options = PoseEstimationOptions();
+  pose_options.match_loss_scale_px = 0;
+  EXPECT_THROW(pose_options.Check(), UsageError);
 }
 
 TEST(LandmarkWeights, IndexSetsAreDisjointFaceMeshIndices) {
@@ -205,6 +210,89 @@ TEST(EstimatePoses, JointShapeRefinementKeepsExactPosesExact) {
               0.05);
     EXPECT_NEAR(summary.images[v].focal_length_px, 900.0, 900.0 * 0.005);
   }
+}
+
+// Image matches fix what the landmarks get wrong: the true face is the prior with 15% more depth
+// (the bas-relief mismatch that turns into a yaw error), view 1's landmarks are rotated by 1.5 deg
+// about their centroid (a detector bias that turns into roll) and all carry 1 px noise; the matches
+// are exact projections of points on the true face. The landmarks give a relative rotation off by
+// over a degree, the matches bring it under 0.2 deg.
+TEST(EstimatePoses, ImageMatchesFixTheRelativeRotation) {
+  DPFACE_REQUIRE_MODELS();
+  const FacePriorModel prior = CanonicalOrSkip();
+  const PinholeCamera camera{1000.0, {256.0, 384.0}};
+  RowMatrixX3d face = prior.points;
+  const double mean_z = face.col(2).mean();
+  face.col(2) = (face.col(2).array() - mean_z) * 1.15 + mean_z;
+  const std::vector<Rigid3d> truth = {OrbitCamera(face, -18, 2, 550, 1),
+                                      OrbitCamera(face, 19, -2, 560, -2)};
+  std::mt19937 random(11);
+  std::normal_distribution<double> noise(0, 1.0);
+  std::vector<ImageObservations> views;
+  for (size_t v = 0; v < truth.size(); ++v) {
+    std::vector<Eigen::Vector2d> pixels = ProjectPoints(face, camera, truth[v]);
+    Eigen::Vector2d centroid = Eigen::Vector2d::Zero();
+    for (const Eigen::Vector2d& pixel : pixels) centroid += pixel / pixels.size();
+    const Eigen::Rotation2Dd bias(v == 1 ? 1.5 * kPi / 180 : 0.0);
+    for (Eigen::Vector2d& pixel : pixels) {
+      pixel = centroid + bias * (pixel - centroid) + Eigen::Vector2d(noise(random), noise(random));
+    }
+    views.push_back(MakeImageObservations(StrCat("view", v, ".png"), 512, 768, pixels));
+  }
+  // 300 points on the true face: blends of three nearby landmarks.
+  ImageMatches matches{"view0.png", "view1.png", {}, {}, 0};
+  std::uniform_int_distribution<int> pick(0, 467);
+  std::uniform_real_distribution<double> blend(0, 1);
+  while (matches.points_a_px.size() < 300) {
+    const int i = pick(random), j = pick(random), k = pick(random);
+    if ((face.row(i) - face.row(j)).norm() > 15 || (face.row(i) - face.row(k)).norm() > 15) {
+      continue;
+    }
+    double a = blend(random), b = blend(random);
+    if (a + b > 1) a = 1 - a, b = 1 - b;
+    const Eigen::Vector3d point =
+        ((1 - a - b) * face.row(i) + a * face.row(j) + b * face.row(k)).transpose();
+    matches.points_a_px.push_back(camera.Project(truth[0] * point));
+    matches.points_b_px.push_back(camera.Project(truth[1] * point));
+  }
+  // Relative rotation error as an axis times its angle in degrees, in camera 1 (x: pitch, y: yaw,
+  // z: roll).
+  const auto relative_error = [&](const PoseEstimationSummary& summary) -> Eigen::Vector3d {
+    const Eigen::AngleAxisd error(summary.images[1].cam_from_world.rotation *
+                                  summary.images[0].cam_from_world.rotation.inverse() *
+                                  (truth[1].rotation * truth[0].rotation.inverse()).inverse());
+    return error.axis() * error.angle() * 180 / kPi;
+  };
+
+  PoseEstimationOptions options;
+  options.focal_length_px = 1000.0;
+  options.image_matches = false;
+  const PoseEstimationSummary landmarks_only = EstimatePoses(views, prior, options, {}, {matches});
+  ASSERT_EQ(landmarks_only.NumRegistered(), 2) << landmarks_only.Report();
+  EXPECT_EQ(landmarks_only.num_matches_used, 0);
+  const Eigen::Vector3d before = relative_error(landmarks_only);
+  EXPECT_GT(before.norm(), 3.0);
+  EXPECT_GT(std::abs(before.z()), 1.0);  // the landmark bias shows as roll
+
+  options.image_matches = true;
+  const PoseEstimationSummary with_matches = EstimatePoses(views, prior, options, {}, {matches});
+  ASSERT_EQ(with_matches.NumRegistered(), 2) << with_matches.Report();
+  EXPECT_GT(with_matches.num_matches_used, 290);
+  const Eigen::Vector3d after = relative_error(with_matches);
+  // Roll and pitch (vertical disparity) are fixed; yaw keeps part of the bas-relief error, which
+  // two views only constrain through perspective.
+  EXPECT_LT(std::abs(after.x()), 0.1);
+  EXPECT_LT(std::abs(after.z()), 0.1);
+  EXPECT_LT(after.norm(), 1.0);
+
+  // Also with the prior's shape free in the refinement.
+  options.shape_sigma_mm = 3.0;
+  const Eigen::Vector3d shape_free = relative_error(EstimatePoses(views, prior, options, {},
+                                                                  {matches}));
+  EXPECT_LT(std::abs(shape_free.z()), 0.1);
+  EXPECT_LT(shape_free.norm(), 1.0);
+  LOG(INFO) << "relative rotation error (pitch, yaw, roll) deg: landmarks " << before.transpose()
+            << "; with matches " << after.transpose() << "; shape free " << shape_free.transpose();
 }
 
 TEST(EstimatePoses, UserAndExifFocalsAreUsedAsGiven) {

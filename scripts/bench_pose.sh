@@ -14,6 +14,9 @@
 #   PRIORS="canonical ict"
 #   SOLVERS="epnp upnp sqpnp"
 #   EXTRA=""             extra pose_estimator flags for every run (e.g. weights)
+#   VARIANTS="default="  ';'-separated LABEL=FLAGS variants, each run for every prior, solver and
+#                        focal mode and reported as its own rows (before/after in one run), e.g.
+#                        VARIANTS="landmarks=--PoseEstimation.image_matches 0;matches=--PoseEstimation.image_matches 1"
 #   FIFTY=0              1: also the 50-view case, ours versus colmap feature_extractor +
 #                        exhaustive_matcher + mapper (CPU; minutes)
 # Metrics per two-view case (degrees unless noted): relative rotation error |R2 R1^T (est) vs
@@ -32,6 +35,7 @@ NOISE_PX=${NOISE_PX:-1.5}
 PRIORS=${PRIORS:-"canonical ict"}
 SOLVERS=${SOLVERS:-"epnp upnp sqpnp"}
 EXTRA=${EXTRA:-}
+VARIANTS=${VARIANTS:-"default="}
 FIFTY=${FIFTY:-0}
 PYTHON=${PYTHON:-/usr/bin/python3}  # Debian python3 with python3-numpy
 export GLOG_minloglevel=${GLOG_minloglevel:-1}
@@ -90,21 +94,27 @@ for entry in "${cases[@]}"; do
   landmarks=$(make_landmarks "$data")
   mkdir -p "$data/poses_${LANDMARKS}"
   gt_focal=$("$PYTHON" -c "import json,sys; print(json.load(open(sys.argv[1]))['images'][0]['K'][0][0])" "$data/cameras.json")
-  for prior in $PRIORS; do
-    for solver in $SOLVERS; do
-      for focal in gt estimated; do
-        run="$data/poses_${LANDMARKS}/${prior}_${solver}_${focal}"
-        flags=(--PoseEstimation.solver "$solver" --prior "$prior" --output_type TXT --color_points 0)
-        if [ "$focal" = gt ]; then flags+=(--Camera.focal_length_px "$gt_focal"); fi
-        start=$(date +%s.%N)
-        if "$DPFACE" pose_estimator --image_path "$data/images" --landmarks_path "$landmarks" \
-             --output_path "$run" "${flags[@]}" $EXTRA > "$run.log" 2>&1; then
-          seconds=$("$PYTHON" -c "import sys; print(float(sys.argv[2]) - float(sys.argv[1]))" "$start" "$(date +%s.%N)")
-          echo "$prior|$solver|$focal|$subject$seed|$run|$data/cameras.json|$seconds" >> "$runs"
-        else
-          echo "$prior|$solver|$focal|$subject$seed|FAILED|$data/cameras.json|0" >> "$runs"
-          tail -1 "$run.log" >&2
-        fi
+  IFS=';' read -r -a variants <<< "$VARIANTS"
+  for variant in "${variants[@]}"; do
+    label=${variant%%=*}
+    variant_flags=${variant#*=}
+    for prior in $PRIORS; do
+      for solver in $SOLVERS; do
+        for focal in gt estimated; do
+          run="$data/poses_${LANDMARKS}/${label}_${prior}_${solver}_${focal}"
+          flags=(--PoseEstimation.solver "$solver" --prior "$prior" --output_type TXT --color_points 0)
+          if [ "$focal" = gt ]; then flags+=(--Camera.focal_length_px "$gt_focal"); fi
+          start=$(date +%s.%N)
+          # shellcheck disable=SC2086  # EXTRA and the variant's flags are word lists
+          if "$DPFACE" pose_estimator --image_path "$data/images" --landmarks_path "$landmarks" \
+               --output_path "$run" "${flags[@]}" $EXTRA $variant_flags > "$run.log" 2>&1; then
+            seconds=$("$PYTHON" -c "import sys; print(float(sys.argv[2]) - float(sys.argv[1]))" "$start" "$(date +%s.%N)")
+            echo "$label|$prior|$solver|$focal|$subject$seed|$run|$data/cameras.json|$seconds" >> "$runs"
+          else
+            echo "$label|$prior|$solver|$focal|$subject$seed|FAILED|$data/cameras.json|0" >> "$runs"
+            tail -1 "$run.log" >&2
+          fi
+        done
       done
     done
   done
@@ -146,7 +156,8 @@ def umeyama(source, target):
 
 rows = []
 for line in open(sys.argv[1]):
-    prior, solver, focal, case, run, gt_path, seconds = line.strip().split("|")
+    variant, prior, solver, focal, case, run, gt_path, seconds = line.strip().split("|")
+    prior = variant + " " + prior
     if run == "FAILED":
         rows.append((prior, solver, focal, case, None)); continue
     gt = {i["name"]: i for i in json.load(open(gt_path))["images"]}
@@ -171,19 +182,19 @@ for line in open(sys.argv[1]):
 groups = {}
 for prior, solver, focal, case, metrics in rows:
     groups.setdefault((prior, solver, focal), []).append((case, metrics))
-print("\n%-10s %-6s %-9s %4s | %-13s | %-13s | %-13s | %-13s | %s" % (
-    "prior", "solver", "focal", "n", "rel.rot deg", "baseline deg", "focal err %", "centre mm",
+print("\n%-20s %-6s %-9s %4s | %-13s | %-13s | %-13s | %-13s | %s" % (
+    "variant prior", "solver", "focal", "n", "rel.rot deg", "baseline deg", "focal err %", "centre mm",
     "s/run"))
-print("%-34s | %-13s | %-13s | %-13s | %-13s |" % ("", "median worst", "median worst",
+print("%-44s | %-13s | %-13s | %-13s | %-13s |" % ("", "median worst", "median worst",
       "median worst", "median worst"))
 for key in sorted(groups):
     values = [m for _, m in groups[key] if m is not None]
     failed = sum(1 for _, m in groups[key] if m is None)
     if not values:
-        print("%-10s %-6s %-9s all %d failed" % (*key, failed)); continue
+        print("%-20s %-6s %-9s all %d failed" % (*key, failed)); continue
     v = np.array(values)
     cells = ["%5.2f %6.2f" % (np.median(v[:, k]), v[:, k].max()) for k in range(4)]
-    print("%-10s %-6s %-9s %4d | %s | %s | %s | %s | %.2f%s" % (
+    print("%-20s %-6s %-9s %4d | %s | %s | %s | %s | %.2f%s" % (
         *key, len(v), *cells, np.median(v[:, 4]), "  (%d failed)" % failed if failed else ""))
 print("\nper case (rel.rot deg, first prior/solver epnp):")
 for key in sorted(groups):

@@ -1,0 +1,364 @@
+#include "face_prior/face_matching.h"
+
+#include <glog/logging.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <map>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/features2d.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/video/tracking.hpp>
+
+#include "util/error.h"
+
+namespace dpface {
+namespace {
+
+cv::Mat Grey(const cv::Mat& image) {
+  DPFACE_CHECK(!image.empty());
+  cv::Mat grey;
+  if (image.channels() == 1) {
+    grey = image;
+  } else if (image.channels() == 4) {
+    cv::cvtColor(image, grey, cv::COLOR_BGRA2GRAY);
+  } else {
+    cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY);
+  }
+  if (grey.depth() != CV_8U) {
+    double low = 0, high = 0;
+    cv::minMaxLoc(grey, &low, &high);
+    grey.convertTo(grey, CV_8U, high > low ? 255.0 / (high - low) : 1.0,
+                   high > low ? -low * 255.0 / (high - low) : 0.0);
+  }
+  return grey;
+}
+
+// The landmarks' convex hull shrunk towards their centroid, as a 0/255 mask (OpenCV pixels).
+cv::Mat HullMask(const std::vector<Eigen::Vector2d>& landmarks_px, cv::Size size, double shrink) {
+  Eigen::Vector2d centroid = Eigen::Vector2d::Zero();
+  for (const Eigen::Vector2d& point : landmarks_px) centroid += point;
+  centroid /= static_cast<double>(landmarks_px.size());
+  std::vector<cv::Point2f> points;
+  for (const Eigen::Vector2d& point : landmarks_px) {
+    const Eigen::Vector2d shrunk = centroid + (1.0 - shrink) * (point - centroid);
+    points.emplace_back(static_cast<float>(shrunk.x() - 0.5), static_cast<float>(shrunk.y() - 0.5));
+  }
+  std::vector<cv::Point2f> hull_float;
+  cv::convexHull(points, hull_float);
+  std::vector<cv::Point> hull;
+  for (const cv::Point2f& point : hull_float) hull.emplace_back(cvRound(point.x), cvRound(point.y));
+  cv::Mat mask = cv::Mat::zeros(size, CV_8U);
+  cv::fillConvexPoly(mask, hull, cv::Scalar(255));
+  return mask;
+}
+
+// Where the landmarks put a point of a in b: inverse-distance weighted displacement of the
+// nearest landmarks (SfM pixels in and out).
+class LandmarkPredictor {
+ public:
+  LandmarkPredictor(const std::vector<Eigen::Vector2d>& from,
+                    const std::vector<Eigen::Vector2d>& to)
+      : from_(from), to_(to) {}
+
+  Eigen::Vector2d operator()(const Eigen::Vector2d& point) const {
+    constexpr int kNeighbours = 6;
+    std::vector<std::pair<double, int>> distances(from_.size());
+    for (size_t i = 0; i < from_.size(); ++i) {
+      distances[i] = {(from_[i] - point).squaredNorm(), static_cast<int>(i)};
+    }
+    const int count = std::min<int>(kNeighbours, static_cast<int>(distances.size()));
+    std::partial_sort(distances.begin(), distances.begin() + count, distances.end());
+    Eigen::Vector2d displacement = Eigen::Vector2d::Zero();
+    double total = 0;
+    for (int k = 0; k < count; ++k) {
+      const double weight = 1.0 / (std::sqrt(distances[k].first) + 1.0);
+      const int i = distances[k].second;
+      displacement += weight * (to_[i] - from_[i]);
+      total += weight;
+    }
+    return point + displacement / total;
+  }
+
+ private:
+  const std::vector<Eigen::Vector2d>& from_;
+  const std::vector<Eigen::Vector2d>& to_;
+};
+
+double FaceSize(const std::vector<Eigen::Vector2d>& landmarks_px) {
+  Eigen::Vector2d low = landmarks_px.front(), high = landmarks_px.front();
+  for (const Eigen::Vector2d& point : landmarks_px) {
+    low = low.cwiseMin(point);
+    high = high.cwiseMax(point);
+  }
+  return (high - low).maxCoeff();
+}
+
+bool InMask(const cv::Mat& mask, const Eigen::Vector2d& point_px) {
+  const int col = static_cast<int>(std::floor(point_px.x()));
+  const int row = static_cast<int>(std::floor(point_px.y()));
+  return col >= 0 && row >= 0 && col < mask.cols && row < mask.rows &&
+         mask.at<unsigned char>(row, col) != 0;
+}
+
+// Piecewise-affine map from a's pixels to b's over the Delaunay triangles of a's landmarks, as
+// OpenCV remap tables (CV_32F, OpenCV pixels; -1 outside the triangles).
+void LandmarkWarp(const std::vector<Eigen::Vector2d>& from_px,
+                  const std::vector<Eigen::Vector2d>& to_px, cv::Size size, cv::Mat* map_x,
+                  cv::Mat* map_y) {
+  *map_x = cv::Mat(size, CV_32F, cv::Scalar(-1));
+  *map_y = cv::Mat(size, CV_32F, cv::Scalar(-1));
+  cv::Subdiv2D subdivision(cv::Rect(-size.width, -size.height, 3 * size.width, 3 * size.height));
+  std::vector<int> vertex_of_landmark(from_px.size());
+  for (size_t i = 0; i < from_px.size(); ++i) {
+    vertex_of_landmark[i] = subdivision.insert(
+        cv::Point2f(static_cast<float>(from_px[i].x() - 0.5),
+                    static_cast<float>(from_px[i].y() - 0.5)));
+  }
+  std::map<int, int> landmark_of_vertex;
+  for (size_t i = 0; i < from_px.size(); ++i) {
+    landmark_of_vertex.emplace(vertex_of_landmark[i], static_cast<int>(i));
+  }
+  std::vector<cv::Vec6f> triangles;
+  subdivision.getTriangleList(triangles);
+  for (const cv::Vec6f& triangle : triangles) {
+    std::array<int, 3> corners;
+    bool known = true;
+    for (int k = 0; k < 3; ++k) {
+      int edge = 0, vertex = 0;
+      const int location =
+          subdivision.locate(cv::Point2f(triangle[2 * k], triangle[2 * k + 1]), edge, vertex);
+      const auto found = landmark_of_vertex.find(vertex);
+      if (location != cv::Subdiv2D::PTLOC_VERTEX || found == landmark_of_vertex.end()) {
+        known = false;
+        break;
+      }
+      corners[k] = found->second;
+    }
+    if (!known) continue;
+    cv::Point2f source[3], target[3];
+    std::vector<cv::Point> polygon;
+    for (int k = 0; k < 3; ++k) {
+      source[k] = cv::Point2f(static_cast<float>(from_px[corners[k]].x() - 0.5),
+                              static_cast<float>(from_px[corners[k]].y() - 0.5));
+      target[k] = cv::Point2f(static_cast<float>(to_px[corners[k]].x() - 0.5),
+                              static_cast<float>(to_px[corners[k]].y() - 0.5));
+      polygon.emplace_back(cvRound(source[k].x), cvRound(source[k].y));
+    }
+    const cv::Mat affine = cv::getAffineTransform(source, target);
+    const cv::Rect box = cv::boundingRect(polygon) & cv::Rect(0, 0, size.width, size.height);
+    if (box.empty()) continue;
+    cv::Mat mask = cv::Mat::zeros(box.size(), CV_8U);
+    for (cv::Point& point : polygon) point -= box.tl();
+    cv::fillConvexPoly(mask, polygon, cv::Scalar(255));
+    for (int row = 0; row < box.height; ++row) {
+      for (int col = 0; col < box.width; ++col) {
+        if (!mask.at<unsigned char>(row, col)) continue;
+        const double x = col + box.x, y = row + box.y;
+        map_x->at<float>(row + box.y, col + box.x) = static_cast<float>(
+            affine.at<double>(0, 0) * x + affine.at<double>(0, 1) * y + affine.at<double>(0, 2));
+        map_y->at<float>(row + box.y, col + box.x) = static_cast<float>(
+            affine.at<double>(1, 0) * x + affine.at<double>(1, 1) * y + affine.at<double>(1, 2));
+      }
+    }
+  }
+}
+
+// Bilinear lookup of a remap table at an OpenCV pixel position; false outside it.
+bool SampleMap(const cv::Mat& map_x, const cv::Mat& map_y, const cv::Point2f& point,
+               cv::Point2f* value) {
+  const int col = static_cast<int>(std::floor(point.x)), row = static_cast<int>(std::floor(point.y));
+  if (col < 0 || row < 0 || col + 1 >= map_x.cols || row + 1 >= map_x.rows) return false;
+  const float fx = point.x - col, fy = point.y - row;
+  float x = 0, y = 0;
+  for (int dy = 0; dy < 2; ++dy) {
+    for (int dx = 0; dx < 2; ++dx) {
+      const float weight = (dx ? fx : 1 - fx) * (dy ? fy : 1 - fy);
+      const float mx = map_x.at<float>(row + dy, col + dx), my = map_y.at<float>(row + dy, col + dx);
+      if (mx < 0) return false;
+      x += weight * mx;
+      y += weight * my;
+    }
+  }
+  *value = cv::Point2f(x, y);
+  return true;
+}
+
+// Lucas-Kanade candidates (SfM pixels) between a and b warped onto a by the landmarks' piecewise
+// affine map, which undoes most of the foreshortening between the views so the windows match.
+void TrackCornersWarped(const cv::Mat& grey_a, const cv::Mat& grey_b, const cv::Mat& mask_a,
+                        const std::vector<Eigen::Vector2d>& landmarks_a,
+                        const std::vector<Eigen::Vector2d>& landmarks_b,
+                        const FaceMatchingOptions& options, std::vector<Eigen::Vector2d>* points_a,
+                        std::vector<Eigen::Vector2d>* points_b) {
+  cv::Mat map_x, map_y;
+  LandmarkWarp(landmarks_a, landmarks_b, grey_a.size(), &map_x, &map_y);
+  cv::Mat warped_b;
+  cv::remap(grey_b, warped_b, map_x, map_y, cv::INTER_CUBIC, cv::BORDER_CONSTANT, cv::Scalar(0));
+  std::vector<cv::Point2f> corners;
+  cv::goodFeaturesToTrack(grey_a, corners, options.max_features, options.corner_quality,
+                          options.min_corner_distance_px, mask_a);
+  if (corners.empty()) return;
+  const cv::Size window(options.window_size_px, options.window_size_px);
+  const cv::TermCriteria criteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 50, 1e-3);
+  std::vector<cv::Point2f> tracked = corners, back = corners;
+  std::vector<unsigned char> status, back_status;
+  std::vector<float> error, back_error;
+  cv::calcOpticalFlowPyrLK(grey_a, warped_b, corners, tracked, status, error, window,
+                           options.pyramid_levels, criteria, cv::OPTFLOW_USE_INITIAL_FLOW);
+  cv::calcOpticalFlowPyrLK(warped_b, grey_a, tracked, back, back_status, back_error, window,
+                           options.pyramid_levels, criteria, cv::OPTFLOW_USE_INITIAL_FLOW);
+  for (size_t i = 0; i < corners.size(); ++i) {
+    if (!status[i] || !back_status[i]) continue;
+    const double dx = back[i].x - corners[i].x, dy = back[i].y - corners[i].y;
+    if (std::hypot(dx, dy) > options.max_forward_backward_px) continue;
+    cv::Point2f in_b;
+    if (!SampleMap(map_x, map_y, tracked[i], &in_b)) continue;
+    points_a->emplace_back(corners[i].x + 0.5, corners[i].y + 0.5);
+    points_b->emplace_back(in_b.x + 0.5, in_b.y + 0.5);
+  }
+}
+
+// SIFT candidates (SfM pixels): ratio test and mutual nearest neighbours.
+void MatchSift(const cv::Mat& grey_a, const cv::Mat& grey_b, const cv::Mat& mask_a,
+               const cv::Mat& mask_b, const FaceMatchingOptions& options,
+               std::vector<Eigen::Vector2d>* points_a, std::vector<Eigen::Vector2d>* points_b) {
+  cv::Ptr<cv::SIFT> sift = cv::SIFT::create(options.max_features);
+  std::vector<cv::KeyPoint> keys_a, keys_b;
+  cv::Mat descriptors_a, descriptors_b;
+  sift->detectAndCompute(grey_a, mask_a, keys_a, descriptors_a);
+  sift->detectAndCompute(grey_b, mask_b, keys_b, descriptors_b);
+  if (keys_a.size() < 2 || keys_b.size() < 2) return;
+  cv::BFMatcher matcher(cv::NORM_L2);
+  std::vector<std::vector<cv::DMatch>> forward, backward;
+  matcher.knnMatch(descriptors_a, descriptors_b, forward, 2);
+  matcher.knnMatch(descriptors_b, descriptors_a, backward, 1);
+  for (const std::vector<cv::DMatch>& pair : forward) {
+    if (pair.size() < 2 || pair[0].distance > options.ratio * pair[1].distance) continue;
+    const cv::DMatch& best = pair[0];
+    if (backward[best.trainIdx].empty() || backward[best.trainIdx][0].trainIdx != best.queryIdx) {
+      continue;
+    }
+    const cv::Point2f& a = keys_a[best.queryIdx].pt;
+    const cv::Point2f& b = keys_b[best.trainIdx].pt;
+    points_a->emplace_back(a.x + 0.5, a.y + 0.5);
+    points_b->emplace_back(b.x + 0.5, b.y + 0.5);
+  }
+}
+
+}  // namespace
+
+void FaceMatchingOptions::Check() const {
+  auto fail = [](const std::string& field, double value, const std::string& expected) {
+    throw UsageError(StrCat("FaceMatching.", field, " must be ", expected, " (got ", value, ")"));
+  };
+  if (method != "warped_lk" && method != "sift") {
+    throw UsageError(StrCat("FaceMatching.method must be warped_lk or sift (got '", method, "')"));
+  }
+  if (max_features < 8) fail("max_features", max_features, ">= 8");
+  if (!(corner_quality > 0 && corner_quality < 1)) {
+    fail("corner_quality", corner_quality, "in (0, 1)");
+  }
+  if (!(min_corner_distance_px > 0)) fail("min_corner_distance_px", min_corner_distance_px, "> 0");
+  if (window_size_px < 5 || window_size_px % 2 == 0) {
+    fail("window_size_px", window_size_px, "odd and >= 5");
+  }
+  if (pyramid_levels < 0) fail("pyramid_levels", pyramid_levels, ">= 0");
+  if (!(max_forward_backward_px > 0)) {
+    fail("max_forward_backward_px", max_forward_backward_px, "> 0");
+  }
+  if (!(ratio > 0 && ratio <= 1)) fail("ratio", ratio, "in (0, 1]");
+  if (!(hull_shrink >= 0 && hull_shrink < 0.5)) fail("hull_shrink", hull_shrink, "in [0, 0.5)");
+  if (!(max_prediction_error > 0)) fail("max_prediction_error", max_prediction_error, "> 0");
+  if (!(ransac_max_error_px > 0)) fail("ransac_max_error_px", ransac_max_error_px, "> 0");
+  if (!(ransac_confidence > 0 && ransac_confidence < 1)) {
+    fail("ransac_confidence", ransac_confidence, "in (0, 1)");
+  }
+  if (min_matches < 8) fail("min_matches", min_matches, ">= 8");
+  if (num_neighbours < 1) fail("num_neighbours", num_neighbours, ">= 1");
+}
+
+ImageMatches MatchFaceImages(const cv::Mat& image_a, const cv::Mat& image_b,
+                             const std::vector<Eigen::Vector2d>& landmarks_a_px,
+                             const std::vector<Eigen::Vector2d>& landmarks_b_px,
+                             const FaceMatchingOptions& options) {
+  options.Check();
+  DPFACE_CHECK(landmarks_a_px.size() == landmarks_b_px.size() && !landmarks_a_px.empty());
+  ImageMatches matches;
+  const cv::Mat grey_a = Grey(image_a), grey_b = Grey(image_b);
+  const cv::Mat mask_a = HullMask(landmarks_a_px, grey_a.size(), options.hull_shrink);
+  const cv::Mat mask_b = HullMask(landmarks_b_px, grey_b.size(), options.hull_shrink);
+  const LandmarkPredictor predict(landmarks_a_px, landmarks_b_px);
+
+  std::vector<Eigen::Vector2d> candidates_a, candidates_b;
+  if (options.method == "warped_lk") {
+    TrackCornersWarped(grey_a, grey_b, mask_a, landmarks_a_px, landmarks_b_px, options,
+                       &candidates_a, &candidates_b);
+  } else {
+    MatchSift(grey_a, grey_b, mask_a, mask_b, options, &candidates_a, &candidates_b);
+  }
+  const double max_offset_px = options.max_prediction_error * FaceSize(landmarks_a_px);
+  std::vector<cv::Point2f> kept_a, kept_b;
+  for (size_t i = 0; i < candidates_a.size(); ++i) {
+    if (!InMask(mask_b, candidates_b[i])) continue;
+    if ((predict(candidates_a[i]) - candidates_b[i]).norm() > max_offset_px) continue;
+    kept_a.emplace_back(static_cast<float>(candidates_a[i].x()),
+                        static_cast<float>(candidates_a[i].y()));
+    kept_b.emplace_back(static_cast<float>(candidates_b[i].x()),
+                        static_cast<float>(candidates_b[i].y()));
+  }
+  matches.num_candidates = static_cast<int>(kept_a.size());
+  if (static_cast<int>(kept_a.size()) < options.min_matches) return matches;
+  std::vector<unsigned char> inliers;
+  const cv::Mat fundamental =
+      cv::findFundamentalMat(kept_a, kept_b, cv::FM_RANSAC, options.ransac_max_error_px,
+                             options.ransac_confidence, inliers);
+  if (fundamental.empty()) return matches;
+  const int count = static_cast<int>(std::count(inliers.begin(), inliers.end(), 1));
+  if (count < options.min_matches) return matches;
+  for (size_t i = 0; i < kept_a.size(); ++i) {
+    if (!inliers[i]) continue;
+    matches.points_a_px.emplace_back(kept_a[i].x, kept_a[i].y);
+    matches.points_b_px.emplace_back(kept_b[i].x, kept_b[i].y);
+  }
+  return matches;
+}
+
+std::vector<ImageMatches> MatchFaceViews(const std::vector<ImageObservations>& observations,
+                                         const std::vector<cv::Mat>& images, int face_index,
+                                         const FaceMatchingOptions& options) {
+  options.Check();
+  DPFACE_CHECK(images.size() == observations.size());
+  auto landmarks = [&](size_t i) {
+    std::vector<Eigen::Vector2d> points;
+    if (static_cast<int>(observations[i].faces.size()) <= face_index) return points;
+    for (const Eigen::Vector3d& landmark : observations[i].faces[face_index].landmarks) {
+      points.push_back(landmark.head<2>());
+    }
+    if (points.size() != kNumFaceMeshLandmarks) points.clear();
+    return points;
+  };
+  std::vector<ImageMatches> all;
+  for (size_t a = 0; a < observations.size(); ++a) {
+    const std::vector<Eigen::Vector2d> landmarks_a = landmarks(a);
+    if (landmarks_a.empty() || images[a].empty()) continue;
+    const size_t last = std::min(observations.size(), a + 1 + options.num_neighbours);
+    for (size_t b = a + 1; b < last; ++b) {
+      const std::vector<Eigen::Vector2d> landmarks_b = landmarks(b);
+      if (landmarks_b.empty() || images[b].empty()) continue;
+      ImageMatches matches =
+          MatchFaceImages(images[a], images[b], landmarks_a, landmarks_b, options);
+      matches.image_a = observations[a].image;
+      matches.image_b = observations[b].image;
+      LOG(INFO) << "Face matches " << matches.image_a << " - " << matches.image_b << ": "
+                << matches.points_a_px.size() << " of " << matches.num_candidates
+                << " candidates after the fundamental-matrix RANSAC";
+      all.push_back(std::move(matches));
+    }
+  }
+  return all;
+}
+
+}  // namespace dpface

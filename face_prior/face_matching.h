@@ -1,0 +1,103 @@
+#pragma once
+
+// Point correspondences between two photos of one face, inside the face (issue 5: image evidence
+// for the relative pose that does not depend on the mean-face prior).
+//
+// Pixels use COLMAP's SfM convention (centre of the top-left pixel at (0.5, 0.5)), like the
+// landmarks (face_prior/landmarks.h); OpenCV's coordinates (pixel centres at integers) are shifted
+// by +0.5 on the way out.
+//
+// MatchFaceImages, for images a and b with their 468 landmarks:
+//   1. masks: the convex hull of each view's landmarks, shrunk towards its centroid by
+//      hull_shrink (the jaw line and forehead edge border the background and self-occlude);
+//   2. candidates, by `method`:
+//      warped_lk: b is warped onto a by the piecewise-affine map of the landmarks' Delaunay
+//            triangles (undoing most of the foreshortening between the views); Shi-Tomasi corners
+//            in a's mask (cv::goodFeaturesToTrack) are tracked into the warped b by pyramidal
+//            Lucas-Kanade (Bouguet 2001, cv::calcOpticalFlowPyrLK), kept when tracking back
+//            returns within max_forward_backward_px, and mapped back into b through the warp
+//            (on the benchmark's renders, 341 x 512: 0.25-0.35 px median error against the true
+//            depth, 0.6-1.0 px at the 90th percentile; unwarped Lucas-Kanade with 21 px windows
+//            0.8-1.3 px median, SIFT under 10 candidates);
+//      sift: SIFT (Lowe, IJCV 2004; cv::SIFT) in both masks, nearest neighbours with Lowe's ratio
+//            test and a mutual check;
+//   3. both: a candidate in b farther than max_prediction_error of the face size from the
+//      position the landmarks predict (inverse-distance weighted displacement of the nearest
+//      landmarks) is dropped (a loose guard; the final position is the image's);
+//   4. RANSAC on the fundamental matrix (cv::findFundamentalMat, FM_RANSAC) with
+//      ransac_max_error_px; the inliers are returned.
+// The landmarks only guide the search: the correspondences' positions come from the images, so
+// they constrain the epipolar geometry (relative rotation, vertical disparity) independently of
+// the prior's shape.
+
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include "face_prior/landmarks.h"
+
+namespace dpface {
+
+struct FaceMatchingOptions {
+  // Candidate generator: "warped_lk" (corners tracked by Lucas-Kanade into b warped onto a by the
+  // landmarks) or "sift".
+  std::string method = "warped_lk";
+  // Cap on corners (warped_lk) or SIFT features per image, >= 8.
+  int max_features = 3000;
+  // Shi-Tomasi quality level relative to the strongest corner, in (0, 1) (warped_lk).
+  double corner_quality = 0.001;
+  // Minimum distance between corners, pixels, > 0 (warped_lk).
+  double min_corner_distance_px = 2.0;
+  // Lucas-Kanade window side, pixels, odd >= 5 (warped_lk).
+  int window_size_px = 7;
+  // Lucas-Kanade pyramid levels above the image, >= 0 (warped_lk).
+  int pyramid_levels = 2;
+  // Forward-backward consistency: a track must come back within this, pixels, > 0 (warped_lk).
+  double max_forward_backward_px = 0.5;
+  // Lowe's ratio test threshold, in (0, 1] (sift).
+  double ratio = 0.8;
+  // The masks: the landmark hull shrunk towards its centroid by this fraction, in [0, 0.5).
+  double hull_shrink = 0.05;
+  // Guard: a match in b must lie within this fraction of the face size (larger side of a's
+  // landmark box) of the landmark-predicted position, > 0.
+  double max_prediction_error = 0.1;
+  // Fundamental-matrix RANSAC threshold (point-to-epipolar-line distance), pixels, > 0.
+  double ransac_max_error_px = 1.0;
+  // RANSAC confidence, in (0, 1).
+  double ransac_confidence = 0.999;
+  // Fewer inliers than this: no matches for the pair (the geometry is not trusted), >= 8.
+  int min_matches = 30;
+  // MatchFaceViews pairs each view with the next this many views in input order (all pairs for up
+  // to this + 1 views), >= 1.
+  int num_neighbours = 4;
+
+  // Throws UsageError naming the field and value when an option is out of range.
+  void Check() const;
+};
+
+// Correspondences between two images, named by file name, pixels (SfM convention).
+struct ImageMatches {
+  std::string image_a;
+  std::string image_b;
+  std::vector<Eigen::Vector2d> points_a_px;
+  std::vector<Eigen::Vector2d> points_b_px;  // same order
+  int num_candidates = 0;  // before the fundamental-matrix RANSAC
+};
+
+// Matches of one face between two images (8-bit grey or BGR) given each view's 468 landmarks
+// (pixels). Too few matches give empty point lists (not an error).
+ImageMatches MatchFaceImages(const cv::Mat& image_a, const cv::Mat& image_b,
+                             const std::vector<Eigen::Vector2d>& landmarks_a_px,
+                             const std::vector<Eigen::Vector2d>& landmarks_b_px,
+                             const FaceMatchingOptions& options);
+
+// Matches between each view of `observations` and its next options.num_neighbours views (face
+// `face_index` of each; images[i] is observations[i]'s picture); pairs without usable landmarks
+// or images are skipped.
+std::vector<ImageMatches> MatchFaceViews(const std::vector<ImageObservations>& observations,
+                                         const std::vector<cv::Mat>& images, int face_index,
+                                         const FaceMatchingOptions& options);
+
+}  // namespace dpface

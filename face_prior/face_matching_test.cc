@@ -1,0 +1,105 @@
+#include "face_prior/face_matching.h"
+
+#include <random>
+
+#include <Eigen/Geometry>
+#include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
+
+#include "util/error.h"
+
+namespace dpface {
+namespace {
+
+// A textured image and the same scene shifted by (7.25, -3.5) px and scaled by 1.03 about the
+// centre, with 468 "landmarks" on a grid mapped the same way.
+struct WarpedPair {
+  cv::Mat a, b;
+  std::vector<Eigen::Vector2d> landmarks_a, landmarks_b;
+  Eigen::Matrix<double, 2, 3> b_from_a;  // SfM pixels
+};
+
+WarpedPair MakeWarpedPair() {
+  WarpedPair pair;
+  cv::Mat noise(300, 300, CV_32F);
+  cv::RNG rng(5);
+  rng.fill(noise, cv::RNG::UNIFORM, 0, 255);
+  cv::GaussianBlur(noise, noise, cv::Size(0, 0), 1.5);
+  cv::normalize(noise, noise, 0, 255, cv::NORM_MINMAX);
+  noise.convertTo(pair.a, CV_8U);
+  const double scale = 1.03;
+  const Eigen::Vector2d centre(150, 150), shift(7.25, -3.5);
+  pair.b_from_a << scale, 0, (1 - scale) * centre.x() + shift.x(), 0, scale,
+      (1 - scale) * centre.y() + shift.y();
+  // OpenCV's pixel centres are at integers: the same map in those coordinates.
+  cv::Mat map = (cv::Mat_<double>(2, 3) << scale, 0, pair.b_from_a(0, 2) + 0.5 * (scale - 1),
+                 0, scale, pair.b_from_a(1, 2) + 0.5 * (scale - 1));
+  cv::warpAffine(pair.a, pair.b, map, pair.a.size(), cv::INTER_CUBIC, cv::BORDER_REFLECT);
+  for (int i = 0; i < 468; ++i) {
+    const Eigen::Vector2d point(60 + 180.0 * (i % 26) / 25, 60 + 180.0 * (i / 26) / 17);
+    pair.landmarks_a.push_back(point);
+    pair.landmarks_b.push_back(pair.b_from_a * point.homogeneous());
+  }
+  return pair;
+}
+
+TEST(FaceMatchingOptions, DefaultsAreValidAndBadValuesNameTheField) {
+  EXPECT_NO_THROW(FaceMatchingOptions().Check());
+  FaceMatchingOptions options;
+  options.method = "orb";
+  EXPECT_THROW(options.Check(), UsageError);
+  options = FaceMatchingOptions();
+  options.window_size_px = 20;
+  try {
+    options.Check();
+    FAIL() << "no throw";
+  } catch (const UsageError& error) {
+    EXPECT_NE(std::string(error.what()).find("FaceMatching.window_size_px"), std::string::npos);
+  }
+}
+
+class FaceMatchingTest : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(FaceMatchingTest, MatchesFollowTheKnownWarp) {
+  const WarpedPair pair = MakeWarpedPair();
+  FaceMatchingOptions options;
+  options.method = GetParam();
+  const ImageMatches matches =
+      MatchFaceImages(pair.a, pair.b, pair.landmarks_a, pair.landmarks_b, options);
+  ASSERT_GT(matches.points_a_px.size(), 100u) << matches.num_candidates << " candidates";
+  std::vector<double> errors;
+  for (size_t k = 0; k < matches.points_a_px.size(); ++k) {
+    errors.push_back(
+        (pair.b_from_a * matches.points_a_px[k].homogeneous() - matches.points_b_px[k]).norm());
+  }
+  std::sort(errors.begin(), errors.end());
+  EXPECT_LT(errors[errors.size() / 2], 0.1);
+  EXPECT_LT(errors[errors.size() * 9 / 10], 0.5);
+}
+
+INSTANTIATE_TEST_SUITE_P(Methods, FaceMatchingTest, ::testing::Values("warped_lk", "sift"));
+
+TEST(MatchFaceViews, NamesTheImagesOfEachPair) {
+  const WarpedPair pair = MakeWarpedPair();
+  std::vector<ImageObservations> observations(3);
+  const std::vector<const std::vector<Eigen::Vector2d>*> landmarks = {
+      &pair.landmarks_a, &pair.landmarks_b, &pair.landmarks_b};
+  for (int i = 0; i < 3; ++i) {
+    observations[i].image = StrCat("view", i, ".png");
+    observations[i].width = observations[i].height = 300;
+    observations[i].faces.resize(1);
+    for (const Eigen::Vector2d& point : *landmarks[i]) {
+      observations[i].faces[0].landmarks.emplace_back(point.x(), point.y(), 0.0);
+    }
+  }
+  observations[2].faces.clear();  // no face: no pairs with view 2
+  const std::vector<ImageMatches> all =
+      MatchFaceViews(observations, {pair.a, pair.b, pair.b}, 0, FaceMatchingOptions());
+  ASSERT_EQ(all.size(), 1u);
+  EXPECT_EQ(all[0].image_a, "view0.png");
+  EXPECT_EQ(all[0].image_b, "view1.png");
+  EXPECT_GT(all[0].points_a_px.size(), 100u);
+}
+
+}  // namespace
+}  // namespace dpface
