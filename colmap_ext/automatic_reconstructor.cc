@@ -173,7 +173,16 @@ std::vector<ImagePose> EstimateViewPoses(const std::vector<ImageObservations>& o
       focal_px.push_back(exif.found ? exif.focal_length_px : 0.0);
     }
   }
-  *poses_out = EstimatePoses(observations, prior, pose_options, focal_px);
+  std::vector<ImageMatches> matches;
+  if (pose_options.image_matches) {
+    std::vector<cv::Mat> images;
+    for (const ImageObservations& observation : observations) {
+      images.push_back(cv::imread((fs::path(options.image_path) / observation.image).string(),
+                                  cv::IMREAD_COLOR));
+    }
+    matches = MatchFaceViews(observations, images, pose_options.face_index, pose_options.matching);
+  }
+  *poses_out = EstimatePoses(observations, prior, pose_options, focal_px, matches);
   LOG(INFO) << poses_out->Report();
   std::vector<ImagePose> views;
   for (const ImagePose& pose : poses_out->images) {
@@ -269,7 +278,11 @@ nlohmann::json AutomaticReconstructorOptions::ToJson() const {
                   {"focal_length_px", pose.focal_length_px},
                   {"single_camera", pose.single_camera},
                   {"use_exif", pose.use_exif},
-                  {"shape_sigma_mm", pose.shape_sigma_mm}};
+                  {"shape_sigma_mm", pose.shape_sigma_mm},
+                  {"image_matches", pose.image_matches},
+                  {"match_weight", pose.match_weight},
+                  {"match_loss_scale_px", pose.match_loss_scale_px},
+                  {"matching_method", pose.matching.method}};
   json["dense"] = {{"max_image_size", dense.max_image_size},
                    {"mask_margin_px", dense.mask_margin_px},
                    {"mask_scale", dense.mask_scale}};
