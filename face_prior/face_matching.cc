@@ -110,7 +110,16 @@ void LandmarkWarp(const std::vector<Eigen::Vector2d>& from_px,
                   cv::Mat* map_y) {
   *map_x = cv::Mat(size, CV_32F, cv::Scalar(-1));
   *map_y = cv::Mat(size, CV_32F, cv::Scalar(-1));
-  cv::Subdiv2D subdivision(cv::Rect(-size.width, -size.height, 3 * size.width, 3 * size.height));
+  // The subdivision's rectangle must hold every landmark, also those outside the image.
+  Eigen::Vector2d low = from_px.front(), high = from_px.front();
+  for (const Eigen::Vector2d& point : from_px) {
+    low = low.cwiseMin(point);
+    high = high.cwiseMax(point);
+  }
+  const cv::Point corner(static_cast<int>(std::floor(low.x())) - 2,
+                         static_cast<int>(std::floor(low.y())) - 2);
+  cv::Subdiv2D subdivision(cv::Rect(corner, cv::Point(static_cast<int>(std::ceil(high.x())) + 2,
+                                                      static_cast<int>(std::ceil(high.y())) + 2)));
   std::vector<int> vertex_of_landmark(from_px.size());
   for (size_t i = 0; i < from_px.size(); ++i) {
     vertex_of_landmark[i] = subdivision.insert(

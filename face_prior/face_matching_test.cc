@@ -79,6 +79,16 @@ TEST_P(FaceMatchingTest, MatchesFollowTheKnownWarp) {
 
 INSTANTIATE_TEST_SUITE_P(Methods, FaceMatchingTest, ::testing::Values("warped_lk", "sift"));
 
+TEST(MatchFaceImages, LandmarksOutsideTheImagesGiveNoMatchesAndNoThrow) {
+  WarpedPair pair = MakeWarpedPair();
+  for (Eigen::Vector2d& point : pair.landmarks_a) point += Eigen::Vector2d(-2000, 900);
+  for (Eigen::Vector2d& point : pair.landmarks_b) point += Eigen::Vector2d(1500, -700);
+  ImageMatches matches;
+  EXPECT_NO_THROW(matches = MatchFaceImages(pair.a, pair.b, pair.landmarks_a, pair.landmarks_b,
+                                            FaceMatchingOptions()));
+  EXPECT_TRUE(matches.points_a_px.empty());
+}
+
 TEST(MatchFaceViews, NamesTheImagesOfEachPair) {
   const WarpedPair pair = MakeWarpedPair();
   std::vector<ImageObservations> observations(3);
