@@ -65,6 +65,14 @@ int RunAutomaticReconstructor(int argc, char** argv) {
   manager.Add("ModelFit.estimate_scale", &options.fit.estimate_scale,
               "Fit a similarity (1) or a rigid transform (0) with the shape");
   manager.Add("ModelFit.max_points", &options.fit.max_points, "Fused points used by the fit");
+  manager.Add("ModelFit.identity_prior", &options.fit.identity_prior,
+              "Weight of the Gaussian prior on the identity coefficients (mm^2 per unit)");
+  manager.Add("ModelFit.landmark_2d_weight", &options.fit.landmark_2d_weight,
+              "Weight of the 2-D landmark term (with fit_landmarks)");
+  manager.Add("ModelFit.landmark_sigma_px", &options.fit.landmark_sigma_px,
+              "Expected landmark error in px (the 2-D term's sigma)");
+  manager.Add("ModelFit.huber_mm", &options.fit.huber_mm,
+              "Huber scale of the point-to-plane residuals, mm");
   manager.Add("fit_landmarks", &options.fit_landmarks,
               "Tie the fit to the detected landmarks (2-D reprojection) too");
   manager.Add("refine", &options.refine,

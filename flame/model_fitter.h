@@ -127,7 +127,7 @@ struct FitOptions {
   double landmark_weight = 1.0;
   double landmark_sigma_mm = 3.0;
   // w_l2 and sigma_l2 (px): 2D landmark term.
-  double landmark_2d_weight = 1.0;
+  double landmark_2d_weight = 0.3;
   double landmark_sigma_px = 3.0;
   // Failure checks (see the header comment).
   int min_correspondences = 200;
