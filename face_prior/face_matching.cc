@@ -122,9 +122,8 @@ void LandmarkWarp(const std::vector<Eigen::Vector2d>& from_px,
                                                       static_cast<int>(std::ceil(high.y())) + 2)));
   std::vector<int> vertex_of_landmark(from_px.size());
   for (size_t i = 0; i < from_px.size(); ++i) {
-    vertex_of_landmark[i] = subdivision.insert(
-        cv::Point2f(static_cast<float>(from_px[i].x() - 0.5),
-                    static_cast<float>(from_px[i].y() - 0.5)));
+    vertex_of_landmark[i] = subdivision.insert(cv::Point2f(
+        static_cast<float>(from_px[i].x() - 0.5), static_cast<float>(from_px[i].y() - 0.5)));
   }
   std::map<int, int> landmark_of_vertex;
   for (size_t i = 0; i < from_px.size(); ++i) {
@@ -178,14 +177,16 @@ void LandmarkWarp(const std::vector<Eigen::Vector2d>& from_px,
 // Bilinear lookup of a remap table at an OpenCV pixel position; false outside it.
 bool SampleMap(const cv::Mat& map_x, const cv::Mat& map_y, const cv::Point2f& point,
                cv::Point2f* value) {
-  const int col = static_cast<int>(std::floor(point.x)), row = static_cast<int>(std::floor(point.y));
+  const int col = static_cast<int>(std::floor(point.x)),
+            row = static_cast<int>(std::floor(point.y));
   if (col < 0 || row < 0 || col + 1 >= map_x.cols || row + 1 >= map_x.rows) return false;
   const float fx = point.x - col, fy = point.y - row;
   float x = 0, y = 0;
   for (int dy = 0; dy < 2; ++dy) {
     for (int dx = 0; dx < 2; ++dx) {
       const float weight = (dx ? fx : 1 - fx) * (dy ? fy : 1 - fy);
-      const float mx = map_x.at<float>(row + dy, col + dx), my = map_y.at<float>(row + dy, col + dx);
+      const float mx = map_x.at<float>(row + dy, col + dx),
+                  my = map_y.at<float>(row + dy, col + dx);
       if (mx < 0) return false;
       x += weight * mx;
       y += weight * my;

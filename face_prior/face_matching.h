@@ -83,7 +83,7 @@ struct ImageMatches {
   std::string image_b;
   std::vector<Eigen::Vector2d> points_a_px;
   std::vector<Eigen::Vector2d> points_b_px;  // same order
-  int num_candidates = 0;  // before the fundamental-matrix RANSAC
+  int num_candidates = 0;                    // before the fundamental-matrix RANSAC
 };
 
 // Matches of one face between two images (8-bit grey or BGR) given each view's 468 landmarks

@@ -2,8 +2,8 @@
 
 #include <random>
 
-#include <Eigen/Geometry>
 #include <gtest/gtest.h>
+#include <Eigen/Geometry>
 #include <opencv2/imgproc.hpp>
 
 #include "util/error.h"
@@ -32,8 +32,8 @@ WarpedPair MakeWarpedPair() {
   pair.b_from_a << scale, 0, (1 - scale) * centre.x() + shift.x(), 0, scale,
       (1 - scale) * centre.y() + shift.y();
   // OpenCV's pixel centres are at integers: the same map in those coordinates.
-  cv::Mat map = (cv::Mat_<double>(2, 3) << scale, 0, pair.b_from_a(0, 2) + 0.5 * (scale - 1),
-                 0, scale, pair.b_from_a(1, 2) + 0.5 * (scale - 1));
+  cv::Mat map = (cv::Mat_<double>(2, 3) << scale, 0, pair.b_from_a(0, 2) + 0.5 * (scale - 1), 0,
+                 scale, pair.b_from_a(1, 2) + 0.5 * (scale - 1));
   cv::warpAffine(pair.a, pair.b, map, pair.a.size(), cv::INTER_CUBIC, cv::BORDER_REFLECT);
   for (int i = 0; i < 468; ++i) {
     const Eigen::Vector2d point(60 + 180.0 * (i % 26) / 25, 60 + 180.0 * (i / 26) / 17);

@@ -7,6 +7,7 @@
 #include <limits>
 #include <map>
 #include <memory>
+#include <mutex>
 #include <numeric>
 #include <sstream>
 #include <tuple>
@@ -28,6 +29,15 @@ namespace dpface {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
+
+// OpenGV 1.0's EPnP (modules::Epnp::qr_solve) keeps its work rows in function-static buffers,
+// allocated on first use: concurrent calls race on them (a segmentation fault in
+// EstimateSharedFocal's view threads, ~1 run in 50 under load, seen in a core dump). Every EPnP
+// call, RANSAC's minimal model included, holds this lock.
+std::mutex& OpenGvEpnpMutex() {
+  static std::mutex mutex;
+  return mutex;
+}
 
 // Pinhole reprojection residual in pixels; rotation as angle-axis (Ceres' convention).
 struct ReprojectionCost {
@@ -435,7 +445,13 @@ AbsolutePose EstimateAbsolutePose(const std::vector<Eigen::Vector2d>& points2D_p
       1.0 - std::cos(std::atan(options.ransac_max_error_px / camera.focal_length_px));
   ransac.max_iterations_ = options.ransac_max_iterations;
   ransac.probability_ = options.ransac_confidence;
-  if (!ransac.computeModel(0) || ransac.inliers_.size() < 6) {
+  bool found = false;
+  {
+    std::unique_lock<std::mutex> lock(OpenGvEpnpMutex(), std::defer_lock);
+    if (solver == PnpSolver::kEpnp) lock.lock();
+    found = ransac.computeModel(0);
+  }
+  if (!found || ransac.inliers_.size() < 6) {
     result.message = StrCat("RANSAC found no pose with 6 or more inliers within ",
                             options.ransac_max_error_px, " px");
     return result;
@@ -444,9 +460,11 @@ AbsolutePose EstimateAbsolutePose(const std::vector<Eigen::Vector2d>& points2D_p
 
   std::vector<Rigid3d> candidates = {FromOpenGv(ransac.model_coefficients_)};
   switch (solver) {
-    case PnpSolver::kEpnp:
+    case PnpSolver::kEpnp: {
+      const std::lock_guard<std::mutex> lock(OpenGvEpnpMutex());
       candidates.push_back(FromOpenGv(opengv::absolute_pose::epnp(adapter, inliers)));
       break;
+    }
     case PnpSolver::kUpnp:
       for (const opengv::transformation_t& solution :
            opengv::absolute_pose::upnp(adapter, inliers)) {
