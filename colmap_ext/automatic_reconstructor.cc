@@ -158,9 +158,7 @@ std::vector<ImagePose> EstimateViewPoses(const std::vector<ImageObservations>& o
                                          PoseEstimationSummary* poses_out,
                                          AutomaticReconstructorSummary* summary) {
   PoseEstimationOptions pose_options = options.pose;
-  // One thread: a segmentation fault was seen once (1 of ~60 runs) in the per-view threads of
-  // EstimatePoses with a user focal length; not reproduced since. Pose takes ~0.2 s anyway.
-  pose_options.num_threads = 1;
+  pose_options.num_threads = options.num_threads;
   std::vector<double> focal_px = known_focal_px;
   if (!known_focal_px.empty()) {
     pose_options.use_exif = true;  // the channel for per-image known focal lengths
@@ -576,6 +574,11 @@ AutomaticReconstructorSummary RunAutomaticReconstruction(
     CreateDirectories(iteration_dir);
     colmap::WriteSparseModel(reconstruction, iteration_dir / "sparse");
     WritePly(iteration_dir / "face.ply", face);
+    // This iteration's points (WS/dense/fused.ply is the last iteration's): the refinement of the
+    // result iteration's face must use the stereo of its own poses.
+    AtomicWriteWith(iteration_dir / "fused.ply", [&](const fs::path& temporary) {
+      fs::copy_file(fused.ply_path, temporary, fs::copy_options::overwrite_existing);
+    });
     WriteLandmarks3d(iteration_dir / "landmarks3d.json", fitted_landmarks);
     WriteJson(iteration_dir / "fit.json", fit.ToJson());
     WriteJson(iteration_dir / "coefficients.json", fit.CoefficientsJson());
@@ -624,7 +627,9 @@ AutomaticReconstructorSummary RunAutomaticReconstruction(
   if (options.refine) {
     Timer stage;
     LogHeading("Mesh refinement (non-rigid deformation towards the fused points)");
-    const FusedPoints points = ReadFusedPoints(ws.Dense() / "fused.ply");
+    const fs::path result_points = ws.Iteration(best_iteration) / "fused.ply";
+    const FusedPoints points =
+        ReadFusedPoints(fs::exists(result_points) ? result_points : ws.Dense() / "fused.ply");
     MeshRefinerOptions refiner = options.refiner;
     refiner.num_threads = options.num_threads;
     TriangleMesh deformed;

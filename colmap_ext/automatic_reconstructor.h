@@ -21,7 +21,8 @@
 // The result (WS/face) is the iteration whose stereo is most self-consistent: the most fused
 // points (measured: FPR iterations that move the poses the wrong way lose fused points).
 // Every iteration k (0 = before any refinement) is kept in WS/iterations/<k>/ (sparse model,
-// landmarks used, fitted face, fit report); WS/sparse/0, WS/dense and WS/face hold the last one.
+// landmarks used, fused points, fitted face, fit report); WS/sparse/0 and WS/dense hold the last
+// iteration's, WS/face the result's (its deformed face from the result iteration's fused points).
 // WS/report.json has per-stage times and counts, per-iteration landmark shift (px), pose change
 // (deg, mm) and fit residual (mm), and the resolved options.
 //
@@ -70,17 +71,20 @@ struct AutomaticReconstructorOptions {
   std::string ict_path;
   // Dense stereo backend: cpu (ours), sgbm (two-view fast path), colmap (needs CUDA colmap).
   std::string stereo_backend = "cpu";
-  // Warm-start each FPR iteration's stereo from the previous iteration's maps (faster; off:
-  // every iteration's stereo starts afresh).
-  bool fpr_warm_start = false;
+  // Warm-start each FPR iteration's stereo from the previous iteration's maps (2 PatchMatch
+  // iterations instead of 5; measured on 5 two-view cases: the same error within 0.01 mm, stereo
+  // 1.0 s instead of 1.8 s per FPR iteration). Off: every iteration's stereo starts afresh.
+  bool fpr_warm_start = true;
   // Most views that get depth maps (stereo references; all views stay sources), spread over the
   // viewing directions (colmap::LimitStereoReferences); <= 0: every view. With 50 views, 12
   // references keep stereo near 2 min on 2 cores while the face stays covered.
   int max_stereo_references = 12;
   // Tie the fit to the landmarks too (2-D reprojection into every registered view).
   bool fit_landmarks = true;
-  // Also deform the fitted face towards the fused points (WS/face/face_deformed.ply).
-  bool refine = false;
+  // Also deform the fitted face towards the result iteration's fused points
+  // (WS/face/face_deformed.ply; WS/face/face.ply stays the fitted model). Measured on 5 two-view
+  // cases: 0.06-0.16 mm lower mean error than the fitted face on every case, ~0.3 s.
+  bool refine = true;
   // Redo every stage even when its outputs exist.
   bool overwrite = false;
   // Threads (<= 0: all).
