@@ -608,6 +608,8 @@ AutomaticReconstructorSummary RunAutomaticReconstruction(
   TriangleMesh face;
   face.vertices = best_vertices;
   face.faces = model.faces;
+  WritePly(ws.Face() / "face_fitted.ply", face);
+  WriteObj(ws.Face() / "face_fitted.obj", face);
   WritePly(ws.Face() / "face.ply", face);
   WriteObj(ws.Face() / "face.obj", face);
   WriteLandmarks3d(ws.Face() / "landmarks3d.json", best_landmarks);
@@ -624,7 +626,10 @@ AutomaticReconstructorSummary RunAutomaticReconstruction(
   }
   summary.result_iteration = best_iteration;
   summary.face_path = ws.Face() / "face.ply";
-  if (options.refine) {
+  if (!options.refine) {
+    std::error_code error;
+    fs::remove(ws.Face() / "face_deformed.ply", error);  // of an earlier run with refine
+  } else {
     Timer stage;
     LogHeading("Mesh refinement (non-rigid deformation towards the fused points)");
     const fs::path result_points = ws.Iteration(best_iteration) / "fused.ply";
@@ -635,12 +640,18 @@ AutomaticReconstructorSummary RunAutomaticReconstruction(
     TriangleMesh deformed;
     const RefineSummary refined = RefineMesh(face, points.points, points.normals, refiner, &deformed);
     LOG(INFO) << refined.BriefReport();
+    std::error_code error;
     if (refined.success) {
+      // The deformed face is the result (measured better than the fitted one on every benchmark
+      // case); face_fitted.ply keeps the model fit.
       WritePly(ws.Face() / "face_deformed.ply", deformed);
+      WritePly(ws.Face() / "face.ply", deformed);
+      WriteObj(ws.Face() / "face.obj", deformed);
       summary.deformed_face_path = ws.Face() / "face_deformed.ply";
     } else {
+      fs::remove(ws.Face() / "face_deformed.ply", error);
       LOG(WARNING) << "mesh refinement failed (" << refined.message
-                   << "); face.ply is the result";
+                   << "); face.ply is the fitted face";
     }
     LogElapsed(stage, "Mesh refinement");
   }

@@ -16,7 +16,8 @@
 //                  landmarks are solved against the fitted face's 468 points (fpr_prior =
 //                  "fitted"). Stages 2-6 then repeat, num_fpr_iterations times or until the mean
 //                  landmark shift falls below fpr_min_landmark_shift_px.
-//   (8. refine     optional non-rigid deformation towards the fused points -> face_deformed.ply)
+//   8. refine      non-rigid deformation towards the fused points -> face_deformed.ply = face.ply
+//                  (--refine 0: face.ply is the fitted face, face_fitted.ply)
 //
 // The result (WS/face) is the iteration whose stereo is most self-consistent: the most fused
 // points (measured: FPR iterations that move the poses the wrong way lose fused points).
@@ -82,8 +83,9 @@ struct AutomaticReconstructorOptions {
   // Tie the fit to the landmarks too (2-D reprojection into every registered view).
   bool fit_landmarks = true;
   // Also deform the fitted face towards the result iteration's fused points
-  // (WS/face/face_deformed.ply; WS/face/face.ply stays the fitted model). Measured on 5 two-view
-  // cases: 0.06-0.16 mm lower mean error than the fitted face on every case, ~0.3 s.
+  // (WS/face/face_deformed.ply, which then is also WS/face/face.ply; WS/face/face_fitted.ply is
+  // the model fit either way). Measured on 5 two-view cases: 0.06-0.16 mm lower mean error than
+  // the fitted face on every case, ~0.3 s.
   bool refine = true;
   // Redo every stage even when its outputs exist.
   bool overwrite = false;

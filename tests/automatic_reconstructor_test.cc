@@ -10,6 +10,7 @@
 
 #include "tests/testing.h"
 #include "util/file.h"
+#include "util/mesh.h"
 
 namespace dpface {
 namespace {
@@ -97,7 +98,9 @@ TEST(AutomaticReconstructor, CanonicalFaceEndToEndAndResume) {
   EXPECT_NE(run.output.find("Face: "), std::string::npos);
   for (const char* file : {"face/face.ply", "face/face.obj", "sparse/0/cameras.bin",
                            "sparse/0/images.bin", "sparse/0/points3D.bin", "dense/fused.ply",
-                           "iterations/0/face.ply", "iterations/1/face.ply", "report.json"}) {
+                           "iterations/0/face.ply", "iterations/1/face.ply",
+                           "iterations/0/fused.ply", "face/face_fitted.ply",
+                           "face/face_deformed.ply", "report.json"}) {
     EXPECT_TRUE(fs::exists(dir / "ws" / file)) << file;
   }
   const nlohmann::json report = ReadJson(dir / "ws" / "report.json");
@@ -114,7 +117,10 @@ TEST(AutomaticReconstructor, CanonicalFaceEndToEndAndResume) {
   ASSERT_TRUE(std::regex_search(evaluation.output, match,
                                 std::regex("similarity mean ([0-9.]+)")))
       << evaluation.output;
-  EXPECT_LT(std::stod(match[1]), 2.0) << evaluation.output;
+  EXPECT_LT(std::stod(match[1]), 1.0) << evaluation.output;  // measured 0.44 mm
+  // face.ply is the deformed face (subdivided: more vertices than the model fit).
+  EXPECT_GT(ReadMesh(dir / "ws/face/face.ply").NumVertices(),
+            ReadMesh(dir / "ws/face/face_fitted.ply").NumVertices());
 
   // A second run reuses every finished iteration.
   const auto again = RunDpface(command);
