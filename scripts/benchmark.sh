@@ -73,7 +73,11 @@ ours() {  # case variant [extra flags...]
   if "$BIN" automatic_reconstructor --image_path "$OUT/data/$case/images" --workspace_path "$ws" \
       "$@" >"$OUT/logs/${case}_$variant.log" 2>&1; then
     echo "$(( ($(date +%s%N) - start) / 1000000 ))" >"$ws/wall_ms.txt"
-    evaluate "$case" "$variant" "$ws/face/face.ply" "$ws/face/landmarks3d.json"
+    # "Ours" is the model fit (face_fitted.ply; face.ply before it existed); the deformed face,
+    # which the pipeline also writes as face.ply, is Table 4's second row.
+    local fitted="$ws/face/face_fitted.ply"
+    [[ -f "$fitted" ]] || fitted="$ws/face/face.ply"
+    evaluate "$case" "$variant" "$fitted" "$ws/face/landmarks3d.json"
     for it in "$ws"/iterations/*/; do
       local k=$(basename "$it")
       evaluate "$case" "$variant.iter$k" "$it/face.ply" "$it/landmarks3d.json"
