@@ -524,10 +524,21 @@ AutomaticReconstructorSummary RunAutomaticReconstruction(
     const colmap::StereoFusionSummary fused = colmap::RunStereoFusion(ws.Dense(), fusion_options);
     record.num_fused_points = static_cast<int>(fused.num_points);
     record.stage_seconds["fusion"] = stage.ElapsedSeconds();
+    // A failed FPR iteration ends the refinement and keeps the best finished one; a failed
+    // initial reconstruction is an error.
+    const auto give_up = [&](const std::string& reason) {
+      if (best_iteration < 0) throw InputError(reason);
+      LOG(WARNING) << "Face Pose Refinement iteration " << k << " failed (" << reason
+                   << "): the refinement stops, iteration " << best_iteration << " is kept";
+      record.fit_success = false;
+      record.fit_message = reason;
+      summary.iterations.push_back(record);
+    };
     if (fused.num_points < 100) {
-      throw InputError(StrCat("stereo fusion gave ", fused.num_points,
-                              " points (expected thousands): the views do not overlap enough or "
-                              "their poses disagree"));
+      give_up(StrCat("stereo fusion gave ", fused.num_points,
+                     " points (expected thousands): the views do not overlap enough or their "
+                     "poses disagree"));
+      break;
     }
 
     // Stage 6: model fit.
@@ -564,7 +575,8 @@ AutomaticReconstructorSummary RunAutomaticReconstruction(
       record.fit_median_residual_mm = fit.iterations.back().median_abs_residual_mm;
     }
     if (!fit.success) {
-      throw InputError(StrCat("the model fit failed: ", fit.message));
+      give_up(StrCat("the model fit failed: ", fit.message));
+      break;
     }
     fitted_landmarks = EmbedLandmarks(model.mediapipe468, fit.vertices, model.faces);
     const TriangleMesh face = fit.Mesh(model);

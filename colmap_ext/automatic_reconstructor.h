@@ -19,6 +19,8 @@
 //   8. refine      non-rigid deformation towards the fused points -> face_deformed.ply = face.ply
 //                  (--refine 0: face.ply is the fitted face, face_fitted.ply)
 //
+// An FPR iteration whose fusion collapses or whose fit fails ends the refinement with a logged
+// warning (the record in report.json says why); the initial reconstruction failing is an error.
 // The result (WS/face) is the iteration whose stereo is most self-consistent: the most fused
 // points (measured: FPR iterations that move the poses the wrong way lose fused points).
 // Every iteration k (0 = before any refinement) is kept in WS/iterations/<k>/ (sparse model,
