@@ -11,7 +11,7 @@
 #   --quick     3 ICT subjects + the head scan at +-20 deg, one 3-view case, no 50-view case
 #               (<= 10 minutes on 2 cores)
 #   full        20 ICT subjects + the head scan at +-15 and +-25 deg, 5 three-view cases, one
-#               50-view case (measured: about 45 minutes on 2 cores)
+#               50-view case (measured: 49 minutes on 2 cores)
 # Output: DIR/index.html (opens offline), DIR/results.json, DIR/tables.md; the tables are printed.
 # Everything is regenerated from the runs; nothing is hand-edited.
 set -euo pipefail
