@@ -540,6 +540,14 @@ AutomaticReconstructorSummary RunAutomaticReconstruction(
                      "poses disagree"));
       break;
     }
+    // A collapse (measured: 21k -> 2.3k fused points after a 2.8 deg pose jump) never recovers in
+    // later iterations and never wins the result; stop instead of spending them.
+    if (k > 0 && fused.num_points < 0.5 * best_fused_points) {
+      give_up(StrCat("stereo fusion gave ", fused.num_points, " points, under half of iteration ",
+                     best_iteration, "'s ", best_fused_points,
+                     ": the refined poses disagree with each other"));
+      break;
+    }
 
     // Stage 6: model fit.
     stage.Restart();
