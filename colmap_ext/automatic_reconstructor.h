@@ -75,9 +75,11 @@ struct AutomaticReconstructorOptions {
   // Dense stereo backend: cpu (ours), sgbm (two-view fast path), colmap (needs CUDA colmap).
   std::string stereo_backend = "cpu";
   // Warm-start each FPR iteration's stereo from the previous iteration's maps (2 PatchMatch
-  // iterations instead of 5; measured on 5 two-view cases: the same error within 0.01 mm, stereo
-  // 1.0 s instead of 1.8 s per FPR iteration). Off: every iteration's stereo starts afresh.
-  bool fpr_warm_start = true;
+  // iterations instead of 5; 1.0 s instead of 1.8 s per FPR iteration). Off by default: with it,
+  // FPR iterations lose most fused points (canonical example: 20.5k -> 5.1k after a 0.9 deg pose
+  // change; cold start keeps 21k), which the result rule hid. Off: every iteration's stereo starts
+  // afresh.
+  bool fpr_warm_start = false;
   // Most views that get depth maps (stereo references; all views stay sources), spread over the
   // viewing directions (colmap::LimitStereoReferences); <= 0: every view. With 50 views, 12
   // references keep stereo near 2 min on 2 cores while the face stays covered.
