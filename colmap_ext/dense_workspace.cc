@@ -4,7 +4,6 @@
 #include <cmath>
 #include <fstream>
 #include <functional>
-#include <limits>
 #include <map>
 
 #include <glog/logging.h>
@@ -13,6 +12,7 @@
 
 #include "mvs_bridge/patch_match_config.h"
 #include "util/error.h"
+#include "util/mesh.h"
 #include "util/timer.h"
 
 namespace dpface::colmap {
@@ -181,32 +181,20 @@ std::vector<std::string> LimitStereoReferences(const fs::path& dense_dir, int ma
   for (const auto& [id, image] : model.images) {
     axis_of[image.name] = image.cam_from_world.rotation.inverse() * Eigen::Vector3d::UnitZ();
   }
-  std::vector<Eigen::Vector3d> axes;
-  for (const std::string& name : names) {
-    const auto it = axis_of.find(name);
+  RowMatrixX3d axes(names.size(), 3);
+  for (size_t i = 0; i < names.size(); ++i) {
+    const auto it = axis_of.find(names[i]);
     if (it == axis_of.end()) {
-      throw InputError(StrCat(cfg_path.string(), " names ", name, ", which is not in ",
+      throw InputError(StrCat(cfg_path.string(), " names ", names[i], ", which is not in ",
                               (dense_dir / "sparse").string()));
     }
-    axes.push_back(it->second);
+    axes.row(i) = it->second.transpose();
   }
-  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  for (const Eigen::Vector3d& axis : axes) mean += axis;
-  std::vector<double> nearest(axes.size(), std::numeric_limits<double>::infinity());
-  std::vector<char> kept(axes.size(), 0);
-  size_t next = 0;
-  for (size_t i = 0; i < axes.size(); ++i) {
-    if (axes[i].dot(mean) > axes[next].dot(mean)) next = i;
-  }
-  for (int count = 0; count < max_references; ++count) {
-    kept[next] = 1;
-    for (size_t i = 0; i < axes.size(); ++i) {
-      nearest[i] = std::min(nearest[i], (axes[i] - axes[next]).squaredNorm());
-    }
-    for (size_t i = 0; i < axes.size(); ++i) {
-      if (!kept[i] && (kept[next] || nearest[i] > nearest[next])) next = i;
-    }
-  }
+  // Start from the view nearest the mean viewing direction.
+  Eigen::Index start = 0;
+  (axes * axes.colwise().sum().transpose()).maxCoeff(&start);
+  std::vector<char> kept(names.size(), 0);
+  for (int i : FarthestPointSampling(axes, max_references, static_cast<int>(start))) kept[i] = 1;
   std::vector<PatchMatchConfigEntry> limited;
   std::vector<std::string> kept_names;
   for (size_t i = 0; i < entries.size(); ++i) {
@@ -282,11 +270,12 @@ DenseWorkspace CreateDenseWorkspace(const fs::path& sparse_dir, const fs::path& 
   workspace.path = dense_dir;
   std::error_code error;
   bool reuse = false;
+  nlohmann::json previous_marker;  // of the finished workspace, if any
   if (fs::is_regular_file(marker_path, error) && !options.overwrite) {
-    const nlohmann::json marker = ReadJson(marker_path);
-    reuse = marker.value("input_fingerprint", "") == fingerprint &&
-            marker.value("max_image_size", 0) == options.max_image_size &&
-            marker.value("principal_point_shift_px", 0.0) == kDensePrincipalPointShiftPx;
+    previous_marker = ReadJson(marker_path);
+    reuse = previous_marker.value("input_fingerprint", "") == fingerprint &&
+            previous_marker.value("max_image_size", 0) == options.max_image_size &&
+            previous_marker.value("principal_point_shift_px", 0.0) == kDensePrincipalPointShiftPx;
     if (!reuse) {
       LOG(INFO) << "The dense workspace in " << dense_dir
                 << " was made from another model or with other options: redoing it";
@@ -334,8 +323,8 @@ DenseWorkspace CreateDenseWorkspace(const fs::path& sparse_dir, const fs::path& 
   if (options.write_masks) {
     const bool masks_current =
         reuse && fs::is_directory(mask_dir, error) &&
-        ReadJson(marker_path).value("mask_margin_px", -1.0) == options.mask_margin_px &&
-        ReadJson(marker_path).value("mask_scale", -1.0) == options.mask_scale;
+        previous_marker.value("mask_margin_px", -1.0) == options.mask_margin_px &&
+        previous_marker.value("mask_scale", -1.0) == options.mask_scale;
     if (!masks_current) WriteFaceMasks(dense_dir, options.mask_margin_px, options.mask_scale);
     workspace.mask_path = mask_dir;
   } else if (fs::is_directory(mask_dir, error)) {

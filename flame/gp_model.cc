@@ -131,19 +131,6 @@ Ellipsoid FitEllipsoid(const std::vector<Eigen::Vector3d>& points) {
   return e;
 }
 
-// Farthest-point samples (deterministic: starts at vertex 0).
-std::vector<int> FarthestPoints(const RowMatrixX3d& points, int count) {
-  std::vector<int> chosen = {0};
-  Eigen::VectorXd distance = (points.rowwise() - points.row(0)).rowwise().squaredNorm();
-  while (static_cast<int>(chosen.size()) < count) {
-    Eigen::Index next;
-    distance.maxCoeff(&next);
-    chosen.push_back(static_cast<int>(next));
-    distance = distance.cwiseMin((points.rowwise() - points.row(next)).rowwise().squaredNorm());
-  }
-  return chosen;
-}
-
 }  // namespace
 
 void GpModelOptions::Check() const {
@@ -302,7 +289,7 @@ MorphableModel BuildGaussianProcessModel(const RowMatrixX3d& vertices_mm,
   // Scalar eigenbasis scaled by sqrt(eigenvalue): columns b_j with K ~ sum_j b_j b_j^T.
   const bool direct = n <= options.max_direct_vertices;
   const std::vector<int> inducing =
-      direct ? std::vector<int>() : FarthestPoints(mesh.vertices, options.max_direct_vertices);
+      direct ? std::vector<int>() : FarthestPointSampling(mesh.vertices, options.max_direct_vertices);
   RowMatrixX3d support = mesh.vertices;
   if (!direct) {
     support.resize(inducing.size(), 3);

@@ -1,5 +1,6 @@
 #include "util/mesh.h"
 
+#include <algorithm>
 #include <cstring>
 #include <sstream>
 #include <vector>
@@ -290,6 +291,21 @@ void WriteMesh(const fs::path& path, const TriangleMesh& mesh) {
   if (extension == ".obj") return WriteObj(path, mesh);
   if (extension == ".ply") return WritePly(path, mesh);
   throw InputError(StrCat(path.string(), ": unknown mesh format (expected .ply or .obj)"));
+}
+
+std::vector<int> FarthestPointSampling(const RowMatrixX3d& points, int count, int start) {
+  std::vector<int> chosen;
+  if (points.rows() == 0 || count <= 0) return chosen;
+  count = std::min<int>(count, static_cast<int>(points.rows()));
+  chosen.push_back(start);
+  Eigen::VectorXd distance = (points.rowwise() - points.row(start)).rowwise().squaredNorm();
+  while (static_cast<int>(chosen.size()) < count) {
+    Eigen::Index next;
+    distance.maxCoeff(&next);
+    chosen.push_back(static_cast<int>(next));
+    distance = distance.cwiseMin((points.rowwise() - points.row(next)).rowwise().squaredNorm());
+  }
+  return chosen;
 }
 
 }  // namespace dpface

@@ -10,6 +10,7 @@
 
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
@@ -36,6 +37,10 @@ struct TriangleMesh {
 
 // Area-weighted vertex normals of `mesh` (unit length; zero for isolated vertices).
 RowMatrixX3d ComputeVertexNormals(const RowMatrixX3d& vertices, const RowMatrixX3i& faces);
+
+// Farthest-point sampling: `count` row indices of `points` (all rows if fewer), starting at row
+// `start`, each next one the row farthest (Euclidean) from those chosen; deterministic.
+std::vector<int> FarthestPointSampling(const RowMatrixX3d& points, int count, int start = 0);
 
 // Reads .ply or .obj by extension. Throws InputError naming the path on a malformed file.
 TriangleMesh ReadMesh(const fs::path& path);

@@ -40,6 +40,15 @@ TEST(Mesh, NormalsPointOutwards) {
   EXPECT_GT(normals(1, 0), 0.5);
 }
 
+TEST(Mesh, FarthestPointSamplingSpreadsTheChoice) {
+  RowMatrixX3d line(10, 3);
+  for (int i = 0; i < 10; ++i) line.row(i) << i, 0, 0;
+  EXPECT_EQ(FarthestPointSampling(line, 3, 0), (std::vector<int>{0, 9, 4}));
+  EXPECT_EQ(FarthestPointSampling(line, 2, 5), (std::vector<int>{5, 0}));
+  EXPECT_EQ(FarthestPointSampling(line, 20).size(), 10u);  // capped at the row count
+  EXPECT_TRUE(FarthestPointSampling(RowMatrixX3d(0, 3), 3).empty());
+}
+
 TEST(Mesh, BadFilesAreInputErrors) {
   testing::TemporaryDirectory dir;
   AtomicWriteFile(dir / "empty.ply", "");
