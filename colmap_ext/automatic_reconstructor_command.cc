@@ -1,8 +1,6 @@
 // dpface automatic_reconstructor: photos to a metric 3D face (colmap_ext/automatic_reconstructor.h).
 #include <glog/logging.h>
 
-#include <iostream>
-
 #include "colmap_ext/automatic_reconstructor.h"
 #include "colmap_ext/commands.h"
 #include "util/error.h"
@@ -79,11 +77,7 @@ int RunAutomaticReconstructor(int argc, char** argv) {
               "Also deform the fitted face towards the fused points (face_deformed.ply)");
   manager.Add("overwrite", &options.overwrite, "Redo every stage even when its outputs exist");
   manager.Add("num_threads", &options.num_threads, "Threads (<= 0: all)");
-  manager.Parse(argc, argv);
-  if (manager.help_requested()) {
-    std::cout << manager.Help();
-    return 0;
-  }
+  if (!manager.ParseOrPrintHelp(argc, argv)) return 0;
   manager.Log();
   const AutomaticReconstructorSummary summary = RunAutomaticReconstruction(options);
   for (const std::string& dropped : summary.images_dropped) {

@@ -1,6 +1,5 @@
 // `dpface baseline_reconstructor`: plain COLMAP SfM on the photos, then the same dense stereo,
 // fusion and a Poisson mesh (baseline_reconstructor.h) — the baseline of the paper's Table 1.
-#include <iostream>
 
 #include <glog/logging.h>
 
@@ -60,11 +59,7 @@ int RunBaselineReconstructor(int argc, char** argv) {
               "minimum fused pixels per point");
   manager.Add("PoissonMeshing.depth", &options.mesher.depth, "octree depth of the mesh");
   manager.Add("PoissonMeshing.trim", &options.mesher.trim, "trim value of the mesh");
-  manager.Parse(argc, argv);
-  if (manager.help_requested()) {
-    std::cout << manager.Help();
-    return 0;
-  }
+  if (!manager.ParseOrPrintHelp(argc, argv)) return 0;
   options.Check();
   manager.Log();
   RequireDirectory(image_path, "--image_path");

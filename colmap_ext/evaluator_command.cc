@@ -45,11 +45,7 @@ int RunEvaluator(int argc, char** argv) {
   manager.Add("Evaluator.error_map_max_mm", &options.error_map_max_mm,
               "Error shown as full yellow in the error maps (mm)");
   manager.Add("Evaluator.num_threads", &options.num_threads, "Threads (<= 0: all)");
-  manager.Parse(argc, argv);
-  if (manager.help_requested()) {
-    std::cout << manager.Help();
-    return 0;
-  }
+  if (!manager.ParseOrPrintHelp(argc, argv)) return 0;
   options.Check();
   manager.Log();
 

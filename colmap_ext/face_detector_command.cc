@@ -1,7 +1,6 @@
 // `dpface face_detector`: BlazeFace + FaceMesh landmarks for a folder of images (face_prior/
 // face_landmarker.h), one JSON file per image.
 #include <fstream>
-#include <iostream>
 
 #include <glog/logging.h>
 #include <opencv2/core.hpp>
@@ -79,11 +78,7 @@ int RunFaceDetector(int argc, char** argv) {
   manager.Add("num_threads", &num_threads, "OpenCV threads for the networks (>= 1)");
   manager.Add("timing_repeats", &options.timing_repeats,
               "benchmark: time this many extra runs per image, write <output_path>/timing.json");
-  manager.Parse(argc, argv);
-  if (manager.help_requested()) {
-    std::cout << manager.Help();
-    return 0;
-  }
+  if (!manager.ParseOrPrintHelp(argc, argv)) return 0;
   options.landmarker.detection.min_score = static_cast<float>(min_score);
   options.landmarker.detection.min_suppression_iou = static_cast<float>(min_suppression_iou);
   options.Check();

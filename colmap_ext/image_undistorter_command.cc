@@ -1,6 +1,5 @@
 // `dpface image_undistorter`: the COLMAP dense workspace (real colmap image_undistorter), with the
 // principal points shifted for MVS's pixel-index convention and face masks (dense_workspace.h).
-#include <iostream>
 
 #include <glog/logging.h>
 
@@ -31,11 +30,7 @@ int RunImageUndistorter(int argc, char** argv) {
               "scale of the face-mask hull about its centre before the dilation (>= 1)");
   manager.Add("overwrite", &options.overwrite,
               "redo a finished workspace made from the same model with the same options");
-  manager.Parse(argc, argv);
-  if (manager.help_requested()) {
-    std::cout << manager.Help();
-    return 0;
-  }
+  if (!manager.ParseOrPrintHelp(argc, argv)) return 0;
   try {
     options.Check();
   } catch (const UsageError& error) {

@@ -2,8 +2,6 @@
 // (flame/mesh_refiner.h) and write the refined mesh.
 #include <glog/logging.h>
 
-#include <iostream>
-
 #include "colmap_ext/commands.h"
 #include "flame/mesh_refiner.h"
 #include "util/error.h"
@@ -61,11 +59,7 @@ int RunMeshRefiner(int argc, char** argv) {
   manager.Add("MeshRefiner.max_normal_change_deg", &options.max_normal_change_deg,
               "fold-over guard: largest allowed turn of a triangle's normal (degrees)");
   manager.Add("MeshRefiner.num_threads", &options.num_threads, "threads (-1: all)");
-  manager.Parse(argc, argv);
-  if (manager.help_requested()) {
-    std::cout << manager.Help();
-    return 0;
-  }
+  if (!manager.ParseOrPrintHelp(argc, argv)) return 0;
   options.Check();
   manager.Log();
 

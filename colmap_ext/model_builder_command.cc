@@ -1,7 +1,6 @@
 // `dpface model_builder`: the built-in default morphable model, a Gaussian-process model on the
 // subdivided MediaPipe canonical face (flame/gp_model.h), written in our model format
 // (flame/morphable_model.h). scripts/setup.sh runs it once.
-#include <iostream>
 #include <sstream>
 
 #include <glog/logging.h>
@@ -65,11 +64,7 @@ int RunModelBuilder(int argc, char** argv) {
   manager.Add("GpModel.scales", &scales_text,
               "kernel scales sigma_mm:length_mm, comma separated");
   manager.Add("GpModel.name", &options.name, "model name stored in the file");
-  manager.Parse(argc, argv);
-  if (manager.help_requested()) {
-    std::cout << manager.Help();
-    return 0;
-  }
+  if (!manager.ParseOrPrintHelp(argc, argv)) return 0;
   options.scales = ParseScales(scales_text);
   options.Check();
   manager.Log();

@@ -7,7 +7,6 @@
 //
 // --landmarks_path (optional): JSON {"points_mm": [[x, y, z] or null, ... 468 rows]}, the 468
 // MediaPipe landmarks in the points' frame (mm).
-#include <iostream>
 
 #include <glog/logging.h>
 
@@ -98,11 +97,7 @@ int RunModelFitter(int argc, char** argv) {
   manager.Add("ModelFitter.max_coefficient_rms", &options.max_coefficient_rms,
               "a fit whose identity coefficients' RMS exceeds this fails (standard deviations)");
   manager.Add("ModelFitter.num_threads", &options.num_threads, "threads (<= 0: all)");
-  manager.Parse(argc, argv);
-  if (manager.help_requested()) {
-    std::cout << manager.Help();
-    return 0;
-  }
+  if (!manager.ParseOrPrintHelp(argc, argv)) return 0;
   options.Check();
   const fs::path output(output_path);
   if (output.extension() != ".ply") {

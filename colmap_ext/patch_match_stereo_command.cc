@@ -5,7 +5,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <iostream>
 #include <map>
 #include <opencv2/imgcodecs.hpp>
 
@@ -338,11 +337,7 @@ int RunPatchMatchStereo(int argc, char** argv) {
   manager.AddChoice("Sgbm.mode", &sgbm.mode, {"3way", "sgbm", "hh"}, "StereoSGBM mode");
   manager.Add("Sgbm.depth_margin", &sgbm.depth_margin,
               "relative widening of the sparse depth range for the disparity search");
-  manager.Parse(argc, argv);
-  if (manager.help_requested()) {
-    std::cout << manager.Help();
-    return 0;
-  }
+  if (!manager.ParseOrPrintHelp(argc, argv)) return 0;
   options.mask_path = mask_path;
   options.Check();
   manager.Log();

@@ -2,7 +2,6 @@
 // as a COLMAP sparse model (face_prior/pose_estimation.h, colmap_ext/face_reconstruction.h).
 #include <glog/logging.h>
 
-#include <iostream>
 #include <set>
 
 #include <opencv2/imgcodecs.hpp>
@@ -98,11 +97,7 @@ int RunPoseEstimator(int argc, char** argv) {
   manager.Add("FocalEstimation.max_focal_factor", &options.focal_estimation.max_focal_factor,
               "Focal search range end, x the larger image side");
   manager.Add("color_points", &color_points, "Colour the points3D from the images");
-  manager.Parse(argc, argv);
-  if (manager.help_requested()) {
-    std::cout << manager.Help();
-    return 0;
-  }
+  if (!manager.ParseOrPrintHelp(argc, argv)) return 0;
   options.Check();
   model_options.Check();
   manager.Log();

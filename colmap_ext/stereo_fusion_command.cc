@@ -1,6 +1,5 @@
 // `dpface stereo_fusion`: fuse the dense workspace's depth maps into fused.ply with the real
 // `colmap stereo_fusion` (dense_workspace.h).
-#include <iostream>
 
 #include "colmap_ext/commands.h"
 #include "colmap_ext/dense_workspace.h"
@@ -37,11 +36,7 @@ int RunStereoFusion(int argc, char** argv) {
   manager.Add("StereoFusion.check_num_images", &options.check_num_images,
               "number of overlapping images to check");
   manager.Add("StereoFusion.num_threads", &options.num_threads, "threads (-1: all)");
-  manager.Parse(argc, argv);
-  if (manager.help_requested()) {
-    std::cout << manager.Help();
-    return 0;
-  }
+  if (!manager.ParseOrPrintHelp(argc, argv)) return 0;
   options.output_path = output_path;
   options.mask_path = mask_path;
   try {

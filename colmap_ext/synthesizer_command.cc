@@ -1,5 +1,4 @@
 // `dpface synthesizer`: render a synthetic face dataset with exact ground truth (eval/synthesizer.h).
-#include <iostream>
 
 #include "colmap_ext/commands.h"
 #include "eval/synthesizer.h"
@@ -55,11 +54,7 @@ int RunSynthesizer(int argc, char** argv) {
   manager.Add("Render.noise_sigma", &options.render.noise_sigma,
               "Gaussian sensor noise (8-bit grey levels)");
   manager.Add("Render.num_threads", &options.render.num_threads, "Threads (<= 0: all)");
-  manager.Parse(argc, argv);
-  if (manager.help_requested()) {
-    std::cout << manager.Help();
-    return 0;
-  }
+  if (!manager.ParseOrPrintHelp(argc, argv)) return 0;
   options.Check();
   manager.Log();
   SynthesizeDataset(options, output_path);

@@ -6,6 +6,7 @@
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
+#include <iostream>
 #include <sstream>
 
 #include "util/error.h"
@@ -131,6 +132,12 @@ void OptionManager::AddChoice(const std::string& name, std::string* value,
   };
   option.value = [value]() { return nlohmann::json(*value); };
   AddOption(std::move(option));
+}
+
+bool OptionManager::ParseOrPrintHelp(int argc, char** argv, int first) {
+  Parse(argc, argv, first);
+  if (help_requested_) std::cout << Help();
+  return !help_requested_;
 }
 
 void OptionManager::Parse(int argc, char** argv, int first) {

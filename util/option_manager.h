@@ -32,6 +32,10 @@ class OptionManager {
   // does not parse, or a missing required option (unless help was requested).
   void Parse(int argc, char** argv, int first = 2);
 
+  // A command's usual start: Parse, and on -h/--help print Help() to stdout and return false
+  // (the command then exits 0); true when the command should run.
+  bool ParseOrPrintHelp(int argc, char** argv, int first = 2);
+
   bool help_requested() const { return help_requested_; }
   // Whether the user gave this option on the command line.
   bool IsSet(const std::string& name) const;
