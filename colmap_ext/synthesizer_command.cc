@@ -47,6 +47,10 @@ int RunSynthesizer(int argc, char** argv) {
   manager.Add("Subject.gt_visible_only", &options.gt_visible_only,
               "Ground truth = the surface a scanner rig sees (drops nostril/mouth insides, "
               "interior shells)");
+  manager.Add("Subject.gt_min_views", &options.gt_min_views,
+              "Scanner rig: views that must see a GT triangle (of 27)");
+  manager.Add("Subject.gt_max_incidence_deg", &options.gt_max_incidence_deg,
+              "Scanner rig: largest angle between a GT triangle's normal and a view that counts");
   manager.Add("Render.supersampling", &options.render.supersampling,
               "Samples per pixel along each axis (odd)");
   manager.Add("Render.ambient", &options.render.ambient, "Ambient light");

@@ -389,7 +389,7 @@ SyntheticSubject MakeCanonicalSubject(const SynthesizerOptions& options) {
 }  // namespace
 
 TriangleMesh VisibleGroundTruth(const SyntheticSubject& subject, const Eigen::Vector3d& target_world,
-                                int num_threads) {
+                                int num_threads, int min_views, double max_incidence_deg) {
   const TriangleMesh& gt = subject.gt_mesh;
   // Occluders: the render mesh when it shares the GT's vertices and starts with its faces (ICT's
   // closed eye and mouth openings then hide what is behind them, as in the images).
@@ -408,20 +408,40 @@ TriangleMesh VisibleGroundTruth(const SyntheticSubject& subject, const Eigen::Ve
   constexpr int kSize = 1024;
   constexpr double kDistanceMm = 600;
   constexpr double kFocalPx = 2.2 * kSize;  // a 280 mm field of view at 600 mm
-  std::vector<char> seen(num_gt_faces, 0);
+  // A scanner captures a surface patch where at least two of its views see it away from grazing
+  // incidence: count, per triangle, the rig views that see it within max_incidence_deg.
+  const double min_cosine = std::cos(max_incidence_deg * M_PI / 180);
+  std::vector<int> num_views(num_gt_faces, 0);
+  std::vector<char> in_view(num_gt_faces);
   for (int yaw = -80; yaw <= 80; yaw += 20) {
     for (int pitch = -20; pitch <= 20; pitch += 20) {
       const RenderCamera camera =
           MakeLookAtCamera(kSize, kSize, kFocalPx, target_world, kDistanceMm, yaw, pitch, 0);
       const RenderResult render = Render(occluder, camera, options);
+      std::fill(in_view.begin(), in_view.end(), 0);
       for (int row = 0; row < kSize; ++row) {
         const int32_t* line = render.face_index.ptr<int32_t>(row);
         for (int col = 0; col < kSize; ++col) {
-          if (line[col] >= 0 && line[col] < num_gt_faces) seen[line[col]] = 1;
+          if (line[col] >= 0 && line[col] < num_gt_faces) in_view[line[col]] = 1;
         }
+      }
+      const Eigen::Vector3d center =
+          -(camera.cam_from_world.rotation.conjugate() * camera.cam_from_world.translation);
+      for (int f = 0; f < num_gt_faces; ++f) {
+        if (!in_view[f]) continue;
+        const Eigen::Vector3d a = gt.vertices.row(gt.faces(f, 0)).transpose();
+        const Eigen::Vector3d b = gt.vertices.row(gt.faces(f, 1)).transpose();
+        const Eigen::Vector3d c = gt.vertices.row(gt.faces(f, 2)).transpose();
+        const Eigen::Vector3d normal = (b - a).cross(c - a);
+        const Eigen::Vector3d ray = center - (a + b + c) / 3;
+        const double norms = normal.norm() * ray.norm();
+        // |cos|: closed scans are not always consistently wound.
+        if (norms > 0 && std::abs(normal.dot(ray)) >= min_cosine * norms) ++num_views[f];
       }
     }
   }
+  std::vector<char> seen(num_gt_faces, 0);
+  for (int f = 0; f < num_gt_faces; ++f) seen[f] = num_views[f] >= min_views;
   std::vector<int> new_index(gt.NumVertices(), -1);
   std::vector<Eigen::RowVector3i> faces;
   std::vector<Eigen::RowVector3d> vertices;
@@ -450,6 +470,13 @@ TriangleMesh VisibleGroundTruth(const SyntheticSubject& subject, const Eigen::Ve
 }
 
 void SynthesizerOptions::Check() const {
+  if (gt_min_views < 1 || gt_min_views > 27) {
+    throw UsageError(StrCat("SynthesizerOptions.gt_min_views must be in [1, 27], got ", gt_min_views));
+  }
+  if (!(gt_max_incidence_deg > 0 && gt_max_incidence_deg <= 90)) {
+    throw UsageError(StrCat("SynthesizerOptions.gt_max_incidence_deg must be in (0, 90], got ",
+                            gt_max_incidence_deg));
+  }
   if (subject != "ict" && subject != "lps" && subject != "canonical") {
     throw UsageError(StrCat("SynthesizerOptions.subject must be ict, lps or canonical, got '",
                             subject, "'"));
@@ -557,7 +584,8 @@ void SynthesizeDataset(const SynthesizerOptions& options, const fs::path& output
   CreateDirectories(output / "landmarks_gt");
   WritePly(output / "gt_mesh.ply",
            options.gt_visible_only
-               ? VisibleGroundTruth(subject, target, options.render.num_threads)
+               ? VisibleGroundTruth(subject, target, options.render.num_threads,
+                                    options.gt_min_views, options.gt_max_incidence_deg)
                : subject.gt_mesh);
   WriteLandmarks3d(output / "gt_landmarks3d.json", subject.landmarks);
 
@@ -650,7 +678,9 @@ void SynthesizeDataset(const SynthesizerOptions& options, const fs::path& output
   description["jitter"] = options.jitter;
   description["image_size"] = {options.width, options.height};
   description["gt_mesh"] = options.gt_visible_only
-                               ? "the surface seen from a rig of yaws -80..80 x pitches -20..20 deg"
+                               ? StrCat("the surface a rig of yaws -80..80 x pitches -20..20 deg scans: seen from >= ",
+                                        options.gt_min_views, " views at <= ",
+                                        options.gt_max_incidence_deg, " deg incidence")
                                : "the whole subject mesh";
   description["target_mm"] = {target.x(), target.y(), target.z()};
   description["render"] = {{"supersampling", options.render.supersampling},

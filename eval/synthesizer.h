@@ -72,11 +72,17 @@ struct SynthesizerOptions {
   // $DPFACE_SHARED_DIR/data, else ../shared/data beside the source tree.
   std::string data_path;
   // Score against the outer surface a scanner sees, not the whole mesh: the GT keeps the
-  // triangles seen (z-buffer) from a rig of 9 yaws in [-80, 80] x 3 pitches in [-20, 20] deg at
-  // 1024 x 1024 px around the face, and drops the rest (the inside of the nostrils and mouth,
+  // triangles a rig of 9 yaws in [-80, 80] x 3 pitches in [-20, 20] deg at 1024 x 1024 px around
+  // the face scans: seen (z-buffer) from at least 2 of its views at an incidence of at most 75 deg,
+  // as an active-stereo scanner needs; it drops the rest (the inside of the nostrils and mouth,
   // interior shells of closed scans, the back of the head). A real scan of a face is such a
   // surface; points no camera can see would otherwise dominate the error.
   bool gt_visible_only = true;
+  // The rig's capture rule: a triangle is scanned when at least gt_min_views of the 27 views see
+  // it at an incidence (angle between its normal and the direction to the camera) of at most
+  // gt_max_incidence_deg.
+  int gt_min_views = 2;
+  double gt_max_incidence_deg = 75;
   // Rendering; its seed is replaced by `seed` * 1000 + view index.
   RenderOptions render;
 
@@ -112,7 +118,8 @@ SyntheticSubject MakeSyntheticSubject(const SynthesizerOptions& options);
 // removed. The render mesh occludes (its faces must start with the GT's when the vertices are the
 // same; otherwise the GT mesh occludes itself).
 TriangleMesh VisibleGroundTruth(const SyntheticSubject& subject, const Eigen::Vector3d& target_world,
-                                int num_threads = -1);
+                                int num_threads = -1, int min_views = 2,
+                                double max_incidence_deg = 75);
 
 // Renders the dataset into `output` (created if needed; existing files are replaced).
 void SynthesizeDataset(const SynthesizerOptions& options, const fs::path& output);

@@ -133,6 +133,21 @@ TEST(Synthesizer, VisibleGroundTruthDropsHiddenSurfaces) {
   }
 }
 
+TEST(Synthesizer, VisibleGroundTruthDropsGrazingSurfaces) {
+  // A horizontal 40 mm plate (normal +-y) through the rig's target: the pitch +-20 deg views see it
+  // at 70 deg incidence, the pitch 0 views edge-on. A 75 deg rule keeps it, a 65 deg rule drops it,
+  // and needing more views than see it within the limit (the 18 at pitch +-20) drops it too.
+  SyntheticSubject subject;
+  subject.gt_mesh.vertices.resize(4, 3);
+  subject.gt_mesh.vertices << -20, 0, -20, 20, 0, -20, 20, 0, 20, -20, 0, 20;
+  subject.gt_mesh.faces.resize(2, 3);
+  subject.gt_mesh.faces << 0, 2, 1, 0, 3, 2;
+  EXPECT_EQ(VisibleGroundTruth(subject, Eigen::Vector3d::Zero(), 2, 2, 75).NumFaces(), 2);
+  EXPECT_EQ(VisibleGroundTruth(subject, Eigen::Vector3d::Zero(), 2, 2, 65).NumFaces(), 0);
+  EXPECT_EQ(VisibleGroundTruth(subject, Eigen::Vector3d::Zero(), 2, 19, 75).NumFaces(), 0);
+  EXPECT_EQ(VisibleGroundTruth(subject, Eigen::Vector3d::Zero(), 2, 18, 75).NumFaces(), 2);
+}
+
 TEST(Synthesizer, CanonicalTwoViewDataset) {
   DPFACE_REQUIRE_MODELS();
   testing::TemporaryDirectory folder;

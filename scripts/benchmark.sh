@@ -47,8 +47,8 @@ echo "benchmark: $N ICT subjects + head scan, presets ${TWO_PRESETS[*]}, output 
 
 synth() {  # name subject seed preset
   local dir="$OUT/data/$1"
-  # Reuse a dataset only when it was made with the visible-surface GT (subject.json "gt_mesh").
-  [[ -f "$dir/cameras.json" ]] && grep -q '"gt_mesh"' "$dir/subject.json" 2>/dev/null && return 0
+  # Reuse a dataset only when it was made with the scanner-rule GT (subject.json "gt_mesh").
+  [[ -f "$dir/cameras.json" ]] && grep -q '"gt_mesh": "the surface a rig .* scans' "$dir/subject.json" 2>/dev/null && return 0
   "$BIN" synthesizer --output_path "$dir" --subject "$2" --seed "$3" --preset "$4" \
     --Subject.data_path "$SHARED/data" >"$OUT/logs/synth_$1.log" 2>&1 ||
     { echo "benchmark: synthesizer failed for $1 (see $OUT/logs/synth_$1.log)" >&2; return 1; }
