@@ -158,23 +158,40 @@ class PatchMatcher {
     }
     const int threads = options_.num_threads;
     // Initialise: warm start where possible, random elsewhere; then the initial costs.
+    warm_pixel_.assign(static_cast<size_t>(width_) * height_, 0);
     ParallelFor(0, height_, [&](int r) {
-      RefWindow window;
       for (int c = 0; c < width_; ++c) {
         const int p = r * width_ + c;
         if (!mask_[p]) continue;
         PixelRandom random(options_.seed, 0xFFFF, static_cast<uint64_t>(pass_), p);
         Hypothesis h = RandomHypothesis(c, r, &random);
         if (warm && initial->depth.at(r, c) > 0) {
-          h.depth = std::clamp(initial->depth.at(r, c), depth_min_, depth_max_);
+          h.depth = initial->depth.at(r, c);
           Vec3f n(initial->normal.empty() ? 0.f : initial->normal.at(r, c, 0),
                   initial->normal.empty() ? 0.f : initial->normal.at(r, c, 1),
                   initial->normal.empty() ? 0.f : initial->normal.at(r, c, 2));
           if (n.norm() > 0.5f && n.dot(Ray(c, r)) < 0) h.normal = n.normalized();
+          warm_pixel_[p] = 1;
         }
         hypotheses_[p] = h;
+      }
+    }, threads, 4);
+    if (warm) {
+      const float scale =
+          options_.warm_start_max_depth_scale > 0 ? WarmStartDepthScale() : 1.0f;
+      for (size_t p = 0; p < hypotheses_.size(); ++p) {
+        if (warm_pixel_[p]) {
+          hypotheses_[p].depth = std::clamp(scale * hypotheses_[p].depth, depth_min_, depth_max_);
+        }
+      }
+    }
+    ParallelFor(0, height_, [&](int r) {
+      RefWindow window;
+      for (int c = 0; c < width_; ++c) {
+        const int p = r * width_ + c;
+        if (!mask_[p]) continue;
         BuildWindow(c, r, &window);
-        cost_[p] = window.textured ? Cost(c, r, h, window) : kMaxCost;
+        cost_[p] = window.textured ? Cost(c, r, hypotheses_[p], window) : kMaxCost;
       }
     }, threads, 4);
 
@@ -183,13 +200,17 @@ class PatchMatcher {
       iterations = std::min(iterations, options_.warm_start_num_iterations);
     }
     for (int iteration = 0; iteration < iterations; ++iteration) {
-      // Warm starts refine locally: no fresh random hypotheses, smaller perturbations.
-      const int schedule = warm ? iteration + 3 : iteration;
+      // Warm-started pixels refine locally: no fresh random hypotheses, smaller perturbations.
+      // The holes of the initial map started random and get the cold schedule.
+      const int warm_schedule = iteration + 3;
       for (int color = 0; color < 2; ++color) {
         ParallelFor(0, height_, [&](int r) {
           RefWindow window;
           for (int c = (r + color) % 2; c < width_; c += 2) {
-            if (mask_[r * width_ + c]) UpdatePixel(c, r, iteration, schedule, color, &window);
+            const int p = r * width_ + c;
+            if (!mask_[p]) continue;
+            UpdatePixel(c, r, iteration, warm_pixel_[p] ? warm_schedule : iteration, color,
+                        &window);
           }
         }, threads, 2);
       }
@@ -199,6 +220,53 @@ class PatchMatcher {
   }
 
  private:
+  // The depth scale factor in [1 - x, 1 + x] (x = warm_start_max_depth_scale) that minimises the
+  // mean cost of the warm-started hypotheses, depth scaled about the camera centre (normals are
+  // unchanged by that), on a grid sample of them: steps of 0.1% over the range on every 8th pixel,
+  // then steps of 0.02% around the best on every 4th.
+  float WarmStartDepthScale() const {
+    struct Sample {
+      int c, r;
+      RefWindow window;
+    };
+    auto sample = [&](int step) {
+      std::vector<Sample> samples;
+      for (int r = step / 2; r < height_; r += step) {
+        for (int c = step / 2; c < width_; c += step) {
+          if (!warm_pixel_[r * width_ + c]) continue;
+          Sample s{c, r, {}};
+          BuildWindow(c, r, &s.window);
+          if (s.window.textured) samples.push_back(std::move(s));
+        }
+      }
+      return samples;
+    };
+    auto search = [&](const std::vector<Sample>& samples, float centre, float step, int half) {
+      std::vector<double> mean_cost(2 * half + 1, 0.0);
+      ParallelFor(0, 2 * half + 1, [&](int k) {
+        const float scale = centre + (k - half) * step;
+        double sum = 0;
+        for (const Sample& s : samples) {
+          Hypothesis h = hypotheses_[s.r * width_ + s.c];
+          h.depth *= scale;
+          sum += Cost(s.c, s.r, h, s.window);
+        }
+        mean_cost[k] = sum / std::max<size_t>(1, samples.size());
+      }, options_.num_threads, 1);
+      const int best = static_cast<int>(
+          std::min_element(mean_cost.begin(), mean_cost.end()) - mean_cost.begin());
+      return centre + (best - half) * step;
+    };
+    const float range = static_cast<float>(options_.warm_start_max_depth_scale);
+    const std::vector<Sample> coarse = sample(8);
+    if (coarse.empty()) return 1.0f;
+    const float coarse_scale =
+        search(coarse, 1.0f, 0.001f, static_cast<int>(std::lround(range / 0.001f)));
+    const float scale = search(sample(4), coarse_scale, 0.0002f, 5);
+    LOG(INFO) << "warm start: initial depths scaled by " << scale;
+    return scale;
+  }
+
   Vec3f Ray(int c, int r) const { return K_inv_ * Vec3f(static_cast<float>(c), static_cast<float>(r), 1.0f); }
 
   Vec3f RandomNormal(const Vec3f& ray, PixelRandom* random) const {
@@ -499,6 +567,7 @@ class PatchMatcher {
   Mat3f K_, K_inv_;
   float depth_min_ = 0, depth_max_ = 0;
   std::vector<uint8_t> mask_;
+  std::vector<uint8_t> warm_pixel_;  // 1 where the hypothesis came from the initial maps
   std::vector<SourceData> sources_;
   std::vector<std::pair<int, int>> offsets_;
   std::vector<float> spatial_weight_;

@@ -27,7 +27,9 @@
 //     + geom_consistency_regularizer * min(e_s, geom_consistency_max_cost),
 // where e_s is the forward-backward reprojection error in px through the source's depth map.
 //
-// Optimisation: random initialisation in [depth_min, depth_max] (or a warm start), then
+// Optimisation: random initialisation in [depth_min, depth_max] (or a warm start: the initial
+// maps' hypotheses, their depths rescaled by the one factor that fits these poses best — see
+// PatchMatchOptions::warm_start_max_depth_scale — and random ones in their holes), then
 // num_iterations of red-black (checkerboard) propagation — each pixel tries the hypotheses of 8
 // neighbours (distance 1 and 5 in the 4 directions, all of the other colour) and two random
 // refinements (perturbed and, early on, fresh random) — keeping the lowest cost. Rows run in
@@ -97,8 +99,10 @@ bool DepthRangeFromPoints(std::vector<double> depths_mm, double* depth_min, doub
 // Runs one PatchMatch pass for view `reference`.
 //  - kGeometric needs `source_depths[k]`: the photometric depth map of the k-th source of the
 //    reference (same order as source_indices; a null or empty entry drops that source).
-//  - `initial` (may be null or empty) warm-starts the hypotheses where its depth is > 0; a
-//    geometric pass is normally initialised with the photometric result.
+//  - `initial` (may be null or empty) warm-starts the hypotheses where its depth is > 0: it may
+//    come from slightly different poses of the same images (a global depth scale is searched
+//    first); its holes start random and get the cold schedule (fresh random hypotheses, far
+//    neighbours). A geometric pass is normally initialised with the photometric result.
 // Throws InputError when a map has the wrong size. A view without sources, or whose sources see
 // none of its pixels, gives an empty-valued map (all zero) and a LOG(WARNING).
 DepthNormalMaps RunPatchMatch(const DenseStereoProblem& problem, int reference,

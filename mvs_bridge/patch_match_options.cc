@@ -40,6 +40,8 @@ void PatchMatchOptions::Check() const {
           "filter_min_triangulation_angle", filter_min_triangulation_angle, "degrees in [0, 90)");
   Require(filter_min_num_consistent >= 0, "filter_min_num_consistent", filter_min_num_consistent,
           ">= 0");
+  Require(warm_start_max_depth_scale >= 0 && warm_start_max_depth_scale < 0.5,
+          "warm_start_max_depth_scale", warm_start_max_depth_scale, "in [0, 0.5)");
   Require(filter_geom_consistency_max_cost > 0, "filter_geom_consistency_max_cost",
           filter_geom_consistency_max_cost, "> 0 px");
 }
@@ -65,6 +67,7 @@ nlohmann::json PatchMatchOptions::ToJson() const {
           {"filter_geom_consistency_max_cost", filter_geom_consistency_max_cost},
           {"warm_start", warm_start},
           {"warm_start_num_iterations", warm_start_num_iterations},
+          {"warm_start_max_depth_scale", warm_start_max_depth_scale},
           {"num_threads", num_threads},
           {"seed", seed}};
 }

@@ -57,6 +57,12 @@ struct PatchMatchOptions {
   bool warm_start = false;
   // Number of iterations used when warm-starting (<= 0: num_iterations).
   int warm_start_num_iterations = 2;
+  // Before refining a warm start, one depth scale factor for the whole initial map is searched in
+  // [1 - x, 1 + x] (steps of 0.1%, then 0.02%) by the mean matching cost of a pixel sample. Maps of
+  // slightly different poses are off by a near-constant factor (measured after an FPR pose update
+  // of a two-view face: 0.990, p10-p90 0.9899-0.9910, i.e. 6 mm at 620 mm), far beyond what the
+  // warm start's local refinement moves. In [0, 0.5); 0: no search (initial maps of these poses).
+  double warm_start_max_depth_scale = 0.05;
 
   // Worker threads (<= 0: all hardware threads).
   int num_threads = -1;

@@ -151,6 +151,50 @@ TEST_F(PatchMatchSphere, ThreeViewsAndWarmStart) {
   EXPECT_LT(warm_stats.median_mm, cold_stats.median_mm + 0.05);
 }
 
+// The pipeline's case: the same photos under refined poses, warm-started from the maps of the
+// previous poses. Scaling the world about the origin (every camera translation x 1.012) keeps the
+// images and multiplies every true depth by 1.012 (~5 mm here), as an FPR pose update of a face did
+// (0.990; the warm start then kept the old depths and lost 3/4 of the fused points).
+TEST_F(PatchMatchSphere, WarmStartFromMapsOfRescaledPoses) {
+  constexpr double kScale = 1.012;
+  DenseStereoProblem problem = scene_->problem;
+  problem.views.resize(2);
+  problem.views[0].source_indices = {1};
+  problem.views[1].source_indices = {0};
+  const PatchMatchOptions options = TestOptions();
+  const DepthNormalMaps previous = RunPatchMatch(problem, 0, options, StereoPass::kPhotometric);
+  DenseStereoProblem rescaled = problem;
+  for (StereoView& view : rescaled.views) {
+    view.cam_from_world.translation *= kScale;
+    view.depth_min *= kScale;
+    view.depth_max *= kScale;
+  }
+  DenseMap truth = scene_->true_depth[0];
+  for (float& depth : truth.data()) depth *= static_cast<float>(kScale);
+  const DepthErrorStats cold_stats = CompareDepth(
+      RunPatchMatch(rescaled, 0, options, StereoPass::kPhotometric).depth, truth,
+      rescaled.views[0].mask);
+  PatchMatchOptions warm_options = options;
+  warm_options.warm_start = true;
+  const DepthNormalMaps warm =
+      RunPatchMatch(rescaled, 0, warm_options, StereoPass::kPhotometric, {}, &previous);
+  const DepthErrorStats warm_stats = CompareDepth(warm.depth, truth, rescaled.views[0].mask);
+  // Without the scale search the warm start keeps the old depths.
+  warm_options.warm_start_max_depth_scale = 0;
+  const DepthErrorStats unscaled_stats = CompareDepth(
+      RunPatchMatch(rescaled, 0, warm_options, StereoPass::kPhotometric, {}, &previous).depth,
+      truth, rescaled.views[0].mask);
+  LOG(INFO) << "rescaled poses: cold completeness " << cold_stats.completeness << " median "
+            << cold_stats.median_mm << " p90 " << cold_stats.p90_mm << "; warm completeness "
+            << warm_stats.completeness << " median " << warm_stats.median_mm << " p90 "
+            << warm_stats.p90_mm << "; warm without the scale search: median "
+            << unscaled_stats.median_mm;
+  EXPECT_GT(warm_stats.completeness, cold_stats.completeness - 0.03);
+  EXPECT_LT(warm_stats.median_mm, cold_stats.median_mm + 0.1);
+  EXPECT_LT(warm_stats.p90_mm, 1.5 * cold_stats.p90_mm + 0.5);
+  EXPECT_GT(unscaled_stats.median_mm, warm_stats.median_mm + 1.0);
+}
+
 TEST_F(PatchMatchSphere, NoSourcesGivesEmptyMap) {
   DenseStereoProblem problem = scene_->problem;
   problem.views[0].source_indices.clear();

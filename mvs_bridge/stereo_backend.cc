@@ -311,6 +311,7 @@ StereoSummary RunStereo(const DenseStereoProblem& problem, const StereoOptions& 
         view_options.warm_start = true;
         // The photometric result is converged: the geometric pass refines it.
         view_options.warm_start_num_iterations = std::max(1, patch_match.num_iterations / 2);
+        view_options.warm_start_max_depth_scale = 0;  // same poses: nothing to rescale
         source_depths.reserve(view.source_indices.size());
         for (int source : view.source_indices) {
           const StereoView& src = problem.views[source];
