@@ -265,6 +265,7 @@ nlohmann::json AutomaticReconstructorOptions::ToJson() const {
   json["max_stereo_references"] = max_stereo_references;
   json["fit_landmarks"] = fit_landmarks;
   json["fpr_warm_start"] = fpr_warm_start;
+  json["fpr_fit_iterations"] = fpr_fit_iterations;
   json["refine"] = refine;
   json["overwrite"] = overwrite;
   json["num_threads"] = num_threads;
@@ -576,7 +577,20 @@ AutomaticReconstructorSummary RunAutomaticReconstruction(
     }
     FitOptions fit_options = options.fit;
     fit_options.num_threads = options.num_threads;
-    fit = FitModel(model, points.points, points.normals, fit_options, fit_landmarks);
+    FitInitialization start;
+    const bool warm_fit = k > 0 && options.fpr_fit_iterations > 0 && fit.success;
+    if (warm_fit) {
+      start.points_from_model = fit.points_from_model;
+      start.identity = fit.identity;
+      start.expression = fit.expression;
+      fit_options.num_iterations = options.fpr_fit_iterations;
+      fit_options.num_rigid_iterations = 1;
+      fit_options.num_coarse_iterations = 0;
+      LOG(INFO) << "fit starts from iteration " << k - 1 << "'s: " << fit_options.num_iterations
+                << " outer iterations";
+    }
+    fit = FitModel(model, points.points, points.normals, fit_options, fit_landmarks,
+                   warm_fit ? &start : nullptr);
     record.fit_success = fit.success;
     record.fit_message = fit.message;
     if (!fit.iterations.empty()) {

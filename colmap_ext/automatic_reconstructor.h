@@ -80,6 +80,10 @@ struct AutomaticReconstructorOptions {
   // change; cold start keeps 21k), which the result rule hid. Off: every iteration's stereo starts
   // afresh.
   bool fpr_warm_start = false;
+  // Outer iterations of an FPR iteration's model fit, which starts from the previous fit's
+  // transform and coefficients with every mode active (the poses move the points by a few mm at
+  // most); <= 0: the full fit from scratch (FitOptions::num_iterations, coarse to fine).
+  int fpr_fit_iterations = 5;
   // Most views that get depth maps (stereo references; all views stay sources), spread over the
   // viewing directions (colmap::LimitStereoReferences); <= 0: every view. With 50 views, 12
   // references keep stereo near 2 min on 2 cores while the face stays covered.

@@ -28,6 +28,9 @@ int RunAutomaticReconstructor(int argc, char** argv) {
                     "(fitted)");
   manager.Add("fpr_warm_start", &options.fpr_warm_start,
               "Warm-start each FPR iteration's stereo from the previous maps");
+  manager.Add("fpr_fit_iterations", &options.fpr_fit_iterations,
+              "Outer iterations of an FPR iteration's fit, started from the previous fit "
+              "(<= 0: a full fit from scratch)");
   manager.Add("prior", &options.prior,
               "Face prior for PnP: canonical, ict, ict:DIR, or a 468-vertex mesh in mm");
   manager.Add("model", &options.model, "Morphable model: default, ict, or a model .npz path");

@@ -107,6 +107,9 @@ TEST(AutomaticReconstructor, CanonicalFaceEndToEndAndResume) {
   EXPECT_TRUE(report.at("success").get<bool>());
   EXPECT_EQ(report.at("iterations").size(), 2u);
   EXPECT_GT(report.at("iterations")[0].at("num_fused_points").get<int>(), 5000);
+  // The FPR iteration's fit starts from iteration 0's (--fpr_fit_iterations) and succeeds.
+  EXPECT_NE(run.output.find("fit starts from iteration 0's"), std::string::npos) << run.output;
+  EXPECT_TRUE(report.at("iterations")[1].at("fit_success").get<bool>());
 
   const auto evaluation = RunDpface("evaluator --prediction " + Quote(dir / "ws/face/face.ply") +
                                     " --ground_truth " + Quote(dir / "data") +
