@@ -8,6 +8,9 @@
 //       frontal surface (within 80 mm of the nose tip, facing +z, visible from +z), fitted from the 7 approximate
 //       landmarks; closest-point distances scan -> fitted surface (mean, median, p90)
 // <model>: default | ict | a model .npz.
+// Diagnostics from the environment: FIT_* override FitOptions fields (see OptionsFromEnv),
+// CLOUD_HOLES / CLOUD_NOISE / CLOUD_OUTLIERS the synthetic cloud, FIT_DUMP=<prefix> writes each
+// trial's truth, cloud and fit as PLY.
 #include <glog/logging.h>
 
 #include <algorithm>
@@ -56,7 +59,21 @@ FitOptions OptionsFromEnv() {
   if (const char* v = std::getenv("FIT_MAX_POINTS")) options.max_points = std::atoi(v);
   if (const char* v = std::getenv("FIT_TRIM")) options.trim_fraction = std::atof(v);
   if (const char* v = std::getenv("FIT_REGION")) options.region = v;
+  if (const char* v = std::getenv("FIT_RIGID_ITERATIONS")) options.num_rigid_iterations = std::atoi(v);
+  if (const char* v = std::getenv("FIT_COARSE_ITERATIONS")) options.num_coarse_iterations = std::atoi(v);
+  if (const char* v = std::getenv("FIT_INNER_ITERATIONS")) options.num_inner_iterations = std::atoi(v);
+  if (const char* v = std::getenv("FIT_HUBER")) options.huber_mm = std::atof(v);
+  if (const char* v = std::getenv("FIT_POINT_TO_POINT")) options.point_to_point_weight = std::atof(v);
+  if (const char* v = std::getenv("FIT_MIN_NORMAL_COSINE")) options.min_normal_cosine = std::atof(v);
+  if (const char* v = std::getenv("FIT_MAX_DISTANCE")) options.max_distance_mm = std::atof(v);
   return options;
+}
+
+// Diagnostics: CLOUD_HOLES, CLOUD_NOISE, CLOUD_OUTLIERS override the protocol's cloud.
+void CloudOptionsFromEnv(SyntheticCloudOptions* options) {
+  if (const char* v = std::getenv("CLOUD_HOLES")) options->hole_fraction = std::atof(v);
+  if (const char* v = std::getenv("CLOUD_NOISE")) options->noise_mm = std::atof(v);
+  if (const char* v = std::getenv("CLOUD_OUTLIERS")) options->outlier_fraction = std::atof(v);
 }
 
 int Synthetic(const MorphableModel& model, int trials) {
@@ -82,6 +99,7 @@ int Synthetic(const MorphableModel& model, int trials) {
     SyntheticCloudOptions cloud_options;
     cloud_options.seed = 7 + trial;
     cloud_options.view_direction = truth.rigid.rotation * Eigen::Vector3d::UnitZ();
+    CloudOptionsFromEnv(&cloud_options);
     const TriangleMesh cloud = MakeSyntheticCloud(true_mesh, model.Region("face"), cloud_options);
 
     FitOptions options = OptionsFromEnv();
@@ -96,6 +114,11 @@ int Synthetic(const MorphableModel& model, int trials) {
     for (size_t i = 0; i < frontal.size(); ++i) queries.row(i) = true_mesh.vertices.row(frontal[i]);
     const MeshClosestPoint fitted(fit.vertices, model.faces);
     const Eigen::VectorXd distances = fitted.Distances(queries);
+    if (const char* dump = std::getenv("FIT_DUMP")) {  // diagnostics: truth, cloud and fit as PLY
+      WritePly(StrCat(dump, "_truth", trial, ".ply"), true_mesh);
+      WritePly(StrCat(dump, "_cloud", trial, ".ply"), cloud);
+      WritePly(StrCat(dump, "_fit", trial, ".ply"), fit.Mesh(model));
+    }
     const Stats error = Summarise(distances);
     // Where the error is: near the data (a point within 2 mm) or in holes, in eyes/mouth or not.
     std::vector<char> feature(model.NumVertices(), 0);
@@ -107,8 +130,25 @@ int Synthetic(const MorphableModel& model, int trials) {
     for (size_t i = 0; i < frontal.size(); ++i) {
       if (feature[frontal[i]]) { sum_feature += distances(i); ++n_feature; } else { sum_rest += distances(i); ++n_rest; }
     }
+    double sum_near = 0, sum_hole = 0;
+    int n_near = 0, n_hole = 0;
+    for (size_t i = 0; i < frontal.size(); ++i) {
+      const double nearest = (cloud.vertices.rowwise() - queries.row(i)).rowwise().squaredNorm().minCoeff();
+      if (nearest <= 4.0) { sum_near += distances(i); ++n_near; } else { sum_hole += distances(i); ++n_hole; }
+    }
+    // Landmark drift: the 468 embedded landmarks, fitted vs true (a surface can fit while its
+    // features slide along it).
+    double drift = 0;
+    if (!model.mediapipe468.empty()) {
+      drift = (EmbedLandmarks(model.mediapipe468, fit.vertices, model.faces) -
+               EmbedLandmarks(model.mediapipe468, true_mesh.vertices, model.faces))
+                  .rowwise().norm().mean();
+    }
     std::cout << "  eyes+mouth mean " << sum_feature / std::max(1, n_feature) << " (" << n_feature
-              << "), rest " << sum_rest / std::max(1, n_rest) << " (" << n_rest << ")" << std::endl;
+              << "), rest " << sum_rest / std::max(1, n_rest) << " (" << n_rest << "); near data "
+              << sum_near / std::max(1, n_near) << " (" << n_near << "), in holes "
+              << sum_hole / std::max(1, n_hole) << " (" << n_hole << "); landmark drift " << drift
+              << " mm" << std::endl;
 
     FitOptions rigid = options;
     rigid.estimate_shape = false;
