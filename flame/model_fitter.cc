@@ -752,6 +752,11 @@ FitSummary FitModel(const MorphableModel& model, const RowMatrixX3d& points_mm,
                            std::pow(1.0 / options.initial_mode_fraction,
                                     static_cast<double>(step) / options.num_coarse_iterations);
     }
+    // The scale waits for the shape: the shape modes span size too, and a scale fitted to the
+    // mean shape alone keeps the size difference (the prior charges nothing for it).
+    problem.estimate_scale =
+        options.estimate_scale &&
+        (iteration >= shape_iterations_start || num_identity + num_expression == 0);
     problem.active = fraction > 0 ? ActiveModes(num_identity, num_expression, total_identity, fraction)
                                   : std::vector<int>{};
     for (int index : problem.active) {

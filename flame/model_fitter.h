@@ -28,8 +28,11 @@
 // follows the normals (a shape change moves surface points tangentially, which point-to-point
 // would wrongly penalise). Expression coefficients are clamped to the model's
 // [expression_min, expression_max] after each step (ICT's blendshapes: [0, 1]).
-// Coarse to fine: the first num_rigid_iterations move only the pose; the number of modes then
-// grows geometrically from initial_mode_fraction to all over num_coarse_iterations.
+// Coarse to fine: the first num_rigid_iterations move only the rotation and translation (the
+// scale joins with the shape: the modes span size too, and a scale fitted to the mean shape alone
+// keeps a size difference the prior would not charge for); the number of modes then grows
+// geometrically from initial_mode_fraction to all over num_coarse_iterations. Without shape
+// modes every iteration fits the full similarity.
 //
 // A fit is reported as failed (success = false, with the reason in message; its vertices are
 // still filled for inspection) when it diverges (non-finite values), keeps fewer than
@@ -97,13 +100,16 @@ struct FitOptions {
   int num_identity = -1;
   int num_expression = -1;
   // Outer iterations (correspondences re-found each), >= 1.
-  int num_iterations = 12;
+  int num_iterations = 18;
   // Gauss-Newton steps per outer iteration, >= 1.
   int num_inner_iterations = 1;
-  // Leading outer iterations that move only the pose.
-  int num_rigid_iterations = 2;
+  // Leading outer iterations that move only the rotation and translation. They are cheap (7 unknowns), and a pose
+  // left unconverged here is taken up by the shape's smooth modes (a GP model's long-scale modes
+  // can shift and turn the face), which then lock the mouth and eyes onto the wrong features:
+  // with 2, half the default model's self-consistency trials ended 0.5-1.2 mm off there.
+  int num_rigid_iterations = 6;
   // Outer iterations over which the number of modes grows to all (after the rigid ones).
-  int num_coarse_iterations = 4;
+  int num_coarse_iterations = 6;
   // Fraction of the modes used in the first shape iteration, in (0, 1].
   double initial_mode_fraction = 0.1;
   // Points used: a seeded random subset of at most this many (> 0).
@@ -121,7 +127,10 @@ struct FitOptions {
   // w_pt: weight of the point-to-point term (pose only), >= 0.
   double point_to_point_weight = 0.01;
   // lambda_id, lambda_ex: prior weights, mm^2 per unit of squared coefficient (>= 0).
-  double identity_prior = 2e-3;
+  // A MAP fit of Gaussian noise sigma over M points would take sigma^2 / M; 3e-4 with M = 4000
+  // is sigma ~1.1 mm, still loose for stereo noise. 2e-3 biased even complete, exact data 0.2 mm
+  // off the default model's samples.
+  double identity_prior = 3e-4;
   double expression_prior = 2e-3;
   // w_l3 and sigma_l3 (mm): 3D landmark term.
   double landmark_weight = 1.0;

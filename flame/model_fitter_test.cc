@@ -184,6 +184,22 @@ TEST_F(BumpModelTest, LandmarksBringAFarStartIn) {
   EXPECT_LT(fit.iterations.back().median_abs_residual_mm, 0.4);
 }
 
+// The built-in default model (made by scripts/setup.sh): its sampled faces are as varied as a GP
+// prior makes them, and the mouth and eyes are where a fit that has not converged shows.
+TEST(DefaultModelFit, SelfConsistency) {
+  const fs::path path = testing::ModelsDir() / "default_model.npz";
+  if (!fs::exists(path)) GTEST_SKIP() << path << " not found (run scripts/setup.sh)";
+  const MorphableModel model = LoadMorphableModel(path);
+  for (unsigned seed : {3u, 11u, 12u}) {
+    FitSummary fit;
+    double error_all = 0;
+    const double error = SelfConsistencyError(model, seed, &fit, &error_all);
+    EXPECT_TRUE(fit.success) << "seed " << seed << ": " << fit.message;
+    EXPECT_LE(error, 0.2) << "seed " << seed << ": " << fit.message;
+    EXPECT_LE(error_all, 0.25) << "seed " << seed << ": " << fit.message;
+  }
+}
+
 TEST(IctFit, SelfConsistency) {
   DPFACE_REQUIRE_SHARED_DATA();
   const MorphableModel model = LoadIctFaceKit(testing::SharedDir() / "data/ict_facekit");
