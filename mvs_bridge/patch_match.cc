@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <map>
 #include <opencv2/imgproc.hpp>
 
 #include "util/error.h"
@@ -91,6 +92,10 @@ class PatchMatcher {
         const uint8_t* row = ref.mask.ptr<uint8_t>(r);
         for (int c = 0; c < width_; ++c) mask_[r * width_ + c] = row[c] != 0;
       }
+    }
+    for (const Eigen::Vector3d& point : ref.sparse_points) {
+      const Eigen::Vector3d x = ref.cam_from_world * point;
+      if (x.z() > 0) sparse_points_.push_back(x.cast<float>());
     }
     for (size_t k = 0; k < ref.source_indices.size(); ++k) {
       const StereoView& src = problem.views[ref.source_indices[k]];
@@ -185,13 +190,27 @@ class PatchMatcher {
         }
       }
     }
+    std::vector<Hypothesis> sparse_prior;
+    std::vector<uint8_t> has_prior;
+    if (options_.init_from_sparse_points) SparsePointPlanes(&sparse_prior, &has_prior);
     ParallelFor(0, height_, [&](int r) {
       RefWindow window;
       for (int c = 0; c < width_; ++c) {
         const int p = r * width_ + c;
         if (!mask_[p]) continue;
         BuildWindow(c, r, &window);
-        cost_[p] = window.textured ? Cost(c, r, hypotheses_[p], window) : kMaxCost;
+        if (!window.textured) {
+          cost_[p] = kMaxCost;
+          continue;
+        }
+        cost_[p] = Cost(c, r, hypotheses_[p], window);
+        if (!warm_pixel_[p] && !has_prior.empty() && has_prior[p]) {
+          const float prior_cost = Cost(c, r, sparse_prior[p], window);
+          if (prior_cost < cost_[p]) {
+            cost_[p] = prior_cost;
+            hypotheses_[p] = sparse_prior[p];
+          }
+        }
       }
     }, threads, 4);
 
@@ -265,6 +284,77 @@ class PatchMatcher {
     const float scale = search(sample(4), coarse_scale, 0.0002f, 5);
     LOG(INFO) << "warm start: initial depths scaled by " << scale;
     return scale;
+  }
+
+  // The planes of the Delaunay triangles of the projected sparse points (camera frame, the
+  // normal turned towards the camera, fronto-parallel where the triangle is seen edge-on) at the
+  // pixels they cover, where the depth is in range. Fewer than 3 points: nothing.
+  void SparsePointPlanes(std::vector<Hypothesis>* planes, std::vector<uint8_t>* covered) const {
+    std::vector<cv::Point2f> projected;
+    std::vector<Vec3f> points;
+    for (const Vec3f& X : sparse_points_) {
+      const Vec3f p = K_ * X;
+      const float u = p.x() / p.z(), v = p.y() / p.z();
+      if (!(u >= 0 && v >= 0 && u <= width_ - 1 && v <= height_ - 1)) continue;
+      projected.emplace_back(u, v);
+      points.push_back(X);
+    }
+    if (projected.size() < 3) return;
+    cv::Subdiv2D subdivision(cv::Rect(0, 0, width_, height_));
+    std::map<std::pair<float, float>, int> point_at;
+    for (size_t k = 0; k < projected.size(); ++k) {
+      if (point_at.emplace(std::make_pair(projected[k].x, projected[k].y), k).second) {
+        subdivision.insert(projected[k]);
+      }
+    }
+    std::vector<cv::Vec6f> triangles;
+    subdivision.getTriangleList(triangles);
+    planes->assign(static_cast<size_t>(width_) * height_, Hypothesis());
+    covered->assign(static_cast<size_t>(width_) * height_, 0);
+    for (const cv::Vec6f& triangle : triangles) {
+      int index[3];
+      bool inside = true;
+      for (int k = 0; k < 3 && inside; ++k) {
+        const auto it = point_at.find(std::make_pair(triangle[2 * k], triangle[2 * k + 1]));
+        inside = it != point_at.end();
+        if (inside) index[k] = it->second;
+      }
+      if (!inside) continue;  // a triangle with one of the subdivision's outer vertices
+      const Vec3f& A = points[index[0]];
+      Vec3f normal = (points[index[1]] - A).cross(points[index[2]] - A);
+      if (normal.norm() <= 0) continue;
+      normal.normalize();
+      if (normal.dot(A) > 0) normal = -normal;
+      const cv::Point2f& a = projected[index[0]];
+      const cv::Point2f& b = projected[index[1]];
+      const cv::Point2f& c = projected[index[2]];
+      const float area = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
+      if (std::abs(area) < 1e-6f) continue;
+      const int c_min = std::max(0, static_cast<int>(std::floor(std::min({a.x, b.x, c.x}))));
+      const int c_max = std::min(width_ - 1, static_cast<int>(std::ceil(std::max({a.x, b.x, c.x}))));
+      const int r_min = std::max(0, static_cast<int>(std::floor(std::min({a.y, b.y, c.y}))));
+      const int r_max = std::min(height_ - 1, static_cast<int>(std::ceil(std::max({a.y, b.y, c.y}))));
+      for (int r = r_min; r <= r_max; ++r) {
+        for (int col = c_min; col <= c_max; ++col) {
+          const int p = r * width_ + col;
+          if (!mask_[p] || (*covered)[p]) continue;
+          // Barycentric coordinates of the pixel, signed by the triangle's orientation.
+          const float x = static_cast<float>(col), y = static_cast<float>(r);
+          const float wa = ((b.x - x) * (c.y - y) - (b.y - y) * (c.x - x)) / area;
+          const float wb = ((c.x - x) * (a.y - y) - (c.y - y) * (a.x - x)) / area;
+          if (wa < -1e-4f || wb < -1e-4f || wa + wb > 1.0f + 1e-4f) continue;
+          const Vec3f ray = Ray(col, r);
+          const float denominator = normal.dot(ray);
+          if (denominator >= -1e-6f) continue;
+          const float depth = normal.dot(A) / denominator;  // ray.z() == 1
+          if (!(depth >= depth_min_ && depth <= depth_max_)) continue;
+          Hypothesis& h = (*planes)[p];
+          h.depth = depth;
+          h.normal = normal.dot(ray.normalized()) < -0.1f ? normal : Vec3f(-ray.normalized());
+          (*covered)[p] = 1;
+        }
+      }
+    }
   }
 
   Vec3f Ray(int c, int r) const { return K_inv_ * Vec3f(static_cast<float>(c), static_cast<float>(r), 1.0f); }
@@ -558,6 +648,10 @@ class PatchMatcher {
     for (const std::vector<int>& graph : row_graphs) {
       result->consistency_graph.insert(result->consistency_graph.end(), graph.begin(), graph.end());
     }
+    if (options_.filter) {
+      RemoveSpeckles(K_.cast<double>(), options_.filter_speckle_max_size,
+                     options_.filter_speckle_max_depth_jump, result);
+    }
   }
 
   const PatchMatchOptions& options_;
@@ -569,6 +663,7 @@ class PatchMatcher {
   std::vector<uint8_t> mask_;
   std::vector<uint8_t> warm_pixel_;  // 1 where the hypothesis came from the initial maps
   std::vector<SourceData> sources_;
+  std::vector<Vec3f> sparse_points_;  // the view's sparse points in its camera frame, z > 0
   std::vector<std::pair<int, int>> offsets_;
   std::vector<float> spatial_weight_;
   std::vector<float> color_weight_;
@@ -679,6 +774,57 @@ DenseMap NormalsFromDepth(const DenseMap& depth, const Eigen::Matrix3d& K,
     }
   }
   return normals;
+}
+
+int RemoveSpeckles(const Eigen::Matrix3d& K, int max_size, double max_jump_px,
+                   DepthNormalMaps* maps) {
+  if (max_size <= 0 || maps->empty()) return 0;
+  // One pixel's footprint at depth d is d / f.
+  const double max_relative_jump = max_jump_px / std::min(K(0, 0), K(1, 1));
+  const int width = maps->depth.width(), height = maps->depth.height();
+  const std::vector<float>& depth = maps->depth.data();
+  std::vector<uint8_t> speckle(depth.size(), 0);
+  std::vector<char> seen(depth.size(), 0);
+  std::vector<int> region;
+  int removed = 0;
+  for (int start = 0; start < static_cast<int>(depth.size()); ++start) {
+    if (seen[start] || depth[start] <= 0) continue;
+    region.assign(1, start);
+    seen[start] = 1;
+    for (size_t k = 0; k < region.size(); ++k) {
+      const int p = region[k];
+      const int r = p / width, c = p % width;
+      const int neighbours[4] = {c > 0 ? p - 1 : -1, c + 1 < width ? p + 1 : -1,
+                                 r > 0 ? p - width : -1, r + 1 < height ? p + width : -1};
+      for (int q : neighbours) {
+        if (q < 0 || seen[q] || depth[q] <= 0) continue;
+        if (std::abs(depth[q] - depth[p]) <= max_relative_jump * depth[p]) {
+          seen[q] = 1;
+          region.push_back(q);
+        }
+      }
+    }
+    if (static_cast<int>(region.size()) >= max_size) continue;
+    for (int p : region) speckle[p] = 1;
+    removed += static_cast<int>(region.size());
+  }
+  if (removed == 0) return 0;
+  for (size_t p = 0; p < speckle.size(); ++p) {
+    if (!speckle[p]) continue;
+    const int r = static_cast<int>(p) / width, c = static_cast<int>(p) % width;
+    maps->depth.at(r, c) = 0;
+    if (!maps->normal.empty()) {
+      for (int channel = 0; channel < 3; ++channel) maps->normal.at(r, c, channel) = 0;
+    }
+  }
+  std::vector<int> graph;
+  const std::vector<int>& records = maps->consistency_graph;
+  for (size_t k = 0; k + 3 <= records.size(); k += 3 + records[k + 2]) {
+    if (speckle[static_cast<size_t>(records[k + 1]) * width + records[k]]) continue;
+    graph.insert(graph.end(), records.begin() + k, records.begin() + k + 3 + records[k + 2]);
+  }
+  maps->consistency_graph = std::move(graph);
+  return removed;
 }
 
 }  // namespace dpface

@@ -61,6 +61,9 @@ struct StereoView {
   double sparse_depth_min = 0.0;
   double sparse_depth_max = 0.0;
   std::vector<int> source_indices;  // indices into DenseStereoProblem::views, not itself
+  // World points (mm) of the sparse model that the view sees (may be empty): with
+  // PatchMatchOptions::init_from_sparse_points their Delaunay triangles seed the initial planes.
+  std::vector<Eigen::Vector3d> sparse_points;
 
   int width() const { return image.cols; }
   int height() const { return image.rows; }
@@ -109,6 +112,13 @@ DepthNormalMaps RunPatchMatch(const DenseStereoProblem& problem, int reference,
                               const PatchMatchOptions& options, StereoPass pass,
                               const std::vector<const DenseMap*>& source_depths = {},
                               const DepthNormalMaps* initial = nullptr);
+
+// Removes the speckles of `maps` (depth, normal and consistency-graph records): 4-connected
+// regions of depths > 0 of fewer than `max_size` pixels, where neighbouring depths d differ by at
+// most `max_jump_px` pixel footprints (d / f, f the smaller focal length of K). Returns the number
+// of pixels removed; max_size <= 0 removes nothing.
+int RemoveSpeckles(const Eigen::Matrix3d& K, int max_size, double max_jump_px,
+                   DepthNormalMaps* maps);
 
 // One channel of `image` (BGR/BGRA converted to grey; a single channel returned as is), same depth.
 cv::Mat GreyImage(const cv::Mat& image);

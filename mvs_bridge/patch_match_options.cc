@@ -40,6 +40,10 @@ void PatchMatchOptions::Check() const {
           "filter_min_triangulation_angle", filter_min_triangulation_angle, "degrees in [0, 90)");
   Require(filter_min_num_consistent >= 0, "filter_min_num_consistent", filter_min_num_consistent,
           ">= 0");
+  Require(filter_speckle_max_size >= 0, "filter_speckle_max_size", filter_speckle_max_size,
+          ">= 0 px");
+  Require(filter_speckle_max_depth_jump > 0, "filter_speckle_max_depth_jump",
+          filter_speckle_max_depth_jump, "> 0 pixel footprints");
   Require(warm_start_max_depth_scale >= 0 && warm_start_max_depth_scale < 0.5,
           "warm_start_max_depth_scale", warm_start_max_depth_scale, "in [0, 0.5)");
   Require(filter_geom_consistency_max_cost > 0, "filter_geom_consistency_max_cost",
@@ -65,6 +69,9 @@ nlohmann::json PatchMatchOptions::ToJson() const {
           {"filter_min_triangulation_angle", filter_min_triangulation_angle},
           {"filter_min_num_consistent", filter_min_num_consistent},
           {"filter_geom_consistency_max_cost", filter_geom_consistency_max_cost},
+          {"filter_speckle_max_size", filter_speckle_max_size},
+          {"filter_speckle_max_depth_jump", filter_speckle_max_depth_jump},
+          {"init_from_sparse_points", init_from_sparse_points},
           {"warm_start", warm_start},
           {"warm_start_num_iterations", warm_start_num_iterations},
           {"warm_start_max_depth_scale", warm_start_max_depth_scale},

@@ -51,6 +51,21 @@ struct PatchMatchOptions {
   double filter_min_triangulation_angle = 3.0;
   int filter_min_num_consistent = 2;
   double filter_geom_consistency_max_cost = 1.0;
+  // Then drop speckles: 4-connected regions of fewer than filter_speckle_max_size px (0: off)
+  // whose neighbouring depths d differ by at most filter_speckle_max_depth_jump pixel footprints
+  // (d / focal length: 4 allows a 76 degree slant; 2.9 mm at 600 mm and 840 px). Two
+  // views of a face match a region hidden from the other view (a side of the nose) with its
+  // mirror image there, consistently in both maps, NCC > 0.8, 20-130 mm behind the face: such
+  // matches come as islands (measured on a two-view face: p90 error 1.5 -> 0.8 mm, 4% of the
+  // pixels lost).
+  int filter_speckle_max_size = 100;
+  double filter_speckle_max_depth_jump = 4.0;
+
+  // Pixels that start random (all of a cold start, the holes of a warm start) also try the plane
+  // of the Delaunay triangle of the view's projected sparse points (StereoView::sparse_points)
+  // they lie in, and start from whichever costs less. Face landmarks cover the nose, whose steep
+  // sides random planes rarely hit (measured: without it a cold start lost most of the nose).
+  bool init_from_sparse_points = true;
 
   // Start from existing depth/normal maps of the same pass when they exist (the pipeline re-runs
   // stereo with slightly changed poses) instead of random hypotheses.

@@ -3,6 +3,8 @@
 #include <glog/logging.h>
 #include <gtest/gtest.h>
 
+#include <random>
+
 #include "mvs_bridge/patch_match_synthetic.h"
 #include "util/error.h"
 #include "util/timer.h"
@@ -193,6 +195,76 @@ TEST_F(PatchMatchSphere, WarmStartFromMapsOfRescaledPoses) {
   EXPECT_LT(warm_stats.median_mm, cold_stats.median_mm + 0.1);
   EXPECT_LT(warm_stats.p90_mm, 1.5 * cold_stats.p90_mm + 0.5);
   EXPECT_GT(unscaled_stats.median_mm, warm_stats.median_mm + 1.0);
+}
+
+// Sparse points on the visible half of the sphere seed planes that one iteration refines; from
+// random planes alone one iteration leaves most of the sphere unconverged.
+TEST_F(PatchMatchSphere, SparsePointsSeedTheInitialPlanes) {
+  DenseStereoProblem problem = scene_->problem;
+  problem.views.resize(2);
+  problem.views[0].source_indices = {1};
+  problem.views[1].source_indices = {0};
+  const Eigen::Vector3d centre = problem.views[0].cam_from_world.Inverse() * Eigen::Vector3d::Zero();
+  std::mt19937 rng(3);
+  std::normal_distribution<double> normal(0.0, 1.0);
+  while (problem.views[0].sparse_points.size() < 300) {
+    const Eigen::Vector3d direction =
+        Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized();
+    if (direction.dot(centre.normalized()) < 0.3) continue;  // the half facing view 0
+    problem.views[0].sparse_points.push_back(100.0 * direction);  // sphere radius 100 mm
+  }
+  PatchMatchOptions options = TestOptions();
+  options.num_iterations = 1;
+  const DepthErrorStats seeded =
+      CompareDepth(RunPatchMatch(problem, 0, options, StereoPass::kPhotometric).depth,
+                   scene_->true_depth[0], problem.views[0].mask);
+  options.init_from_sparse_points = false;
+  const DepthErrorStats random =
+      CompareDepth(RunPatchMatch(problem, 0, options, StereoPass::kPhotometric).depth,
+                   scene_->true_depth[0], problem.views[0].mask);
+  LOG(INFO) << "one iteration: seeded completeness " << seeded.completeness << " median "
+            << seeded.median_mm << " p90 " << seeded.p90_mm << "; random completeness "
+            << random.completeness << " median " << random.median_mm << " p90 " << random.p90_mm;
+  EXPECT_GT(seeded.completeness, 0.75);
+  EXPECT_LT(seeded.median_mm, 0.6);
+  EXPECT_LT(seeded.p90_mm, 1.5);
+  EXPECT_LT(random.completeness, 0.5 * seeded.completeness);
+}
+
+TEST(RemoveSpeckles, DropsSmallIslandsAndTheirGraphRecords) {
+  DepthNormalMaps maps;
+  maps.depth = DenseMap(20, 10, 1);
+  maps.normal = DenseMap(20, 10, 3);
+  for (int r = 0; r < 10; ++r) {
+    for (int c = 0; c < 15; ++c) maps.depth.at(r, c) = 500.0f + 0.5f * c;  // a slanted plane
+  }
+  maps.depth.at(5, 5) = 800.0f;  // a one-pixel outlier inside it
+  for (int r = 3; r < 5; ++r) {
+    for (int c = 17; c < 19; ++c) maps.depth.at(r, c) = 700.0f;  // a 2x2 island
+  }
+  for (int r = 0; r < 10; ++r) {
+    for (int c = 0; c < 20; ++c) {
+      if (maps.depth.at(r, c) <= 0) continue;
+      maps.normal.at(r, c, 2) = -1.0f;
+      maps.consistency_graph.insert(maps.consistency_graph.end(), {c, r, 1, 1});
+    }
+  }
+  // f = 400 px: a footprint is 1.25 mm at 500 mm, so 2 of them allow the plane's 0.5 mm steps.
+  Eigen::Matrix3d K;
+  K << 400, 0, 10, 0, 400, 5, 0, 0, 1;
+  DepthNormalMaps unchanged = maps;
+  EXPECT_EQ(RemoveSpeckles(K, 0, 2.0, &unchanged), 0);
+  EXPECT_EQ(unchanged.NumValid(), 154);
+  EXPECT_EQ(RemoveSpeckles(K, 10, 2.0, &maps), 5);
+  EXPECT_EQ(maps.NumValid(), 149);
+  EXPECT_EQ(maps.depth.at(5, 5), 0.0f);
+  EXPECT_EQ(maps.normal.at(5, 5, 2), 0.0f);
+  EXPECT_EQ(maps.depth.at(3, 17), 0.0f);
+  EXPECT_GT(maps.depth.at(5, 6), 0.0f);
+  ASSERT_EQ(maps.consistency_graph.size(), 149u * 4);
+  for (size_t k = 0; k < maps.consistency_graph.size(); k += 4) {
+    EXPECT_GT(maps.depth.at(maps.consistency_graph[k + 1], maps.consistency_graph[k]), 0.0f);
+  }
 }
 
 TEST_F(PatchMatchSphere, NoSourcesGivesEmptyMap) {
