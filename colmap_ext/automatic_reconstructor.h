@@ -74,12 +74,11 @@ struct AutomaticReconstructorOptions {
   std::string ict_path;
   // Dense stereo backend: cpu (ours), sgbm (two-view fast path), colmap (needs CUDA colmap).
   std::string stereo_backend = "cpu";
-  // Warm-start each FPR iteration's stereo from the previous iteration's maps (2 PatchMatch
-  // iterations instead of 5; 1.0 s instead of 1.8 s per FPR iteration). Off by default: with it,
-  // FPR iterations lose most fused points (canonical example: 20.5k -> 5.1k after a 0.9 deg pose
-  // change; cold start keeps 21k), which the result rule hid. Off: every iteration's stereo starts
-  // afresh.
-  bool fpr_warm_start = false;
+  // Warm-start each FPR iteration's stereo from the previous iteration's maps
+  // (PatchMatchOptions::warm_start: fewer PatchMatch iterations from the previous depths, rescaled
+  // to the new poses). Six two-view cases: fused points as with a cold start (12.8-20.5k) and the
+  // same error (deformed 1.036 vs 1.045-1.055 mm cold), FPR stereo 0.71x iteration 0's.
+  bool fpr_warm_start = true;
   // Outer iterations of an FPR iteration's model fit, which starts from the previous fit's
   // transform and coefficients with every mode active (the poses move the points by a few mm at
   // most); <= 0: the full fit from scratch (FitOptions::num_iterations, coarse to fine).

@@ -110,6 +110,10 @@ TEST(AutomaticReconstructor, CanonicalFaceEndToEndAndResume) {
   // The FPR iteration's fit starts from iteration 0's (--fpr_fit_iterations) and succeeds.
   EXPECT_NE(run.output.find("fit starts from iteration 0's"), std::string::npos) << run.output;
   EXPECT_TRUE(report.at("iterations")[1].at("fit_success").get<bool>());
+  // Its stereo is warm-started from iteration 0's maps and keeps their points (a warm start that
+  // ignored the new poses' depth scale once lost three quarters of them).
+  EXPECT_GT(report.at("iterations")[1].at("num_fused_points").get<double>(),
+            0.8 * report.at("iterations")[0].at("num_fused_points").get<double>());
 
   const auto evaluation = RunDpface("evaluator --prediction " + Quote(dir / "ws/face/face.ply") +
                                     " --ground_truth " + Quote(dir / "data") +
