@@ -100,16 +100,19 @@ struct FitOptions {
   int num_identity = -1;
   int num_expression = -1;
   // Outer iterations (correspondences re-found each), >= 1.
-  int num_iterations = 18;
+  int num_iterations = 22;
   // Gauss-Newton steps per outer iteration, >= 1.
   int num_inner_iterations = 1;
-  // Leading outer iterations that move only the rotation and translation. They are cheap (7 unknowns), and a pose
-  // left unconverged here is taken up by the shape's smooth modes (a GP model's long-scale modes
-  // can shift and turn the face), which then lock the mouth and eyes onto the wrong features:
-  // with 2, half the default model's self-consistency trials ended 0.5-1.2 mm off there.
+  // Leading outer iterations that move only the rotation and translation. They are cheap (7
+  // unknowns), and a pose left unconverged here is taken up by the shape's smooth modes (a GP
+  // model's long-scale modes can shift and turn the face), which then lock the mouth and eyes
+  // onto the wrong features: with 2, half the default model's self-consistency trials ended
+  // 0.5-1.2 mm off there.
   int num_rigid_iterations = 6;
-  // Outer iterations over which the number of modes grows to all (after the rigid ones).
-  int num_coarse_iterations = 6;
+  // Outer iterations over which the number of modes grows to all (after the rigid ones). Growing
+  // them over 4-6 left 1 in 15-20 default-model samples with the lower face slid 10-20 mm up
+  // (0.6-0.8 mm error); over 10, none of 20.
+  int num_coarse_iterations = 10;
   // Fraction of the modes used in the first shape iteration, in (0, 1].
   double initial_mode_fraction = 0.1;
   // Points used: a seeded random subset of at most this many (> 0).
