@@ -106,7 +106,14 @@ struct AutomaticReconstructorOptions {
   PatchMatchOptions patch_match;
   colmap::PatchMatchStereoWorkspaceOptions stereo;  // sources, masks (backend/patch_match above)
   colmap::StereoFusionOptions fusion;
-  FitOptions fit;
+  // The model fit with a stronger identity prior than FitOptions' (3e-4, right for clean
+  // points): stereo points are noisy and miss regions. Ten two-view cases, deformed face:
+  // 3e-4 1.094, 2e-3 1.064, 5e-3 1.058 mm mean.
+  FitOptions fit = [] {
+    FitOptions fit_options;
+    fit_options.identity_prior = 2e-3;
+    return fit_options;
+  }();
   MeshRefinerOptions refiner;
 
   // Throws UsageError naming the field and value.
