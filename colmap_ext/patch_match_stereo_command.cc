@@ -325,10 +325,18 @@ int RunPatchMatchStereo(int argc, char** argv) {
               "filter: consistent sources needed (capped at the number of sources)");
   manager.Add("PatchMatchStereo.filter_geom_consistency_max_cost",
               &pm.filter_geom_consistency_max_cost, "filter: max forward-backward error, px");
+  manager.Add("PatchMatchStereo.filter_speckle_max_size", &pm.filter_speckle_max_size,
+              "filter: drop depth islands smaller than this, px (0: off)");
+  manager.Add("PatchMatchStereo.filter_speckle_max_depth_jump", &pm.filter_speckle_max_depth_jump,
+              "filter: neighbours within this many pixel footprints of depth form one island");
+  manager.Add("PatchMatchStereo.init_from_sparse_points", &pm.init_from_sparse_points,
+              "random initial planes also try the plane of the sparse points' triangle");
   manager.Add("PatchMatchStereo.warm_start", &pm.warm_start,
               "with --overwrite 1, start from the existing maps (poses changed slightly)");
   manager.Add("PatchMatchStereo.warm_start_num_iterations", &pm.warm_start_num_iterations,
               "iterations when warm-starting");
+  manager.Add("PatchMatchStereo.warm_start_max_depth_scale", &pm.warm_start_max_depth_scale,
+              "warm start: largest relative depth scale searched for the initial maps (0: none)");
   manager.Add("PatchMatchStereo.num_threads", &pm.num_threads, "threads (-1: all)");
   manager.Add("PatchMatchStereo.seed", &pm.seed, "random seed");
   manager.Add("Sgbm.block_size", &sgbm.block_size, "SGBM block size (odd), px");
