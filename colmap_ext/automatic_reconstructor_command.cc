@@ -40,6 +40,9 @@ int RunAutomaticReconstructor(int argc, char** argv) {
                     "Dense stereo: our CPU PatchMatch, two-view SGBM, or colmap (CUDA builds)");
   manager.Add("PatchMatchStereo.num_iterations", &options.patch_match.num_iterations,
               "PatchMatch iterations per pass");
+  manager.Add("PatchMatchStereo.warm_start_num_iterations",
+              &options.patch_match.warm_start_num_iterations,
+              "PatchMatch iterations of a warm-started FPR iteration's stereo");
   manager.Add("PatchMatchStereo.window_radius", &options.patch_match.window_radius,
               "PatchMatch window radius, px");
   manager.Add("PatchMatchStereo.geom_consistency", &options.patch_match.geom_consistency,
