@@ -103,7 +103,14 @@ struct AutomaticReconstructorOptions {
   PoseEstimationOptions pose;
   colmap::FaceReconstructionOptions sparse;
   colmap::DenseWorkspaceOptions dense;
-  PatchMatchOptions patch_match;
+  // PatchMatch; a warm-started FPR iteration runs 1 iteration (PatchMatchOptions' default: 2).
+  // Ten two-view cases: deformed 1.064 mm mean with 1 and with 2; 3 cases, idle: 8.8-10.6 s end
+  // to end with 1, 9.6-11.5 s with 2.
+  PatchMatchOptions patch_match = [] {
+    PatchMatchOptions patch_match_options;
+    patch_match_options.warm_start_num_iterations = 1;
+    return patch_match_options;
+  }();
   colmap::PatchMatchStereoWorkspaceOptions stereo;  // sources, masks (backend/patch_match above)
   colmap::StereoFusionOptions fusion;
   // The model fit with a stronger identity prior than FitOptions' (3e-4, right for clean
