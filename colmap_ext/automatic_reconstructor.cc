@@ -155,6 +155,7 @@ std::vector<ImagePose> EstimateViewPoses(const std::vector<ImageObservations>& o
                                          const FacePriorModel& prior,
                                          const AutomaticReconstructorOptions& options,
                                          const std::vector<double>& known_focal_px,
+                                         std::vector<ImageMatches>* image_matches,
                                          PoseEstimationSummary* poses_out,
                                          AutomaticReconstructorSummary* summary) {
   PoseEstimationOptions pose_options = options.pose;
@@ -171,16 +172,19 @@ std::vector<ImagePose> EstimateViewPoses(const std::vector<ImageObservations>& o
       focal_px.push_back(exif.found ? exif.focal_length_px : 0.0);
     }
   }
-  std::vector<ImageMatches> matches;
-  if (pose_options.image_matches) {
+  // The matches are image correspondences: found once, reused by every FPR iteration.
+  if (pose_options.image_matches && image_matches->empty()) {
     std::vector<cv::Mat> images;
     for (const ImageObservations& observation : observations) {
       images.push_back(cv::imread((fs::path(options.image_path) / observation.image).string(),
                                   cv::IMREAD_COLOR));
     }
-    matches = MatchFaceViews(observations, images, pose_options.face_index, pose_options.matching);
+    *image_matches =
+        MatchFaceViews(observations, images, pose_options.face_index, pose_options.matching);
   }
-  *poses_out = EstimatePoses(observations, prior, pose_options, focal_px, matches);
+  *poses_out = EstimatePoses(observations, prior, pose_options, focal_px,
+                             pose_options.image_matches ? *image_matches
+                                                        : std::vector<ImageMatches>());
   LOG(INFO) << poses_out->Report();
   std::vector<ImagePose> views;
   for (const ImagePose& pose : poses_out->images) {
@@ -364,6 +368,7 @@ AutomaticReconstructorSummary RunAutomaticReconstruction(
   const std::vector<ImageObservations> detected = DetectLandmarks(options, images, ws, &summary);
 
   std::vector<ImagePose> previous;  // the last iteration's views
+  std::vector<ImageMatches> image_matches;  // between the views, found in the first pose stage
   RowMatrixX3d fitted_landmarks;    // 468 x 3 of the last fit, world frame
   FitSummary fit;
   // The iteration kept as the result: the one whose stereo is most self-consistent (most fused
@@ -422,7 +427,8 @@ AutomaticReconstructorSummary RunAutomaticReconstruction(
     std::vector<ImagePose> views;
     PoseEstimationSummary poses;
     if (k == 0) {
-      views = EstimateViewPoses(detected, mean_prior, options, {}, &poses, &summary);
+      views = EstimateViewPoses(detected, mean_prior, options, {}, &image_matches, &poses,
+                                &summary);
     } else {
       std::vector<double> focal;
       for (const ImagePose& view : previous) focal.push_back(view.focal_length_px);
@@ -435,7 +441,7 @@ AutomaticReconstructorSummary RunAutomaticReconstruction(
               view.cam_from_world);
         }
         views = EstimateViewPoses(ObservationsFromViews(projected), mean_prior, options, focal,
-                                  &poses, &summary);
+                                  &image_matches, &poses, &summary);
       } else {
         const FacePriorModel fitted_prior = MakeFacePriorModel("fitted", fitted_landmarks);
         std::vector<ImageObservations> kept;
@@ -444,7 +450,8 @@ AutomaticReconstructorSummary RunAutomaticReconstruction(
             if (observation.image == view.image) kept.push_back(observation);
           }
         }
-        views = EstimateViewPoses(kept, fitted_prior, options, focal, &poses, &summary);
+        views = EstimateViewPoses(kept, fitted_prior, options, focal, &image_matches, &poses,
+                                  &summary);
       }
       record.landmark_shift_px = MeanLandmarkShift(views, previous);
       double rotation = 0, center = 0;
