@@ -368,7 +368,11 @@ AutomaticReconstructorSummary RunAutomaticReconstruction(
   const std::vector<ImageObservations> detected = DetectLandmarks(options, images, ws, &summary);
 
   std::vector<ImagePose> previous;  // the last iteration's views
-  std::vector<ImageMatches> image_matches;  // between the views, found in the first pose stage
+  // Matches between the views: found in iteration 0 and again in the first FPR iteration, whose
+  // refined landmarks seed the matching better (ten cases: reusing iteration 0's everywhere lost
+  // FPR's gain on one, 1.52 -> 1.67 mm); later FPR iterations move the landmarks ~0.1 px and
+  // reuse them.
+  std::vector<ImageMatches> image_matches;
   RowMatrixX3d fitted_landmarks;    // 468 x 3 of the last fit, world frame
   FitSummary fit;
   // The iteration kept as the result: the one whose stereo is most self-consistent (most fused
@@ -426,6 +430,7 @@ AutomaticReconstructorSummary RunAutomaticReconstruction(
     LogHeading("Pose estimation (PnP against the face prior)");
     std::vector<ImagePose> views;
     PoseEstimationSummary poses;
+    if (k <= 1) image_matches.clear();
     if (k == 0) {
       views = EstimateViewPoses(detected, mean_prior, options, {}, &image_matches, &poses,
                                 &summary);
