@@ -3,9 +3,7 @@
 #include <glog/logging.h>
 
 #include <algorithm>
-#include <array>
 #include <cmath>
-#include <map>
 
 #include <opencv2/calib3d.hpp>
 #include <opencv2/features2d.hpp>
@@ -13,6 +11,7 @@
 #include <opencv2/video/tracking.hpp>
 
 #include "util/error.h"
+#include "util/mesh.h"
 
 namespace dpface {
 namespace {
@@ -110,42 +109,7 @@ void LandmarkWarp(const std::vector<Eigen::Vector2d>& from_px,
                   cv::Mat* map_y) {
   *map_x = cv::Mat(size, CV_32F, cv::Scalar(-1));
   *map_y = cv::Mat(size, CV_32F, cv::Scalar(-1));
-  // The subdivision's rectangle must hold every landmark, also those outside the image.
-  Eigen::Vector2d low = from_px.front(), high = from_px.front();
-  for (const Eigen::Vector2d& point : from_px) {
-    low = low.cwiseMin(point);
-    high = high.cwiseMax(point);
-  }
-  const cv::Point corner(static_cast<int>(std::floor(low.x())) - 2,
-                         static_cast<int>(std::floor(low.y())) - 2);
-  cv::Subdiv2D subdivision(cv::Rect(corner, cv::Point(static_cast<int>(std::ceil(high.x())) + 2,
-                                                      static_cast<int>(std::ceil(high.y())) + 2)));
-  std::vector<int> vertex_of_landmark(from_px.size());
-  for (size_t i = 0; i < from_px.size(); ++i) {
-    vertex_of_landmark[i] = subdivision.insert(cv::Point2f(
-        static_cast<float>(from_px[i].x() - 0.5), static_cast<float>(from_px[i].y() - 0.5)));
-  }
-  std::map<int, int> landmark_of_vertex;
-  for (size_t i = 0; i < from_px.size(); ++i) {
-    landmark_of_vertex.emplace(vertex_of_landmark[i], static_cast<int>(i));
-  }
-  std::vector<cv::Vec6f> triangles;
-  subdivision.getTriangleList(triangles);
-  for (const cv::Vec6f& triangle : triangles) {
-    std::array<int, 3> corners;
-    bool known = true;
-    for (int k = 0; k < 3; ++k) {
-      int edge = 0, vertex = 0;
-      const int location =
-          subdivision.locate(cv::Point2f(triangle[2 * k], triangle[2 * k + 1]), edge, vertex);
-      const auto found = landmark_of_vertex.find(vertex);
-      if (location != cv::Subdiv2D::PTLOC_VERTEX || found == landmark_of_vertex.end()) {
-        known = false;
-        break;
-      }
-      corners[k] = found->second;
-    }
-    if (!known) continue;
+  for (const Eigen::Vector3i& corners : DelaunayTriangles(from_px)) {
     cv::Point2f source[3], target[3];
     std::vector<cv::Point> polygon;
     for (int k = 0; k < 3; ++k) {

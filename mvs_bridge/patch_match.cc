@@ -5,10 +5,10 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
-#include <map>
 #include <opencv2/imgproc.hpp>
 
 #include "util/error.h"
+#include "util/mesh.h"
 #include "util/parallel.h"
 
 namespace dpface {
@@ -290,7 +290,7 @@ class PatchMatcher {
   // normal turned towards the camera, fronto-parallel where the triangle is seen edge-on) at the
   // pixels they cover, where the depth is in range. Fewer than 3 points: nothing.
   void SparsePointPlanes(std::vector<Hypothesis>* planes, std::vector<uint8_t>* covered) const {
-    std::vector<cv::Point2f> projected;
+    std::vector<Eigen::Vector2d> projected;
     std::vector<Vec3f> points;
     for (const Vec3f& X : sparse_points_) {
       const Vec3f p = K_ * X;
@@ -299,35 +299,21 @@ class PatchMatcher {
       projected.emplace_back(u, v);
       points.push_back(X);
     }
-    if (projected.size() < 3) return;
-    cv::Subdiv2D subdivision(cv::Rect(0, 0, width_, height_));
-    std::map<std::pair<float, float>, int> point_at;
-    for (size_t k = 0; k < projected.size(); ++k) {
-      if (point_at.emplace(std::make_pair(projected[k].x, projected[k].y), k).second) {
-        subdivision.insert(projected[k]);
-      }
-    }
-    std::vector<cv::Vec6f> triangles;
-    subdivision.getTriangleList(triangles);
+    const std::vector<Eigen::Vector3i> triangles = DelaunayTriangles(projected);
+    if (triangles.empty()) return;
     planes->assign(static_cast<size_t>(width_) * height_, Hypothesis());
     covered->assign(static_cast<size_t>(width_) * height_, 0);
-    for (const cv::Vec6f& triangle : triangles) {
-      int index[3];
-      bool inside = true;
-      for (int k = 0; k < 3 && inside; ++k) {
-        const auto it = point_at.find(std::make_pair(triangle[2 * k], triangle[2 * k + 1]));
-        inside = it != point_at.end();
-        if (inside) index[k] = it->second;
-      }
-      if (!inside) continue;  // a triangle with one of the subdivision's outer vertices
+    for (const Eigen::Vector3i& index : triangles) {
       const Vec3f& A = points[index[0]];
       Vec3f normal = (points[index[1]] - A).cross(points[index[2]] - A);
       if (normal.norm() <= 0) continue;
       normal.normalize();
       if (normal.dot(A) > 0) normal = -normal;
-      const cv::Point2f& a = projected[index[0]];
-      const cv::Point2f& b = projected[index[1]];
-      const cv::Point2f& c = projected[index[2]];
+      const auto corner = [&](int k) {
+        return cv::Point2f(static_cast<float>(projected[index[k]].x()),
+                           static_cast<float>(projected[index[k]].y()));
+      };
+      const cv::Point2f a = corner(0), b = corner(1), c = corner(2);
       const float area = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
       if (std::abs(area) < 1e-6f) continue;
       const int c_min = std::max(0, static_cast<int>(std::floor(std::min({a.x, b.x, c.x}))));

@@ -42,6 +42,10 @@ RowMatrixX3d ComputeVertexNormals(const RowMatrixX3d& vertices, const RowMatrixX
 // `start`, each next one the row farthest (Euclidean) from those chosen; deterministic.
 std::vector<int> FarthestPointSampling(const RowMatrixX3d& points, int count, int start = 0);
 
+// Delaunay triangles of 2-D points, as index triples into `points` (OpenCV's Subdiv2D; repeated
+// points count once, as their first index). Fewer than 3 distinct points: none.
+std::vector<Eigen::Vector3i> DelaunayTriangles(const std::vector<Eigen::Vector2d>& points);
+
 // Reads .ply or .obj by extension. Throws InputError naming the path on a malformed file.
 TriangleMesh ReadMesh(const fs::path& path);
 TriangleMesh ReadPly(const fs::path& path);

@@ -63,5 +63,17 @@ TEST(Mesh, BadFilesAreInputErrors) {
   EXPECT_THROW(ReadMesh(dir / "x.stl"), InputError);
 }
 
+TEST(DelaunayTriangles, SquareCentreAndRepeatedPoint) {
+  // A unit square with its centre: 4 triangles around the centre; the repeated corner counts once.
+  const std::vector<Eigen::Vector2d> points = {{0, 0}, {10, 0}, {10, 10}, {0, 10}, {5, 5}, {0, 0}};
+  const std::vector<Eigen::Vector3i> triangles = DelaunayTriangles(points);
+  ASSERT_EQ(triangles.size(), 4u);
+  for (const Eigen::Vector3i& triangle : triangles) {
+    EXPECT_TRUE(triangle(0) == 4 || triangle(1) == 4 || triangle(2) == 4);
+    EXPECT_TRUE((triangle.array() < 5).all());  // the repeat (index 5) maps to index 0
+  }
+  EXPECT_TRUE(DelaunayTriangles({{0, 0}, {1, 1}}).empty());
+}
+
 }  // namespace
 }  // namespace dpface
