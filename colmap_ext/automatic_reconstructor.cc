@@ -172,7 +172,7 @@ std::vector<ImagePose> EstimateViewPoses(const std::vector<ImageObservations>& o
       focal_px.push_back(exif.found ? exif.focal_length_px : 0.0);
     }
   }
-  // The matches are image correspondences: found once, reused by every FPR iteration.
+  // Matches are found when *image_matches is empty and kept there for later iterations.
   if (pose_options.image_matches && image_matches->empty()) {
     std::vector<cv::Mat> images;
     for (const ImageObservations& observation : observations) {

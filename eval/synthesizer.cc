@@ -425,8 +425,7 @@ TriangleMesh VisibleGroundTruth(const SyntheticSubject& subject, const Eigen::Ve
           if (line[col] >= 0 && line[col] < num_gt_faces) in_view[line[col]] = 1;
         }
       }
-      const Eigen::Vector3d center =
-          -(camera.cam_from_world.rotation.conjugate() * camera.cam_from_world.translation);
+      const Eigen::Vector3d center = ProjectionCenter(camera.cam_from_world);
       for (int f = 0; f < num_gt_faces; ++f) {
         if (!in_view[f]) continue;
         const Eigen::Vector3d a = gt.vertices.row(gt.faces(f, 0)).transpose();
@@ -470,8 +469,9 @@ TriangleMesh VisibleGroundTruth(const SyntheticSubject& subject, const Eigen::Ve
 }
 
 void SynthesizerOptions::Check() const {
-  if (gt_min_views < 1 || gt_min_views > 27) {
-    throw UsageError(StrCat("SynthesizerOptions.gt_min_views must be in [1, 27], got ", gt_min_views));
+  if (gt_min_views < 1 || gt_min_views > kNumGtRigViews) {
+    throw UsageError(StrCat("SynthesizerOptions.gt_min_views must be in [1, ", kNumGtRigViews,
+                            "], got ", gt_min_views));
   }
   if (!(gt_max_incidence_deg > 0 && gt_max_incidence_deg <= 90)) {
     throw UsageError(StrCat("SynthesizerOptions.gt_max_incidence_deg must be in (0, 90], got ",
@@ -678,9 +678,10 @@ void SynthesizeDataset(const SynthesizerOptions& options, const fs::path& output
   description["jitter"] = options.jitter;
   description["image_size"] = {options.width, options.height};
   description["gt_mesh"] = options.gt_visible_only
-                               ? StrCat("the surface a rig of yaws -80..80 x pitches -20..20 deg scans: seen from >= ",
-                                        options.gt_min_views, " views at <= ",
-                                        options.gt_max_incidence_deg, " deg incidence")
+                               ? StrCat("the surface a rig of yaws -80..80 x pitches -20..20 deg "
+                                        "scans: seen from >= ", options.gt_min_views,
+                                        " views at <= ", options.gt_max_incidence_deg,
+                                        " deg incidence")
                                : "the whole subject mesh";
   description["target_mm"] = {target.x(), target.y(), target.z()};
   description["render"] = {{"supersampling", options.render.supersampling},

@@ -42,6 +42,9 @@
 
 namespace dpface {
 
+// Views of the ground-truth scanner rig (SynthesizerOptions::gt_visible_only): 9 yaws x 3 pitches.
+constexpr int kNumGtRigViews = 9 * 3;
+
 struct SynthesizerOptions {
   // What to render: "ict", "lps" or "canonical".
   std::string subject = "canonical";
@@ -78,9 +81,9 @@ struct SynthesizerOptions {
   // interior shells of closed scans, the back of the head). A real scan of a face is such a
   // surface; points no camera can see would otherwise dominate the error.
   bool gt_visible_only = true;
-  // The rig's capture rule: a triangle is scanned when at least gt_min_views of the 27 views see
-  // it at an incidence (angle between its normal and the direction to the camera) of at most
-  // gt_max_incidence_deg.
+  // The rig's capture rule: a triangle is scanned when at least gt_min_views of the
+  // kNumGtRigViews views see it at an incidence (angle between its normal and the direction to
+  // the camera) of at most gt_max_incidence_deg.
   int gt_min_views = 2;
   double gt_max_incidence_deg = 75;
   // Rendering; its seed is replaced by `seed` * 1000 + view index.
