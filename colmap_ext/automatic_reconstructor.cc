@@ -253,6 +253,7 @@ void AutomaticReconstructorOptions::Check() const {
   fusion.Check();
   fit.Check();
   refiner.Check();
+  nostrils.Check();
 }
 
 nlohmann::json AutomaticReconstructorOptions::ToJson() const {
@@ -271,6 +272,10 @@ nlohmann::json AutomaticReconstructorOptions::ToJson() const {
   json["fpr_warm_start"] = fpr_warm_start;
   json["fpr_fit_iterations"] = fpr_fit_iterations;
   json["refine"] = refine;
+  json["nostrils"] = {{"depth_mm", nostrils.depth_mm},
+                      {"lateral_radius_mm", nostrils.lateral_radius_mm},
+                      {"frontal_radius_mm", nostrils.frontal_radius_mm},
+                      {"axis_elevation_deg", nostrils.axis_elevation_deg}};
   json["overwrite"] = overwrite;
   json["num_threads"] = num_threads;
   json["pose"] = {{"solver", pose.absolute_pose.solver},
@@ -656,8 +661,6 @@ AutomaticReconstructorSummary RunAutomaticReconstruction(
   face.faces = model.faces;
   WritePly(ws.Face() / "face_fitted.ply", face);
   WriteObj(ws.Face() / "face_fitted.obj", face);
-  WritePly(ws.Face() / "face.ply", face);
-  WriteObj(ws.Face() / "face.obj", face);
   WriteLandmarks3d(ws.Face() / "landmarks3d.json", best_landmarks);
   // The model's mean shape alone (the "prior only" baseline of the benchmark), model frame.
   TriangleMesh mean_face;
@@ -672,10 +675,10 @@ AutomaticReconstructorSummary RunAutomaticReconstruction(
   }
   summary.result_iteration = best_iteration;
   summary.face_path = ws.Face() / "face.ply";
-  if (!options.refine) {
-    std::error_code error;
-    fs::remove(ws.Face() / "face_deformed.ply", error);  // of an earlier run with refine
-  } else {
+  TriangleMesh result = face;  // the final face: the deformed one, else the fitted one
+  std::error_code error;
+  fs::remove(ws.Face() / "face_deformed.ply", error);  // of an earlier run
+  if (options.refine) {
     Timer stage;
     LogHeading("Mesh refinement (non-rigid deformation towards the fused points)");
     const fs::path result_points = ws.Iteration(best_iteration) / "fused.ply";
@@ -686,21 +689,29 @@ AutomaticReconstructorSummary RunAutomaticReconstruction(
     TriangleMesh deformed;
     const RefineSummary refined = RefineMesh(face, points.points, points.normals, refiner, &deformed);
     LOG(INFO) << refined.BriefReport();
-    std::error_code error;
     if (refined.success) {
       // The deformed face is the result (measured better than the fitted one on every benchmark
       // case); face_fitted.ply keeps the model fit.
-      WritePly(ws.Face() / "face_deformed.ply", deformed);
-      WritePly(ws.Face() / "face.ply", deformed);
-      WriteObj(ws.Face() / "face.obj", deformed);
+      result = std::move(deformed);
       summary.deformed_face_path = ws.Face() / "face_deformed.ply";
     } else {
-      fs::remove(ws.Face() / "face_deformed.ply", error);
       LOG(WARNING) << "mesh refinement failed (" << refined.message
                    << "); face.ply is the fitted face";
     }
     LogElapsed(stage, "Mesh refinement");
   }
+  // The built-in GP model's canonical mesh closes the nose bottom; ICT and FLAME have nostrils.
+  if (model.name == "default" && options.nostrils.depth_mm > 0) {
+    const NostrilSummary carved =
+        CarveNostrils(EmbedLandmarks(model.mediapipe468, model.mean, model.faces),
+                      best_landmarks, options.nostrils, &result);
+    LOG(INFO) << "nostrils carved " << options.nostrils.depth_mm << " mm deep: "
+              << carved.num_moved_vertices[0] << " + " << carved.num_moved_vertices[1]
+              << " vertices moved";
+  }
+  if (!summary.deformed_face_path.empty()) WritePly(summary.deformed_face_path, result);
+  WritePly(ws.Face() / "face.ply", result);
+  WriteObj(ws.Face() / "face.obj", result);
   for (const ImagePose& view : previous) summary.images_used.push_back(view.image);
   summary.success = true;
   summary.seconds = total_timer.ElapsedSeconds();

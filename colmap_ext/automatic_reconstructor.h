@@ -49,6 +49,7 @@
 #include "face_prior/pose_estimation.h"
 #include "flame/mesh_refiner.h"
 #include "flame/model_fitter.h"
+#include "flame/nostrils.h"
 #include "mvs_bridge/patch_match_options.h"
 #include "util/file.h"
 
@@ -122,6 +123,10 @@ struct AutomaticReconstructorOptions {
     return fit_options;
   }();
   MeshRefinerOptions refiner;
+  // Nostrils carved into the final face (WS/face/face.ply, and face_deformed.ply) when the model
+  // is the built-in default, whose canonical mesh closes the nose bottom (ICT and FLAME model
+  // their own); depth_mm 0: none. face_fitted.ply stays the model fit.
+  NostrilOptions nostrils;
 
   // Throws UsageError naming the field and value.
   void Check() const;

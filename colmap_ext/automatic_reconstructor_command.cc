@@ -81,6 +81,8 @@ int RunAutomaticReconstructor(int argc, char** argv) {
               "Tie the fit to the detected landmarks (2-D reprojection) too");
   manager.Add("refine", &options.refine,
               "Also deform the fitted face towards the fused points (face_deformed.ply)");
+  manager.Add("Nostrils.depth_mm", &options.nostrils.depth_mm,
+              "Depth of the nostrils carved into the default model's final face, mm (0: none)");
   manager.Add("overwrite", &options.overwrite, "Redo every stage even when its outputs exist");
   manager.Add("num_threads", &options.num_threads, "Threads (<= 0: all)");
   if (!manager.ParseOrPrintHelp(argc, argv)) return 0;
