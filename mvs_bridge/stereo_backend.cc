@@ -309,8 +309,13 @@ StereoSummary RunStereo(const DenseStereoProblem& problem, const StereoOptions& 
         }
         initial = store.Read(view.name, StereoPass::kPhotometric, view.width(), view.height());
         view_options.warm_start = true;
-        // The photometric result is converged: the geometric pass refines it.
+        // The photometric result is converged: the geometric pass refines it, for half the
+        // cold iterations, or as briefly as a warm-started photometric pass did.
         view_options.warm_start_num_iterations = std::max(1, patch_match.num_iterations / 2);
+        if (patch_match.warm_start && patch_match.warm_start_num_iterations > 0) {
+          view_options.warm_start_num_iterations = std::min(
+              view_options.warm_start_num_iterations, patch_match.warm_start_num_iterations);
+        }
         view_options.warm_start_max_depth_scale = 0;  // same poses: nothing to rescale
         source_depths.reserve(view.source_indices.size());
         for (int source : view.source_indices) {
