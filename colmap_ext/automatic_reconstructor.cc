@@ -366,6 +366,7 @@ AutomaticReconstructorSummary RunAutomaticReconstruction(
                             "Refinement)"));
   }
   const FacePriorModel mean_prior = LoadFacePriorModel(options.prior);
+  const ModelFitter fitter(model, options.fit.region);  // one per run: every iteration fits
   LOG(INFO) << "model " << model.name << " (" << model.mean.rows() << " vertices, "
             << model.identity_basis.cols() << " identity / " << model.expression_basis.cols()
             << " expression modes), prior " << mean_prior.name;
@@ -606,8 +607,8 @@ AutomaticReconstructorSummary RunAutomaticReconstruction(
       LOG(INFO) << "fit starts from iteration " << k - 1 << "'s: " << fit_options.num_iterations
                 << " outer iterations";
     }
-    fit = FitModel(model, points.points, points.normals, fit_options, fit_landmarks,
-                   warm_fit ? &start : nullptr);
+    fit = fitter.Fit(points.points, points.normals, fit_options, fit_landmarks,
+                     warm_fit ? &start : nullptr);
     record.fit_success = fit.success;
     record.fit_message = fit.message;
     if (!fit.iterations.empty()) {

@@ -579,9 +579,76 @@ nlohmann::json FitSummary::CoefficientsJson() const {
   return json;
 }
 
+struct ModelFitter::Parts {
+  std::vector<int> region_vertices;  // local -> model vertex
+  RowMatrixX3i region_faces;         // local indices
+  std::vector<char> on_boundary;     // per local vertex
+  LocalBasis region;
+  std::vector<BarycentricPoint> landmark_points;  // the 468 embedding on landmark_basis
+  LocalBasis landmark_basis;
+
+  Parts(const MorphableModel& model, std::vector<int> vertices, RowMatrixX3i faces,
+        std::vector<int> landmark_vertices, std::vector<BarycentricPoint> landmarks)
+      : region_vertices(std::move(vertices)),
+        region_faces(std::move(faces)),
+        on_boundary(region_vertices.size(), 0),
+        region(model, region_vertices, model.NumIdentity(), model.NumExpression()),
+        landmark_points(std::move(landmarks)),
+        landmark_basis(model, std::move(landmark_vertices), model.NumIdentity(),
+                       model.NumExpression()) {
+    for (const std::vector<int>& loop : BoundaryLoops(region_faces)) {
+      for (int v : loop) on_boundary[v] = 1;
+    }
+  }
+};
+
+ModelFitter::ModelFitter(const MorphableModel& model, const std::string& region)
+    : model_(model), region_name_(region) {
+  // The region mesh (local indices) and its basis.
+  const std::vector<int>& region_vertices = model.Region(region);
+  const int n = model.NumVertices();
+  std::vector<int> to_local(n, -1);
+  for (size_t i = 0; i < region_vertices.size(); ++i) to_local[region_vertices[i]] = static_cast<int>(i);
+  RowMatrixX3i region_faces = TrianglesWithin(model.faces, region_vertices, n);
+  if (region_faces.rows() == 0) {
+    throw InputError(StrCat("region '", region, "' of model '", model.name, "' has no triangles"));
+  }
+  for (int f = 0; f < region_faces.rows(); ++f) {
+    for (int k = 0; k < 3; ++k) region_faces(f, k) = to_local[region_faces(f, k)];
+  }
+  // The landmark embedding's vertices (none without one).
+  std::vector<int> landmark_vertices;
+  std::vector<BarycentricPoint> landmark_points;
+  std::vector<int> local_of(n, -1);
+  for (int l = 0; l < model.mediapipe468.size(); ++l) {
+    BarycentricPoint point;
+    for (int k = 0; k < 3; ++k) {
+      const int vertex = model.faces(model.mediapipe468.face_index(l), k);
+      if (local_of[vertex] < 0) {
+        local_of[vertex] = static_cast<int>(landmark_vertices.size());
+        landmark_vertices.push_back(vertex);
+      }
+      point.local[k] = local_of[vertex];
+      point.weights(k) = model.mediapipe468.barycentric(l, k);
+    }
+    landmark_points.push_back(point);
+  }
+  parts_ = std::make_unique<const Parts>(model, region_vertices, std::move(region_faces),
+                                         std::move(landmark_vertices), std::move(landmark_points));
+}
+
+ModelFitter::~ModelFitter() = default;
+
 FitSummary FitModel(const MorphableModel& model, const RowMatrixX3d& points_mm,
                     const RowMatrixX3d& normals, const FitOptions& options,
                     const FitLandmarks& landmarks, const FitInitialization* initialization) {
+  return ModelFitter(model, options.region).Fit(points_mm, normals, options, landmarks,
+                                                initialization);
+}
+
+FitSummary ModelFitter::Fit(const RowMatrixX3d& points_mm, const RowMatrixX3d& normals,
+                            const FitOptions& options, const FitLandmarks& landmarks,
+                            const FitInitialization* initialization) const {
   options.Check();
   Timer timer;
   FitSummary summary;
@@ -595,7 +662,11 @@ FitSummary FitModel(const MorphableModel& model, const RowMatrixX3d& points_mm,
     throw InputError(StrCat("the point cloud has ", points_mm.rows(), " points but ",
                             normals.rows(), " normals"));
   }
-  const std::vector<int>& region_vertices = model.Region(options.region);
+  if (options.region != region_name_) {
+    throw InputError(StrCat("FitOptions.region '", options.region, "' differs from the fitter's '",
+                            region_name_, "'"));
+  }
+  const MorphableModel& model = model_;
   const int total_identity = model.NumIdentity(), total_expression = model.NumExpression();
   int num_identity = options.num_identity < 0 ? total_identity
                                               : std::min(options.num_identity, total_identity);
@@ -617,44 +688,12 @@ FitSummary FitModel(const MorphableModel& model, const RowMatrixX3d& points_mm,
     }
   }
 
-  // The region mesh (local indices), its boundary, and its basis.
-  const int n = model.NumVertices();
-  std::vector<int> to_local(n, -1);
-  for (size_t i = 0; i < region_vertices.size(); ++i) to_local[region_vertices[i]] = static_cast<int>(i);
-  RowMatrixX3i region_faces = TrianglesWithin(model.faces, region_vertices, n);
-  if (region_faces.rows() == 0) {
-    throw InputError(StrCat("region '", options.region, "' of model '", model.name,
-                            "' has no triangles"));
-  }
-  for (int f = 0; f < region_faces.rows(); ++f) {
-    for (int k = 0; k < 3; ++k) region_faces(f, k) = to_local[region_faces(f, k)];
-  }
-  std::vector<char> on_boundary(region_vertices.size(), 0);
-  for (const std::vector<int>& loop : BoundaryLoops(region_faces)) {
-    for (int v : loop) on_boundary[v] = 1;
-  }
-  const LocalBasis region(model, region_vertices, total_identity, total_expression);
-
-  // Landmark vertices and observations.
-  std::vector<int> landmark_vertices;
-  std::vector<BarycentricPoint> landmark_points;
-  if (!landmarks.empty()) {
-    std::vector<int> local_of(n, -1);
-    for (int l = 0; l < model.mediapipe468.size(); ++l) {
-      BarycentricPoint point;
-      for (int k = 0; k < 3; ++k) {
-        const int vertex = model.faces(model.mediapipe468.face_index(l), k);
-        if (local_of[vertex] < 0) {
-          local_of[vertex] = static_cast<int>(landmark_vertices.size());
-          landmark_vertices.push_back(vertex);
-        }
-        point.local[k] = local_of[vertex];
-        point.weights(k) = model.mediapipe468.barycentric(l, k);
-      }
-      landmark_points.push_back(point);
-    }
-  }
-  const LocalBasis landmark_basis(model, landmark_vertices, total_identity, total_expression);
+  const std::vector<int>& region_vertices = parts_->region_vertices;
+  const RowMatrixX3i& region_faces = parts_->region_faces;
+  const std::vector<char>& on_boundary = parts_->on_boundary;
+  const LocalBasis& region = parts_->region;
+  const std::vector<BarycentricPoint>& landmark_points = parts_->landmark_points;
+  const LocalBasis& landmark_basis = parts_->landmark_basis;
 
   Problem problem;
   problem.options = &options;

@@ -45,6 +45,7 @@
 // Speed: correspondences and normal equations are O(M K^2); with max_points = 4000 and ~150 modes
 // a fit takes well under a second on two cores (scripts/bench_fit.sh).
 
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -208,5 +209,28 @@ FitSummary FitModel(const MorphableModel& model, const RowMatrixX3d& points_mm,
                     const RowMatrixX3d& normals, const FitOptions& options,
                     const FitLandmarks& landmarks = {},
                     const FitInitialization* initialization = nullptr);
+
+// FitModel for several fits of one model and region: what depends on them alone (the region's
+// mesh and boundary, the basis rows of the region and of the landmark embedding; ~60 ms for the
+// default model, mostly gathering 3n x 180 basis rows) is built once. `model` must outlive the
+// fitter. Fit() is FitModel() with options.region equal to the fitter's region.
+class ModelFitter {
+ public:
+  // Throws InputError for a region the model lacks or one without triangles.
+  ModelFitter(const MorphableModel& model, const std::string& region);
+  ~ModelFitter();
+  ModelFitter(const ModelFitter&) = delete;
+  ModelFitter& operator=(const ModelFitter&) = delete;
+
+  FitSummary Fit(const RowMatrixX3d& points_mm, const RowMatrixX3d& normals,
+                 const FitOptions& options, const FitLandmarks& landmarks = {},
+                 const FitInitialization* initialization = nullptr) const;
+
+ private:
+  struct Parts;
+  const MorphableModel& model_;
+  std::string region_name_;
+  std::unique_ptr<const Parts> parts_;
+};
 
 }  // namespace dpface

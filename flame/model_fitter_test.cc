@@ -184,6 +184,30 @@ TEST_F(BumpModelTest, LandmarksBringAFarStartIn) {
   EXPECT_LT(fit.iterations.back().median_abs_residual_mm, 0.4);
 }
 
+TEST_F(BumpModelTest, OneFitterFitsLikeFitModelEveryTime) {
+  TriangleMesh mesh;
+  mesh.faces = model_->faces;
+  mesh.vertices = model_->mean;
+  mesh.vertices.col(2) *= 1.05;
+  const TriangleMesh cloud = MakeSyntheticCloud(mesh, {}, SyntheticCloudOptions());
+  FitLandmarks landmarks;
+  landmarks.points_mm = EmbedLandmarks(model_->mediapipe468, mesh.vertices, mesh.faces);
+  const ModelFitter fitter(*model_, "face");
+  // With landmarks, without, and with again: the fitter keeps nothing of one fit for the next.
+  for (const bool with_landmarks : {true, false, true}) {
+    const FitLandmarks& used = with_landmarks ? landmarks : FitLandmarks();
+    const FitSummary once = FitModel(*model_, cloud.vertices, cloud.normals, FitOptions(), used);
+    const FitSummary reused = fitter.Fit(cloud.vertices, cloud.normals, FitOptions(), used);
+    ASSERT_TRUE(reused.success) << reused.message;
+    EXPECT_EQ(reused.vertices, once.vertices);
+    EXPECT_EQ(reused.identity, once.identity);
+  }
+  FitOptions other_region;
+  other_region.region = "frontal";
+  EXPECT_THROW(fitter.Fit(cloud.vertices, cloud.normals, other_region), InputError);
+  EXPECT_THROW(ModelFitter(*model_, "ears"), InputError);
+}
+
 // The built-in default model (made by scripts/setup.sh): its sampled faces are as varied as a GP
 // prior makes them, and the mouth and eyes are where a fit that has not converged shows.
 TEST(DefaultModelFit, SelfConsistency) {
