@@ -79,6 +79,73 @@ std::vector<std::string> ReadNonEmptyLines(const fs::path& path) {
   return lines;
 }
 
+
+// A finished workspace of the same images can take a new model without colmap image_undistorter
+// when undistorting changes nothing: distortion-free pinhole cameras of unchanged sizes, no
+// downscaling, and the workspace's images still the photos' copies (same size, not older). The
+// undistorter then copies the photos byte for byte and keeps the cameras (checked on COLMAP 3.8),
+// so only the sparse model changes. FPR re-poses the same photos every iteration.
+bool CanUpdateInPlace(const Reconstruction& input, const fs::path& image_dir,
+                      const fs::path& dense_dir, const nlohmann::json& previous_marker,
+                      const DenseWorkspaceOptions& options) {
+  if (previous_marker.is_null() ||
+      previous_marker.value("image_path", "") != fs::absolute(image_dir).string() ||
+      previous_marker.value("max_image_size", 0) != options.max_image_size ||
+      previous_marker.value("principal_point_shift_px", 0.0) != kDensePrincipalPointShiftPx) {
+    return false;
+  }
+  for (const auto& [id, camera] : input.cameras) {
+    if (camera.model != CameraModel::kSimplePinhole && camera.model != CameraModel::kPinhole) {
+      return false;
+    }
+    if (options.max_image_size > 0 &&
+        std::max(camera.width, camera.height) > static_cast<uint64_t>(options.max_image_size)) {
+      return false;
+    }
+  }
+  Reconstruction previous;
+  try {
+    previous.Read(dense_dir / "sparse");
+  } catch (const Error&) {
+    return false;
+  }
+  if (previous.images.size() != input.images.size()) return false;
+  std::map<std::string, std::pair<uint64_t, uint64_t>> previous_size;
+  for (const auto& [id, image] : previous.images) {
+    const Camera& camera = previous.cameras.at(image.camera_id);
+    previous_size[image.name] = {camera.width, camera.height};
+  }
+  std::error_code error;
+  for (const auto& [id, image] : input.images) {
+    const Camera& camera = input.cameras.at(image.camera_id);
+    const auto it = previous_size.find(image.name);
+    if (it == previous_size.end() || it->second != std::make_pair(camera.width, camera.height)) {
+      return false;
+    }
+    const fs::path copy = dense_dir / "images" / image.name, photo = image_dir / image.name;
+    if (!fs::is_regular_file(copy, error) || fs::file_size(copy, error) != fs::file_size(photo, error) ||
+        fs::last_write_time(copy, error) < fs::last_write_time(photo, error) || error) {
+      return false;
+    }
+  }
+  return true;
+}
+
+// The workspace's sparse model: `model` with the principal points and points2D shifted so that
+// dense pixel (col, row) back-projects through the pixel's centre.
+void WriteShiftedDenseModel(Reconstruction model, const fs::path& dense_dir) {
+  for (auto& [id, camera] : model.cameras) ShiftPrincipalPoint(&camera, kDensePrincipalPointShiftPx);
+  for (auto& [id, image] : model.images) {
+    for (Point2D& point : image.points2D) {
+      point.xy += Eigen::Vector2d::Constant(kDensePrincipalPointShiftPx);
+    }
+  }
+  model.WriteBinary(dense_dir / "sparse");
+  LOG(INFO) << "Shifted the principal points of " << model.cameras.size()
+            << " cameras (and the points2D) by " << kDensePrincipalPointShiftPx
+            << " px: dense pixel (col, row) back-projects through the pixel's centre";
+}
+
 }  // namespace
 
 size_t PlyVertexCount(const fs::path& path) {
@@ -285,6 +352,23 @@ DenseWorkspace CreateDenseWorkspace(const fs::path& sparse_dir, const fs::path& 
   if (reuse) {
     LOG(INFO) << "Reusing the finished dense workspace in " << dense_dir;
     workspace.reused = true;
+  } else if (!options.overwrite &&
+             CanUpdateInPlace(input, image_dir, dense_dir, previous_marker, options)) {
+    fs::remove(marker_path, error);
+    RemoveStaleDenseResults(dense_dir);
+    LOG(INFO) << "Same photos, distortion-free cameras: the new model replaces the old one in "
+              << dense_dir << " (the images are kept; no image_undistorter)";
+    fs::remove_all(dense_dir / "sparse", error);
+    CreateDirectories(dense_dir / "sparse");
+    WriteShiftedDenseModel(input, dense_dir);
+    // As image_undistorter writes them: every image a reference with automatic sources.
+    std::string patch_match_cfg, fusion_cfg;
+    for (const auto& [id, image] : input.images) {
+      patch_match_cfg += image.name + "\n__auto__, 20\n";
+      fusion_cfg += image.name + "\n";
+    }
+    AtomicWriteFile(dense_dir / "stereo" / "patch-match.cfg", patch_match_cfg);
+    AtomicWriteFile(dense_dir / "stereo" / "fusion.cfg", fusion_cfg);
   } else {
     fs::remove(marker_path, error);
     RemoveStaleDenseResults(dense_dir);
@@ -303,16 +387,7 @@ DenseWorkspace CreateDenseWorkspace(const fs::path& sparse_dir, const fs::path& 
       throw InputError(StrCat("colmap image_undistorter wrote ", dense.images.size(),
                               " images of ", input.images.size(), " into ", dense_dir.string()));
     }
-    for (auto& [id, camera] : dense.cameras) ShiftPrincipalPoint(&camera, kDensePrincipalPointShiftPx);
-    for (auto& [id, image] : dense.images) {
-      for (Point2D& point : image.points2D) {
-        point.xy += Eigen::Vector2d::Constant(kDensePrincipalPointShiftPx);
-      }
-    }
-    dense.WriteBinary(dense_dir / "sparse");
-    LOG(INFO) << "Shifted the principal points of " << dense.cameras.size()
-              << " cameras (and the points2D) by " << kDensePrincipalPointShiftPx
-              << " px: dense pixel (col, row) back-projects through the pixel's centre";
+    WriteShiftedDenseModel(std::move(dense), dense_dir);
   }
 
   Reconstruction dense;

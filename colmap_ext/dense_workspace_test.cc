@@ -151,6 +151,59 @@ TEST(DenseWorkspace, UndistorterOutputWithShiftedPrincipalPoint) {
       << "shifted once, not twice";
 }
 
+// A re-posed model of the same photos (FPR) replaces the old one in place: the result equals a
+// fresh workspace made by image_undistorter, and the copied images stay untouched. A changed
+// photo makes the undistorter copy it again.
+TEST(DenseWorkspace, ReposedModelOfTheSamePhotosIsUpdatedInPlace) {
+  testing::TemporaryDirectory directory;
+  const SphereScene scene = WriteSphereScene(directory.path(), 40);
+  const fs::path dense_dir = directory / "dense";
+  CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, dense_dir);
+  const fs::path copy = dense_dir / "images" / "left.png";
+  const auto copied_at = fs::last_write_time(copy);
+  Reconstruction input;
+  input.Read(scene.sparse_dir);
+  input.images.begin()->second.cam_from_world.translation.y() -= 2.0;
+  input.cameras.begin()->second.params[0] *= 1.02;
+  input.WriteBinary(scene.sparse_dir);
+  WriteExactSphereMaps(dense_dir, 0.0);
+
+  EXPECT_FALSE(CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, dense_dir).reused);
+  EXPECT_EQ(fs::last_write_time(copy), copied_at) << "the image was copied again";
+  EXPECT_FALSE(fs::exists(dense_dir / "stereo/depth_maps/left.png.geometric.bin"));
+  CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, directory / "fresh");
+  Reconstruction updated, fresh;
+  updated.Read(dense_dir / "sparse");
+  fresh.Read(directory / "fresh" / "sparse");
+  ASSERT_EQ(updated.cameras.size(), fresh.cameras.size());
+  for (const auto& [id, camera] : fresh.cameras) {
+    EXPECT_EQ(updated.cameras.at(id).model, camera.model);
+    EXPECT_EQ(updated.cameras.at(id).params, camera.params);
+  }
+  ASSERT_EQ(updated.images.size(), fresh.images.size());
+  for (const auto& [id, image] : fresh.images) {
+    const Image& other = updated.images.at(id);
+    EXPECT_EQ(other.name, image.name);
+    EXPECT_LT((other.cam_from_world.translation - image.cam_from_world.translation).norm(), 1e-12);
+    ASSERT_EQ(other.points2D.size(), image.points2D.size());
+    EXPECT_LT((other.points2D[0].xy - image.points2D[0].xy).norm(), 1e-9);
+  }
+  for (const char* path : {"stereo/patch-match.cfg", "stereo/fusion.cfg"}) {
+    EXPECT_EQ(ReadFileToString(dense_dir / path), ReadFileToString(directory / "fresh" / path))
+        << path;
+  }
+
+  // A photo replaced by another (newer, other size): copied again by the undistorter.
+  const cv::Mat photo = cv::imread((scene.image_dir / "left.png").string());
+  cv::Mat brighter = photo + cv::Scalar(40, 40, 40);
+  cv::randu(brighter(cv::Rect(0, 0, 8, 8)), 0, 255);
+  ASSERT_TRUE(cv::imwrite((scene.image_dir / "left.png").string(), brighter));
+  input.images.begin()->second.cam_from_world.translation.y() += 1.0;
+  input.WriteBinary(scene.sparse_dir);
+  CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, dense_dir);
+  EXPECT_EQ(ReadFileToString(copy), ReadFileToString(scene.image_dir / "left.png"));
+}
+
 // The test that proves the half-pixel convention: exact depth of the surface through each pixel's
 // centre, fused by the real colmap, lands on the surface; the unshifted convention does not.
 TEST(DenseWorkspace, FusionOfExactMapsLiesOnTheSurface) {
