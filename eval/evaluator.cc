@@ -138,13 +138,25 @@ Similarity PointToPlaneStep(const std::vector<Eigen::Vector3d>& moved,
   const Eigen::Matrix3d rotation =
       w.norm() > 0 ? Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix()
                    : Eigen::Matrix3d::Identity();
-  const double scale = with_scale ? 1.0 + x[6] : 1.0;
+  // A linearised step far from the solution (a scale-free prediction many times too small) can
+  // ask for 1 + s <= 0, which flips the prediction; one step changes the scale by at most 2x.
+  const double scale = with_scale ? std::min(2.0, std::max(0.5, 1.0 + x[6])) : 1.0;
   Similarity next;
   next.scale = scale * alignment.scale;
   next.rotation = rotation * alignment.rotation;
   next.translation =
       scale * rotation * (alignment.translation - centroid) + centroid + x.segment<3>(3);
   return next;
+}
+
+// RMS of the closest `keep_fraction` of the errors (at least 7): the ICP's objective.
+double TrimmedRms(std::vector<double> errors, double keep_fraction) {
+  const size_t keep = std::min(errors.size(), std::max<size_t>(7, static_cast<size_t>(std::ceil(
+                                                                     keep_fraction * errors.size()))));
+  std::nth_element(errors.begin(), errors.begin() + (keep - 1), errors.end());
+  double squared = 0;
+  for (size_t k = 0; k < keep; ++k) squared += errors[k] * errors[k];
+  return std::sqrt(squared / keep);
 }
 
 AlignmentMetrics Align(const TriangleTree& tree, const RowMatrixX3d& face_normals,
@@ -416,6 +428,7 @@ EvaluationResult EvaluateFace(const TriangleMesh& predicted, const TriangleMesh&
   for (const int v : result.cropped_vertices) points.push_back(ground_truth.vertices.row(v));
 
   Similarity similarity_start, rigid_start;
+  std::vector<Similarity> extra_similarity_starts;
   if (gt_landmarks.rows() == kNumLandmarks && landmarks.predicted.rows() == kNumLandmarks) {
     result.initial_alignment = "landmarks";
     Eigen::Matrix3Xd source(3, 7), target(3, 7);
@@ -427,9 +440,25 @@ EvaluationResult EvaluateFace(const TriangleMesh& predicted, const TriangleMesh&
     rigid_start = Umeyama(source, target, false);
   } else {
     result.initial_alignment = "centroid";
-    rigid_start.translation = (ground_truth.vertices.colwise().mean() -
-                               predicted.vertices.colwise().mean()).transpose();
+    const Eigen::RowVector3d gt_centroid = ground_truth.vertices.colwise().mean();
+    const Eigen::RowVector3d predicted_centroid = predicted.vertices.colwise().mean();
+    rigid_start.translation = (gt_centroid - predicted_centroid).transpose();
     similarity_start = rigid_start;
+    // A scale-free prediction (SfM units) also starts at the scale that matches the spreads (RMS
+    // distance from the centroid) and at 0.5x-2x of it: from one start the similarity ICP can
+    // settle on part of the face; the start whose ICP ends with the lowest trimmed RMS wins.
+    const double gt_spread = (ground_truth.vertices.rowwise() - gt_centroid).norm() /
+                             std::sqrt(static_cast<double>(ground_truth.NumVertices()));
+    const double predicted_spread = (predicted.vertices.rowwise() - predicted_centroid).norm() /
+                                    std::sqrt(static_cast<double>(predicted.NumVertices()));
+    if (predicted_spread > 0) {
+      for (const double factor : {0.5, std::sqrt(0.5), 1.0, std::sqrt(2.0), 2.0}) {
+        Similarity start;
+        start.scale = factor * gt_spread / predicted_spread;
+        start.translation = (gt_centroid - start.scale * predicted_centroid).transpose();
+        extra_similarity_starts.push_back(start);
+      }
+    }
   }
   const TriangleTree tree(predicted.vertices, predicted.faces);
   RowMatrixX3d face_normals(predicted.NumFaces(), 3);
@@ -442,6 +471,13 @@ EvaluationResult EvaluateFace(const TriangleMesh& predicted, const TriangleMesh&
     face_normals.row(f) = unit.transpose();
   }
   result.similarity = Align(tree, face_normals, points, similarity_start, true, options);
+  for (const Similarity& start : extra_similarity_starts) {
+    AlignmentMetrics other = Align(tree, face_normals, points, start, true, options);
+    if (TrimmedRms(other.errors_mm, options.icp_trim_fraction) <
+        TrimmedRms(result.similarity.errors_mm, options.icp_trim_fraction)) {
+      result.similarity = std::move(other);
+    }
+  }
   result.rigid = Align(tree, face_normals, points, rigid_start, false, options);
   LOG(INFO) << result.Summary();
   LogElapsed(timer, "Evaluation");

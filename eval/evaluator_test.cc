@@ -164,6 +164,24 @@ TEST(Evaluator, ScaledPredictionCountsOnlyUnderRigid) {
   EXPECT_EQ(result.rigid.scale, 1.0);
 }
 
+// An SfM result in its own units (here 1/60 of the GT's, as COLMAP's often are) from a centroid
+// start: the similarity ICP grows the scale step by step instead of overshooting (a linearised
+// step once asked for a negative scale and reported a negative mean).
+TEST(Evaluator, ScaleFreePredictionFromACentroidStartIsRecovered) {
+  DPFACE_REQUIRE_SHARED_DATA();
+  const IctMean& mean = LoadIctMean();
+  const Eigen::Matrix3d rotation =
+      Eigen::AngleAxisd(3.0 * M_PI / 180, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  const TriangleMesh tiny = Transformed(mean.mesh, 1.0 / 60, rotation, Eigen::Vector3d(1, 2, 3));
+  EvaluatorOptions options = TestOptions();
+  options.min_face_width_mm = 1e-6;  // as the benchmark scores the scale-free baseline
+  const EvaluationResult result = EvaluateFace(tiny, mean.mesh, options, {mean.landmarks, {}});
+  EXPECT_EQ(result.initial_alignment, "centroid");
+  EXPECT_NEAR(result.similarity.scale, 60.0, 0.1);
+  EXPECT_LT(result.similarity.mean_mm, 0.05);
+  for (const double error : result.similarity.errors_mm) ASSERT_GE(error, 0.0);
+}
+
 TEST(Evaluator, WritesOutputs) {
   DPFACE_REQUIRE_SHARED_DATA();
   const IctMean& mean = LoadIctMean();
