@@ -85,9 +85,10 @@ struct AutomaticReconstructorOptions {
   // most); <= 0: the full fit from scratch (FitOptions::num_iterations, coarse to fine).
   int fpr_fit_iterations = 5;
   // Most views that get depth maps (stereo references; all views stay sources), spread over the
-  // viewing directions (colmap::LimitStereoReferences); <= 0: every view. With 50 views, 12
-  // references keep stereo near 2 min on 2 cores while the face stays covered.
-  int max_stereo_references = 12;
+  // viewing directions (colmap::LimitStereoReferences); <= 0: every view. 50 views, 1 FPR
+  // iteration, 2 cores: 12 references 131 s end to end, 22k fused points, deformed face 0.71 mm;
+  // 20 references 196 s, 46k points, 0.46 mm (the face's sides get covered).
+  int max_stereo_references = 20;
   // Tie the fit to the landmarks too (2-D reprojection into every registered view).
   bool fit_landmarks = true;
   // Also deform the fitted face towards the result iteration's fused points
