@@ -662,6 +662,9 @@ AutomaticReconstructorSummary RunAutomaticReconstruction(
   face.faces = model.faces;
   WritePly(ws.Face() / "face_fitted.ply", face);
   WriteObj(ws.Face() / "face_fitted.obj", face);
+  // face.ply is this run's fit until the final face (below) replaces it.
+  WritePly(ws.Face() / "face.ply", face);
+  WriteObj(ws.Face() / "face.obj", face);
   WriteLandmarks3d(ws.Face() / "landmarks3d.json", best_landmarks);
   // The model's mean shape alone (the "prior only" baseline of the benchmark), model frame.
   TriangleMesh mean_face;
