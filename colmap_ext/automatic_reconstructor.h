@@ -82,8 +82,10 @@ struct AutomaticReconstructorOptions {
   bool fpr_warm_start = true;
   // Outer iterations of an FPR iteration's model fit, which starts from the previous fit's
   // transform and coefficients with every mode active (the poses move the points by a few mm at
-  // most); <= 0: the full fit from scratch (FitOptions::num_iterations, coarse to fine).
-  int fpr_fit_iterations = 5;
+  // most); <= 0: the full fit from scratch (FitOptions::num_iterations, coarse to fine). Ten
+  // cases (6 two-view benchmark cases, 4 held-out style): deformed 0.916 mm with 3, 0.921 with 5,
+  // ~0.2 s less end to end.
+  int fpr_fit_iterations = 3;
   // Most views that get depth maps (stereo references; all views stay sources), spread over the
   // viewing directions (colmap::LimitStereoReferences); <= 0: every view. 50 views, 1 FPR
   // iteration, 2 cores: 12 references 131 s end to end, 22k fused points, deformed face 0.71 mm;
