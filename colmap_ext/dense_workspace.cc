@@ -112,12 +112,15 @@ bool CanUpdateInPlace(const Reconstruction& input, const fs::path& image_dir,
   if (previous.images.size() != input.images.size()) return false;
   std::map<std::string, std::pair<uint64_t, uint64_t>> previous_size;
   for (const auto& [id, image] : previous.images) {
-    const Camera& camera = previous.cameras.at(image.camera_id);
-    previous_size[image.name] = {camera.width, camera.height};
+    const auto camera = previous.cameras.find(image.camera_id);
+    if (camera == previous.cameras.end()) return false;
+    previous_size[image.name] = {camera->second.width, camera->second.height};
   }
   std::error_code error;
   for (const auto& [id, image] : input.images) {
-    const Camera& camera = input.cameras.at(image.camera_id);
+    const auto found = input.cameras.find(image.camera_id);
+    if (found == input.cameras.end()) return false;
+    const Camera& camera = found->second;
     const auto it = previous_size.find(image.name);
     if (it == previous_size.end() || it->second != std::make_pair(camera.width, camera.height)) {
       return false;
