@@ -185,6 +185,11 @@ std::vector<ImagePose> EstimateViewPoses(const std::vector<ImageObservations>& o
   *poses_out = EstimatePoses(observations, prior, pose_options, focal_px,
                              pose_options.image_matches ? *image_matches
                                                         : std::vector<ImageMatches>());
+  if (!known_focal_px.empty()) {  // they came through the EXIF channel, not from EXIF
+    for (ImagePose& pose : poses_out->images) {
+      if (pose.focal_source == "exif") pose.focal_source = "previous iteration";
+    }
+  }
   LOG(INFO) << poses_out->Report();
   std::vector<ImagePose> views;
   for (const ImagePose& pose : poses_out->images) {

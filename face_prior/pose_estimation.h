@@ -205,7 +205,7 @@ struct ImagePose {
   Rigid3d cam_from_world;  // world = prior frame, mm
   double focal_length_px = 0;
   Eigen::Vector2d principal_point_px = Eigen::Vector2d::Zero();
-  std::string focal_source;  // "user", "exif", "estimated", "default"
+  std::string focal_source;  // "user", "exif", "estimated", "default" (FPR: "previous iteration")
   int camera_group = -1;     // images with one group share a focal length (and camera)
   std::vector<Eigen::Vector2d> landmarks_px;  // the 468 landmarks used
   std::vector<char> inliers;
