@@ -294,6 +294,7 @@ nlohmann::json AutomaticReconstructorOptions::ToJson() const {
                   {"shape_sigma_mm", pose.shape_sigma_mm},
                   {"image_matches", pose.image_matches},
                   {"match_weight", pose.match_weight},
+                  {"max_match_tracks", pose.max_match_tracks},
                   {"match_loss_scale_px", pose.match_loss_scale_px},
                   {"matching_method", pose.matching.method}};
   json["dense"] = {{"max_image_size", dense.max_image_size},

@@ -56,6 +56,8 @@ int RunAutomaticReconstructor(int argc, char** argv) {
   manager.Add("PoseEstimation.shape_sigma_mm", &options.pose.shape_sigma_mm,
               "Joint refinement of all poses with the prior's shape free under this Gaussian "
               "sigma, mm (0: off)");
+  manager.Add("PoseEstimation.max_match_tracks", &options.pose.max_match_tracks,
+              "Most image matches in the joint refinement (0: all; above it every k-th is kept)");
   manager.Add("PoseEstimation.image_matches", &options.pose.image_matches,
               "Match the face between the photos and use the matches in the joint refinement");
   manager.Add("max_stereo_references", &options.max_stereo_references,

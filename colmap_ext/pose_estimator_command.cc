@@ -76,6 +76,8 @@ int RunPoseEstimator(int argc, char** argv) {
   manager.Add("PoseEstimation.shape_sigma_mm", &options.shape_sigma_mm,
               "Joint refinement of all poses and the shape with the prior as a regulariser of "
               "this sigma, mm (0: off)");
+  manager.Add("PoseEstimation.max_match_tracks", &options.max_match_tracks,
+              "Most image matches in the joint refinement (0: all; above it every k-th is kept)");
   manager.Add("PoseEstimation.image_matches", &options.image_matches,
               "Also match the face between the images and use the matches in the joint "
               "refinement");

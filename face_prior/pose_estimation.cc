@@ -561,6 +561,10 @@ void PoseEstimationOptions::Check() const {
   if (!(match_weight >= 0) || !std::isfinite(match_weight)) {
     throw UsageError(StrCat("PoseEstimation.match_weight must be >= 0 (got ", match_weight, ")"));
   }
+  if (max_match_tracks < 0) {
+    throw UsageError(StrCat("PoseEstimation.max_match_tracks must be >= 0 (got ",
+                            max_match_tracks, ")"));
+  }
   if (!(match_loss_scale_px > 0) || !std::isfinite(match_loss_scale_px)) {
     throw UsageError(StrCat("PoseEstimation.match_loss_scale_px must be > 0 (got ",
                             match_loss_scale_px, ")"));
@@ -754,6 +758,16 @@ std::vector<MatchTrack> MakeMatchTracks(const std::vector<ImageMatches>& matches
   for (size_t v = 0; v < summary.images.size(); ++v) {
     if (summary.images[v].success) view_of_image[summary.images[v].image] = static_cast<int>(v);
   }
+  size_t total = 0;
+  for (const ImageMatches& pair : matches) total += pair.points_a_px.size();
+  const size_t stride =
+      options.max_match_tracks > 0 && total > static_cast<size_t>(options.max_match_tracks)
+          ? (total + options.max_match_tracks - 1) / options.max_match_tracks
+          : 1;
+  if (stride > 1) {
+    LOG(INFO) << total << " image matches: every " << stride << "th is kept (max_match_tracks "
+              << options.max_match_tracks << ")";
+  }
   std::vector<MatchTrack> tracks;
   for (const ImageMatches& pair : matches) {
     DPFACE_CHECK(pair.points_a_px.size() == pair.points_b_px.size());
@@ -764,7 +778,7 @@ std::vector<MatchTrack> MakeMatchTracks(const std::vector<ImageMatches>& matches
     const AbsolutePoseOptions scaled = ScaledForFace(options.absolute_pose, view_a.landmarks_px);
     const double loss_scale_px = options.match_loss_scale_px *
                                  FaceSizeScale(options.absolute_pose, view_a.landmarks_px);
-    for (size_t k = 0; k < pair.points_a_px.size(); ++k) {
+    for (size_t k = 0; k < pair.points_a_px.size(); k += stride) {
       MatchTrack track{a->second, b->second, pair.points_a_px[k], pair.points_b_px[k],
                        Eigen::Vector3d::Zero(), loss_scale_px};
       if (!Triangulate(view_a, view_b, track.point_a_px, track.point_b_px, &track.point_mm)) {

@@ -190,6 +190,10 @@ struct PoseEstimationOptions {
   // Cauchy scale of the match residuals, pixels, > 0 (for a face of
   // AbsolutePoseOptions::reference_face_size_px, scaled like the landmark thresholds).
   double match_loss_scale_px = 0.5;
+  // Most match tracks in the joint refinement (0: all). Above it, every pair keeps every k-th of
+  // its matches (one stride for all pairs). Two and three views have a few thousand and are not
+  // thinned; 50 views have ~140k, which made the refinement take ~35 s.
+  int max_match_tracks = 20000;
 
   // Throws UsageError naming the field and value when an option is out of range.
   void Check() const;

@@ -56,6 +56,9 @@ TEST(PoseEstimationOptions, BadValuesNameTheField) {
   pose_options = PoseEstimationOptions();
   pose_options.match_loss_scale_px = 0;
   EXPECT_THROW(pose_options.Check(), UsageError);
+  pose_options = PoseEstimationOptions();
+  pose_options.max_match_tracks = -1;
+  EXPECT_THROW(pose_options.Check(), UsageError);
 }
 
 TEST(LandmarkWeights, IndexSetsAreDisjointFaceMeshIndices) {
