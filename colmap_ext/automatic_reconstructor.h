@@ -89,7 +89,8 @@ struct AutomaticReconstructorOptions {
   // Most views that get depth maps (stereo references; all views stay sources), spread over the
   // viewing directions (colmap::LimitStereoReferences); <= 0: every view. 50 views, 1 FPR
   // iteration, 2 cores: 12 references 131 s end to end, 22k fused points, deformed face 0.71 mm;
-  // 20 references 196 s, 46k points, 0.46 mm (the face's sides get covered).
+  // 20 references 196 s, 46k points, 0.46 mm (the face's sides get covered); 141 s since the
+  // pose's joint refinement keeps at most 20k match tracks.
   int max_stereo_references = 20;
   // Tie the fit to the landmarks too (2-D reprojection into every registered view).
   bool fit_landmarks = true;
