@@ -163,6 +163,7 @@ std::vector<ImagePose> EstimateViewPoses(const std::vector<ImageObservations>& o
   std::vector<double> focal_px = known_focal_px;
   if (!known_focal_px.empty()) {
     pose_options.use_exif = true;  // the channel for per-image known focal lengths
+    pose_options.known_focal_source = "previous iteration";
     pose_options.focal_length_px = 0;
   } else if (pose_options.use_exif && pose_options.focal_length_px <= 0) {
     for (const ImageObservations& observation : observations) {
@@ -185,11 +186,6 @@ std::vector<ImagePose> EstimateViewPoses(const std::vector<ImageObservations>& o
   *poses_out = EstimatePoses(observations, prior, pose_options, focal_px,
                              pose_options.image_matches ? *image_matches
                                                         : std::vector<ImageMatches>());
-  if (!known_focal_px.empty()) {  // they came through the EXIF channel, not from EXIF
-    for (ImagePose& pose : poses_out->images) {
-      if (pose.focal_source == "exif") pose.focal_source = "previous iteration";
-    }
-  }
   LOG(INFO) << poses_out->Report();
   std::vector<ImagePose> views;
   for (const ImagePose& pose : poses_out->images) {
@@ -677,8 +673,8 @@ AutomaticReconstructorSummary RunAutomaticReconstruction(
   mean_face.vertices = model.mean;
   mean_face.faces = model.faces;
   WritePly(ws.Face() / "model_mean.ply", mean_face);
-  WriteLandmarks3d(ws.Face() / "model_mean_landmarks3d.json",
-                   EmbedLandmarks(model.mediapipe468, model.mean, model.faces));
+  const RowMatrixX3d mean_landmarks = EmbedLandmarks(model.mediapipe468, model.mean, model.faces);
+  WriteLandmarks3d(ws.Face() / "model_mean_landmarks3d.json", mean_landmarks);
   const fs::path best_coefficients = ws.Iteration(best_iteration) / "coefficients.json";
   if (fs::exists(best_coefficients)) {
     WriteJson(ws.Face() / "coefficients.json", ReadJson(best_coefficients));
@@ -713,8 +709,7 @@ AutomaticReconstructorSummary RunAutomaticReconstruction(
   // The built-in GP model's canonical mesh closes the nose bottom; ICT and FLAME have nostrils.
   if (model.name == "default" && options.nostrils.depth_mm > 0) {
     const NostrilSummary carved =
-        CarveNostrils(EmbedLandmarks(model.mediapipe468, model.mean, model.faces),
-                      best_landmarks, options.nostrils, &result);
+        CarveNostrils(mean_landmarks, best_landmarks, options.nostrils, &result);
     LOG(INFO) << "nostrils carved " << options.nostrils.depth_mm << " mm deep: "
               << carved.num_moved_vertices[0] << " + " << carved.num_moved_vertices[1]
               << " vertices moved";

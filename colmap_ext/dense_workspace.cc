@@ -79,6 +79,14 @@ std::vector<std::string> ReadNonEmptyLines(const fs::path& path) {
   return lines;
 }
 
+// The stereo configuration of a dense workspace: patch-match.cfg lists `entries`, fusion.cfg
+// their references (the images COLMAP's fusion reads). Both written atomically.
+void WriteStereoConfigs(const fs::path& dense_dir, const std::vector<PatchMatchConfigEntry>& entries) {
+  WritePatchMatchConfig(dense_dir / "stereo" / "patch-match.cfg", entries);
+  std::string fusion_list;
+  for (const PatchMatchConfigEntry& entry : entries) fusion_list += entry.reference + "\n";
+  AtomicWriteFile(dense_dir / "stereo" / "fusion.cfg", fusion_list);
+}
 
 // A finished workspace of the same images can take a new model without colmap image_undistorter
 // when undistorting changes nothing: distortion-free pinhole cameras of unchanged sizes, no
@@ -126,8 +134,9 @@ bool CanUpdateInPlace(const Reconstruction& input, const fs::path& image_dir,
       return false;
     }
     const fs::path copy = dense_dir / "images" / image.name, photo = image_dir / image.name;
-    if (!fs::is_regular_file(copy, error) || fs::file_size(copy, error) != fs::file_size(photo, error) ||
-        fs::last_write_time(copy, error) < fs::last_write_time(photo, error) || error) {
+    if (!fs::is_regular_file(copy, error) || !fs::is_regular_file(photo, error) ||
+        fs::file_size(copy) != fs::file_size(photo) ||
+        fs::last_write_time(copy) < fs::last_write_time(photo)) {
       return false;
     }
   }
@@ -272,10 +281,7 @@ std::vector<std::string> LimitStereoReferences(const fs::path& dense_dir, int ma
     limited.push_back(entries[i]);
     kept_names.push_back(entries[i].reference);
   }
-  WritePatchMatchConfig(cfg_path, limited);
-  std::string fusion_list;
-  for (const std::string& name : kept_names) fusion_list += name + "\n";
-  AtomicWriteFile(dense_dir / "stereo" / "fusion.cfg", fusion_list);
+  WriteStereoConfigs(dense_dir, limited);
   LOG(INFO) << "Stereo references: " << kept_names.size() << " of " << entries.size()
             << " views, spread over the viewing directions";
   return kept_names;
@@ -364,14 +370,14 @@ DenseWorkspace CreateDenseWorkspace(const fs::path& sparse_dir, const fs::path& 
     fs::remove_all(dense_dir / "sparse", error);
     CreateDirectories(dense_dir / "sparse");
     WriteShiftedDenseModel(input, dense_dir);
-    // As image_undistorter writes them: every image a reference with automatic sources.
-    std::string patch_match_cfg, fusion_cfg;
+    // As image_undistorter writes them: every image a reference with 20 automatic sources.
+    std::vector<PatchMatchConfigEntry> entries;
     for (const auto& [id, image] : input.images) {
-      patch_match_cfg += image.name + "\n__auto__, 20\n";
-      fusion_cfg += image.name + "\n";
+      PatchMatchConfigEntry entry;
+      entry.reference = image.name;
+      entries.push_back(entry);
     }
-    AtomicWriteFile(dense_dir / "stereo" / "patch-match.cfg", patch_match_cfg);
-    AtomicWriteFile(dense_dir / "stereo" / "fusion.cfg", fusion_cfg);
+    WriteStereoConfigs(dense_dir, entries);
   } else {
     fs::remove(marker_path, error);
     RemoveStaleDenseResults(dense_dir);

@@ -148,8 +148,9 @@ DenseStereoProblem LoadDenseStereoProblem(const fs::path& dense_dir,
     for (const Point2D& point2D : image.points2D) {
       if (point2D.point3D_id == kInvalidPoint3DId) continue;
       const auto it = model.points3D.find(point2D.point3D_id);
-      if (it != model.points3D.end()) depths.push_back((image.cam_from_world * it->second.xyz).z());
-      if (it != model.points3D.end()) view.sparse_points.push_back(it->second.xyz);
+      if (it == model.points3D.end()) continue;
+      depths.push_back((image.cam_from_world * it->second.xyz).z());
+      view.sparse_points.push_back(it->second.xyz);
     }
     const bool have_points = DepthRangeFromPoints(depths, &view.depth_min, &view.depth_max,
                                                   &view.sparse_depth_min, &view.sparse_depth_max);

@@ -149,10 +149,14 @@ Similarity PointToPlaneStep(const std::vector<Eigen::Vector3d>& moved,
   return next;
 }
 
-// RMS of the closest `keep_fraction` of the errors (at least 7): the ICP's objective.
+// Pairs the trimmed ICP keeps of n: the closest `keep_fraction`, at least 7 (and at most n).
+size_t NumKept(size_t n, double keep_fraction) {
+  return std::min(n, std::max<size_t>(7, static_cast<size_t>(std::ceil(keep_fraction * n))));
+}
+
+// RMS of the closest NumKept errors: the ICP's objective.
 double TrimmedRms(std::vector<double> errors, double keep_fraction) {
-  const size_t keep = std::min(errors.size(), std::max<size_t>(7, static_cast<size_t>(std::ceil(
-                                                                     keep_fraction * errors.size()))));
+  const size_t keep = NumKept(errors.size(), keep_fraction);
   std::nth_element(errors.begin(), errors.begin() + (keep - 1), errors.end());
   double squared = 0;
   for (size_t k = 0; k < keep; ++k) squared += errors[k] * errors[k];
@@ -165,8 +169,7 @@ AlignmentMetrics Align(const TriangleTree& tree, const RowMatrixX3d& face_normal
   AlignmentMetrics metrics;
   metrics.variant = with_scale ? "similarity" : "rigid";
   double previous_rms = std::numeric_limits<double>::infinity();
-  const size_t keep = std::max<size_t>(
-      7, static_cast<size_t>(std::ceil(options.icp_trim_fraction * points.size())));
+  const size_t keep = NumKept(points.size(), options.icp_trim_fraction);
   for (int iteration = 0; iteration < options.icp_iterations; ++iteration) {
     std::vector<double> distances(points.size());
     std::vector<int> faces(points.size());
@@ -471,10 +474,12 @@ EvaluationResult EvaluateFace(const TriangleMesh& predicted, const TriangleMesh&
     face_normals.row(f) = unit.transpose();
   }
   result.similarity = Align(tree, face_normals, points, similarity_start, true, options);
+  double best_rms = TrimmedRms(result.similarity.errors_mm, options.icp_trim_fraction);
   for (const Similarity& start : extra_similarity_starts) {
     AlignmentMetrics other = Align(tree, face_normals, points, start, true, options);
-    if (TrimmedRms(other.errors_mm, options.icp_trim_fraction) <
-        TrimmedRms(result.similarity.errors_mm, options.icp_trim_fraction)) {
+    const double rms = TrimmedRms(other.errors_mm, options.icp_trim_fraction);
+    if (rms < best_rms) {
+      best_rms = rms;
       result.similarity = std::move(other);
     }
   }

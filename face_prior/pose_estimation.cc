@@ -1008,7 +1008,7 @@ PoseEstimationSummary EstimatePoses(const std::vector<ImageObservations>& observ
       image.focal_source = "user";
     } else if (options.use_exif && !exif_focal_px.empty() && exif_focal_px[i] > 0) {
       known = exif_focal_px[i];
-      image.focal_source = "exif";
+      image.focal_source = options.known_focal_source;
     }
     image.focal_length_px = known;
     if (options.single_camera) {
@@ -1031,7 +1031,7 @@ PoseEstimationSummary EstimatePoses(const std::vector<ImageObservations>& observ
     if (!known.empty()) {
       const double focal = Median(known);
       const std::string source = summary.images[members.front()].focal_source.empty()
-                                     ? "exif"
+                                     ? options.known_focal_source
                                      : summary.images[members.front()].focal_source;
       for (int index : members) {
         summary.images[index].focal_length_px = focal;

@@ -161,6 +161,10 @@ struct PoseEstimationOptions {
   bool single_camera = false;
   // Use the EXIF focal lengths passed to EstimatePoses when present.
   bool use_exif = true;
+  // Where those per-image focal lengths come from, as reported in ImagePose::focal_source (a
+  // caller that passes focal lengths of its own there, such as a previous iteration's, names
+  // them here).
+  std::string known_focal_source = "exif";
   // A view is an outlier when its median reprojection error exceeds this factor times the median
   // over the views and view_outlier_min_error_px.
   double view_outlier_factor = 3.0;
@@ -209,7 +213,7 @@ struct ImagePose {
   Rigid3d cam_from_world;  // world = prior frame, mm
   double focal_length_px = 0;
   Eigen::Vector2d principal_point_px = Eigen::Vector2d::Zero();
-  std::string focal_source;  // "user", "exif", "estimated", "default" (FPR: "previous iteration")
+  std::string focal_source;  // "user", known_focal_source ("exif"), "estimated", "default"
   int camera_group = -1;     // images with one group share a focal length (and camera)
   std::vector<Eigen::Vector2d> landmarks_px;  // the 468 landmarks used
   std::vector<char> inliers;

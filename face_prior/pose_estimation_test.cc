@@ -310,6 +310,11 @@ TEST(EstimatePoses, UserAndExifFocalsAreUsedAsGiven) {
   ASSERT_EQ(summary.NumRegistered(), 2) << summary.Report();
   EXPECT_EQ(summary.images[0].focal_source, "exif");
   EXPECT_EQ(summary.images[1].focal_length_px, 700.0);
+  // Focal lengths of the caller's own (a previous iteration's) pass through the same channel
+  // under their own name.
+  options.known_focal_source = "previous iteration";
+  summary = EstimatePoses(views, prior, options, {700.0, 700.0});
+  EXPECT_EQ(summary.images[1].focal_source, "previous iteration");
   options.focal_length_px = 700.0;
   summary = EstimatePoses(views, prior, options, {650.0, 0.0});
   ASSERT_EQ(summary.NumRegistered(), 2) << summary.Report();
