@@ -1,9 +1,7 @@
-# The only place our types meet COLMAP's formats and binary; the pipeline controller and the CLI.
-dpface_library(NAME colmap_ext
-  DEPS dpface_util dpface_face_prior dpface_flame dpface_mvs_bridge dpface_eval SQLite::SQLite3)
-add_executable(dpface main.cc)
-target_link_libraries(dpface PRIVATE dpface_colmap_ext)
-set_target_properties(dpface PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${CMAKE_BINARY_DIR}")
-if(TARGET dpface_colmap_ext_test)
-  add_dependencies(dpface_colmap_ext_test dpface)
-endif()
+# The only place our types meet COLMAP's formats and binary, split by role as COLMAP splits
+# src/colmap: scene/ (sparse models, the dense workspace, fusion, running `colmap`), controllers/
+# (the automatic and baseline reconstructors) and exe/ (the `dpface` command line; only it links
+# eval).
+add_subdirectory(scene)
+add_subdirectory(controllers)
+add_subdirectory(exe)

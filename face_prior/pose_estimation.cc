@@ -571,6 +571,18 @@ void PoseEstimationOptions::Check() const {
   }
 }
 
+const char* FocalSourceName(FocalSource source) {
+  switch (source) {
+    case FocalSource::kNone: return "none";
+    case FocalSource::kUser: return "user";
+    case FocalSource::kExif: return "exif";
+    case FocalSource::kPreviousIteration: return "previous iteration";
+    case FocalSource::kEstimated: return "estimated";
+    case FocalSource::kDefault: return "default";
+  }
+  return "none";
+}
+
 int PoseEstimationSummary::NumRegistered() const {
   return static_cast<int>(std::count_if(images.begin(), images.end(),
                                         [](const ImagePose& image) { return image.success; }));
@@ -581,7 +593,7 @@ std::string PoseEstimationSummary::Report() const {
   for (const ImagePose& image : images) {
     report << image.image << ": ";
     if (image.success) {
-      report << "f " << image.focal_length_px << " px (" << image.focal_source << "), "
+      report << "f " << image.focal_length_px << " px (" << FocalSourceName(image.focal_source) << "), "
              << image.num_inliers << " / " << image.landmarks_px.size() << " inliers, mean "
              << image.mean_error_px << " px, median " << image.median_error_px << " px";
     } else {
@@ -603,7 +615,7 @@ void EstimateWithKnownFocal(const RowMatrixX3d& prior, const std::vector<double>
       [&](int m) {
         ImagePose& image = (*images)[members[m]];
         LOG(INFO) << "Pose of " << image.image << " (f " << image.focal_length_px << " px, "
-                  << image.focal_source << ")";
+                  << FocalSourceName(image.focal_source) << ")";
         const AbsolutePose pose =
             EstimateAbsolutePose(image.landmarks_px, prior,
                                  {image.focal_length_px, image.principal_point_px},
@@ -676,7 +688,7 @@ bool EstimateSharedFocal(const RowMatrixX3d& prior, const std::vector<double>& w
 
   for (int index : members) {
     (*images)[index].focal_length_px = search.focal_length_px;
-    (*images)[index].focal_source = "estimated";
+    (*images)[index].focal_source = FocalSource::kEstimated;
   }
   EstimateWithKnownFocal(prior, weights, options, members, images);
 
@@ -814,7 +826,7 @@ void RefinePosesAndShape(const RowMatrixX3d& prior, const std::vector<double>& w
     ImagePose& image = summary->images[v];
     if (!image.success) continue;
     focal_of_group[image.camera_group] = image.focal_length_px;
-    estimated_group[image.camera_group] = image.focal_source == "estimated";
+    estimated_group[image.camera_group] = image.focal_source == FocalSource::kEstimated;
     const Eigen::Vector3d angle_axis = ToAngleAxis(image.cam_from_world.rotation);
     for (int k = 0; k < 3; ++k) {
       parameters[v][k] = angle_axis[k];
@@ -951,11 +963,11 @@ void RefinePosesAndShape(const RowMatrixX3d& prior, const std::vector<double>& w
 PoseEstimationSummary EstimatePoses(const std::vector<ImageObservations>& observations,
                                     const FacePriorModel& prior,
                                     const PoseEstimationOptions& options,
-                                    const std::vector<double>& exif_focal_px,
+                                    const std::vector<KnownFocal>& known_focal,
                                     const std::vector<ImageMatches>& matches) {
   options.Check();
   DPFACE_CHECK(prior.points.rows() == kNumFaceMeshLandmarks);
-  DPFACE_CHECK(exif_focal_px.empty() || exif_focal_px.size() == observations.size());
+  DPFACE_CHECK(known_focal.empty() || known_focal.size() == observations.size());
   const std::vector<double> weights = LandmarkWeights(options.absolute_pose);
 
   PoseEstimationSummary summary;
@@ -1005,10 +1017,10 @@ PoseEstimationSummary EstimatePoses(const std::vector<ImageObservations>& observ
     double known = 0;
     if (options.focal_length_px > 0) {
       known = options.focal_length_px;
-      image.focal_source = "user";
-    } else if (options.use_exif && !exif_focal_px.empty() && exif_focal_px[i] > 0) {
-      known = exif_focal_px[i];
-      image.focal_source = options.known_focal_source;
+      image.focal_source = FocalSource::kUser;
+    } else if (!known_focal.empty() && known_focal[i].focal_length_px > 0) {
+      known = known_focal[i].focal_length_px;
+      image.focal_source = known_focal[i].source;
     }
     image.focal_length_px = known;
     if (options.single_camera) {
@@ -1030,12 +1042,16 @@ PoseEstimationSummary EstimatePoses(const std::vector<ImageObservations>& observ
     }
     if (!known.empty()) {
       const double focal = Median(known);
-      const std::string source = summary.images[members.front()].focal_source.empty()
-                                     ? options.known_focal_source
-                                     : summary.images[members.front()].focal_source;
+      // Members without a focal of their own take the group's (single_camera).
+      FocalSource source = FocalSource::kNone;
+      for (int index : members) {
+        if (source == FocalSource::kNone) source = summary.images[index].focal_source;
+      }
       for (int index : members) {
         summary.images[index].focal_length_px = focal;
-        if (summary.images[index].focal_source.empty()) summary.images[index].focal_source = source;
+        if (summary.images[index].focal_source == FocalSource::kNone) {
+          summary.images[index].focal_source = source;
+        }
       }
       EstimateWithKnownFocal(prior.points, weights, options, members, &summary.images);
       continue;
@@ -1046,7 +1062,7 @@ PoseEstimationSummary EstimatePoses(const std::vector<ImageObservations>& observ
       LOG(WARNING) << "Focal estimation failed; using " << fallback << " px";
       for (int index : members) {
         summary.images[index].focal_length_px = fallback;
-        summary.images[index].focal_source = "default";
+        summary.images[index].focal_source = FocalSource::kDefault;
       }
       EstimateWithKnownFocal(prior.points, weights, options, members, &summary.images);
     }

@@ -152,6 +152,24 @@ double RefinePoses(const RowMatrixX3d& points3D_mm, const std::vector<double>& w
                    const std::vector<RefinementView>& views, double* focal_length_px,
                    bool refine_focal, const AbsolutePoseOptions& options);
 
+// Where a view's focal length comes from.
+enum class FocalSource {
+  kNone,               // not known before pose estimation
+  kUser,               // PoseEstimationOptions::focal_length_px
+  kExif,               // the photo's EXIF (face_prior/exif.h)
+  kPreviousIteration,  // a previous Face Pose Refinement iteration's estimate
+  kEstimated,          // estimated from the landmarks (face_prior/focal_estimation.h)
+  kDefault,            // the estimation failed: 1.2 x the larger image side
+};
+// "none", "user", "exif", "previous iteration", "estimated", "default".
+const char* FocalSourceName(FocalSource source);
+
+// A focal length known for one image before its pose is estimated.
+struct KnownFocal {
+  double focal_length_px = 0;  // > 0 when known
+  FocalSource source = FocalSource::kNone;
+};
+
 struct PoseEstimationOptions {
   AbsolutePoseOptions absolute_pose;
   FocalEstimationOptions focal_estimation;
@@ -159,12 +177,9 @@ struct PoseEstimationOptions {
   double focal_length_px = 0;
   // All images come from one camera: one shared focal (images must have one size).
   bool single_camera = false;
-  // Use the EXIF focal lengths passed to EstimatePoses when present.
+  // Read the photos' EXIF focal lengths (EstimateImagePoses, face_prior/image_poses.h) and use
+  // them as known focal lengths.
   bool use_exif = true;
-  // Where those per-image focal lengths come from, as reported in ImagePose::focal_source (a
-  // caller that passes focal lengths of its own there, such as a previous iteration's, names
-  // them here).
-  std::string known_focal_source = "exif";
   // A view is an outlier when its median reprojection error exceeds this factor times the median
   // over the views and view_outlier_min_error_px.
   double view_outlier_factor = 3.0;
@@ -213,7 +228,7 @@ struct ImagePose {
   Rigid3d cam_from_world;  // world = prior frame, mm
   double focal_length_px = 0;
   Eigen::Vector2d principal_point_px = Eigen::Vector2d::Zero();
-  std::string focal_source;  // "user", known_focal_source ("exif"), "estimated", "default"
+  FocalSource focal_source = FocalSource::kNone;
   int camera_group = -1;     // images with one group share a focal length (and camera)
   std::vector<Eigen::Vector2d> landmarks_px;  // the 468 landmarks used
   std::vector<char> inliers;
@@ -233,15 +248,16 @@ struct PoseEstimationSummary {
   std::string Report() const;
 };
 
-// Poses of all images against `prior`. exif_focal_px[i] > 0 is image i's EXIF focal length in
-// pixels (may be empty). `matches` (may be empty; images named as in `observations`) join the
-// joint refinement (PoseEstimationOptions::image_matches). Throws UsageError for bad options and
-// InputError when single_camera is asked for images of different sizes; per-image failures are
-// reported in the summary.
+// Poses of all images against `prior`. known_focal[i] (may be empty; else one per observation)
+// with focal_length_px > 0 is image i's known focal length, used as given; options.focal_length_px
+// > 0 overrides them all (FocalSource::kUser). `matches` (may be empty; images named as in
+// `observations`) join the joint refinement (PoseEstimationOptions::image_matches). Throws
+// UsageError for bad options and InputError when single_camera is asked for images of different
+// sizes; per-image failures are reported in the summary.
 PoseEstimationSummary EstimatePoses(const std::vector<ImageObservations>& observations,
                                     const FacePriorModel& prior,
                                     const PoseEstimationOptions& options,
-                                    const std::vector<double>& exif_focal_px = {},
+                                    const std::vector<KnownFocal>& known_focal = {},
                                     const std::vector<ImageMatches>& matches = {});
 
 }  // namespace dpface

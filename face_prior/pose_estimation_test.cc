@@ -183,7 +183,7 @@ TEST(EstimatePoses, EstimatesTheSharedFocalFromExactLandmarks) {
   ASSERT_EQ(summary.NumRegistered(), 2) << summary.Report();
   for (size_t v = 0; v < truth.size(); ++v) {
     const ImagePose& image = summary.images[v];
-    EXPECT_EQ(image.focal_source, "estimated");
+    EXPECT_EQ(image.focal_source, FocalSource::kEstimated);
     EXPECT_EQ(image.camera_group, 0);
     EXPECT_NEAR(image.focal_length_px, 1100.0, 1100.0 * 0.005);
     EXPECT_LT(RotationDifferenceDeg(image.cam_from_world.rotation, truth[v].rotation), 0.05);
@@ -306,19 +306,22 @@ TEST(EstimatePoses, UserAndExifFocalsAreUsedAsGiven) {
                                       OrbitCamera(prior.points, 15, 0, 600)};
   const std::vector<ImageObservations> views = TwoOrThreeViews(prior, camera, 400, 300, truth);
   PoseEstimationOptions options;
-  PoseEstimationSummary summary = EstimatePoses(views, prior, options, {700.0, 700.0});
+  const KnownFocal exif{700.0, FocalSource::kExif};
+  PoseEstimationSummary summary = EstimatePoses(views, prior, options, {exif, exif});
   ASSERT_EQ(summary.NumRegistered(), 2) << summary.Report();
-  EXPECT_EQ(summary.images[0].focal_source, "exif");
+  EXPECT_EQ(summary.images[0].focal_source, FocalSource::kExif);
   EXPECT_EQ(summary.images[1].focal_length_px, 700.0);
-  // Focal lengths of the caller's own (a previous iteration's) pass through the same channel
-  // under their own name.
-  options.known_focal_source = "previous iteration";
-  summary = EstimatePoses(views, prior, options, {700.0, 700.0});
-  EXPECT_EQ(summary.images[1].focal_source, "previous iteration");
+  // Each known focal keeps its own source.
+  summary = EstimatePoses(views, prior, options,
+                          {exif, {700.0, FocalSource::kPreviousIteration}});
+  EXPECT_EQ(summary.images[0].focal_source, FocalSource::kExif);
+  EXPECT_EQ(summary.images[1].focal_source, FocalSource::kPreviousIteration);
+  EXPECT_STREQ(FocalSourceName(summary.images[1].focal_source), "previous iteration");
+  // The user's focal overrides every known one.
   options.focal_length_px = 700.0;
-  summary = EstimatePoses(views, prior, options, {650.0, 0.0});
+  summary = EstimatePoses(views, prior, options, {{650.0, FocalSource::kExif}, {}});
   ASSERT_EQ(summary.NumRegistered(), 2) << summary.Report();
-  EXPECT_EQ(summary.images[0].focal_source, "user");
+  EXPECT_EQ(summary.images[0].focal_source, FocalSource::kUser);
   EXPECT_EQ(summary.images[0].focal_length_px, 700.0);
   EXPECT_LT(RotationDifferenceDeg(summary.images[1].cam_from_world.rotation, truth[1].rotation),
             0.05);

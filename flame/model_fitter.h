@@ -90,6 +90,9 @@ struct FitLandmarks {
   bool empty() const { return points_mm.rows() == 0 && views.empty(); }
 };
 
+// FitOptions::identity_prior for clean, complete point clouds (exact samples of a model, scans).
+constexpr double kCleanPointsIdentityPrior = 3e-4;
+
 struct FitOptions {
   // Model region fitted (a key of MorphableModel::regions).
   std::string region = "face";
@@ -131,10 +134,10 @@ struct FitOptions {
   // w_pt: weight of the point-to-point term (pose only), >= 0.
   double point_to_point_weight = 0.01;
   // lambda_id, lambda_ex: prior weights, mm^2 per unit of squared coefficient (>= 0).
-  // A MAP fit of Gaussian noise sigma over M points would take sigma^2 / M; 3e-4 with M = 4000
-  // is sigma ~1.1 mm, still loose for stereo noise. 2e-3 biased even complete, exact data 0.2 mm
-  // off the default model's samples.
-  double identity_prior = 3e-4;
+  // A MAP fit of Gaussian noise sigma over M points would take sigma^2 / M. The default is for
+  // stereo points (noisy, with holes: what the pipeline fits); clean, complete clouds want less
+  // (kCleanPointsIdentityPrior: 2e-3 biases a fit to exact samples of the default model by 0.2 mm).
+  double identity_prior = 2e-3;
   double expression_prior = 2e-3;
   // w_l3 and sigma_l3 (mm): 3D landmark term.
   double landmark_weight = 1.0;

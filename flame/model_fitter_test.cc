@@ -43,7 +43,9 @@ double SelfConsistencyError(const MorphableModel& model, unsigned seed, FitSumma
   SyntheticCloudOptions cloud_options;
   cloud_options.seed = seed;
   const TriangleMesh cloud = MakeSyntheticCloud(true_mesh, model.Region("face"), cloud_options);
-  *fit = FitModel(model, cloud.vertices, cloud.normals, FitOptions());
+  FitOptions options;
+  options.identity_prior = kCleanPointsIdentityPrior;  // exact samples of the model
+  *fit = FitModel(model, cloud.vertices, cloud.normals, options);
 
   const RowMatrixX3d normals = ComputeVertexNormals(true_mesh.vertices, model.faces);
   std::vector<int> boundary;
@@ -179,7 +181,9 @@ TEST_F(BumpModelTest, LandmarksBringAFarStartIn) {
   const TriangleMesh cloud = MakeSyntheticCloud(mesh, {}, cloud_options);
   FitLandmarks landmarks;
   landmarks.points_mm = truth.Apply(EmbedLandmarks(model_->mediapipe468, model_->mean, model_->faces));
-  const FitSummary fit = FitModel(*model_, cloud.vertices, cloud.normals, FitOptions(), landmarks);
+  FitOptions options;
+  options.identity_prior = kCleanPointsIdentityPrior;  // exact samples of the model
+  const FitSummary fit = FitModel(*model_, cloud.vertices, cloud.normals, options, landmarks);
   ASSERT_TRUE(fit.success) << fit.message;
   EXPECT_LT(fit.iterations.back().median_abs_residual_mm, 0.4);
 }

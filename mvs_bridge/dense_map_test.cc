@@ -1,5 +1,5 @@
 // COLMAP's dense map format (src/mvs/mat.h). That the real `colmap stereo_fusion` reads what
-// WriteDenseMap writes is tested in colmap_ext/dense_workspace_test.cc.
+// WriteDenseMap writes is tested in colmap_ext/scene/dense_workspace_test.cc.
 #include "mvs_bridge/dense_map.h"
 
 #include <cstring>

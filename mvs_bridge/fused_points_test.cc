@@ -1,6 +1,6 @@
 // The reader of colmap stereo_fusion's fused.ply + fused.ply.vis. (The test that runs the real
 // `colmap stereo_fusion` and reads its output with this code is in
-// colmap_ext/dense_workspace_test.cc, which can write sparse models.)
+// colmap_ext/scene/dense_workspace_test.cc, which can write sparse models.)
 #include "mvs_bridge/fused_points.h"
 
 #include <gtest/gtest.h>

@@ -70,8 +70,9 @@ struct PatchMatchOptions {
   // Start from existing depth/normal maps of the same pass when they exist (the pipeline re-runs
   // stereo with slightly changed poses) instead of random hypotheses.
   bool warm_start = false;
-  // Number of iterations used when warm-starting (<= 0: num_iterations).
-  int warm_start_num_iterations = 2;
+  // Number of iterations used when warm-starting (<= 0: num_iterations). One suffices after the
+  // small pose changes of Face Pose Refinement (the same error as 2 on the benchmark).
+  int warm_start_num_iterations = 1;
   // Before refining a warm start, one depth scale factor for the whole initial map is searched in
   // [1 - x, 1 + x] (steps of 0.1%, then 0.02%) by the mean matching cost of a pixel sample. Maps of
   // slightly different poses are off by a near-constant factor (measured after an FPR pose update

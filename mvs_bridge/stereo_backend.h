@@ -6,7 +6,7 @@
 //   sgbm    the two-view fast path (mvs_bridge/sgbm_stereo.h): each view with its first source;
 //           one SGBM run gives both views of a pair; written as "photometric".
 //   colmap  `colmap patch_match_stereo` on the workspace: only where the colmap on PATH was built
-//           with CUDA. It runs a binary, so it lives in colmap_ext (patch_match_stereo_command.h);
+//           with CUDA. It runs a binary, so it lives in colmap_ext (scene/stereo_workspace.h);
 //           RunStereo() refuses it.
 //
 // Files (COLMAP 3.8, src/mvs/workspace.cc), under WS/dense/stereo:

@@ -102,7 +102,7 @@ for entry in "${cases[@]}"; do
       for solver in $SOLVERS; do
         for focal in gt estimated; do
           run="$data/poses_${LANDMARKS}/${label}_${prior}_${solver}_${focal}"
-          flags=(--PoseEstimation.solver "$solver" --prior "$prior" --output_type TXT --color_points 0)
+          flags=(--PoseEstimation.solver "$solver" --Models.prior "$prior" --output_type TXT --color_points 0)
           if [ "$focal" = gt ]; then flags+=(--Camera.focal_length_px "$gt_focal"); fi
           start=$(date +%s.%N)
           # shellcheck disable=SC2086  # EXTRA and the variant's flags are word lists

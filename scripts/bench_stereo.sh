@@ -227,7 +227,7 @@ for case in $CASES; do
     input_type=$("$PYTHON" -c "import json;print(json.load(open('$ws/dense/stereo/dpface_stereo_summary.json'))['input_type'])")
     timing=$(tail -1 "$log")
     depth=$("$PYTHON" "$HELPER" depth "$dataset" "$ws/dense" "$input_type")
-    "$DPFACE" stereo_fusion --workspace_path "$ws/dense" --input_type "$input_type" \
+    "$DPFACE" stereo_fusion --workspace_path "$ws/dense" --StereoFusion.input_type "$input_type" \
       > "$OUT_DIR/$name.$backend.fusion.log" 2>&1 || true
     fused='{}'
     [ -f "$ws/dense/fused.ply" ] && fused=$("$PYTHON" "$HELPER" fused "$dataset" "$ws/dense/fused.ply")

@@ -4,7 +4,7 @@
 #   Table 2  ablations: GT landmarks, GT face as prior, both, no FPR, ICT prior, focal given,
 #            FPR against the fitted face, the sgbm backend
 #   Table 3  three views and the 50-view upper bound
-#   Table 4  before/after non-rigid deformation (--refine 1)
+#   Table 4  before/after non-rigid deformation (--MeshRefiner.enabled 1)
 #   Figures  error per FPR iteration, CDFs per method, error maps, per-stage times
 #
 # Usage: scripts/benchmark.sh [--quick] [--out DIR] [--subjects N]
@@ -141,19 +141,17 @@ i=0
 for case in "${CASES2[@]}"; do
   i=$((i + 1))
   echo "benchmark: two-view case $i / ${#CASES2[@]}: $case"
-  ours "$case" ours --refine 1
+  ours "$case" ours --MeshRefiner.enabled 1
   baseline "$case"
   if ((i <= ABLATE_CASES)) || [[ "$case" == lps_* ]]; then
     gt_inputs "$case"
-    mkdir -p "$OUT/runs/$case/gt_landmarks/landmarks" "$OUT/runs/$case/gt_both/landmarks"
-    cp "$OUT/data/$case"/landmarks_gt/*.json "$OUT/runs/$case/gt_landmarks/landmarks/"
-    cp "$OUT/data/$case"/landmarks_gt/*.json "$OUT/runs/$case/gt_both/landmarks/"
-    ours "$case" gt_landmarks
-    ours "$case" gt_prior --prior "$OUT/data/$case/gt_prior.npy"
-    ours "$case" gt_both --prior "$OUT/data/$case/gt_prior.npy"
-    ours "$case" ict_prior --prior ict
+    ours "$case" gt_landmarks --landmarks_path "$OUT/data/$case/landmarks_gt"
+    ours "$case" gt_prior --Models.prior "$OUT/data/$case/gt_prior.npy"
+    ours "$case" gt_both --Models.prior "$OUT/data/$case/gt_prior.npy" \
+      --landmarks_path "$OUT/data/$case/landmarks_gt"
+    ours "$case" ict_prior --Models.prior ict
     ours "$case" focal_given --Camera.focal_length_px "$(cat "$OUT/data/$case/focal.txt")"
-    ours "$case" fpr_fitted --fpr_prior fitted
+    ours "$case" fpr_fitted --FacePoseRefinement.prior fitted
     ours "$case" sgbm --PatchMatchStereo.backend sgbm
   fi
 done
@@ -164,7 +162,7 @@ for case in "${CASES3[@]}"; do
 done
 for case in "${CASES50[@]}"; do
   echo "benchmark: 50-view case $case"
-  ours "$case" ours --num_fpr_iterations 1
+  ours "$case" ours --FacePoseRefinement.num_iterations 1
   baseline "$case"
 done
 TOTAL=$(($(date +%s) - START))

@@ -6,7 +6,7 @@ licence required; dpface never ships or downloads it). Needs Python 3 with numpy
 scipy to unpickle the file (pip install numpy scipy chumpy); only numpy is used to write.
 
     python3 flame_pkl_to_npz.py generic_model.pkl flame.npz [--embedding mediapipe468.npz]
-    dpface model_fitter --model flame.npz ...
+    dpface model_fitter --Models.morphable_model flame.npz ...
 
 --embedding: an optional .npz with lmk_face_idx (468,) and lmk_b_coords (468, 3), a 468-point
 MediaPipe embedding on FLAME's triangles (FLAME's own mediapipe_landmark_embedding.npz has only

@@ -10,7 +10,7 @@ target_compile_definitions(dpface_testing PRIVATE
 file(GLOB cli_tests CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*_test.cc")
 if(cli_tests)
   add_executable(dpface_cli_test ${cli_tests})
-  target_link_libraries(dpface_cli_test PRIVATE dpface_colmap_ext dpface_testing GTest::gtest_main)
+  target_link_libraries(dpface_cli_test PRIVATE dpface_colmap_exe dpface_testing GTest::gtest_main)
   add_dependencies(dpface_cli_test dpface)
   gtest_discover_tests(dpface_cli_test DISCOVERY_TIMEOUT 60)
 endif()

@@ -2,12 +2,16 @@
 // binary, the real models and the real colmap).
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
+#include <chrono>
 #include <fstream>
 #include <regex>
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "colmap_ext/controllers/workspace.h"
 #include "tests/testing.h"
 #include "util/file.h"
 #include "util/mesh.h"
@@ -65,8 +69,13 @@ TEST(AutomaticReconstructor, WorkspaceIsAFile) {
 TEST(AutomaticReconstructor, BadFlagValue) {
   testing::TemporaryDirectory dir;
   ExpectOneErrorLine(RunDpface("automatic_reconstructor --image_path x --workspace_path y "
-                               "--num_fpr_iterations many"),
-                     2, "--num_fpr_iterations");
+                               "--FacePoseRefinement.num_iterations many"),
+                     2, "--FacePoseRefinement.num_iterations");
+  // A range error names the flag and comes before any options are logged.
+  const auto range = RunDpface("automatic_reconstructor --image_path x --workspace_path y "
+                               "--FacePoseRefinement.num_iterations 99");
+  ExpectOneErrorLine(range, 2, "--FacePoseRefinement.num_iterations");
+  EXPECT_EQ(range.output.find("options"), std::string::npos) << range.output;
   ExpectOneErrorLine(RunDpface("automatic_reconstructor --image_path x --workspace_path y "
                                "--PatchMatchStereo.backend gpu"),
                      2, "--PatchMatchStereo.backend");
@@ -92,7 +101,7 @@ TEST(AutomaticReconstructor, CanonicalFaceEndToEndAndResume) {
   ASSERT_EQ(synth.exit_code, 0) << synth.output;
   const std::string command = "automatic_reconstructor --image_path " +
                               Quote(dir / "data" / "images") + " --workspace_path " +
-                              Quote(dir / "ws") + " --num_fpr_iterations 1";
+                              Quote(dir / "ws") + " --FacePoseRefinement.num_iterations 1";
   const auto run = RunDpface(command);
   ASSERT_EQ(run.exit_code, 0) << run.output;
   EXPECT_NE(run.output.find("Face: "), std::string::npos);
@@ -107,7 +116,8 @@ TEST(AutomaticReconstructor, CanonicalFaceEndToEndAndResume) {
   EXPECT_TRUE(report.at("success").get<bool>());
   EXPECT_EQ(report.at("iterations").size(), 2u);
   EXPECT_GT(report.at("iterations")[0].at("num_fused_points").get<int>(), 5000);
-  // The FPR iteration's fit starts from iteration 0's (--fpr_fit_iterations) and succeeds.
+  // The FPR iteration's fit starts from iteration 0's (FacePoseRefinement.fit_iterations) and
+  // succeeds.
   EXPECT_NE(run.output.find("fit starts from iteration 0's"), std::string::npos) << run.output;
   EXPECT_TRUE(report.at("iterations")[1].at("fit_success").get<bool>());
   // Its stereo is warm-started from iteration 0's maps and keeps their points (a warm start that
@@ -129,10 +139,50 @@ TEST(AutomaticReconstructor, CanonicalFaceEndToEndAndResume) {
   EXPECT_GT(ReadMesh(dir / "ws/face/face.ply").NumVertices(),
             ReadMesh(dir / "ws/face/face_fitted.ply").NumVertices());
 
-  // A second run reuses every finished iteration.
+  // A second run reuses the landmarks and every finished iteration.
   const auto again = RunDpface(command);
   ASSERT_EQ(again.exit_code, 0) << again.output;
-  EXPECT_NE(again.output.find("is finished: reused"), std::string::npos) << again.output;
+  EXPECT_NE(again.output.find("2 landmark files reused, 0 images to detect"), std::string::npos)
+      << again.output;
+  EXPECT_NE(again.output.find("iteration 0 is finished: reused"), std::string::npos)
+      << again.output;
+  EXPECT_NE(again.output.find("iteration 1 is finished: reused"), std::string::npos)
+      << again.output;
+  // An option of the stages after the iterations reuses them all.
+  const auto unrefined = RunDpface(command + " --MeshRefiner.enabled 0");
+  ASSERT_EQ(unrefined.exit_code, 0) << unrefined.output;
+  EXPECT_NE(unrefined.output.find("iteration 1 is finished: reused"), std::string::npos)
+      << unrefined.output;
+  EXPECT_FALSE(fs::exists(dir / "ws/face/face_deformed.ply"));
+  // A fit option (once missing from the resume key) redoes the iterations, and says why; the
+  // landmarks stay.
+  const auto refit = RunDpface(command + " --ModelFit.huber_mm 0.7 --MeshRefiner.enabled 0");
+  ASSERT_EQ(refit.exit_code, 0) << refit.output;
+  EXPECT_NE(refit.output.find("2 landmark files reused"), std::string::npos) << refit.output;
+  EXPECT_NE(refit.output.find("iteration 0 is redone: options.ModelFit.huber_mm: 1.0 -> 0.7"),
+            std::string::npos)
+      << refit.output;
+  EXPECT_EQ(refit.output.find("is finished: reused"), std::string::npos) << refit.output;
+}
+
+// One writer per workspace: a run on a workspace that another process holds is refused at once,
+// naming the holder, and leaves the workspace as it was.
+TEST(AutomaticReconstructor, ASecondWriterIsRefused) {
+  testing::TemporaryDirectory dir;
+  CreateDirectories(dir / "images");
+  WriteNoise(dir / "images" / "a.png", 1);
+  WriteNoise(dir / "images" / "b.png", 2);
+  const Workspace workspace(dir / "ws");
+  workspace.Create();
+  const WorkspaceLock held(workspace);  // as a running reconstruction holds it
+  const auto start = std::chrono::steady_clock::now();
+  const auto refused = RunDpface("automatic_reconstructor --image_path " +
+                                 Quote(dir / "images") + " --workspace_path " + Quote(dir / "ws"));
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  ExpectOneErrorLine(refused, 1, "in use by process " + std::to_string(::getpid()));
+  EXPECT_LT(seconds, 1.0);
+  EXPECT_FALSE(fs::exists(dir / "ws/landmarks"));
 }
 
 }  // namespace

@@ -1,7 +1,7 @@
 // Subprocess tests of the dispatcher: every failure is one `error:` line and a non-zero exit.
 #include <gtest/gtest.h>
 
-#include "colmap_ext/cli.h"
+#include "colmap_ext/exe/cli.h"
 #include "tests/testing.h"
 
 namespace dpface {

@@ -4,7 +4,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
-#include "colmap_ext/reconstruction.h"
+#include "colmap_ext/scene/reconstruction.h"
 #include "tests/testing.h"
 
 namespace dpface {
@@ -78,7 +78,7 @@ std::string UndistortArguments(const fs::path& images, const fs::path& sparse,
 TEST(ImageUndistorterCommand, HelpListsTheOptions) {
   const auto result = RunDpface("image_undistorter -h");
   EXPECT_EQ(result.exit_code, 0);
-  EXPECT_NE(result.output.find("--mask_margin_px"), std::string::npos) << result.output;
+  EXPECT_NE(result.output.find("--DenseWorkspace.mask_margin_px"), std::string::npos) << result.output;
 }
 
 TEST(ImageUndistorterCommand, MakesTheWorkspace) {
@@ -129,7 +129,7 @@ TEST(ImageUndistorterCommand, BadFlagsAreUsageErrors) {
                  "--input_path");
   WriteTinyScene(ws.path());
   ExpectOneError(RunDpface(UndistortArguments(ws / "images", ws / "sparse/0", ws / "dense") +
-                           " --mask_margin_px -3"),
+                           " --DenseWorkspace.mask_margin_px -3"),
                  2, "mask_margin_px");
 }
 
@@ -143,7 +143,7 @@ TEST(StereoFusionCommand, BadWorkspaces) {
   ExpectOneError(RunDpface("stereo_fusion --workspace_path " + Quote(ws.path())), 1,
                  "sparse model of the dense workspace");
   ExpectOneError(RunDpface("stereo_fusion --workspace_path " + Quote(ws.path()) +
-                           " --input_type magic"),
+                           " --StereoFusion.input_type magic"),
                  2, "input_type");
 }
 

@@ -62,7 +62,7 @@ TEST_F(FaceDetectorCli, HelpListsOptions) {
   const auto result = RunDpface("face_detector -h");
   EXPECT_EQ(result.exit_code, 0);
   for (const char* option : {"--image_path", "--output_path", "--image_list_path", "--draw",
-                             "--skip_bad_images", "--face_index"}) {
+                             "--skip_bad_images", "--FaceDetection.face_index"}) {
     EXPECT_NE(result.output.find(option), std::string::npos) << option;
   }
 }
@@ -174,7 +174,7 @@ TEST_F(FaceDetectorCli, BadOptions) {
   const auto result = RunDpface("face_detector --image_path " + Quote(images()));
   EXPECT_EQ(result.exit_code, 2) << result.output;
   EXPECT_NE(result.output.find("output_path"), std::string::npos) << result.output;
-  const auto negative = Run("--face_index -1");
+  const auto negative = Run("--FaceDetection.face_index -1");
   EXPECT_EQ(negative.exit_code, 2) << negative.output;
   EXPECT_NE(negative.output.find("face_index"), std::string::npos) << negative.output;
 }

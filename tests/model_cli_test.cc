@@ -31,7 +31,7 @@ TEST(ModelCli, HelpListsOptions) {
   EXPECT_EQ(RunDpface("model_builder -h").exit_code, 0);
   const auto result = RunDpface("model_fitter -h");
   EXPECT_EQ(result.exit_code, 0);
-  EXPECT_NE(result.output.find("--ModelFitter.identity_prior"), std::string::npos);
+  EXPECT_NE(result.output.find("--ModelFit.identity_prior"), std::string::npos);
 }
 
 TEST(ModelCli, BuildsAndFitsTheDefaultModel) {
@@ -53,7 +53,7 @@ TEST(ModelCli, BuildsAndFitsTheDefaultModel) {
   points.normals = cloud.normals;
   WritePly(dir / "fused.ply", points);
   const auto result = RunDpface("model_fitter --input_path " + Quote(dir / "fused.ply") +
-                                " --output_path " + Quote(dir / "face/face.ply") + " --model " +
+                                " --output_path " + Quote(dir / "face/face.ply") + " --Models.morphable_model " +
                                 Quote(BuiltModel()));
   ASSERT_EQ(result.exit_code, 0) << result.output;
   for (const char* name : {"face.ply", "face.obj", "coefficients.json", "fit_report.json"}) {
@@ -69,7 +69,7 @@ TEST(ModelCli, BuildsAndFitsTheDefaultModel) {
 TEST(ModelCli, BadInputsFailClearly) {
   DPFACE_REQUIRE_MODELS();
   testing::TemporaryDirectory dir;
-  const std::string out = " --output_path " + Quote(dir / "out/face.ply") + " --model " +
+  const std::string out = " --output_path " + Quote(dir / "out/face.ply") + " --Models.morphable_model " +
                           Quote(BuiltModel());
   AtomicWriteFile(dir / "empty.ply", "");
   auto result = RunDpface("model_fitter --input_path " + Quote(dir / "empty.ply") + out);
@@ -104,11 +104,11 @@ TEST(ModelCli, BadInputsFailClearly) {
   // A model file with inconsistent arrays.
   AtomicWriteFile(dir / "model.npz", "not a model");
   result = RunDpface("model_fitter --input_path " + Quote(dir / "wall.ply") + " --output_path " +
-                     Quote(dir / "o/face.ply") + " --model " + Quote(dir / "model.npz"));
+                     Quote(dir / "o/face.ply") + " --Models.morphable_model " + Quote(dir / "model.npz"));
   EXPECT_EQ(result.exit_code, 1);
   EXPECT_NE(result.output.find("error: "), std::string::npos);
   // A bad option value.
-  result = RunDpface("model_fitter --input_path x.ply --output_path y.ply --ModelFitter.trim_fraction 2");
+  result = RunDpface("model_fitter --input_path x.ply --output_path y.ply --ModelFit.trim_fraction 2");
   EXPECT_EQ(result.exit_code, 2) << result.output;
 }
 

@@ -3,8 +3,8 @@
 
 #include <opencv2/imgcodecs.hpp>
 
-#include "colmap_ext/patch_match_stereo_command.h"
-#include "colmap_ext/reconstruction.h"
+#include "colmap_ext/scene/stereo_workspace.h"
+#include "colmap_ext/scene/reconstruction.h"
 #include "mvs_bridge/patch_match_synthetic.h"
 #include "mvs_bridge/stereo_backend.h"
 #include "tests/testing.h"

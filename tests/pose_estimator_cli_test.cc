@@ -5,7 +5,7 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 
-#include "colmap_ext/reconstruction.h"
+#include "colmap_ext/scene/reconstruction.h"
 #include "face_prior/face_prior_model.h"
 #include "face_prior/pose_estimation.h"
 #include "tests/testing.h"
@@ -67,7 +67,7 @@ TEST_F(PoseEstimatorCli, HelpListsTheOptions) {
   const testing::CommandResult result = RunDpface("pose_estimator -h");
   EXPECT_EQ(result.exit_code, 0) << result.output;
   for (const char* option : {"--image_path", "--PoseEstimation.solver", "--Camera.focal_length_px",
-                             "--Camera.single_camera", "--prior", "--output_type"}) {
+                             "--Camera.single_camera", "--Models.prior", "--output_type"}) {
     EXPECT_NE(result.output.find(option), std::string::npos) << option;
   }
 }

@@ -4,7 +4,7 @@
 //
 // Expected failures (no face, too few inliers, a fit that diverged) are return values or a Summary.
 // Bad input that makes a command unable to proceed throws InputError; a wrong command line throws
-// UsageError; a broken invariant throws Error. The dispatcher (colmap_ext/cli.h) turns each into a
+// UsageError; a broken invariant throws Error. The dispatcher (colmap_ext/exe/cli.h) turns each into a
 // single `error: ...` line and an exit code (UsageError 2, everything else 1).
 
 #include <sstream>

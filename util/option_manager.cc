@@ -3,11 +3,13 @@
 #include <glog/logging.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
 #include <iostream>
 #include <sstream>
+#include <type_traits>
 
 #include "util/error.h"
 
@@ -81,8 +83,9 @@ void OptionManager::Add(const std::string& name, int* value, const std::string& 
   AddOption(std::move(option));
 }
 
-void OptionManager::Add(const std::string& name, double* value, const std::string& help,
-                        bool required) {
+template <typename Real>
+void OptionManager::AddReal(const std::string& name, Real* value, const std::string& help,
+                            bool required) {
   Option option;
   option.name = name;
   option.help = help;
@@ -92,7 +95,8 @@ void OptionManager::Add(const std::string& name, double* value, const std::strin
   option.parse = [name, value](const std::string& text) {
     char* end = nullptr;
     errno = 0;
-    const double parsed = std::strtod(text.c_str(), &end);
+    const Real parsed = std::is_same<Real, float>::value ? std::strtof(text.c_str(), &end)
+                                                         : std::strtod(text.c_str(), &end);
     if (text.empty() || *end != '\0' || errno != 0 || !std::isfinite(parsed)) {
       throw UsageError(StrCat("--", name, ": expected a number, got '", text, "'"));
     }
@@ -100,6 +104,16 @@ void OptionManager::Add(const std::string& name, double* value, const std::strin
   };
   option.value = [value]() { return nlohmann::json(*value); };
   AddOption(std::move(option));
+}
+
+void OptionManager::Add(const std::string& name, double* value, const std::string& help,
+                        bool required) {
+  AddReal(name, value, help, required);
+}
+
+void OptionManager::Add(const std::string& name, float* value, const std::string& help,
+                        bool required) {
+  AddReal(name, value, help, required);
 }
 
 void OptionManager::Add(const std::string& name, std::string* value, const std::string& help,
@@ -160,26 +174,82 @@ void OptionManager::Parse(int argc, char** argv, int first) {
       name = name.substr(0, equals);
       has_value = true;
     }
-    auto it = std::find_if(options_.begin(), options_.end(),
-                           [&name](const Option& option) { return option.name == name; });
-    if (it == options_.end()) {
-      throw UsageError(StrCat("unknown option --", name, " for 'dpface ", command_,
-                              "' (see 'dpface ", command_, " -h')"));
-    }
+    const Option& option = options_[IndexOf(name)];
     if (!has_value) {
       if (i + 1 >= argc) {
-        throw UsageError(StrCat("--", name, ": missing value (expected ", it->type, ")"));
+        throw UsageError(StrCat("--", name, ": missing value (expected ", option.type, ")"));
       }
       text = argv[++i];
     }
-    it->parse(text);
-    it->set = true;
+    Set(name, text);
   }
   if (help_requested_) return;
   for (const Option& option : options_) {
     if (option.required && !option.set) {
       throw UsageError(StrCat("missing required option --", option.name, " (", option.help, ")"));
     }
+  }
+}
+
+size_t OptionManager::IndexOf(const std::string& name) const {
+  const auto it = std::find_if(options_.begin(), options_.end(),
+                               [&name](const Option& option) { return option.name == name; });
+  if (it == options_.end()) {
+    throw UsageError(StrCat("unknown option --", name, " for 'dpface ", command_, "' (see 'dpface ",
+                            command_, " -h')"));
+  }
+  return static_cast<size_t>(it - options_.begin());
+}
+
+std::vector<std::string> OptionManager::Names() const {
+  std::vector<std::string> names;
+  for (const Option& option : options_) names.push_back(option.name);
+  return names;
+}
+
+std::string OptionManager::Type(const std::string& name) const {
+  return options_[IndexOf(name)].type;
+}
+
+void OptionManager::Set(const std::string& name, const std::string& text) {
+  Option& option = options_[IndexOf(name)];
+  option.parse(text);
+  option.set = true;
+}
+
+void OptionManager::Check(const std::function<void()>& check,
+                          const std::vector<std::string>& groups) const {
+  try {
+    check();
+  } catch (const UsageError& error) {
+    const std::string message = error.what();
+    const auto is_identifier = [](char c) {
+      return std::isalnum(static_cast<unsigned char>(c)) || c == '_';
+    };
+    // The registered option whose field name is the longest identifier the message contains.
+    const Option* named = nullptr;
+    size_t named_length = 0;
+    if (message.find("--") != std::string::npos) throw;  // already names a flag
+    for (const Option& option : options_) {
+      const size_t dot = option.name.rfind('.');
+      const std::string group = dot == std::string::npos ? "" : option.name.substr(0, dot);
+      if (!groups.empty() && std::find(groups.begin(), groups.end(), group) == groups.end()) {
+        continue;
+      }
+      const std::string field = option.name.substr(option.name.rfind('.') + 1);
+      for (size_t at = message.find(field); at != std::string::npos;
+           at = message.find(field, at + 1)) {
+        const size_t end = at + field.size();
+        const bool whole = (at == 0 || !is_identifier(message[at - 1])) &&
+                           (end == message.size() || !is_identifier(message[end]));
+        if (whole && field.size() > named_length) {
+          named = &option;
+          named_length = field.size();
+        }
+      }
+    }
+    if (named == nullptr) throw;
+    throw UsageError(StrCat("--", named->name, ": ", message));
   }
 }
 

@@ -22,6 +22,8 @@ class OptionManager {
   void Add(const std::string& name, int* value, const std::string& help, bool required = false);
   void Add(const std::string& name, double* value, const std::string& help,
            bool required = false);
+  void Add(const std::string& name, float* value, const std::string& help,
+           bool required = false);
   void Add(const std::string& name, std::string* value, const std::string& help,
            bool required = false);
   // A string option restricted to `choices`.
@@ -39,6 +41,19 @@ class OptionManager {
   bool help_requested() const { return help_requested_; }
   // Whether the user gave this option on the command line.
   bool IsSet(const std::string& name) const;
+
+  // The registered options' names, in registration order.
+  std::vector<std::string> Names() const;
+  // An option's type as Help() shows it: bool, int, float, text, or its choices joined by '|'.
+  // Throws UsageError for an unknown name.
+  std::string Type(const std::string& name) const;
+  // Sets an option from its command-line text, as Parse does (UsageError when it does not parse).
+  void Set(const std::string& name, const std::string& text);
+
+  // Runs `check` (an options struct's Check()); a UsageError it throws is rethrown as one line that
+  // starts with the flag as the user types it ("--ModelFit.trim_fraction: ...") when the message
+  // names the field of a registered option of `groups` (all options when empty) and not a flag.
+  void Check(const std::function<void()>& check, const std::vector<std::string>& groups = {}) const;
 
   // Usage text: every option with its default and meaning.
   std::string Help() const;
@@ -59,6 +74,9 @@ class OptionManager {
     std::function<nlohmann::json()> value;
   };
   void AddOption(Option option);
+  template <typename Real>
+  void AddReal(const std::string& name, Real* value, const std::string& help, bool required);
+  size_t IndexOf(const std::string& name) const;  // UsageError for an unknown name
 
   std::string command_;
   std::string summary_;

@@ -40,6 +40,30 @@ TEST(OptionManager, ParsesGroupedFlags) {
   EXPECT_NE(options.Help().find("(default: 0.6)"), std::string::npos);
 }
 
+TEST(OptionManager, RangeErrorsNameTheFlag) {
+  int a = 1, b = 2;
+  OptionManager manager("test");
+  manager.Add("First.max_size", &a, "a");
+  manager.Add("Second.max_size", &b, "b");
+  const auto fails = [] { throw UsageError("Options.max_size = -1 is invalid: expected >= 0"); };
+  try {
+    manager.Check(fails, {"Second"});
+    ADD_FAILURE() << "no error";
+  } catch (const UsageError& error) {
+    EXPECT_EQ(std::string(error.what()),
+              "--Second.max_size: Options.max_size = -1 is invalid: expected >= 0");
+  }
+  // A message that names no field, or a flag already, passes unchanged.
+  const auto other = [] { throw UsageError("--x: bad"); };
+  EXPECT_THROW(manager.Check(other), UsageError);
+  try {
+    manager.Check([] { throw UsageError("size_max wrong"); });
+  } catch (const UsageError& error) {
+    EXPECT_EQ(std::string(error.what()), "size_max wrong");
+  }
+  EXPECT_NO_THROW(manager.Check([] {}));
+}
+
 TEST(OptionManager, RejectsBadInput) {
   auto parse = [](std::vector<std::string> words) {
     OptionManager options("test");

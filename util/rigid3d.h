@@ -4,7 +4,7 @@
 //
 // Naming follows COLMAP: `cam_from_world` maps a point in world coordinates to camera coordinates,
 // x_cam = R * x_world + t. The rotation is an Eigen quaternion; Eigen stores (x, y, z, w) but
-// COLMAP's files store (w, x, y, z): the conversion is done once, in colmap_ext/reconstruction.cc.
+// COLMAP's files store (w, x, y, z): the conversion is done once, in colmap_ext/scene/reconstruction.cc.
 // Units are millimetres everywhere.
 
 #include <Eigen/Core>

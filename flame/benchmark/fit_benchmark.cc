@@ -53,6 +53,7 @@ std::ostream& operator<<(std::ostream& out, const Stats& s) {
 
 FitOptions OptionsFromEnv() {
   FitOptions options;
+  options.identity_prior = kCleanPointsIdentityPrior;  // the benchmark's clouds are clean
   if (const char* v = std::getenv("FIT_ID_PRIOR")) options.identity_prior = std::atof(v);
   if (const char* v = std::getenv("FIT_EX_PRIOR")) options.expression_prior = std::atof(v);
   if (const char* v = std::getenv("FIT_ITERATIONS")) options.num_iterations = std::atoi(v);

@@ -1,0 +1,774 @@
+#include "colmap_ext/controllers/automatic_reconstructor.h"
+
+#include <glog/logging.h>
+
+#include <algorithm>
+#include <cmath>
+#include <set>
+
+#include "colmap_ext/controllers/option_groups.h"
+#include "eval/synthesizer.h"
+#include "face_prior/image_poses.h"
+#include "mvs_bridge/fused_points.h"
+#include "util/error.h"
+#include "util/option_manager.h"
+#include "util/timer.h"
+
+namespace dpface {
+namespace {
+
+// The state one iteration hands to the next is each registered view's ImagePose
+// (face_prior/pose_estimation.h): pose, intrinsics and the landmarks PnP used.
+
+nlohmann::json ImagePoseToJson(const ImagePose& view) {
+  nlohmann::json json;
+  json["image"] = view.image;
+  json["width"] = view.width;
+  json["height"] = view.height;
+  const Eigen::Quaterniond& q = view.cam_from_world.rotation;
+  json["qvec_wxyz"] = {q.w(), q.x(), q.y(), q.z()};
+  const Eigen::Vector3d& t = view.cam_from_world.translation;
+  json["tvec_mm"] = {t.x(), t.y(), t.z()};
+  json["focal_length_px"] = view.focal_length_px;
+  json["principal_point_px"] = {view.principal_point_px.x(), view.principal_point_px.y()};
+  json["landmarks_px"] = nlohmann::json::array();
+  for (const Eigen::Vector2d& p : view.landmarks_px) json["landmarks_px"].push_back({p.x(), p.y()});
+  return json;
+}
+
+ImagePose ImagePoseFromJson(const nlohmann::json& json) {
+  ImagePose view;
+  view.success = true;
+  view.image = json.at("image").get<std::string>();
+  view.width = json.at("width").get<int>();
+  view.height = json.at("height").get<int>();
+  const auto& q = json.at("qvec_wxyz");
+  const auto& t = json.at("tvec_mm");
+  view.cam_from_world =
+      Rigid3d(Eigen::Quaterniond(q[0].get<double>(), q[1].get<double>(), q[2].get<double>(),
+                                 q[3].get<double>()),
+              Eigen::Vector3d(t[0].get<double>(), t[1].get<double>(), t[2].get<double>()));
+  view.focal_length_px = json.at("focal_length_px").get<double>();
+  view.principal_point_px = {json.at("principal_point_px")[0].get<double>(),
+                             json.at("principal_point_px")[1].get<double>()};
+  for (const auto& p : json.at("landmarks_px")) {
+    view.landmarks_px.emplace_back(p[0].get<double>(), p[1].get<double>());
+  }
+  return view;
+}
+
+Eigen::Matrix3d CalibrationMatrix(const ImagePose& view) {
+  Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
+  K(0, 0) = K(1, 1) = view.focal_length_px;
+  K(0, 2) = view.principal_point_px.x();
+  K(1, 2) = view.principal_point_px.y();
+  return K;
+}
+
+// Mean pixel distance between two landmark sets of the same views.
+double MeanLandmarkShift(const std::vector<ImagePose>& a, const std::vector<ImagePose>& b) {
+  double sum = 0;
+  int count = 0;
+  for (size_t v = 0; v < a.size() && v < b.size(); ++v) {
+    for (size_t i = 0; i < a[v].landmarks_px.size() && i < b[v].landmarks_px.size(); ++i) {
+      sum += (a[v].landmarks_px[i] - b[v].landmarks_px[i]).norm();
+      ++count;
+    }
+  }
+  return count > 0 ? sum / count : 0.0;
+}
+
+// Observations whose landmarks are replaced by `views`' landmarks (for FPR).
+std::vector<ImageObservations> ObservationsFromViews(const std::vector<ImagePose>& views) {
+  std::vector<ImageObservations> observations;
+  for (const ImagePose& view : views) {
+    observations.push_back(
+        MakeImageObservations(view.image, view.width, view.height, view.landmarks_px));
+  }
+  return observations;
+}
+
+double MeanReprojectionError(const colmap::Reconstruction& model) {
+  double sum = 0;
+  int count = 0;
+  for (const auto& [id, point] : model.points3D) {
+    if (point.error >= 0) {
+      sum += point.error;
+      ++count;
+    }
+  }
+  return count > 0 ? sum / count : 0.0;
+}
+
+
+// Options that do not change any result: where the workspace is, whether to redo, threads.
+bool IsRunWideOption(const std::string& name) {
+  return name == "workspace_path" || name == "overwrite" || name == "num_threads" ||
+         (name.size() > 12 && name.compare(name.size() - 12, 12, ".num_threads") == 0);
+}
+
+bool HasGroup(const std::string& name, const std::string& group) {
+  return name.compare(0, group.size() + 1, group + ".") == 0;
+}
+
+// A photo's size and modification time: a replaced photo is detected again.
+nlohmann::json PhotoStamp(const fs::path& photo) {
+  std::error_code error;
+  const auto bytes = fs::file_size(photo, error);
+  const auto time = fs::last_write_time(photo, error);
+  return {{"bytes", error ? 0 : static_cast<uint64_t>(bytes)},
+          {"mtime", static_cast<int64_t>(time.time_since_epoch().count())}};
+}
+
+// A finished fit as FitSummary::CoefficientsJson wrote it (success: it was saved).
+FitSummary FitFromCoefficients(const nlohmann::json& json, const RowMatrixX3d& vertices) {
+  FitSummary fit;
+  fit.success = true;
+  fit.vertices = vertices;
+  const auto vector = [](const nlohmann::json& values) {
+    Eigen::VectorXd v(values.size());
+    for (size_t i = 0; i < values.size(); ++i) v[i] = values[i].get<double>();
+    return v;
+  };
+  fit.identity = vector(json.at("identity"));
+  fit.expression = vector(json.at("expression"));
+  fit.points_from_model.scale = json.at("scale").get<double>();
+  Eigen::Matrix3d rotation;
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) rotation(r, c) = json.at("rotation")[r][c].get<double>();
+  }
+  fit.points_from_model.rigid =
+      Rigid3d(Eigen::Quaterniond(rotation), vector(json.at("translation")).head<3>());
+  return fit;
+}
+
+AutomaticReconstructorOptions Checked(AutomaticReconstructorOptions options) {
+  options.Check();
+  return options;
+}
+
+}  // namespace
+
+void AutomaticReconstructorOptions::Check() const {
+  if (image_path.empty()) throw UsageError("--image_path: required");
+  if (workspace_path.empty()) throw UsageError("--workspace_path: required");
+  if (num_fpr_iterations < 0 || num_fpr_iterations > 20) {
+    throw UsageError(StrCat("--FacePoseRefinement.num_iterations: expected 0..20, got ",
+                            num_fpr_iterations));
+  }
+  if (!(fpr_min_landmark_shift_px >= 0)) {
+    throw UsageError(StrCat("--FacePoseRefinement.min_landmark_shift_px: expected >= 0, got ",
+                            fpr_min_landmark_shift_px));
+  }
+  if (fpr_prior != "mean" && fpr_prior != "fitted") {
+    throw UsageError(
+        StrCat("--FacePoseRefinement.prior: expected mean or fitted, got '", fpr_prior, "'"));
+  }
+  detection.Check();
+  pose.Check();
+  sparse.Check();
+  dense.Check();
+  stereo.Check();
+  fusion.Check();
+  fit.Check();
+  refiner.Check();
+  nostrils.Check();
+}
+
+nlohmann::json AutomaticReconstructorOptions::ToJson() const {
+  AutomaticReconstructorOptions copy = *this;
+  OptionManager manager("automatic_reconstructor");
+  AddAutomaticReconstructorOptions(&manager, &copy);
+  return manager.ToJson();
+}
+
+nlohmann::json LandmarkStageOptions(const AutomaticReconstructorOptions& options) {
+  nlohmann::json stage = nlohmann::json::object();
+  const nlohmann::json all = options.ToJson();
+  for (const auto& [name, value] : all.items()) {
+    if (HasGroup(name, "FaceDetection")) stage[name] = value;
+  }
+  return stage;
+}
+
+nlohmann::json IterationStageOptions(const AutomaticReconstructorOptions& options, int k) {
+  nlohmann::json stage = nlohmann::json::object();
+  const nlohmann::json all = options.ToJson();
+  for (const auto& [name, value] : all.items()) {
+    if (IsRunWideOption(name) || HasGroup(name, "MeshRefiner") || HasGroup(name, "Nostrils") ||
+        name == "FacePoseRefinement.num_iterations" ||
+        name == "FacePoseRefinement.min_landmark_shift_px" ||
+        (k == 0 && HasGroup(name, "FacePoseRefinement"))) {
+      continue;
+    }
+    stage[name] = value;
+  }
+  stage["iteration"] = k;
+  return stage;
+}
+
+nlohmann::json AutomaticReconstructorSummary::ToJson() const {
+  nlohmann::json json;
+  json["success"] = success;
+  json["message"] = message;
+  json["face_path"] = face_path.string();
+  if (!deformed_face_path.empty()) json["deformed_face_path"] = deformed_face_path.string();
+  json["images_used"] = images_used;
+  json["images_dropped"] = images_dropped;
+  json["seconds"] = seconds;
+  json["result_iteration"] = result_iteration;
+  json["iterations"] = nlohmann::json::array();
+  for (const ReconstructionIteration& it : iterations) {
+    json["iterations"].push_back({{"iteration", it.iteration},
+                                  {"num_views", it.num_views},
+                                  {"landmark_shift_px", it.landmark_shift_px},
+                                  {"rotation_change_deg", it.rotation_change_deg},
+                                  {"center_change_mm", it.center_change_mm},
+                                  {"mean_reprojection_error_px", it.mean_reprojection_error_px},
+                                  {"num_fused_points", it.num_fused_points},
+                                  {"fit_median_residual_mm", it.fit_median_residual_mm},
+                                  {"fit_success", it.fit_success},
+                                  {"fit_message", it.fit_message},
+                                  {"reused", it.reused},
+                                  {"stage_seconds", it.stage_seconds}});
+  }
+  return json;
+}
+
+
+AutomaticReconstructionController::AutomaticReconstructionController(
+    AutomaticReconstructorOptions options)
+    : options_(Checked(std::move(options))), workspace_(options_.workspace_path) {}
+
+AutomaticReconstructorSummary AutomaticReconstructionController::Run() {
+  Timer total_timer;
+  LogHeading("Automatic reconstruction");
+  photos_ = ListImages(options_.image_path);
+  if (photos_.size() < 2) {
+    throw InputError(StrCat("need at least 2 images in ", options_.image_path, ", found ",
+                            photos_.size(), " (.png/.jpg/...)"));
+  }
+  workspace_.Create();
+  const WorkspaceLock lock(workspace_);
+  // The options once, as the ones that differ from the defaults (report.json has them all).
+  const nlohmann::json defaults = AutomaticReconstructorOptions().ToJson();
+  std::string changed;
+  const nlohmann::json resolved = options_.ToJson();
+  for (const auto& [name, value] : resolved.items()) {
+    if (!defaults.contains(name) || defaults.at(name) != value) {
+      changed += (changed.empty() ? "" : ", ") + name + " = " + value.dump();
+    }
+  }
+  LOG(INFO) << "options (those not at their defaults): " << changed;
+  LoadModels();
+  DetectLandmarks();
+  for (int k = 0; k <= options_.num_fpr_iterations; ++k) {
+    LogHeading(StrCat("Iteration ", k, " / ", options_.num_fpr_iterations,
+                      k == 0 ? " (initial reconstruction)" : " (Face Pose Refinement)"));
+    if (ResumeIteration(k)) continue;
+    Iteration iteration;
+    iteration.k = k;
+    iteration.record.iteration = k;
+    EstimatePoses(&iteration);
+    CreateDenseWorkspace(&iteration);
+    ComputeStereo(&iteration);
+    if (!FuseDepthMaps(&iteration) || !FitModel(&iteration)) break;
+    SaveIteration(iteration);
+    if (k > 0 && iteration.record.landmark_shift_px < options_.fpr_min_landmark_shift_px) {
+      LOG(INFO) << "landmark shift " << iteration.record.landmark_shift_px << " px below "
+                << options_.fpr_min_landmark_shift_px << " px: refinement converged";
+      break;
+    }
+  }
+  WriteResult();
+  summary_.seconds = total_timer.ElapsedSeconds();
+  nlohmann::json report = summary_.ToJson();
+  report["options"] = options_.ToJson();
+  WriteJson(workspace_.Report(), report);
+  LogElapsed(total_timer, "Automatic reconstruction");
+  return summary_;
+}
+
+void AutomaticReconstructionController::LoadModels() {
+  const fs::path ict_dir =
+      options_.ict_path.empty() ? DefaultIctFolder() : fs::path(options_.ict_path);
+  model_ = LoadModelByName(options_.model, ict_dir);
+  if (model_.mediapipe468.face_index.size() == 0) {
+    throw InputError(StrCat("model '", options_.model,
+                            "' has no MediaPipe-468 landmark embedding (needed for Face Pose "
+                            "Refinement)"));
+  }
+  prior_ = LoadFacePriorModel(options_.prior);
+  fitter_ = std::make_unique<ModelFitter>(model_, options_.fit.region);  // every fit uses it
+  LOG(INFO) << "model " << model_.name << " (" << model_.mean.rows() << " vertices, "
+            << model_.identity_basis.cols() << " identity / " << model_.expression_basis.cols()
+            << " expression modes), prior " << prior_.name;
+}
+
+void AutomaticReconstructionController::DetectLandmarks() {
+  LogHeading("Landmarks (BlazeFace + FaceMesh)");
+  Timer timer;
+  if (photos_.empty()) photos_ = ListImages(options_.image_path);
+  workspace_.Create();
+  CreateDirectories(workspace_.Landmarks());
+  photo_stamps_ = nlohmann::json::object();
+  for (const fs::path& photo : photos_) photo_stamps_[photo.filename().string()] = PhotoStamp(photo);
+  const fs::path record_file = workspace_.Landmarks() / "stage.json";
+  if (!options_.landmarks_path.empty()) {
+    // Given landmarks: copied in; the key is what was given.
+    RequireDirectory(options_.landmarks_path, "--landmarks_path");
+    nlohmann::json given = nlohmann::json::object();
+    for (const fs::path& photo : photos_) {
+      const std::string name = photo.filename().string();
+      const fs::path file = fs::path(options_.landmarks_path) / (name + ".json");
+      if (!fs::is_regular_file(file)) {
+        std::error_code error;
+        fs::remove(workspace_.LandmarkFile(name), error);
+        summary_.images_dropped.push_back(
+            StrCat(name, ": no landmark file in --landmarks_path ", options_.landmarks_path));
+        continue;
+      }
+      given[name] = PhotoStamp(file);
+      AtomicWriteWith(workspace_.LandmarkFile(name), [&](const fs::path& temporary) {
+        fs::copy_file(file, temporary, fs::copy_options::overwrite_existing);
+      });
+    }
+    landmark_key_ = MakeStageKey({{"landmarks_path", options_.landmarks_path}, {"files", given}});
+    LOG(INFO) << given.size() << " landmark files given (" << options_.landmarks_path << ")";
+  } else {
+    landmark_key_ = MakeStageKey(LandmarkStageOptions(options_));
+    nlohmann::json reused_stamps = nlohmann::json::object();
+    if (!options_.overwrite &&
+        workspace_.IsFinished(record_file, landmark_key_, "the landmark stage")) {
+      reused_stamps = ReadJson(record_file).value("photos", nlohmann::json::object());
+    }
+    std::vector<fs::path> missing;
+    for (const fs::path& photo : photos_) {
+      const std::string name = photo.filename().string();
+      const bool reusable = reused_stamps.contains(name) &&
+                            reused_stamps.at(name) == photo_stamps_.at(name) &&
+                            fs::exists(workspace_.LandmarkFile(name));
+      if (!reusable) missing.push_back(photo);
+    }
+    LOG(INFO) << photos_.size() - missing.size() << " landmark files reused, " << missing.size()
+              << " images to detect";
+    if (!missing.empty()) {
+      for (const fs::path& photo : missing) {
+        std::error_code error;
+        fs::remove(workspace_.LandmarkFile(photo.filename().string()), error);
+      }
+      FaceDetectorOptions detection = options_.detection;
+      detection.skip_bad_images = true;
+      const FaceDetectionSummary detected =
+          RunFaceDetection(detection, missing, workspace_.Landmarks());
+      for (const std::string& skipped : detected.skipped) {
+        summary_.images_dropped.push_back(skipped);
+        LOG(WARNING) << "dropped " << skipped;
+      }
+    }
+  }
+  detected_.clear();
+  for (const fs::path& photo : photos_) {
+    const fs::path file = workspace_.LandmarkFile(photo.filename().string());
+    if (!fs::exists(file)) continue;
+    ImageObservations observation = ReadImageObservations(file);
+    if (observation.faces.empty()) {
+      summary_.images_dropped.push_back(photo.filename().string() + ": no face found");
+      continue;
+    }
+    detected_.push_back(std::move(observation));
+  }
+  workspace_.MarkFinished(record_file, landmark_key_, {{"photos", photo_stamps_}});
+  LogElapsed(timer, "Landmarks");
+  if (detected_.size() < 2) {
+    std::string reasons;
+    for (const std::string& dropped : summary_.images_dropped) reasons += "; " + dropped;
+    throw InputError(StrCat("need at least 2 images with a face, got ", detected_.size(), reasons));
+  }
+}
+
+bool AutomaticReconstructionController::ResumeIteration(int k) {
+  const fs::path iteration_dir = workspace_.Iteration(k);
+  const fs::path done_file = iteration_dir / "done.json";
+  const StageKey key = MakeStageKey({{"options", IterationStageOptions(options_, k)},
+                                     {"landmarks", landmark_key_.hash},
+                                     {"photos", photo_stamps_}});
+  if (options_.overwrite || !workspace_.IsFinished(done_file, key, StrCat("iteration ", k))) {
+    return false;
+  }
+  const nlohmann::json done = ReadJson(done_file);
+  std::vector<ImagePose> views;
+  for (const auto& view : done.at("views")) views.push_back(ImagePoseFromJson(view));
+  const TriangleMesh face = ReadMesh(iteration_dir / "face.ply");
+  if (face.vertices.rows() != model_.mean.rows()) return false;
+  fitted_landmarks_ = EmbedLandmarks(model_.mediapipe468, face.vertices, model_.faces);
+  // The fit, so that the next iteration's fit starts from it as after an uninterrupted run.
+  fit_ = FitSummary();
+  fit_.vertices = face.vertices;
+  const fs::path coefficients = iteration_dir / "coefficients.json";
+  if (fs::exists(coefficients)) fit_ = FitFromCoefficients(ReadJson(coefficients), face.vertices);
+  ReconstructionIteration record;
+  record.iteration = k;
+  record.reused = true;
+  record.num_views = static_cast<int>(views.size());
+  record.landmark_shift_px = done.value("landmark_shift_px", 0.0);
+  record.num_fused_points = done.value("num_fused_points", 0);
+  record.fit_success = true;
+  LOG(INFO) << "iteration " << k << " is finished: reused " << iteration_dir;
+  if (record.num_fused_points > best_fused_points_) {
+    best_iteration_ = k;
+    best_fused_points_ = record.num_fused_points;
+    best_vertices_ = face.vertices;
+    best_landmarks_ = fitted_landmarks_;
+  }
+  summary_.iterations.push_back(record);
+  previous_ = views;
+  return true;
+}
+
+void AutomaticReconstructionController::EstimatePoses(Iteration* iteration) {
+  const int k = iteration->k;
+  ReconstructionIteration& record = iteration->record;
+  iteration->key = MakeStageKey({{"options", IterationStageOptions(options_, k)},
+                                 {"landmarks", landmark_key_.hash},
+                                 {"photos", photo_stamps_}});
+  Timer stage;
+  LogHeading("Pose estimation (PnP against the face prior)");
+  // Matches between the views: found in iteration 0 and again in the first FPR iteration, whose
+  // refined landmarks seed the matching better; later FPR iterations move the landmarks ~0.1 px
+  // and reuse them.
+  if (k <= 1) image_matches_.clear();
+  PoseEstimationOptions pose_options = options_.pose;
+  pose_options.num_threads = options_.num_threads;
+  ImagePosesInput input;
+  input.image_path = options_.image_path;
+  const FacePriorModel* prior = &prior_;
+  FacePriorModel fitted_prior;
+  if (k == 0) {
+    input.observations = detected_;
+  } else {
+    // FPR: the focal lengths stay the previous iteration's.
+    pose_options.focal_length_px = 0;
+    for (const ImagePose& view : previous_) {
+      input.known_focal.push_back({view.focal_length_px, FocalSource::kPreviousIteration});
+    }
+    if (options_.fpr_prior == "mean") {
+      // Algorithm 1: the fitted face's landmarks, projected with the current poses.
+      std::vector<ImagePose> projected = previous_;
+      for (ImagePose& view : projected) {
+        view.landmarks_px = ProjectPoints(
+            fitted_landmarks_, {view.focal_length_px, view.principal_point_px},
+            view.cam_from_world);
+      }
+      input.observations = ObservationsFromViews(projected);
+    } else {
+      fitted_prior = MakeFacePriorModel("fitted", fitted_landmarks_);
+      prior = &fitted_prior;
+      for (const ImagePose& view : previous_) {
+        for (const ImageObservations& observation : detected_) {
+          if (observation.image == view.image) input.observations.push_back(observation);
+        }
+      }
+    }
+  }
+  const PoseEstimationSummary poses =
+      EstimateImagePoses(input, *prior, pose_options, &image_matches_);
+  LOG(INFO) << poses.Report();
+  iteration->views.clear();
+  for (const ImagePose& pose : poses.images) {
+    if (!pose.success) {
+      const std::string dropped = pose.image + ": " + pose.reason;
+      if (std::find(summary_.images_dropped.begin(), summary_.images_dropped.end(), dropped) ==
+          summary_.images_dropped.end()) {
+        summary_.images_dropped.push_back(dropped);
+      }
+      continue;
+    }
+    iteration->views.push_back(pose);
+  }
+  if (iteration->views.size() < 2) {
+    std::string reasons;
+    for (const std::string& dropped : summary_.images_dropped) reasons += "; " + dropped;
+    throw InputError(StrCat("need at least 2 views with a pose, got ", iteration->views.size(),
+                            reasons));
+  }
+  if (k > 0) {
+    record.landmark_shift_px = MeanLandmarkShift(iteration->views, previous_);
+    double rotation = 0, center = 0;
+    int count = 0;
+    for (const ImagePose& view : iteration->views) {
+      for (const ImagePose& before : previous_) {
+        if (before.image != view.image) continue;
+        rotation += RotationDifferenceDeg(before.cam_from_world.rotation,
+                                          view.cam_from_world.rotation);
+        center += (ProjectionCenter(before.cam_from_world) -
+                   ProjectionCenter(view.cam_from_world)).norm();
+        ++count;
+      }
+    }
+    record.rotation_change_deg = count > 0 ? rotation / count : 0;
+    record.center_change_mm = count > 0 ? center / count : 0;
+    LOG(INFO) << "landmark shift " << record.landmark_shift_px << " px, pose change "
+              << record.rotation_change_deg << " deg / " << record.center_change_mm << " mm";
+  }
+  record.num_views = static_cast<int>(iteration->views.size());
+  colmap::FaceReconstructionOptions sparse_options = options_.sparse;
+  sparse_options.image_path = options_.image_path;
+  iteration->reconstruction = BuildFaceReconstruction(poses, sparse_options);
+  record.mean_reprojection_error_px = MeanReprojectionError(iteration->reconstruction);
+  LOG(INFO) << "mean landmark reprojection error " << record.mean_reprojection_error_px
+            << " px over " << iteration->reconstruction.points3D.size() << " points";
+  CreateDirectories(workspace_.root() / "sparse");
+  colmap::WriteSparseModel(iteration->reconstruction, workspace_.Sparse());
+  record.stage_seconds["pose"] = LogElapsed(stage, "Pose estimation");
+}
+
+void AutomaticReconstructionController::CreateDenseWorkspace(Iteration* iteration) {
+  // A changed model makes CreateDenseWorkspace drop the old maps; in FPR they are kept aside and
+  // put back to warm-start the stereo of the new poses.
+  const int k = iteration->k;
+  Timer stage;
+  const fs::path dense = workspace_.Dense();
+  const fs::path stash = workspace_.root() / ".previous_stereo";
+  std::error_code error;
+  fs::remove_all(stash, error);
+  if (k > 0 && options_.fpr_warm_start && fs::is_directory(dense / "stereo")) {
+    CreateDirectories(stash);
+    for (const char* folder : {"depth_maps", "normal_maps"}) {
+      if (fs::is_directory(dense / "stereo" / folder)) {
+        fs::rename(dense / "stereo" / folder, stash / folder, error);
+      }
+    }
+  }
+  colmap::DenseWorkspaceOptions dense_options = options_.dense;
+  dense_options.overwrite = options_.overwrite;
+  colmap::CreateDenseWorkspace(workspace_.Sparse(), options_.image_path, dense, dense_options);
+  colmap::LimitStereoReferences(dense, options_.max_stereo_references);
+  iteration->warm_start = false;
+  if (k > 0) {
+    for (const char* folder : {"depth_maps", "normal_maps"}) {
+      if (!fs::is_directory(stash / folder)) continue;
+      fs::remove_all(dense / "stereo" / folder, error);
+      fs::rename(stash / folder, dense / "stereo" / folder, error);
+      iteration->warm_start = !error;
+    }
+    fs::remove_all(stash, error);
+  }
+  iteration->record.stage_seconds["dense_workspace"] = stage.ElapsedSeconds();
+}
+
+void AutomaticReconstructionController::ComputeStereo(Iteration* iteration) {
+  // In FPR every map is recomputed, warm-started from the previous poses'.
+  Timer stage;
+  colmap::PatchMatchStereoWorkspaceOptions stereo_options = options_.stereo;
+  stereo_options.stereo.patch_match.num_threads = options_.num_threads;
+  stereo_options.stereo.overwrite = options_.overwrite || iteration->k > 0;
+  stereo_options.stereo.patch_match.warm_start = iteration->warm_start;
+  const StereoSummary stereo =
+      colmap::RunPatchMatchStereoInWorkspace(workspace_.Dense(), stereo_options);
+  iteration->stereo_input_type = stereo.input_type;
+  iteration->record.stage_seconds["stereo"] = stage.ElapsedSeconds();
+}
+
+void AutomaticReconstructionController::GiveUp(Iteration* iteration, const std::string& reason) {
+  if (best_iteration_ < 0) throw InputError(reason);
+  LOG(WARNING) << "Face Pose Refinement iteration " << iteration->k << " failed (" << reason
+               << "): the refinement stops, iteration " << best_iteration_ << " is kept";
+  iteration->record.fit_success = false;
+  iteration->record.fit_message = reason;
+  summary_.iterations.push_back(iteration->record);
+}
+
+bool AutomaticReconstructionController::FuseDepthMaps(Iteration* iteration) {
+  Timer stage;
+  colmap::StereoFusionOptions fusion_options = options_.fusion;
+  fusion_options.input_type = iteration->stereo_input_type;
+  fusion_options.num_threads = options_.num_threads;
+  iteration->fused = colmap::RunStereoFusion(workspace_.Dense(), fusion_options);
+  const size_t num_points = iteration->fused.num_points;
+  iteration->record.num_fused_points = static_cast<int>(num_points);
+  iteration->record.stage_seconds["fusion"] = stage.ElapsedSeconds();
+  if (num_points < 100) {
+    GiveUp(iteration, StrCat("stereo fusion gave ", num_points,
+                             " points (expected thousands): the views do not overlap enough or "
+                             "their poses disagree"));
+    return false;
+  }
+  // A collapse (measured: 21k -> 2.3k fused points after a 2.8 deg pose jump) never recovers in
+  // later iterations and never wins the result; stop instead of spending them.
+  if (iteration->k > 0 && num_points < 0.5 * best_fused_points_) {
+    GiveUp(iteration, StrCat("stereo fusion gave ", num_points, " points, under half of iteration ",
+                             best_iteration_, "'s ", best_fused_points_,
+                             ": the refined poses disagree with each other"));
+    return false;
+  }
+  return true;
+}
+
+bool AutomaticReconstructionController::FitModel(Iteration* iteration) {
+  const int k = iteration->k;
+  ReconstructionIteration& record = iteration->record;
+  Timer stage;
+  LogHeading("Model fit");
+  const FusedPoints points = ReadFusedPoints(iteration->fused.ply_path);
+  FitLandmarks fit_landmarks;
+  if (options_.fit_landmarks) {
+    for (const ImagePose& view : iteration->views) {
+      LandmarkView landmark_view;
+      landmark_view.calibration = CalibrationMatrix(view);
+      landmark_view.cam_from_points = view.cam_from_world;
+      // The detected landmarks of this view (not the projected ones): independent evidence.
+      const std::vector<Eigen::Vector2d>* source = &view.landmarks_px;
+      std::vector<Eigen::Vector2d> detected_px;
+      for (const ImageObservations& observation : detected_) {
+        if (observation.image != view.image) continue;
+        for (const Eigen::Vector3d& p : observation.faces.front().landmarks) {
+          detected_px.emplace_back(p.x(), p.y());
+        }
+        source = &detected_px;
+      }
+      landmark_view.pixels.resize(static_cast<int>(source->size()), 2);
+      for (size_t i = 0; i < source->size(); ++i) landmark_view.pixels.row(i) = (*source)[i];
+      fit_landmarks.views.push_back(landmark_view);
+    }
+  }
+  FitOptions fit_options = options_.fit;
+  fit_options.num_threads = options_.num_threads;
+  FitInitialization start;
+  const bool warm_fit = k > 0 && options_.fpr_fit_iterations > 0 && fit_.success;
+  if (warm_fit) {
+    start.points_from_model = fit_.points_from_model;
+    start.identity = fit_.identity;
+    start.expression = fit_.expression;
+    fit_options.num_iterations = options_.fpr_fit_iterations;
+    fit_options.num_rigid_iterations = 1;
+    fit_options.num_coarse_iterations = 0;
+    LOG(INFO) << "fit starts from iteration " << k - 1 << "'s: " << fit_options.num_iterations
+              << " outer iterations";
+  }
+  fit_ = fitter_->Fit(points.points, points.normals, fit_options, fit_landmarks,
+                      warm_fit ? &start : nullptr);
+  record.fit_success = fit_.success;
+  record.fit_message = fit_.message;
+  if (!fit_.iterations.empty()) {
+    record.fit_median_residual_mm = fit_.iterations.back().median_abs_residual_mm;
+  }
+  if (!fit_.success) {
+    GiveUp(iteration, StrCat("the model fit failed: ", fit_.message));
+    return false;
+  }
+  fitted_landmarks_ = EmbedLandmarks(model_.mediapipe468, fit_.vertices, model_.faces);
+  iteration->face = fit_.Mesh(model_);
+  record.stage_seconds["fit"] = LogElapsed(stage, "Model fit");
+  return true;
+}
+
+void AutomaticReconstructionController::SaveIteration(const Iteration& iteration) {
+  const fs::path iteration_dir = workspace_.Iteration(iteration.k);
+  CreateDirectories(iteration_dir);
+  colmap::WriteSparseModel(iteration.reconstruction, iteration_dir / "sparse");
+  WritePly(iteration_dir / "face.ply", iteration.face);
+  // This iteration's points (WS/dense/fused.ply is the last iteration's): the refinement of the
+  // result iteration's face must use the stereo of its own poses.
+  AtomicWriteWith(iteration_dir / "fused.ply", [&](const fs::path& temporary) {
+    fs::copy_file(iteration.fused.ply_path, temporary, fs::copy_options::overwrite_existing);
+  });
+  WriteLandmarks3d(iteration_dir / "landmarks3d.json", fitted_landmarks_);
+  WriteJson(iteration_dir / "fit.json", fit_.ToJson());
+  WriteJson(iteration_dir / "coefficients.json", fit_.CoefficientsJson());
+  if (iteration.record.num_fused_points > best_fused_points_) {
+    best_iteration_ = iteration.k;
+    best_fused_points_ = iteration.record.num_fused_points;
+    best_vertices_ = fit_.vertices;
+    best_landmarks_ = fitted_landmarks_;
+  }
+  nlohmann::json done;
+  done["views"] = nlohmann::json::array();
+  for (const ImagePose& view : iteration.views) done["views"].push_back(ImagePoseToJson(view));
+  done["landmark_shift_px"] = iteration.record.landmark_shift_px;
+  done["num_fused_points"] = iteration.record.num_fused_points;
+  done["mean_reprojection_error_px"] = iteration.record.mean_reprojection_error_px;
+  workspace_.MarkFinished(iteration_dir / "done.json", iteration.key, done);  // last
+  summary_.iterations.push_back(iteration.record);
+  previous_ = iteration.views;
+}
+
+void AutomaticReconstructionController::WriteResult() {
+  const fs::path face_dir = workspace_.Face();
+  CreateDirectories(face_dir);
+  LOG(INFO) << "result: iteration " << best_iteration_ << " (" << best_fused_points_
+            << " fused points, the most self-consistent stereo)";
+  TriangleMesh face;
+  face.vertices = best_vertices_;
+  face.faces = model_.faces;
+  WritePly(face_dir / "face_fitted.ply", face);
+  WriteObj(face_dir / "face_fitted.obj", face);
+  // face.ply is this run's fit until the final face (below) replaces it.
+  WritePly(face_dir / "face.ply", face);
+  WriteObj(face_dir / "face.obj", face);
+  WriteLandmarks3d(face_dir / "landmarks3d.json", best_landmarks_);
+  // The model's mean shape alone (the "prior only" baseline of the benchmark), model frame.
+  TriangleMesh mean_face;
+  mean_face.vertices = model_.mean;
+  mean_face.faces = model_.faces;
+  WritePly(face_dir / "model_mean.ply", mean_face);
+  const RowMatrixX3d mean_landmarks =
+      EmbedLandmarks(model_.mediapipe468, model_.mean, model_.faces);
+  WriteLandmarks3d(face_dir / "model_mean_landmarks3d.json", mean_landmarks);
+  const fs::path best_coefficients = workspace_.Iteration(best_iteration_) / "coefficients.json";
+  if (fs::exists(best_coefficients)) {
+    WriteJson(face_dir / "coefficients.json", ReadJson(best_coefficients));
+  }
+  summary_.result_iteration = best_iteration_;
+  summary_.face_path = face_dir / "face.ply";
+  TriangleMesh result = face;  // the final face: the deformed one, else the fitted one
+  std::error_code error;
+  fs::remove(face_dir / "face_deformed.ply", error);  // of an earlier run
+  if (options_.refine) {
+    Timer stage;
+    LogHeading("Mesh refinement (non-rigid deformation towards the fused points)");
+    const fs::path result_points = workspace_.Iteration(best_iteration_) / "fused.ply";
+    const FusedPoints points = ReadFusedPoints(
+        fs::exists(result_points) ? result_points : workspace_.Dense() / "fused.ply");
+    MeshRefinerOptions refiner = options_.refiner;
+    refiner.num_threads = options_.num_threads;
+    TriangleMesh deformed;
+    const RefineSummary refined =
+        RefineMesh(face, points.points, points.normals, refiner, &deformed);
+    LOG(INFO) << refined.BriefReport();
+    if (refined.success) {
+      // The deformed face is the result (measured better than the fitted one on every benchmark
+      // case); face_fitted.ply keeps the model fit.
+      result = std::move(deformed);
+      summary_.deformed_face_path = face_dir / "face_deformed.ply";
+    } else {
+      LOG(WARNING) << "mesh refinement failed (" << refined.message
+                   << "); face.ply is the fitted face";
+    }
+    LogElapsed(stage, "Mesh refinement");
+  }
+  // The built-in GP model's canonical mesh closes the nose bottom; ICT and FLAME have nostrils.
+  if (model_.name == "default" && options_.nostrils.depth_mm > 0) {
+    const NostrilSummary carved =
+        CarveNostrils(mean_landmarks, best_landmarks_, options_.nostrils, &result);
+    LOG(INFO) << "nostrils carved " << options_.nostrils.depth_mm << " mm deep: "
+              << carved.num_moved_vertices[0] << " + " << carved.num_moved_vertices[1]
+              << " vertices moved";
+  }
+  if (!summary_.deformed_face_path.empty()) WritePly(summary_.deformed_face_path, result);
+  WritePly(face_dir / "face.ply", result);
+  WriteObj(face_dir / "face.obj", result);
+  summary_.images_used.clear();
+  for (const ImagePose& view : previous_) summary_.images_used.push_back(view.image);
+  summary_.success = true;
+  summary_.message = StrCat("face of ", summary_.images_used.size(), " views after ",
+                            summary_.iterations.size() - 1, " FPR iterations");
+}
+
+AutomaticReconstructorSummary RunAutomaticReconstruction(
+    const AutomaticReconstructorOptions& options) {
+  AutomaticReconstructionController controller(options);
+  return controller.Run();
+}
+
+}  // namespace dpface

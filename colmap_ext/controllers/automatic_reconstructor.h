@@ -1,0 +1,253 @@
+#pragma once
+
+// The end-to-end reconstructor: photos in, a metric 3D face out (Kumar, Luo, Pang, Davis,
+// "Disjoint Pose and Shape for 3D Face Reconstruction", ICCV-W 2023, Algorithm 1).
+//
+// Stages, each logged with a heading, its options, progress and its time:
+//   1. landmarks   BlazeFace + FaceMesh per image          -> WS/landmarks/<image>.json
+//   2. pose        PnP of the landmarks against the prior  -> WS/sparse/0 (COLMAP model)
+//   3. dense       colmap image_undistorter + face masks   -> WS/dense/{images,sparse,masks}
+//   4. stereo      PatchMatch (cpu | sgbm | colmap)        -> WS/dense/stereo/*_maps/*.bin
+//   5. fusion      colmap stereo_fusion                    -> WS/dense/fused.ply
+//   6. fit         morphable model fitted to the points    -> WS/face/face.{ply,obj}
+//   7. FPR         Face Pose Refinement: the fitted face's 468 embedded landmarks, projected with
+//                  each view's current pose, become that view's landmarks and PnP against the
+//                  prior runs again (fpr_prior = "mean", the paper's Algorithm 1); or the detected
+//                  landmarks are solved against the fitted face's 468 points (fpr_prior =
+//                  "fitted"). Stages 2-6 then repeat, num_fpr_iterations times or until the mean
+//                  landmark shift falls below fpr_min_landmark_shift_px.
+//   8. refine      non-rigid deformation towards the fused points -> face_deformed.ply = face.ply
+//                  (--refine 0: face.ply is the fitted face, face_fitted.ply)
+//
+// An FPR iteration whose fusion collapses or whose fit fails ends the refinement with a logged
+// warning (the record in report.json says why); the initial reconstruction failing is an error.
+// The result (WS/face) is the iteration whose stereo is most self-consistent: the most fused
+// points (measured: FPR iterations that move the poses the wrong way lose fused points).
+// Every iteration k (0 = before any refinement) is kept in WS/iterations/<k>/ (sparse model,
+// landmarks used, fused points, fitted face, fit report); WS/sparse/0 and WS/dense hold the last
+// iteration's, WS/face the result's (its deformed face from the result iteration's fused points).
+// WS/report.json has per-stage times and counts, per-iteration landmark shift (px), pose change
+// (deg, mm) and fit residual (mm), and the resolved options.
+//
+// World frame: the prior's (face_prior/face_prior_model.h): millimetres, x the subject's left,
+// y up, z out of the face. The face is metric because the prior is.
+//
+// Resume (colmap_ext/controllers/workspace.h): the landmarks stage reuses the landmark file of a
+// photo that has not changed when the detection options are the ones that made it
+// (WS/landmarks/stage.json), and a finished iteration (WS/iterations/<k>/done.json, written last)
+// is reused when its key matches: every option its result depends on (LandmarkStageOptions,
+// IterationStageOptions) and the photos. So a killed run restarts at the first unfinished
+// iteration, and a rerun with a changed option redoes what depends on it. Every file is written
+// atomically; nothing in the workspace is half-written. One run at a time writes a workspace
+// (WorkspaceLock).
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "colmap_ext/controllers/workspace.h"
+#include "colmap_ext/scene/dense_workspace.h"
+#include "colmap_ext/scene/face_reconstruction.h"
+#include "colmap_ext/scene/stereo_workspace.h"
+#include "face_prior/face_landmarker.h"
+#include "face_prior/face_matching.h"
+#include "face_prior/face_prior_model.h"
+#include "face_prior/pose_estimation.h"
+#include "flame/mesh_refiner.h"
+#include "flame/model_fitter.h"
+#include "flame/morphable_model.h"
+#include "flame/nostrils.h"
+#include "mvs_bridge/patch_match_options.h"
+#include "util/file.h"
+#include "util/mesh.h"
+
+namespace dpface {
+
+struct AutomaticReconstructorOptions {
+  // Folder of the photos (2 or more of one face).
+  std::string image_path;
+  // Workspace folder (created if missing).
+  std::string workspace_path;
+  // If not empty, a folder of landmark files (<image name>.json, as `dpface face_detector` writes
+  // them) used as given instead of detecting: e.g. ground-truth landmarks. They are copied into
+  // WS/landmarks.
+  std::string landmarks_path;
+  // Face Pose Refinement iterations after the first reconstruction (>= 0; the paper uses 3).
+  int num_fpr_iterations = 3;
+  // Stop refining when the mean landmark shift of an iteration is below this (px, >= 0).
+  double fpr_min_landmark_shift_px = 0.05;
+  // What PnP is solved against in FPR: "mean" (projected fitted landmarks vs the mean prior, the
+  // paper) or "fitted" (the detected landmarks vs the fitted face's 468 points).
+  std::string fpr_prior = "mean";
+  // Face prior for PnP: canonical | ict | ict:DIR | PATH (face_prior/face_prior_model.h).
+  std::string prior = "canonical";
+  // Morphable model: default | ict | PATH (flame/morphable_model.h).
+  std::string model = "default";
+  // ICT-FaceKit folder for model/prior "ict" (empty: $DPFACE_ICT_DIR or ../shared/data/ict_facekit).
+  std::string ict_path;
+  // Warm-start each FPR iteration's stereo from the previous iteration's maps
+  // (PatchMatchOptions::warm_start: fewer PatchMatch iterations from the previous depths, rescaled
+  // to the new poses): as many fused points and the same error as a cold start, ~0.7x the time.
+  bool fpr_warm_start = true;
+  // Outer iterations of an FPR iteration's model fit, which starts from the previous fit's
+  // transform and coefficients with every mode active (the poses move the points by a few mm at
+  // most); <= 0: the full fit from scratch (FitOptions::num_iterations, coarse to fine).
+  int fpr_fit_iterations = 3;
+  // Most views that get depth maps (stereo references; all views stay sources), spread over the
+  // viewing directions (colmap::LimitStereoReferences); <= 0: every view. 20 covers the face's
+  // sides at 50 views (README: 50 views).
+  int max_stereo_references = 20;
+  // Tie the fit to the landmarks too (2-D reprojection into every registered view).
+  bool fit_landmarks = true;
+  // Also deform the fitted face towards the result iteration's fused points
+  // (WS/face/face_deformed.ply, which then is also WS/face/face.ply; WS/face/face_fitted.ply is
+  // the model fit either way). Better than the fitted face on every benchmark case, ~0.3 s.
+  bool refine = true;
+  // Redo every stage even when its outputs exist.
+  bool overwrite = false;
+  // Threads (<= 0: all).
+  int num_threads = -1;
+
+  FaceDetectorOptions detection;
+  PoseEstimationOptions pose;
+  colmap::FaceReconstructionOptions sparse;
+  colmap::DenseWorkspaceOptions dense;
+  // Dense stereo: backend, sources, masks and PatchMatch (num_threads is the run's).
+  colmap::PatchMatchStereoWorkspaceOptions stereo;
+  colmap::StereoFusionOptions fusion;
+  FitOptions fit;
+  MeshRefinerOptions refiner;
+  // Nostrils carved into the final face (WS/face/face.ply, and face_deformed.ply) when the model
+  // is the built-in default, whose canonical mesh closes the nose bottom (ICT and FLAME model
+  // their own); depth_mm 0: none. face_fitted.ply stays the model fit.
+  NostrilOptions nostrils;
+
+  // Throws UsageError naming the option (as the command line spells it) and its value.
+  void Check() const;
+  // Every option, by its command-line name (controllers/option_groups.h), e.g.
+  // {"ModelFit.huber_mm": 1.0, ...}.
+  nlohmann::json ToJson() const;
+};
+
+struct ReconstructionIteration {
+  int iteration = 0;
+  int num_views = 0;
+  double landmark_shift_px = 0;     // mean |new - previous| over landmarks and views (0 for k = 0)
+  double rotation_change_deg = 0;   // mean over views vs the previous iteration
+  double center_change_mm = 0;
+  double mean_reprojection_error_px = 0;
+  int num_fused_points = 0;
+  double fit_median_residual_mm = 0;
+  bool fit_success = false;
+  std::string fit_message;
+  bool reused = false;
+  nlohmann::json stage_seconds = nlohmann::json::object();
+};
+
+struct AutomaticReconstructorSummary {
+  bool success = false;
+  std::string message;
+  fs::path face_path;           // WS/face/face.ply
+  fs::path deformed_face_path;  // WS/face/face_deformed.ply when refine
+  std::vector<std::string> images_used;
+  std::vector<std::string> images_dropped;  // "<name>: <reason>"
+  std::vector<ReconstructionIteration> iterations;
+  int result_iteration = 0;  // the iteration WS/face holds (see the header comment)
+  double seconds = 0;
+  nlohmann::json ToJson() const;
+};
+
+// What the landmark stage's result depends on: the FaceDetection.* options (by command-line name).
+nlohmann::json LandmarkStageOptions(const AutomaticReconstructorOptions& options);
+// What iteration k's result depends on, beyond the photos and their landmarks: every option except
+// the run-wide ones (workspace_path, overwrite, the thread counts), those of the stages after the
+// iterations (MeshRefiner.*, Nostrils.*), how many iterations run
+// (FacePoseRefinement.num_iterations, min_landmark_shift_px) and, for k = 0, the other
+// FacePoseRefinement.* options.
+nlohmann::json IterationStageOptions(const AutomaticReconstructorOptions& options, int k);
+
+// The pipeline, one method per stage over the state of the iteration in progress. Run() runs them
+// all; a test can run the stages one by one (LoadModels and DetectLandmarks first, then per
+// iteration EstimatePoses ... SaveIteration, then WriteResult).
+class AutomaticReconstructionController {
+ public:
+  // The state that one iteration's stages hand on to each other.
+  struct Iteration {
+    int k = 0;
+    ReconstructionIteration record;
+    StageKey key;
+    std::vector<ImagePose> views;        // the registered views, in input order
+    colmap::Reconstruction reconstruction;
+    bool warm_start = false;             // the stereo starts from the previous iteration's maps
+    std::string stereo_input_type;       // which maps fusion reads
+    colmap::StereoFusionSummary fused;
+    TriangleMesh face;                   // the fitted face, world frame (mm)
+  };
+
+  // Checks the options (UsageError naming the option) and creates the workspace folder.
+  explicit AutomaticReconstructionController(AutomaticReconstructorOptions options);
+
+  // Takes the workspace lock and runs every stage. Throws InputError for bad input (no image
+  // folder, fewer than 2 usable views, a workspace path that is a file or in use, disagreeing
+  // poses) and UsageError for bad options.
+  AutomaticReconstructorSummary Run();
+
+  // Stage 0: the morphable model, the face prior and the fitter (a missing model fails first).
+  void LoadModels();
+  // Stage 1: landmarks of every photo (WS/landmarks), reusing unchanged ones.
+  void DetectLandmarks();
+  // Iteration k as it was saved, when it finished with the same key: true and the controller's
+  // state moves past it.
+  bool ResumeIteration(int k);
+  // Stage 2: the poses (PnP against the prior; in FPR from the last fit) -> WS/sparse/0.
+  void EstimatePoses(Iteration* iteration);
+  // Stage 3: the dense workspace for those poses (WS/dense), the old maps kept for a warm start.
+  void CreateDenseWorkspace(Iteration* iteration);
+  // Stage 4: depth and normal maps.
+  void ComputeStereo(Iteration* iteration);
+  // Stage 5: fusion. False when it failed (the refinement stops; the reason is in the record);
+  // a failure of iteration 0 throws InputError.
+  bool FuseDepthMaps(Iteration* iteration);
+  // Stage 6: the model fit to the fused points (and the landmarks). False / throws as above.
+  bool FitModel(Iteration* iteration);
+  // Keeps the iteration in WS/iterations/<k> (done.json last) and as the result if its stereo is
+  // the most self-consistent so far.
+  void SaveIteration(const Iteration& iteration);
+  // Stages 7-8: WS/face (the result iteration's fit, its deformation, the nostrils) and
+  // WS/report.json.
+  void WriteResult();
+
+  const Workspace& workspace() const { return workspace_; }
+  const AutomaticReconstructorSummary& summary() const { return summary_; }
+
+ private:
+  // Records a failed iteration: throws for iteration 0, else logs that the refinement stops.
+  void GiveUp(Iteration* iteration, const std::string& reason);
+
+  const AutomaticReconstructorOptions options_;
+  Workspace workspace_;
+  AutomaticReconstructorSummary summary_;
+  std::vector<fs::path> photos_;
+  nlohmann::json photo_stamps_;        // per photo: size and modification time
+  StageKey landmark_key_;
+  MorphableModel model_;
+  FacePriorModel prior_;
+  std::unique_ptr<ModelFitter> fitter_;
+  std::vector<ImageObservations> detected_;
+  std::vector<ImagePose> previous_;          // the last finished iteration's views
+  std::vector<ImageMatches> image_matches_;  // see EstimatePoses
+  FitSummary fit_;                           // the last fit
+  RowMatrixX3d fitted_landmarks_;            // its 468 landmarks, world frame
+  int best_iteration_ = -1;                  // the result so far: the most fused points
+  int best_fused_points_ = -1;
+  RowMatrixX3d best_vertices_;
+  RowMatrixX3d best_landmarks_;
+};
+
+// AutomaticReconstructionController(options).Run().
+AutomaticReconstructorSummary RunAutomaticReconstruction(
+    const AutomaticReconstructorOptions& options);
+
+}  // namespace dpface

@@ -1,0 +1,415 @@
+#include "colmap_ext/controllers/option_groups.h"
+
+namespace dpface {
+
+void AddFacePriorOption(OptionManager* manager, std::string* prior) {
+  manager->Add("Models.prior", prior,
+               "face prior for PnP: canonical (MediaPipe), ict (ICT-FaceKit mean), ict:DIR, or a "
+               "468-vertex .ply/.obj/.npy in mm");
+}
+
+void AddMorphableModelOptions(OptionManager* manager, std::string* model, std::string* ict_path) {
+  manager->Add("Models.morphable_model", model,
+               "morphable model: default (models/default_model.npz), ict, or a model .npz (e.g. a "
+               "converted FLAME)");
+  manager->Add("Models.ict_path", ict_path,
+               "ICT-FaceKit folder for 'ict' (default: $DPFACE_ICT_DIR or "
+               "../shared/data/ict_facekit)");
+}
+
+void AddFaceDetectionOptions(OptionManager* manager, FaceDetectorOptions* options) {
+  FaceLandmarkerOptions& landmarker = options->landmarker;
+  manager->Add("FaceDetection.detector_model_path", &landmarker.detector_model_path,
+               "BlazeFace short-range .tflite (empty: face_detection_short_range.tflite in the "
+               "models folder)");
+  manager->Add("FaceDetection.landmark_model_path", &landmarker.landmark_model_path,
+               "FaceMesh .tflite (empty: face_landmark.tflite in the models folder)");
+  manager->Add("FaceDetection.min_score", &landmarker.detection.min_score,
+               "detection score threshold, in (0, 1)");
+  manager->Add("FaceDetection.min_suppression_iou", &landmarker.detection.min_suppression_iou,
+               "weighted NMS overlap threshold, in (0, 1)");
+  manager->Add("FaceDetection.min_presence", &landmarker.min_presence,
+               "FaceMesh face-presence threshold, in (0, 1)");
+  manager->Add("FaceDetection.face_index", &landmarker.face_index,
+               "which detected face gets landmarks (0 = highest score)");
+  manager->Add("FaceDetection.min_image_size", &landmarker.min_image_size,
+               "smallest accepted image side, px");
+}
+
+void AddCameraOptions(OptionManager* manager, PoseEstimationOptions* options) {
+  manager->Add("Camera.focal_length_px", &options->focal_length_px,
+               "focal length in px for every image (0: EXIF, else estimated)");
+  manager->Add("Camera.single_camera", &options->single_camera,
+               "all photos come from one camera (one size, one focal length)");
+  manager->Add("Camera.use_exif", &options->use_exif,
+               "use the EXIF focal length of photos that carry one");
+}
+
+void AddPoseEstimationOptions(OptionManager* manager, PoseEstimationOptions* options) {
+  AbsolutePoseOptions& pnp = options->absolute_pose;
+  manager->AddChoice("PoseEstimation.solver", &pnp.solver, {"epnp", "upnp", "sqpnp"},
+                     "PnP solver (OpenGV EPnP or UPnP, OpenCV SQPnP)");
+  manager->Add("PoseEstimation.ransac_max_error_px", &pnp.ransac_max_error_px,
+               "RANSAC and final inlier threshold, px");
+  manager->Add("PoseEstimation.reference_face_size_px", &pnp.reference_face_size_px,
+               "face size the pixel thresholds are for; larger faces scale them (0: never)");
+  manager->Add("PoseEstimation.ransac_confidence", &pnp.ransac_confidence,
+               "RANSAC confidence, in (0, 1)");
+  manager->Add("PoseEstimation.ransac_max_iterations", &pnp.ransac_max_iterations,
+               "RANSAC iteration cap");
+  manager->Add("PoseEstimation.refine", &pnp.refine, "Levenberg-Marquardt refinement of each pose");
+  manager->Add("PoseEstimation.loss_scale_px", &pnp.loss_scale_px,
+               "Cauchy loss scale of the refinement, px (<= 0: least squares)");
+  manager->Add("PoseEstimation.refine_max_iterations", &pnp.refine_max_iterations,
+               "refinement iteration cap");
+  manager->Add("PoseEstimation.contour_weight", &pnp.contour_weight,
+               "weight of the 36 face-contour landmarks");
+  manager->Add("PoseEstimation.eyelid_weight", &pnp.eyelid_weight,
+               "weight of the 28 eyelid landmarks");
+  manager->Add("PoseEstimation.min_inlier_ratio", &pnp.min_inlier_ratio,
+               "fraction of landmarks a view needs as inliers, in [0, 1]");
+  manager->Add("PoseEstimation.view_outlier_factor", &options->view_outlier_factor,
+               "a view whose median error exceeds this x the views' median is left out");
+  manager->Add("PoseEstimation.view_outlier_min_error_px", &options->view_outlier_min_error_px,
+               "... and exceeds this many px");
+  manager->Add("PoseEstimation.face_index", &options->face_index,
+               "which face of each landmark file (0: the detector's best)");
+  manager->Add("PoseEstimation.shape_sigma_mm", &options->shape_sigma_mm,
+               "joint refinement of the poses with the prior's shape free under this Gaussian "
+               "sigma, mm (0: the prior's shape stays fixed)");
+  manager->Add("PoseEstimation.image_matches", &options->image_matches,
+               "match the face between the photos and use the matches in the joint refinement");
+  manager->Add("PoseEstimation.match_weight", &options->match_weight,
+               "weight of one image match relative to one landmark");
+  manager->Add("PoseEstimation.match_loss_scale_px", &options->match_loss_scale_px,
+               "Cauchy loss scale of the image matches, px");
+  manager->Add("PoseEstimation.max_match_tracks", &options->max_match_tracks,
+               "most image matches in the joint refinement (0: all; above it every k-th is kept)");
+  manager->Add("PoseEstimation.num_threads", &options->num_threads, "threads (<= 0: all)");
+
+  FaceMatchingOptions& matching = options->matching;
+  manager->AddChoice("FaceMatching.method", &matching.method, {"warped_lk", "sift"},
+                     "corners tracked by Lucas-Kanade into the other view warped by the landmarks, "
+                     "or SIFT");
+  manager->Add("FaceMatching.max_features", &matching.max_features,
+               "corners or SIFT features per image");
+  manager->Add("FaceMatching.corner_quality", &matching.corner_quality,
+               "Shi-Tomasi corner quality, relative to the best corner");
+  manager->Add("FaceMatching.min_corner_distance_px", &matching.min_corner_distance_px,
+               "minimum distance between corners, px");
+  manager->Add("FaceMatching.window_size_px", &matching.window_size_px,
+               "Lucas-Kanade window side, px (odd)");
+  manager->Add("FaceMatching.pyramid_levels", &matching.pyramid_levels,
+               "Lucas-Kanade pyramid levels");
+  manager->Add("FaceMatching.max_forward_backward_px", &matching.max_forward_backward_px,
+               "largest forward-backward tracking error, px");
+  manager->Add("FaceMatching.ratio", &matching.ratio, "SIFT: Lowe's ratio");
+  manager->Add("FaceMatching.hull_shrink", &matching.hull_shrink,
+               "corners are taken inside the landmark hull shrunk by this fraction");
+  manager->Add("FaceMatching.max_prediction_error", &matching.max_prediction_error,
+               "largest distance from the landmark-predicted position, x the face size");
+  manager->Add("FaceMatching.ransac_max_error_px", &matching.ransac_max_error_px,
+               "fundamental-matrix RANSAC threshold, px");
+  manager->Add("FaceMatching.ransac_confidence", &matching.ransac_confidence,
+               "fundamental-matrix RANSAC confidence, in (0, 1)");
+  manager->Add("FaceMatching.min_matches", &matching.min_matches,
+               "a pair with fewer matches after RANSAC gives none");
+  manager->Add("FaceMatching.num_neighbours", &matching.num_neighbours,
+               "each view is matched with its next this many views");
+
+  FocalEstimationOptions& focal = options->focal_estimation;
+  manager->Add("FocalEstimation.min_focal_factor", &focal.min_focal_factor,
+               "focal search range start, x the larger image side");
+  manager->Add("FocalEstimation.max_focal_factor", &focal.max_focal_factor,
+               "focal search range end, x the larger image side");
+  manager->Add("FocalEstimation.num_grid_samples", &focal.num_grid_samples,
+               "log-spaced samples of the coarse search");
+  manager->Add("FocalEstimation.log_tolerance", &focal.log_tolerance,
+               "golden-section tolerance on log(focal)");
+  manager->Add("FocalEstimation.max_iterations", &focal.max_iterations,
+               "golden-section iteration cap");
+}
+
+void AddSparseModelOptions(OptionManager* manager, colmap::FaceReconstructionOptions* options) {
+  manager->AddChoice("Camera.model", &options->camera_model, {"SIMPLE_PINHOLE", "SIMPLE_RADIAL"},
+                     "COLMAP camera model written");
+  manager->Add("SparseModel.refine_points", &options->refine_points,
+               "Gauss-Newton refinement of each triangulated landmark");
+}
+
+void AddDenseWorkspaceOptions(OptionManager* manager, colmap::DenseWorkspaceOptions* options) {
+  manager->Add("DenseWorkspace.max_image_size", &options->max_image_size,
+               "largest side of the undistorted images, px (-1 keeps the size)");
+  manager->Add("DenseWorkspace.write_masks", &options->write_masks,
+               "write face masks (hull of each image's points2D) to WS/dense/masks");
+  manager->Add("DenseWorkspace.mask_margin_px", &options->mask_margin_px,
+               "dilation of the face-mask hull, px (>= 0)");
+  manager->Add("DenseWorkspace.mask_scale", &options->mask_scale,
+               "scale of the face-mask hull about its centre before the dilation (>= 1)");
+}
+
+void AddStereoBackendOption(OptionManager* manager, std::string* backend) {
+  manager->AddChoice("PatchMatchStereo.backend", backend, {"cpu", "sgbm", "colmap"},
+                     "our CPU PatchMatch, rectified two-view SGBM, or colmap patch_match_stereo "
+                     "(needs a colmap built with CUDA)");
+}
+
+void AddPatchMatchStereoOptions(OptionManager* manager,
+                                colmap::PatchMatchStereoWorkspaceOptions* options) {
+  AddStereoBackendOption(manager, &options->stereo.backend);
+  manager->Add("PatchMatchStereo.max_num_src_images", &options->max_num_sources,
+               "most source images per reference (caps patch-match.cfg)");
+  manager->Add("PatchMatchStereo.min_source_angle_deg", &options->min_source_angle_deg,
+               "automatic sources need a median triangulation angle of at least this, deg");
+  manager->Add("PatchMatchStereo.max_source_angle_deg", &options->max_source_angle_deg,
+               "... and at most this, deg");
+  manager->Add("PatchMatchStereo.use_masks", &options->use_masks, "compute only inside the masks");
+  manager->Add("PatchMatchStereo.use_config", &options->use_config,
+               "read WS/dense/stereo/patch-match.cfg when it exists");
+  PatchMatchOptions& pm = options->stereo.patch_match;
+  manager->Add("PatchMatchStereo.depth_min", &pm.depth_min,
+               "minimum depth, mm (-1: from the sparse points)");
+  manager->Add("PatchMatchStereo.depth_max", &pm.depth_max,
+               "maximum depth, mm (-1: from the sparse points)");
+  manager->Add("PatchMatchStereo.window_radius", &pm.window_radius, "matching window radius, px");
+  manager->Add("PatchMatchStereo.window_step", &pm.window_step, "matching window step, px");
+  manager->Add("PatchMatchStereo.sigma_spatial", &pm.sigma_spatial,
+               "bilateral spatial sigma, px (-1: window_radius)");
+  manager->Add("PatchMatchStereo.sigma_color", &pm.sigma_color,
+               "bilateral colour sigma (grey 0-1)");
+  manager->Add("PatchMatchStereo.ncc_sigma", &pm.ncc_sigma, "view-selection sigma of 1 - NCC");
+  manager->Add("PatchMatchStereo.min_triangulation_angle", &pm.min_triangulation_angle,
+               "sources below this triangulation angle are ignored, deg");
+  manager->Add("PatchMatchStereo.num_iterations", &pm.num_iterations, "iterations per pass");
+  manager->Add("PatchMatchStereo.perturbation", &pm.perturbation, "random refinement scale");
+  manager->Add("PatchMatchStereo.geom_consistency", &pm.geom_consistency,
+               "run the geometric-consistency pass");
+  manager->Add("PatchMatchStereo.geom_consistency_regularizer", &pm.geom_consistency_regularizer,
+               "weight of the geometric cost");
+  manager->Add("PatchMatchStereo.geom_consistency_max_cost", &pm.geom_consistency_max_cost,
+               "cap of the forward-backward error, px");
+  manager->Add("PatchMatchStereo.filter", &pm.filter, "filter the final maps");
+  manager->Add("PatchMatchStereo.filter_min_ncc", &pm.filter_min_ncc, "filter: minimum NCC");
+  manager->Add("PatchMatchStereo.filter_min_triangulation_angle",
+               &pm.filter_min_triangulation_angle, "filter: minimum triangulation angle, deg");
+  manager->Add("PatchMatchStereo.filter_min_num_consistent", &pm.filter_min_num_consistent,
+               "filter: consistent sources needed (capped at the number of sources)");
+  manager->Add("PatchMatchStereo.filter_geom_consistency_max_cost",
+               &pm.filter_geom_consistency_max_cost, "filter: max forward-backward error, px");
+  manager->Add("PatchMatchStereo.filter_speckle_max_size", &pm.filter_speckle_max_size,
+               "filter: drop depth islands smaller than this, px (0: off)");
+  manager->Add("PatchMatchStereo.filter_speckle_max_depth_jump", &pm.filter_speckle_max_depth_jump,
+               "filter: neighbours within this many pixel footprints of depth form one island");
+  manager->Add("PatchMatchStereo.init_from_sparse_points", &pm.init_from_sparse_points,
+               "random initial planes also try the plane of the sparse points' triangle");
+  manager->Add("PatchMatchStereo.warm_start", &pm.warm_start,
+               "start from the existing maps (poses changed slightly; the pipeline sets it in "
+               "Face Pose Refinement)");
+  manager->Add("PatchMatchStereo.warm_start_num_iterations", &pm.warm_start_num_iterations,
+               "iterations per pass when warm-starting");
+  manager->Add("PatchMatchStereo.warm_start_max_depth_scale", &pm.warm_start_max_depth_scale,
+               "warm start: largest relative depth scale searched for the initial maps (0: none)");
+  manager->Add("PatchMatchStereo.num_threads", &pm.num_threads, "threads (<= 0: all)");
+  manager->Add("PatchMatchStereo.seed", &pm.seed, "random seed");
+  SgbmOptions& sgbm = options->stereo.sgbm;
+  manager->Add("Sgbm.block_size", &sgbm.block_size, "SGBM block size (odd), px");
+  manager->Add("Sgbm.p1_factor", &sgbm.p1_factor, "SGBM smoothness penalty P1 = this x block_size^2");
+  manager->Add("Sgbm.p2_factor", &sgbm.p2_factor, "SGBM smoothness penalty P2 = this x block_size^2");
+  manager->Add("Sgbm.uniqueness_ratio", &sgbm.uniqueness_ratio, "SGBM uniqueness ratio, percent");
+  manager->Add("Sgbm.speckle_window_size", &sgbm.speckle_window_size,
+               "SGBM speckle filter window, px (0: off)");
+  manager->Add("Sgbm.speckle_range", &sgbm.speckle_range, "SGBM speckle disparity range");
+  manager->Add("Sgbm.disp12_max_diff", &sgbm.disp12_max_diff,
+               "SGBM left-right check tolerance, px");
+  manager->AddChoice("Sgbm.mode", &sgbm.mode, {"3way", "sgbm", "hh"}, "StereoSGBM mode");
+  manager->Add("Sgbm.depth_margin", &sgbm.depth_margin,
+               "relative widening of the sparse depth range for the disparity search");
+  manager->Add("Sgbm.max_relative_depth_jump", &sgbm.max_relative_depth_jump,
+               "normals are not taken across relative depth jumps larger than this");
+}
+
+void AddStereoFusionOptions(OptionManager* manager, colmap::StereoFusionOptions* options) {
+  manager->AddChoice("StereoFusion.input_type", &options->input_type, {"geometric", "photometric"},
+                     "which depth maps to fuse");
+  manager->Add("StereoFusion.use_masks", &options->use_masks, "limit the fusion to the masks");
+  manager->Add("StereoFusion.min_num_pixels", &options->min_num_pixels,
+               "minimum number of fused pixels per point (2 suits two views)");
+  manager->Add("StereoFusion.max_num_pixels", &options->max_num_pixels,
+               "maximum number of fused pixels per point");
+  manager->Add("StereoFusion.max_traversal_depth", &options->max_traversal_depth,
+               "maximum depth of the consistency-graph traversal");
+  manager->Add("StereoFusion.max_reproj_error", &options->max_reproj_error,
+               "maximum reprojection error, px");
+  manager->Add("StereoFusion.max_depth_error", &options->max_depth_error,
+               "maximum relative depth error");
+  manager->Add("StereoFusion.max_normal_error", &options->max_normal_error,
+               "maximum normal error, deg");
+  manager->Add("StereoFusion.check_num_images", &options->check_num_images,
+               "number of overlapping images to check");
+  manager->Add("StereoFusion.num_threads", &options->num_threads, "threads (-1: all)");
+}
+
+void AddModelFitOptions(OptionManager* manager, FitOptions* options) {
+  manager->Add("ModelFit.region", &options->region, "model region fitted");
+  manager->Add("ModelFit.estimate_scale", &options->estimate_scale,
+               "similarity (1) or rigid (0, when the points' scale is trusted)");
+  manager->Add("ModelFit.estimate_shape", &options->estimate_shape,
+               "fit identity and expression (0: plain ICP of the mean shape)");
+  manager->Add("ModelFit.num_identity", &options->num_identity, "identity modes (-1: all)");
+  manager->Add("ModelFit.num_expression", &options->num_expression, "expression modes (-1: all)");
+  manager->Add("ModelFit.num_iterations", &options->num_iterations,
+               "outer iterations (correspondences re-found each)");
+  manager->Add("ModelFit.num_inner_iterations", &options->num_inner_iterations,
+               "Gauss-Newton steps per outer iteration");
+  manager->Add("ModelFit.num_rigid_iterations", &options->num_rigid_iterations,
+               "leading iterations that move only the pose");
+  manager->Add("ModelFit.num_coarse_iterations", &options->num_coarse_iterations,
+               "iterations over which the number of modes grows to all");
+  manager->Add("ModelFit.initial_mode_fraction", &options->initial_mode_fraction,
+               "fraction of the modes in the first shape iteration, in (0, 1]");
+  manager->Add("ModelFit.max_points", &options->max_points, "points used (seeded random subset)");
+  manager->Add("ModelFit.seed", &options->seed, "seed of that subset");
+  manager->Add("ModelFit.huber_mm", &options->huber_mm, "Huber scale of the residuals, mm");
+  manager->Add("ModelFit.max_distance_mm", &options->max_distance_mm,
+               "correspondences farther than this are dropped, mm");
+  manager->Add("ModelFit.trim_fraction", &options->trim_fraction,
+               "fraction of the farthest correspondences dropped, [0, 1)");
+  manager->Add("ModelFit.min_normal_cosine", &options->min_normal_cosine,
+               "minimum cosine between point and model normals");
+  manager->Add("ModelFit.point_to_point_weight", &options->point_to_point_weight,
+               "weight of the point-to-point term (pose only)");
+  manager->Add("ModelFit.identity_prior", &options->identity_prior,
+               "identity prior weight, mm^2 per squared standard deviation");
+  manager->Add("ModelFit.expression_prior", &options->expression_prior,
+               "expression prior weight, mm^2 per squared coefficient");
+  manager->Add("ModelFit.landmark_weight", &options->landmark_weight,
+               "weight of the 3-D landmark term");
+  manager->Add("ModelFit.landmark_sigma_mm", &options->landmark_sigma_mm,
+               "expected 3-D landmark error, mm");
+  manager->Add("ModelFit.landmark_2d_weight", &options->landmark_2d_weight,
+               "weight of the 2-D landmark term");
+  manager->Add("ModelFit.landmark_sigma_px", &options->landmark_sigma_px,
+               "expected 2-D landmark error, px");
+  manager->Add("ModelFit.min_correspondences", &options->min_correspondences,
+               "a fit with fewer correspondences fails");
+  manager->Add("ModelFit.max_median_residual_mm", &options->max_median_residual_mm,
+               "a fit whose median residual exceeds this fails, mm");
+  manager->Add("ModelFit.max_coefficient_rms", &options->max_coefficient_rms,
+               "a fit whose identity coefficients' RMS exceeds this fails (standard deviations)");
+  manager->Add("ModelFit.min_relief_mm", &options->min_relief_mm,
+               "a fit to points flatter than this (RMS from their plane) fails, mm");
+  manager->Add("ModelFit.min_scale", &options->min_scale, "a fit below this scale fails");
+  manager->Add("ModelFit.max_scale", &options->max_scale, "a fit above this scale fails");
+  manager->Add("ModelFit.num_threads", &options->num_threads, "threads (<= 0: all)");
+}
+
+void AddMeshRefinerOptions(OptionManager* manager, MeshRefinerOptions* options) {
+  manager->AddChoice("MeshRefiner.subdivision", &options->subdivision, {"midpoint", "loop", "none"},
+                     "upsampling scheme (midpoint keeps the fitted surface)");
+  manager->Add("MeshRefiner.target_edge_length_mm", &options->target_edge_length_mm,
+               "subdivide until the median edge is at most this, mm");
+  manager->Add("MeshRefiner.max_subdivisions", &options->max_subdivisions,
+               "at most this many subdivision levels");
+  manager->Add("MeshRefiner.max_vertices", &options->max_vertices,
+               "never subdivide past this many vertices");
+  manager->Add("MeshRefiner.max_distance_mm", &options->max_distance_mm,
+               "points farther from the surface than this are not used, mm");
+  manager->Add("MeshRefiner.max_normal_angle_deg", &options->max_normal_angle_deg,
+               "points whose normal differs more than this from the surface's are not used, deg");
+  manager->Add("MeshRefiner.trim_fraction", &options->trim_fraction,
+               "fraction of the largest residuals dropped each iteration");
+  manager->Add("MeshRefiner.robust_scale_mm", &options->robust_scale_mm,
+               "scale of the Cauchy weight of a residual, mm");
+  manager->Add("MeshRefiner.initial_stiffness_mm", &options->initial_stiffness_mm,
+               "first smoothing length of the stiffness schedule, mm");
+  manager->Add("MeshRefiner.final_stiffness_mm", &options->final_stiffness_mm,
+               "last smoothing length of the stiffness schedule, mm");
+  manager->Add("MeshRefiner.num_stiffness_steps", &options->num_stiffness_steps,
+               "number of stiffness values (geometric from initial to final)");
+  manager->Add("MeshRefiner.num_iterations_per_step", &options->num_iterations_per_step,
+               "correspondence + solve iterations per stiffness");
+  manager->Add("MeshRefiner.hole_decay_mm", &options->hole_decay_mm,
+               "where stereo has no points, offsets decay over about this length, mm");
+  manager->Add("MeshRefiner.taubin_iterations", &options->taubin_iterations,
+               "Taubin smoothing iterations of the offsets");
+  manager->Add("MeshRefiner.taubin_lambda", &options->taubin_lambda, "Taubin lambda, in (0, 1)");
+  manager->Add("MeshRefiner.taubin_mu", &options->taubin_mu, "Taubin mu, in (-1, -lambda)");
+  manager->Add("MeshRefiner.max_normal_change_deg", &options->max_normal_change_deg,
+               "fold-over guard: largest allowed turn of a triangle's normal, deg");
+  manager->Add("MeshRefiner.num_threads", &options->num_threads, "threads (-1: all)");
+}
+
+void AddNostrilOptions(OptionManager* manager, NostrilOptions* options) {
+  manager->Add("Nostrils.depth_mm", &options->depth_mm,
+               "depth of the nostrils carved into the default model's final face, mm (0: none)");
+  manager->Add("Nostrils.lateral_radius_mm", &options->lateral_radius_mm,
+               "half-width of each opening, mm");
+  manager->Add("Nostrils.frontal_radius_mm", &options->frontal_radius_mm,
+               "half-length of each opening (front to back), mm");
+  manager->Add("Nostrils.axis_elevation_deg", &options->axis_elevation_deg,
+               "the cavity runs back and up by this angle, deg");
+  manager->Add("Nostrils.band_mm", &options->band_mm,
+               "only vertices this close to the opening's plane move, mm");
+  manager->Add("Nostrils.profile_exponent", &options->profile_exponent,
+               "cross-section of the cavity's end: 0.5 round, 1 parabolic");
+}
+
+void AddAutomaticReconstructorOptions(OptionManager* manager,
+                                      AutomaticReconstructorOptions* options) {
+  manager->Add("image_path", &options->image_path, "folder of the photos (2 or more of one face)",
+               true);
+  manager->Add("workspace_path", &options->workspace_path, "workspace folder (created if missing)",
+               true);
+  manager->Add("landmarks_path", &options->landmarks_path,
+               "folder of landmark files (<image name>.json) used as given instead of detecting");
+  manager->Add("overwrite", &options->overwrite, "redo every stage even when its outputs exist");
+  manager->Add("num_threads", &options->num_threads,
+               "threads of every stage (<= 0: all); overrides the groups' num_threads");
+  AddFacePriorOption(manager, &options->prior);
+  AddMorphableModelOptions(manager, &options->model, &options->ict_path);
+  manager->Add("FacePoseRefinement.num_iterations", &options->num_fpr_iterations,
+               "Face Pose Refinement iterations after the first reconstruction (0..20)");
+  manager->Add("FacePoseRefinement.min_landmark_shift_px", &options->fpr_min_landmark_shift_px,
+               "stop refining when the mean landmark shift is below this, px");
+  manager->AddChoice("FacePoseRefinement.prior", &options->fpr_prior, {"mean", "fitted"},
+                     "PnP of the projected fitted landmarks against the mean prior (mean, the "
+                     "paper) or of the detected landmarks against the fitted face (fitted)");
+  manager->Add("FacePoseRefinement.warm_start", &options->fpr_warm_start,
+               "warm-start each iteration's stereo from the previous iteration's maps");
+  manager->Add("FacePoseRefinement.fit_iterations", &options->fpr_fit_iterations,
+               "outer iterations of an iteration's fit, started from the previous fit (<= 0: a "
+               "full fit from scratch)");
+  AddFaceDetectionOptions(manager, &options->detection);
+  AddCameraOptions(manager, &options->pose);
+  AddPoseEstimationOptions(manager, &options->pose);
+  AddSparseModelOptions(manager, &options->sparse);
+  AddDenseWorkspaceOptions(manager, &options->dense);
+  manager->Add("DenseWorkspace.max_stereo_references", &options->max_stereo_references,
+               "most views that get depth maps, spread over the viewing directions (<= 0: all)");
+  AddPatchMatchStereoOptions(manager, &options->stereo);
+  AddStereoFusionOptions(manager, &options->fusion);
+  AddModelFitOptions(manager, &options->fit);
+  manager->Add("ModelFit.use_landmarks", &options->fit_landmarks,
+               "tie the fit to the detected landmarks too (2-D reprojection into every view)");
+  AddMeshRefinerOptions(manager, &options->refiner);
+  manager->Add("MeshRefiner.enabled", &options->refine,
+               "deform the fitted face towards the fused points (face_deformed.ply = face.ply)");
+  AddNostrilOptions(manager, &options->nostrils);
+}
+
+void CheckAutomaticReconstructorOptions(const OptionManager& manager,
+                                        const AutomaticReconstructorOptions& options) {
+  manager.Check([&] { options.detection.Check(); }, {"FaceDetection"});
+  manager.Check([&] { options.pose.Check(); },
+                {"Camera", "PoseEstimation", "FaceMatching", "FocalEstimation"});
+  manager.Check([&] { options.sparse.Check(); }, {"Camera", "SparseModel"});
+  manager.Check([&] { options.dense.Check(); }, {"DenseWorkspace"});
+  manager.Check([&] { options.stereo.Check(); }, {"PatchMatchStereo", "Sgbm"});
+  manager.Check([&] { options.fusion.Check(); }, {"StereoFusion"});
+  manager.Check([&] { options.fit.Check(); }, {"ModelFit"});
+  manager.Check([&] { options.refiner.Check(); }, {"MeshRefiner"});
+  manager.Check([&] { options.nostrils.Check(); }, {"Nostrils"});
+  manager.Check([&] { options.Check(); });
+}
+
+}  // namespace dpface

@@ -1,0 +1,59 @@
+#pragma once
+
+// Command-line option groups, as COLMAP's OptionManager::AddPatchMatchStereoOptions(): one
+// function per options struct registers every field of it under one group name, so an option has
+// one name, one default (the struct's) and one help text in every command that takes it. The
+// automatic reconstructor also serialises its options through these (AutomaticReconstructorOptions
+// ::ToJson), so what a command line can set is exactly what the resume keys see.
+//
+// Groups: FaceDetection, Camera, PoseEstimation, FaceMatching, FocalEstimation, SparseModel,
+// DenseWorkspace, PatchMatchStereo, Sgbm, StereoFusion, ModelFit, MeshRefiner, Nostrils,
+// FacePoseRefinement, Models. Paths and run-wide settings (image_path, workspace_path, overwrite,
+// num_threads) have no group, as in COLMAP.
+
+#include "colmap_ext/controllers/automatic_reconstructor.h"
+#include <string>
+
+#include "util/option_manager.h"
+
+namespace dpface {
+
+// Models.prior: the face prior of PnP (face_prior/face_prior_model.h).
+void AddFacePriorOption(OptionManager* manager, std::string* prior);
+// Models.morphable_model and Models.ict_path (flame/morphable_model.h).
+void AddMorphableModelOptions(OptionManager* manager, std::string* model, std::string* ict_path);
+// FaceDetection.*: models, thresholds and which face gets landmarks.
+void AddFaceDetectionOptions(OptionManager* manager, FaceDetectorOptions* options);
+// Camera.focal_length_px, Camera.single_camera, Camera.use_exif.
+void AddCameraOptions(OptionManager* manager, PoseEstimationOptions* options);
+// PoseEstimation.* (PnP, refinement, the joint refinement with image matches), FaceMatching.*,
+// FocalEstimation.*.
+void AddPoseEstimationOptions(OptionManager* manager, PoseEstimationOptions* options);
+// Camera.model and SparseModel.refine_points (the face-prior sparse model).
+void AddSparseModelOptions(OptionManager* manager, colmap::FaceReconstructionOptions* options);
+// DenseWorkspace.* (image_undistorter size, face masks).
+void AddDenseWorkspaceOptions(OptionManager* manager, colmap::DenseWorkspaceOptions* options);
+// PatchMatchStereo.backend alone (the baseline's dense stage).
+void AddStereoBackendOption(OptionManager* manager, std::string* backend);
+// PatchMatchStereo.* (backend, sources, masks, every PatchMatch option) and Sgbm.*.
+void AddPatchMatchStereoOptions(OptionManager* manager,
+                                colmap::PatchMatchStereoWorkspaceOptions* options);
+// StereoFusion.* (COLMAP 3.8's names).
+void AddStereoFusionOptions(OptionManager* manager, colmap::StereoFusionOptions* options);
+// ModelFit.*.
+void AddModelFitOptions(OptionManager* manager, FitOptions* options);
+// MeshRefiner.*.
+void AddMeshRefinerOptions(OptionManager* manager, MeshRefinerOptions* options);
+// Nostrils.*.
+void AddNostrilOptions(OptionManager* manager, NostrilOptions* options);
+// Every option of the automatic reconstructor: the groups above plus FacePoseRefinement.*,
+// Models.*, DenseWorkspace.max_stereo_references, ModelFit.use_landmarks, MeshRefiner.enabled and
+// the ungrouped image_path, workspace_path, overwrite, num_threads.
+void AddAutomaticReconstructorOptions(OptionManager* manager,
+                                      AutomaticReconstructorOptions* options);
+
+// options.Check() with range errors that name the flag (OptionManager::Check per group).
+void CheckAutomaticReconstructorOptions(const OptionManager& manager,
+                                        const AutomaticReconstructorOptions& options);
+
+}  // namespace dpface

@@ -1,0 +1,31 @@
+// dpface automatic_reconstructor: photos to a metric 3D face
+// (colmap_ext/controllers/automatic_reconstructor.h).
+#include <glog/logging.h>
+
+#include "colmap_ext/controllers/automatic_reconstructor.h"
+#include "colmap_ext/controllers/option_groups.h"
+#include "colmap_ext/exe/commands.h"
+#include "util/option_manager.h"
+
+namespace dpface {
+
+int RunAutomaticReconstructor(int argc, char** argv) {
+  AutomaticReconstructorOptions options;
+  OptionManager manager(
+      "automatic_reconstructor",
+      "Photos of one face (2 or more, uncalibrated) to a metric 3D face: landmarks, PnP poses "
+      "against the mean face (WS/sparse/0), dense stereo and fusion (WS/dense), a morphable-model "
+      "fit (WS/face/face.ply, mm) and Face Pose Refinement (WS/iterations/<k>)");
+  AddAutomaticReconstructorOptions(&manager, &options);
+  if (!manager.ParseOrPrintHelp(argc, argv)) return 0;
+  CheckAutomaticReconstructorOptions(manager, options);  // before anything is logged
+  const AutomaticReconstructorSummary summary = RunAutomaticReconstruction(options);
+  for (const std::string& dropped : summary.images_dropped) {
+    LOG(WARNING) << "image left out: " << dropped;
+  }
+  LOG(INFO) << summary.message;
+  LOG(INFO) << "Face: " << summary.face_path.string();
+  return 0;
+}
+
+}  // namespace dpface

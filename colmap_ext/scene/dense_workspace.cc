@@ -1,0 +1,520 @@
+#include "colmap_ext/scene/dense_workspace.h"
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <functional>
+#include <map>
+
+#include <glog/logging.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "mvs_bridge/patch_match_config.h"
+#include "util/error.h"
+#include "util/mesh.h"
+#include "util/timer.h"
+
+namespace dpface::colmap {
+namespace {
+
+constexpr char kMarkerName[] = "dpface_workspace.json";
+
+// A fingerprint of the input sparse model's files, so a workspace made from other poses (e.g. the
+// previous Face Pose Refinement iteration) is never reused.
+std::string ModelFingerprint(const fs::path& sparse_dir) {
+  std::string bytes;
+  std::error_code error;
+  const bool binary = fs::is_regular_file(sparse_dir / "cameras.bin", error);
+  for (const char* name : {"cameras", "images", "points3D"}) {
+    bytes += ReadFileToString(sparse_dir / (std::string(name) + (binary ? ".bin" : ".txt")));
+    bytes.push_back('\0');
+  }
+  return StrCat(std::hex, std::hash<std::string>()(bytes), "-", std::dec, bytes.size());
+}
+
+void ShiftPrincipalPoint(Camera* camera, double shift_px) {
+  switch (camera->model) {
+    case CameraModel::kSimplePinhole:
+      camera->params[1] += shift_px;
+      camera->params[2] += shift_px;
+      return;
+    case CameraModel::kPinhole:
+      camera->params[2] += shift_px;
+      camera->params[3] += shift_px;
+      return;
+    default:
+      throw Error(StrCat("colmap image_undistorter left camera ", camera->camera_id, " as ",
+                         CameraModelName(camera->model), " (expected a pinhole model)"));
+  }
+}
+
+// Removes depth/normal maps, consistency graphs and fused points made from an older model.
+void RemoveStaleDenseResults(const fs::path& dense_dir) {
+  std::error_code error;
+  size_t removed = 0;
+  for (const char* folder : {"depth_maps", "normal_maps", "consistency_graphs"}) {
+    const fs::path path = dense_dir / "stereo" / folder;
+    if (!fs::is_directory(path, error)) continue;
+    for (const auto& entry : fs::directory_iterator(path, error)) {
+      removed += fs::remove_all(entry.path(), error);
+    }
+  }
+  for (const char* name : {"fused.ply", "fused.ply.vis", "meshed-poisson.ply"}) {
+    removed += fs::remove(dense_dir / name, error);
+  }
+  if (removed > 0) {
+    LOG(INFO) << "Removed " << removed << " stale dense results from " << dense_dir;
+  }
+}
+
+std::vector<std::string> ReadNonEmptyLines(const fs::path& path) {
+  std::istringstream stream(ReadFileToString(path));
+  std::vector<std::string> lines;
+  std::string line;
+  while (std::getline(stream, line)) {
+    while (!line.empty() && (line.back() == '\r' || line.back() == ' ')) line.pop_back();
+    if (!line.empty()) lines.push_back(line);
+  }
+  return lines;
+}
+
+// The stereo configuration of a dense workspace: patch-match.cfg lists `entries`, fusion.cfg
+// their references (the images COLMAP's fusion reads). Both written atomically.
+void WriteStereoConfigs(const fs::path& dense_dir, const std::vector<PatchMatchConfigEntry>& entries) {
+  WritePatchMatchConfig(dense_dir / "stereo" / "patch-match.cfg", entries);
+  std::string fusion_list;
+  for (const PatchMatchConfigEntry& entry : entries) fusion_list += entry.reference + "\n";
+  AtomicWriteFile(dense_dir / "stereo" / "fusion.cfg", fusion_list);
+}
+
+// A finished workspace of the same images can take a new model without colmap image_undistorter
+// when undistorting changes nothing: distortion-free pinhole cameras of unchanged sizes, no
+// downscaling, and the workspace's images still the photos' copies (same size, not older). The
+// undistorter then copies the photos byte for byte and keeps the cameras (checked on COLMAP 3.8),
+// so only the sparse model changes. FPR re-poses the same photos every iteration.
+bool CanUpdateInPlace(const Reconstruction& input, const fs::path& image_dir,
+                      const fs::path& dense_dir, const nlohmann::json& previous_marker,
+                      const DenseWorkspaceOptions& options) {
+  if (previous_marker.is_null() ||
+      previous_marker.value("image_path", "") != fs::absolute(image_dir).string() ||
+      previous_marker.value("max_image_size", 0) != options.max_image_size ||
+      previous_marker.value("principal_point_shift_px", 0.0) != kDensePrincipalPointShiftPx) {
+    return false;
+  }
+  for (const auto& [id, camera] : input.cameras) {
+    if (camera.model != CameraModel::kSimplePinhole && camera.model != CameraModel::kPinhole) {
+      return false;
+    }
+    if (options.max_image_size > 0 &&
+        std::max(camera.width, camera.height) > static_cast<uint64_t>(options.max_image_size)) {
+      return false;
+    }
+  }
+  Reconstruction previous;
+  try {
+    previous.Read(dense_dir / "sparse");
+  } catch (const Error&) {
+    return false;
+  }
+  if (previous.images.size() != input.images.size()) return false;
+  std::map<std::string, std::pair<uint64_t, uint64_t>> previous_size;
+  for (const auto& [id, image] : previous.images) {
+    const auto camera = previous.cameras.find(image.camera_id);
+    if (camera == previous.cameras.end()) return false;
+    previous_size[image.name] = {camera->second.width, camera->second.height};
+  }
+  std::error_code error;
+  for (const auto& [id, image] : input.images) {
+    const auto found = input.cameras.find(image.camera_id);
+    if (found == input.cameras.end()) return false;
+    const Camera& camera = found->second;
+    const auto it = previous_size.find(image.name);
+    if (it == previous_size.end() || it->second != std::make_pair(camera.width, camera.height)) {
+      return false;
+    }
+    const fs::path copy = dense_dir / "images" / image.name, photo = image_dir / image.name;
+    if (!fs::is_regular_file(copy, error) || !fs::is_regular_file(photo, error) ||
+        fs::file_size(copy) != fs::file_size(photo) ||
+        fs::last_write_time(copy) < fs::last_write_time(photo)) {
+      return false;
+    }
+  }
+  return true;
+}
+
+// The workspace's sparse model: `model` with the principal points and points2D shifted so that
+// dense pixel (col, row) back-projects through the pixel's centre.
+void WriteShiftedDenseModel(Reconstruction model, const fs::path& dense_dir) {
+  for (auto& [id, camera] : model.cameras) ShiftPrincipalPoint(&camera, kDensePrincipalPointShiftPx);
+  for (auto& [id, image] : model.images) {
+    for (Point2D& point : image.points2D) {
+      point.xy += Eigen::Vector2d::Constant(kDensePrincipalPointShiftPx);
+    }
+  }
+  model.WriteBinary(dense_dir / "sparse");
+  LOG(INFO) << "Shifted the principal points of " << model.cameras.size()
+            << " cameras (and the points2D) by " << kDensePrincipalPointShiftPx
+            << " px: dense pixel (col, row) back-projects through the pixel's centre";
+}
+
+}  // namespace
+
+size_t PlyVertexCount(const fs::path& path) {
+  std::ifstream file(path, std::ios::binary);
+  std::string line;
+  while (std::getline(file, line)) {
+    if (line.rfind("element vertex ", 0) == 0) return std::stoull(line.substr(15));
+    if (line.rfind("end_header", 0) == 0) break;
+  }
+  throw InputError(StrCat(path.string(), " is not a PLY point file (no 'element vertex' line)"));
+}
+
+void DenseWorkspaceOptions::Check() const {
+  if (max_image_size == 0 || max_image_size < -1) {
+    throw UsageError(StrCat("max_image_size = ", max_image_size, " (expected -1 or > 0)"));
+  }
+  if (!(mask_scale >= 1) || !std::isfinite(mask_scale)) {
+    throw UsageError(StrCat("mask_scale = ", mask_scale, " (expected >= 1)"));
+  }
+  if (!(mask_margin_px >= 0) || !std::isfinite(mask_margin_px)) {
+    throw UsageError(StrCat("mask_margin_px = ", mask_margin_px, " (expected >= 0)"));
+  }
+  colmap.Check();
+}
+
+void StereoFusionOptions::Check() const {
+  if (input_type != "geometric" && input_type != "photometric") {
+    throw UsageError(
+        StrCat("input_type = '", input_type, "' (expected geometric or photometric)"));
+  }
+  if (min_num_pixels < 0 || min_num_pixels > max_num_pixels) {
+    throw UsageError(StrCat("min_num_pixels = ", min_num_pixels,
+                            " (expected 0 <= min_num_pixels <= max_num_pixels = ",
+                            max_num_pixels, ")"));
+  }
+  if (max_traversal_depth <= 0) {
+    throw UsageError(StrCat("max_traversal_depth = ", max_traversal_depth, " (expected > 0)"));
+  }
+  if (!(max_reproj_error >= 0)) {
+    throw UsageError(StrCat("max_reproj_error = ", max_reproj_error, " (expected >= 0)"));
+  }
+  if (!(max_depth_error >= 0)) {
+    throw UsageError(StrCat("max_depth_error = ", max_depth_error, " (expected >= 0)"));
+  }
+  if (!(max_normal_error >= 0)) {
+    throw UsageError(StrCat("max_normal_error = ", max_normal_error, " (expected >= 0)"));
+  }
+  if (check_num_images <= 0) {
+    throw UsageError(StrCat("check_num_images = ", check_num_images, " (expected > 0)"));
+  }
+  if (num_threads == 0 || num_threads < -1) {
+    throw UsageError(StrCat("num_threads = ", num_threads, " (expected -1 or > 0)"));
+  }
+  colmap.Check();
+}
+
+cv::Mat FaceMaskFromPoints(const std::vector<Eigen::Vector2d>& points_px, int width, int height,
+                           double margin_px, double scale) {
+  cv::Mat mask(height, width, CV_8UC1, cv::Scalar(0));
+  if (points_px.size() < 3) return mask;
+  std::vector<cv::Point2f> points;
+  points.reserve(points_px.size());
+  for (const Eigen::Vector2d& point : points_px) {
+    points.emplace_back(static_cast<float>(point.x()), static_cast<float>(point.y()));
+  }
+  std::vector<cv::Point2f> hull;
+  cv::convexHull(points, hull);
+  if (hull.size() < 3) return mask;
+  cv::Point2f centroid(0, 0);
+  for (const cv::Point2f& p : hull) centroid += p;
+  centroid *= 1.0f / static_cast<float>(hull.size());
+  for (cv::Point2f& p : hull) p = centroid + static_cast<float>(scale) * (p - centroid);
+  const cv::Rect2f box = cv::boundingRect(hull);
+  const int col_begin = std::max(0, static_cast<int>(std::floor(box.x - margin_px)));
+  const int row_begin = std::max(0, static_cast<int>(std::floor(box.y - margin_px)));
+  const int col_end =
+      std::min(width, static_cast<int>(std::ceil(box.x + box.width + margin_px)) + 1);
+  const int row_end =
+      std::min(height, static_cast<int>(std::ceil(box.y + box.height + margin_px)) + 1);
+  for (int row = row_begin; row < row_end; ++row) {
+    uint8_t* line = mask.ptr<uint8_t>(row);
+    for (int col = col_begin; col < col_end; ++col) {
+      // Signed distance: positive inside the hull, negative outside.
+      const double distance = cv::pointPolygonTest(hull, cv::Point2f(col, row), true);
+      if (distance >= -margin_px) line[col] = 255;
+    }
+  }
+  return mask;
+}
+
+std::vector<std::string> LimitStereoReferences(const fs::path& dense_dir, int max_references) {
+  const fs::path cfg_path = dense_dir / "stereo" / "patch-match.cfg";
+  std::vector<PatchMatchConfigEntry> entries = ReadPatchMatchConfig(cfg_path);
+  std::vector<std::string> names;
+  for (const PatchMatchConfigEntry& entry : entries) names.push_back(entry.reference);
+  if (max_references <= 0 || static_cast<int>(entries.size()) <= max_references) return names;
+  Reconstruction model;
+  model.Read(dense_dir / "sparse");
+  std::map<std::string, Eigen::Vector3d> axis_of;
+  for (const auto& [id, image] : model.images) {
+    axis_of[image.name] = image.cam_from_world.rotation.inverse() * Eigen::Vector3d::UnitZ();
+  }
+  RowMatrixX3d axes(names.size(), 3);
+  for (size_t i = 0; i < names.size(); ++i) {
+    const auto it = axis_of.find(names[i]);
+    if (it == axis_of.end()) {
+      throw InputError(StrCat(cfg_path.string(), " names ", names[i], ", which is not in ",
+                              (dense_dir / "sparse").string()));
+    }
+    axes.row(i) = it->second.transpose();
+  }
+  // Start from the view nearest the mean viewing direction.
+  Eigen::Index start = 0;
+  (axes * axes.colwise().sum().transpose()).maxCoeff(&start);
+  std::vector<char> kept(names.size(), 0);
+  for (int i : FarthestPointSampling(axes, max_references, static_cast<int>(start))) kept[i] = 1;
+  std::vector<PatchMatchConfigEntry> limited;
+  std::vector<std::string> kept_names;
+  for (size_t i = 0; i < entries.size(); ++i) {
+    if (!kept[i]) continue;
+    limited.push_back(entries[i]);
+    kept_names.push_back(entries[i].reference);
+  }
+  WriteStereoConfigs(dense_dir, limited);
+  LOG(INFO) << "Stereo references: " << kept_names.size() << " of " << entries.size()
+            << " views, spread over the viewing directions";
+  return kept_names;
+}
+
+fs::path WriteFaceMasks(const fs::path& dense_dir, double margin_px, double scale) {
+  Reconstruction model;
+  model.Read(dense_dir / "sparse");
+  const fs::path mask_dir = dense_dir / "masks";
+  CreateDirectories(mask_dir);
+  int index = 0;
+  for (const auto& [id, image] : model.images) {
+    ++index;
+    const Camera& camera = model.cameras.at(image.camera_id);
+    std::vector<Eigen::Vector2d> points;
+    for (const Point2D& point : image.points2D) points.push_back(point.xy);
+    if (points.size() < 3) {
+      LOG(WARNING) << "Image " << image.name << " has " << points.size()
+                   << " points2D: no face mask (fusion uses all of its pixels)";
+      continue;
+    }
+    const cv::Mat mask = FaceMaskFromPoints(points, static_cast<int>(camera.width),
+                                            static_cast<int>(camera.height), margin_px, scale);
+    const fs::path path = mask_dir / (image.name + ".png");
+    CreateDirectories(path.parent_path());
+    AtomicWriteWith(path, [&](const fs::path& temporary) {
+      if (!cv::imwrite(temporary.string(), mask)) {
+        throw InputError(StrCat("cannot write the face mask ", path.string()));
+      }
+    });
+    LOG(INFO) << "Face mask " << index << " / " << model.images.size() << ": " << image.name
+              << " (" << cv::countNonZero(mask) << " of " << mask.total() << " px)";
+  }
+  return mask_dir;
+}
+
+DenseWorkspace CreateDenseWorkspace(const fs::path& sparse_dir, const fs::path& image_dir,
+                                    const fs::path& dense_dir,
+                                    const DenseWorkspaceOptions& options) {
+  options.Check();
+  LogHeading("Dense workspace");
+  const Timer timer;
+  RequireDirectory(sparse_dir, "sparse model folder");
+  RequireDirectory(image_dir, "image folder");
+  Reconstruction input;
+  input.Read(sparse_dir);
+  if (input.images.empty()) {
+    throw InputError(StrCat("the sparse model in ", sparse_dir.string(), " has no images"));
+  }
+  for (const auto& [id, image] : input.images) {
+    std::error_code error;
+    if (!fs::is_regular_file(image_dir / image.name, error)) {
+      throw InputError(StrCat("image '", image.name, "' of the sparse model in ",
+                              sparse_dir.string(), " is not in ", image_dir.string()));
+    }
+  }
+  CreateDirectories(dense_dir);
+
+  const std::string fingerprint = ModelFingerprint(sparse_dir);
+  const fs::path marker_path = dense_dir / kMarkerName;
+  DenseWorkspace workspace;
+  workspace.path = dense_dir;
+  std::error_code error;
+  bool reuse = false;
+  nlohmann::json previous_marker;  // of the finished workspace, if any
+  if (fs::is_regular_file(marker_path, error) && !options.overwrite) {
+    previous_marker = ReadJson(marker_path);
+    reuse = previous_marker.value("input_fingerprint", "") == fingerprint &&
+            previous_marker.value("max_image_size", 0) == options.max_image_size &&
+            previous_marker.value("principal_point_shift_px", 0.0) == kDensePrincipalPointShiftPx;
+    if (!reuse) {
+      LOG(INFO) << "The dense workspace in " << dense_dir
+                << " was made from another model or with other options: redoing it";
+    }
+  }
+
+  if (reuse) {
+    LOG(INFO) << "Reusing the finished dense workspace in " << dense_dir;
+    workspace.reused = true;
+  } else if (!options.overwrite &&
+             CanUpdateInPlace(input, image_dir, dense_dir, previous_marker, options)) {
+    fs::remove(marker_path, error);
+    RemoveStaleDenseResults(dense_dir);
+    LOG(INFO) << "Same photos, distortion-free cameras: the new model replaces the old one in "
+              << dense_dir << " (the images are kept; no image_undistorter)";
+    fs::remove_all(dense_dir / "sparse", error);
+    CreateDirectories(dense_dir / "sparse");
+    WriteShiftedDenseModel(input, dense_dir);
+    // As image_undistorter writes them: every image a reference with 20 automatic sources.
+    std::vector<PatchMatchConfigEntry> entries;
+    for (const auto& [id, image] : input.images) {
+      PatchMatchConfigEntry entry;
+      entry.reference = image.name;
+      entries.push_back(entry);
+    }
+    WriteStereoConfigs(dense_dir, entries);
+  } else {
+    fs::remove(marker_path, error);
+    RemoveStaleDenseResults(dense_dir);
+    // colmap image_undistorter refuses to copy over existing images.
+    fs::remove_all(dense_dir / "images", error);
+    fs::remove_all(dense_dir / "sparse", error);
+    RunColmap("image_undistorter", {{"image_path", image_dir.string()},
+                                    {"input_path", sparse_dir.string()},
+                                    {"output_path", dense_dir.string()},
+                                    {"output_type", "COLMAP"},
+                                    {"max_image_size", std::to_string(options.max_image_size)}},
+              options.colmap);
+    Reconstruction dense;
+    dense.Read(dense_dir / "sparse");
+    if (dense.images.size() != input.images.size()) {
+      throw InputError(StrCat("colmap image_undistorter wrote ", dense.images.size(),
+                              " images of ", input.images.size(), " into ", dense_dir.string()));
+    }
+    WriteShiftedDenseModel(std::move(dense), dense_dir);
+  }
+
+  Reconstruction dense;
+  dense.Read(dense_dir / "sparse");
+  for (const auto& [id, image] : dense.images) workspace.images.push_back(image.name);
+
+  const fs::path mask_dir = dense_dir / "masks";
+  if (options.write_masks) {
+    const bool masks_current =
+        reuse && fs::is_directory(mask_dir, error) &&
+        previous_marker.value("mask_margin_px", -1.0) == options.mask_margin_px &&
+        previous_marker.value("mask_scale", -1.0) == options.mask_scale;
+    if (!masks_current) WriteFaceMasks(dense_dir, options.mask_margin_px, options.mask_scale);
+    workspace.mask_path = mask_dir;
+  } else if (fs::is_directory(mask_dir, error)) {
+    fs::remove_all(mask_dir, error);  // masks of other options must not limit the fusion
+  }
+
+  nlohmann::json marker;
+  marker["input_sparse_path"] = fs::absolute(sparse_dir).string();
+  marker["input_fingerprint"] = fingerprint;
+  marker["image_path"] = fs::absolute(image_dir).string();
+  marker["max_image_size"] = options.max_image_size;
+  marker["principal_point_shift_px"] = kDensePrincipalPointShiftPx;
+  marker["mask_margin_px"] = options.write_masks ? options.mask_margin_px : -1.0;
+  marker["mask_scale"] = options.write_masks ? options.mask_scale : -1.0;
+  marker["num_images"] = workspace.images.size();
+  WriteJson(marker_path, marker);
+  LogElapsed(timer, "Dense workspace");
+  return workspace;
+}
+
+StereoFusionSummary RunStereoFusion(const fs::path& dense_dir,
+                                    const StereoFusionOptions& options) {
+  options.Check();
+  LogHeading("Stereo fusion");
+  const Timer timer;
+  RequireDirectory(dense_dir, "dense workspace");
+  RequireDirectory(dense_dir / "sparse", "sparse model of the dense workspace");
+  RequireFile(dense_dir / "stereo" / "fusion.cfg", "fusion configuration of the dense workspace");
+
+  StereoFusionSummary summary;
+  const std::vector<std::string> names = ReadNonEmptyLines(dense_dir / "stereo" / "fusion.cfg");
+  std::error_code error;
+  for (const std::string& name : names) {
+    const std::string file = name + "." + options.input_type + ".bin";
+    if (fs::is_regular_file(dense_dir / "stereo" / "depth_maps" / file, error) &&
+        fs::is_regular_file(dense_dir / "stereo" / "normal_maps" / file, error)) {
+      ++summary.num_fused_images;
+    } else {
+      LOG(WARNING) << "Image " << name << " has no " << options.input_type
+                   << " depth and normal maps: fusion skips it";
+    }
+  }
+  if (summary.num_fused_images == 0) {
+    throw InputError(StrCat("no image in ", dense_dir.string(), " has ", options.input_type,
+                            " depth and normal maps in stereo/depth_maps and stereo/normal_maps "
+                            "(run dpface patch_match_stereo first)"));
+  }
+
+  fs::path mask_path = options.mask_path;
+  if (options.use_masks && mask_path.empty() && fs::is_directory(dense_dir / "masks", error)) {
+    mask_path = dense_dir / "masks";
+  }
+  if (options.use_masks && !mask_path.empty()) RequireDirectory(mask_path, "mask folder");
+
+  summary.ply_path = options.output_path.empty() ? dense_dir / "fused.ply" : options.output_path;
+  summary.visibility_path = summary.ply_path.string() + ".vis";
+  ColmapArguments arguments = {
+      {"workspace_path", dense_dir.string()},
+      {"workspace_format", "COLMAP"},
+      {"input_type", options.input_type},
+      {"output_type", "PLY"},
+      {"StereoFusion.min_num_pixels", std::to_string(options.min_num_pixels)},
+      {"StereoFusion.max_num_pixels", std::to_string(options.max_num_pixels)},
+      {"StereoFusion.max_traversal_depth", std::to_string(options.max_traversal_depth)},
+      {"StereoFusion.max_reproj_error", StrCat(options.max_reproj_error)},
+      {"StereoFusion.max_depth_error", StrCat(options.max_depth_error)},
+      {"StereoFusion.max_normal_error", StrCat(options.max_normal_error)},
+      {"StereoFusion.check_num_images", std::to_string(options.check_num_images)},
+      {"StereoFusion.num_threads", std::to_string(options.num_threads)},
+  };
+  if (options.use_masks && !mask_path.empty()) {
+    arguments.push_back({"StereoFusion.mask_path", mask_path.string()});
+  }
+  AtomicWriteWith(summary.ply_path, [&](const fs::path& temporary) {
+    const fs::path temporary_visibility = temporary.string() + ".vis";
+    try {
+      ColmapArguments with_output = arguments;
+      with_output.push_back({"output_path", temporary.string()});
+      RunColmap("stereo_fusion", with_output, options.colmap);
+      if (!fs::is_regular_file(temporary, error)) {
+        throw InputError(StrCat("colmap stereo_fusion wrote no ", summary.ply_path.string()));
+      }
+      summary.num_points = PlyVertexCount(temporary);
+      if (fs::is_regular_file(temporary_visibility, error)) {
+        fs::rename(temporary_visibility, summary.visibility_path, error);
+        if (error) {
+          throw InputError(StrCat("cannot write ", summary.visibility_path.string(), ": ",
+                                  error.message()));
+        }
+      } else {
+        fs::remove(summary.visibility_path, error);  // never leave an older run's visibility
+      }
+    } catch (...) {
+      fs::remove(temporary_visibility, error);
+      throw;
+    }
+  });
+  summary.seconds = timer.ElapsedSeconds();
+  if (summary.num_points == 0) {
+    LOG(WARNING) << "colmap stereo_fusion fused no points: the depth maps disagree, the masks "
+                    "exclude everything, or the sparse model has no points shared by two images";
+  }
+  LOG(INFO) << "Fused " << summary.num_points << " points from " << summary.num_fused_images
+            << " images into " << summary.ply_path;
+  LogElapsed(timer, "Stereo fusion");
+  return summary;
+}
+
+}  // namespace dpface::colmap

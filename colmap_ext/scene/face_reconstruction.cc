@@ -1,0 +1,225 @@
+#include "colmap_ext/scene/face_reconstruction.h"
+
+#include <glog/logging.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <map>
+
+#include <Eigen/Dense>
+#include <opencv2/imgcodecs.hpp>
+
+#include "util/error.h"
+
+namespace dpface::colmap {
+namespace {
+
+// Gauss-Newton on sum_v || pi(P_v X) - x_v ||^2 from the linear estimate.
+void RefinePoint(const std::vector<Eigen::Matrix<double, 3, 4>>& projections,
+                 const std::vector<Eigen::Vector2d>& pixels, Eigen::Vector3d* point) {
+  for (int iteration = 0; iteration < 10; ++iteration) {
+    Eigen::Matrix3d normal = Eigen::Matrix3d::Zero();
+    Eigen::Vector3d gradient = Eigen::Vector3d::Zero();
+    for (size_t v = 0; v < projections.size(); ++v) {
+      const Eigen::Vector3d h = projections[v] * point->homogeneous();
+      if (h.z() <= 0) return;
+      const Eigen::Vector2d residual = h.hnormalized() - pixels[v];
+      Eigen::Matrix<double, 2, 3> d_projection;
+      d_projection << 1 / h.z(), 0, -h.x() / (h.z() * h.z()), 0, 1 / h.z(),
+          -h.y() / (h.z() * h.z());
+      const Eigen::Matrix<double, 2, 3> jacobian = d_projection * projections[v].leftCols<3>();
+      normal += jacobian.transpose() * jacobian;
+      gradient += jacobian.transpose() * residual;
+    }
+    const Eigen::Vector3d step = normal.ldlt().solve(-gradient);
+    if (!step.allFinite()) return;
+    *point += step;
+    if (step.norm() < 1e-10) return;
+  }
+}
+
+}  // namespace
+
+void FaceReconstructionOptions::Check() const {
+  if (camera_model != "SIMPLE_PINHOLE" && camera_model != "SIMPLE_RADIAL") {
+    throw UsageError(StrCat("camera_model must be SIMPLE_PINHOLE or SIMPLE_RADIAL (got '",
+                            camera_model, "')"));
+  }
+}
+
+bool TriangulateMultiView(const std::vector<Eigen::Matrix<double, 3, 4>>& projections,
+                          const std::vector<Eigen::Vector2d>& pixels, bool refine,
+                          Eigen::Vector3d* point) {
+  DPFACE_CHECK(projections.size() == pixels.size() && projections.size() >= 2);
+  // Each view gives two rows of A X = 0 (x P_3 - P_1, y P_3 - P_2), each row scaled to unit norm.
+  Eigen::MatrixXd a(2 * projections.size(), 4);
+  for (size_t v = 0; v < projections.size(); ++v) {
+    a.row(2 * v) = pixels[v].x() * projections[v].row(2) - projections[v].row(0);
+    a.row(2 * v + 1) = pixels[v].y() * projections[v].row(2) - projections[v].row(1);
+    a.row(2 * v).normalize();
+    a.row(2 * v + 1).normalize();
+  }
+  const Eigen::Vector4d solution = Eigen::JacobiSVD<Eigen::MatrixXd>(a, Eigen::ComputeFullV)
+                                       .matrixV()
+                                       .col(3);
+  if (std::abs(solution(3)) < 1e-15) return false;
+  *point = solution.hnormalized();
+  if (refine) RefinePoint(projections, pixels, point);
+  for (const auto& projection : projections) {
+    if ((projection * point->homogeneous()).z() <= 0) return false;
+  }
+  return point->allFinite();
+}
+
+Reconstruction BuildFaceReconstruction(const PoseEstimationSummary& poses,
+                                       const FaceReconstructionOptions& options) {
+  options.Check();
+  std::vector<const ImagePose*> registered;
+  std::string left_out;
+  for (const ImagePose& image : poses.images) {
+    if (image.success) {
+      registered.push_back(&image);
+    } else {
+      left_out += StrCat("; ", image.image, ": ", image.reason);
+    }
+  }
+  if (registered.size() < 2) {
+    throw InputError(StrCat(registered.size(), " of ", poses.images.size(),
+                            " images have a face pose (need 2 or more)", left_out));
+  }
+
+  Reconstruction model;
+  const CameraModel camera_model = CameraModelFromName(options.camera_model);
+  std::map<int, uint32_t> camera_of_group;
+  for (const ImagePose* image : registered) {
+    if (camera_of_group.count(image->camera_group) > 0) continue;
+    Camera camera;
+    camera.camera_id = static_cast<uint32_t>(camera_of_group.size() + 1);
+    camera.model = camera_model;
+    camera.width = static_cast<uint64_t>(image->width);
+    camera.height = static_cast<uint64_t>(image->height);
+    camera.params = {image->focal_length_px, image->principal_point_px.x(),
+                     image->principal_point_px.y()};
+    if (camera_model == CameraModel::kSimpleRadial) camera.params.push_back(0.0);
+    model.cameras[camera.camera_id] = camera;
+    camera_of_group[image->camera_group] = camera.camera_id;
+  }
+
+  std::vector<Eigen::Matrix<double, 3, 4>> projections;
+  for (size_t v = 0; v < registered.size(); ++v) {
+    const ImagePose& pose = *registered[v];
+    Image image;
+    image.image_id = static_cast<uint32_t>(v + 1);
+    image.camera_id = camera_of_group.at(pose.camera_group);
+    image.name = pose.image;
+    image.cam_from_world = pose.cam_from_world;
+    for (const Eigen::Vector2d& landmark : pose.landmarks_px) {
+      Point2D point;
+      point.xy = landmark;
+      image.points2D.push_back(point);
+    }
+    model.images[image.image_id] = std::move(image);
+    Eigen::Matrix3d calibration;
+    calibration << pose.focal_length_px, 0, pose.principal_point_px.x(), 0, pose.focal_length_px,
+        pose.principal_point_px.y(), 0, 0, 1;
+    projections.push_back(calibration * pose.cam_from_world.ToMatrix());
+  }
+
+  std::vector<cv::Mat> pictures;
+  if (!options.image_path.empty()) {
+    for (const ImagePose* pose : registered) {
+      pictures.push_back(cv::imread((options.image_path / pose->image).string(), cv::IMREAD_COLOR));
+      if (pictures.back().empty()) {
+        LOG(WARNING) << "cannot read " << (options.image_path / pose->image).string()
+                     << " for point colours";
+      }
+    }
+  }
+
+  const size_t num_landmarks = registered.front()->landmarks_px.size();
+  int num_skipped = 0;
+  for (size_t i = 0; i < num_landmarks; ++i) {
+    std::vector<Eigen::Vector2d> pixels;
+    for (const ImagePose* pose : registered) pixels.push_back(pose->landmarks_px[i]);
+    Point3D point;
+    if (!TriangulateMultiView(projections, pixels, options.refine_points, &point.xyz)) {
+      ++num_skipped;
+      continue;
+    }
+    const uint64_t point3D_id = i + 1;
+    double error_sum = 0;
+    Eigen::Vector3d colour_sum = Eigen::Vector3d::Zero();
+    int num_colours = 0;
+    for (size_t v = 0; v < registered.size(); ++v) {
+      error_sum += ((projections[v] * point.xyz.homogeneous()).hnormalized() - pixels[v]).norm();
+      point.track.push_back({static_cast<uint32_t>(v + 1), static_cast<uint32_t>(i)});
+      model.images[static_cast<uint32_t>(v + 1)].points2D[i].point3D_id = point3D_id;
+      if (v < pictures.size() && !pictures[v].empty()) {
+        // SfM pixel (x, y) has its centre at (x - 0.5, y - 0.5) in OpenCV's indices.
+        const int col = static_cast<int>(std::floor(pixels[v].x()));
+        const int row = static_cast<int>(std::floor(pixels[v].y()));
+        if (col >= 0 && row >= 0 && col < pictures[v].cols && row < pictures[v].rows) {
+          const cv::Vec3b bgr = pictures[v].at<cv::Vec3b>(row, col);
+          colour_sum += Eigen::Vector3d(bgr[2], bgr[1], bgr[0]);
+          ++num_colours;
+        }
+      }
+    }
+    point.error = error_sum / static_cast<double>(registered.size());
+    if (num_colours > 0) {
+      const Eigen::Vector3d colour = (colour_sum / num_colours).array().round();
+      point.color = colour.cast<uint8_t>();
+    } else {
+      point.color << 200, 200, 200;
+    }
+    model.points3D[point3D_id] = std::move(point);
+  }
+  if (num_skipped > 0) {
+    LOG(WARNING) << num_skipped << " landmarks triangulated behind a camera and were left out";
+  }
+  model.Validate();
+  return model;
+}
+
+void WriteSparseModel(const Reconstruction& model, const fs::path& folder,
+                      const std::string& output_type) {
+  if (output_type != "BIN" && output_type != "TXT") {
+    throw UsageError(StrCat("output_type must be BIN or TXT (got '", output_type, "')"));
+  }
+  const fs::path parent = folder.parent_path().empty() ? fs::path(".") : folder.parent_path();
+  CreateDirectories(parent);
+  const std::string name = folder.filename().string();
+  const fs::path temporary = parent / StrCat(".", name, ".tmp", getpid());
+  const fs::path previous = parent / StrCat(".", name, ".old", getpid());
+  std::error_code error;
+  fs::remove_all(temporary, error);
+  CreateDirectories(temporary);
+  try {
+    if (output_type == "BIN") {
+      model.WriteBinary(temporary);
+    } else {
+      model.WriteText(temporary);
+    }
+  } catch (...) {
+    fs::remove_all(temporary, error);
+    throw;
+  }
+  fs::remove_all(previous, error);
+  if (fs::exists(folder, error)) {
+    fs::rename(folder, previous, error);
+    if (error) {
+      fs::remove_all(temporary, error);
+      throw InputError(StrCat("cannot replace ", folder.string(), ": ", error.message()));
+    }
+  }
+  fs::rename(temporary, folder, error);
+  if (error) {
+    const std::string message = error.message();
+    fs::rename(previous, folder, error);
+    fs::remove_all(temporary, error);
+    throw InputError(StrCat("cannot write ", folder.string(), ": ", message));
+  }
+  fs::remove_all(previous, error);
+}
+
+}  // namespace dpface::colmap

@@ -1,0 +1,63 @@
+#pragma once
+
+// Face-prior poses as a COLMAP sparse model (the method's replacement for SfM; Kumar et al.,
+// "Disjoint Pose and Shape for 3D Face Reconstruction", ICCV-W 2023).
+//
+// The model, in COLMAP 3.8's formats (colmap_ext/scene/reconstruction.h):
+//   cameras   one per camera group of face_prior/pose_estimation.h (images that share a focal
+//             length; with single_camera all images), SIMPLE_PINHOLE (f, cx, cy) or SIMPLE_RADIAL
+//             (f, cx, cy, k = 0), principal point at the image centre (width/2, height/2);
+//   images    the registered views in input order, ids 1..N, cam_from_world from PnP, points2D =
+//             the 468 FaceMesh landmarks (index i = landmark i, SfM pixels);
+//   points3D  id i + 1 = landmark i, triangulated from every registered view (linear DLT on
+//             normalised rays, then Gauss-Newton on the pixel reprojection error), track = every
+//             registered view, error = mean reprojection error in pixels, colour sampled from the
+//             images when their folder is given. Landmarks that triangulate behind a camera are
+//             left out (their points2D keep no 3-D point).
+// World frame: the face prior's (face_prior/face_prior_model.h): millimetres, x the subject's
+// left, y up, z out of the face. COLMAP's tools (model_analyzer, image_undistorter, the GUI's
+// File > Import model) read the folder as any sparse model.
+
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "colmap_ext/scene/reconstruction.h"
+#include "face_prior/pose_estimation.h"
+#include "util/file.h"
+
+namespace dpface::colmap {
+
+struct FaceReconstructionOptions {
+  // SIMPLE_PINHOLE or SIMPLE_RADIAL (written with k = 0).
+  std::string camera_model = "SIMPLE_PINHOLE";
+  // Gauss-Newton refinement of each triangulated landmark.
+  bool refine_points = true;
+  // If not empty, the folder of the images: points3D take the mean colour of their pixels.
+  fs::path image_path;
+
+  // Throws UsageError naming the field and value.
+  void Check() const;
+};
+
+// The model of the registered images of `poses` (ImagePose::success). Throws InputError when fewer
+// than 2 images are registered (the message lists why the others were left out).
+Reconstruction BuildFaceReconstruction(const PoseEstimationSummary& poses,
+                                       const FaceReconstructionOptions& options = {});
+
+// A point seen in several views: pixels (SfM convention) of one point, and per view K [R | t].
+// Linear triangulation (DLT on rays, least squares over all views), then, if refine, Gauss-Newton
+// on the pixel reprojection error. Returns false if the point lies behind any camera.
+bool TriangulateMultiView(const std::vector<Eigen::Matrix<double, 3, 4>>& projections,
+                          const std::vector<Eigen::Vector2d>& pixels, bool refine,
+                          Eigen::Vector3d* point);
+
+// Writes `model` as `folder` (e.g. WS/sparse/0): binary ("BIN") or text ("TXT") files are written
+// into a temporary sibling folder that then replaces `folder`, so a failure leaves no partial model
+// and an existing model is replaced only by a complete one. Throws UsageError for another
+// output_type, InputError when the parent folder cannot be written.
+void WriteSparseModel(const Reconstruction& model, const fs::path& folder,
+                      const std::string& output_type = "BIN");
+
+}  // namespace dpface::colmap
