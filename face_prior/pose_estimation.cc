@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <map>
 #include <memory>
@@ -38,6 +39,19 @@ std::mutex& OpenGvEpnpMutex() {
   static std::mutex mutex;
   return mutex;
 }
+
+// OpenGV's absolute-pose RANSAC problem with its sample generator seeded by `seed` (OpenGV
+// seeds it with the clock or with a fixed 12345; its generator is a copy bound at construction,
+// so it is rebound here).
+class SeededAbsolutePoseSacProblem
+    : public opengv::sac_problems::absolute_pose::AbsolutePoseSacProblem {
+ public:
+  SeededAbsolutePoseSacProblem(adapter_t& adapter, algorithm_t algorithm, uint32_t seed)
+      : AbsolutePoseSacProblem(adapter, algorithm, /*randomSeed=*/false) {
+    rng_alg_.seed(seed);
+    rng_gen_ = std::make_shared<std::function<int()>>(std::bind(*rng_dist_, rng_alg_));
+  }
+};
 
 // Pinhole reprojection residual in pixels; rotation as angle-axis (Ceres' convention).
 struct ReprojectionCost {
@@ -438,9 +452,9 @@ AbsolutePose EstimateAbsolutePose(const std::vector<Eigen::Vector2d>& points2D_p
 
   using SacProblem = opengv::sac_problems::absolute_pose::AbsolutePoseSacProblem;
   opengv::sac::Ransac<SacProblem> ransac;
-  ransac.sac_model_ = std::make_shared<SacProblem>(
+  ransac.sac_model_ = std::make_shared<SeededAbsolutePoseSacProblem>(
       adapter, solver == PnpSolver::kEpnp ? SacProblem::EPNP : SacProblem::KNEIP,
-      /*randomSeed=*/false);
+      options.ransac_seed);
   ransac.threshold_ =
       1.0 - std::cos(std::atan(options.ransac_max_error_px / camera.focal_length_px));
   ransac.max_iterations_ = options.ransac_max_iterations;
@@ -895,7 +909,11 @@ void RefinePosesAndShape(const RowMatrixX3d& prior, const std::vector<double>& w
         ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::SUITE_SPARSE)
             ? ceres::SUITE_SPARSE
             : ceres::EIGEN_SPARSE;
-    solver_options.num_threads = EffectiveNumThreads(options.num_threads);
+    // One thread: Ceres' threaded evaluation sums the cost and gradient per thread over a
+    // dynamic share of the residual blocks, and its Schur elimination adds into shared cells
+    // under locks, so threads made the poses differ in the 12th digit from run to run (which
+    // PatchMatch and fusion then amplified to 0.006 mm of final error).
+    solver_options.num_threads = 1;
     ceres::Solve(solver_options, &problem, solver_summary);
     return solver_summary->IsSolutionUsable();
   };

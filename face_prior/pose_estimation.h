@@ -35,6 +35,7 @@
 // The prior is only a 468 x 3 point set: the pipeline calls this again with new landmarks (Face
 // Pose Refinement) or with the fitted face's 468 embedded points as the prior.
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -76,6 +77,9 @@ struct AbsolutePoseOptions {
   double ransac_confidence = 0.999;
   // Cap on RANSAC iterations.
   int ransac_max_iterations = 1000;
+  // Seed of RANSAC's sample generator (the same for every view; a pose is a function of the
+  // landmarks, the prior and this). 12345 is OpenGV's own fixed seed.
+  uint32_t ransac_seed = 12345;
   // Levenberg-Marquardt refinement after the solver.
   bool refine = true;
   // Scale of the Cauchy loss of the refinement, pixels (<= 0: plain least squares).
@@ -186,7 +190,7 @@ struct PoseEstimationOptions {
   double view_outlier_min_error_px = 4.0;
   // Which face of each image to use (0: the detector's best).
   int face_index = 0;
-  // Threads over views (<= 0: all).
+  // Threads over views (<= 0: all). The joint refinements run on one thread (deterministic).
   int num_threads = -1;
   // Joint refinement over the views with the prior as a regulariser (0: off): all poses, the
   // estimated focal lengths and the 468 points X_i are refined together, minimising

@@ -298,6 +298,92 @@ TEST(EstimatePoses, ImageMatchesFixTheRelativeRotation) {
             << "; with matches " << after.transpose() << "; shape free " << shape_free.transpose();
 }
 
+// Same input, same poses, bit for bit, with threads: three views with noisy landmarks, an
+// estimated focal and 1500 image matches per pair (the joint refinement once ran Ceres on several
+// threads, whose per-thread sums made the poses differ in the 12th digit between runs).
+TEST(EstimatePoses, RepeatedRunsWithThreadsAreBitwiseEqual) {
+  DPFACE_REQUIRE_MODELS();
+  const FacePriorModel prior = CanonicalOrSkip();
+  const PinholeCamera camera{950.0, {256.0, 384.0}};
+  const std::vector<Rigid3d> truth = {OrbitCamera(prior.points, -20, 2, 520, 1),
+                                      OrbitCamera(prior.points, 0, -1, 500),
+                                      OrbitCamera(prior.points, 21, -2, 540, -2)};
+  std::mt19937 random(5);
+  std::normal_distribution<double> noise(0, 1.0);
+  std::vector<ImageObservations> views;
+  for (size_t v = 0; v < truth.size(); ++v) {
+    std::vector<Eigen::Vector2d> pixels = ProjectPoints(prior.points, camera, truth[v]);
+    for (Eigen::Vector2d& pixel : pixels) pixel += Eigen::Vector2d(noise(random), noise(random));
+    views.push_back(MakeImageObservations(StrCat("view", v, ".png"), 512, 768, pixels));
+  }
+  std::uniform_int_distribution<int> pick(0, 467);
+  std::uniform_real_distribution<double> blend(0, 1);
+  std::vector<ImageMatches> matches;
+  for (int a = 0; a < 3; ++a) {
+    for (int b = a + 1; b < 3; ++b) {
+      ImageMatches pair{StrCat("view", a, ".png"), StrCat("view", b, ".png"), {}, {}, 0};
+      while (pair.points_a_px.size() < 1500) {
+        const int i = pick(random), j = pick(random);
+        if ((prior.points.row(i) - prior.points.row(j)).norm() > 15) continue;
+        const double t = blend(random);
+        const Eigen::Vector3d point = ((1 - t) * prior.points.row(i) + t * prior.points.row(j))
+                                          .transpose();
+        pair.points_a_px.push_back(camera.Project(truth[a] * point) +
+                                   0.3 * Eigen::Vector2d(noise(random), noise(random)));
+        pair.points_b_px.push_back(camera.Project(truth[b] * point) +
+                                   0.3 * Eigen::Vector2d(noise(random), noise(random)));
+      }
+      matches.push_back(std::move(pair));
+    }
+  }
+  PoseEstimationOptions options;
+  options.num_threads = 4;
+  const PoseEstimationSummary first = EstimatePoses(views, prior, options, {}, matches);
+  ASSERT_EQ(first.NumRegistered(), 3) << first.Report();
+  EXPECT_GT(first.num_matches_used, 2500);
+  for (int run = 0; run < 3; ++run) {
+    const PoseEstimationSummary again = EstimatePoses(views, prior, options, {}, matches);
+    ASSERT_EQ(again.NumRegistered(), 3) << again.Report();
+    EXPECT_EQ(again.num_matches_used, first.num_matches_used);
+    for (size_t v = 0; v < truth.size(); ++v) {
+      const ImagePose& a = first.images[v];
+      const ImagePose& b = again.images[v];
+      EXPECT_EQ(a.focal_length_px, b.focal_length_px) << "run " << run << ", view " << v;
+      EXPECT_EQ(a.cam_from_world.rotation.coeffs(), b.cam_from_world.rotation.coeffs())
+          << "run " << run << ", view " << v;
+      EXPECT_EQ(a.cam_from_world.translation, b.cam_from_world.translation)
+          << "run " << run << ", view " << v;
+    }
+  }
+}
+
+// The RANSAC seed is an input: the same seed gives the same pose bit for bit; another seed, with
+// 30% outliers, still finds the true pose.
+TEST(EstimateAbsolutePose, RansacSeedIsAnInput) {
+  DPFACE_REQUIRE_MODELS();
+  const FacePriorModel prior = CanonicalOrSkip();
+  const PinholeCamera camera{800.0, {240.0, 320.0}};
+  const Rigid3d truth = OrbitCamera(prior.points, 15, -5, 500, 2);
+  std::vector<Eigen::Vector2d> pixels = ProjectPoints(prior.points, camera, truth);
+  std::mt19937 random(9);
+  std::uniform_real_distribution<double> offset(-80, 80);
+  std::set<int> corrupted;
+  while (corrupted.size() < 140) corrupted.insert(random() % 468);
+  for (int index : corrupted) pixels[index] += Eigen::Vector2d(offset(random), offset(random));
+  AbsolutePoseOptions options;
+  options.refine = false;  // RANSAC's model and the solver on its inliers only
+  const AbsolutePose a = EstimateAbsolutePose(pixels, prior.points, camera, options);
+  const AbsolutePose b = EstimateAbsolutePose(pixels, prior.points, camera, options);
+  ASSERT_TRUE(a.success) << a.message;
+  EXPECT_EQ(a.cam_from_world.rotation.coeffs(), b.cam_from_world.rotation.coeffs());
+  EXPECT_EQ(a.cam_from_world.translation, b.cam_from_world.translation);
+  options.ransac_seed = 7;
+  const AbsolutePose c = EstimateAbsolutePose(pixels, prior.points, camera, options);
+  ASSERT_TRUE(c.success) << c.message;
+  EXPECT_LT(RotationDifferenceDeg(a.cam_from_world.rotation, c.cam_from_world.rotation), 0.5);
+  EXPECT_LT(RotationDifferenceDeg(c.cam_from_world.rotation, truth.rotation), 0.5);
+}
+
 TEST(EstimatePoses, UserAndExifFocalsAreUsedAsGiven) {
   DPFACE_REQUIRE_MODELS();
   const FacePriorModel prior = CanonicalOrSkip();

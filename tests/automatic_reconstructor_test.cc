@@ -92,13 +92,18 @@ TEST(AutomaticReconstructor, NoFaces) {
                      1, "need at least 2 images with a face");
 }
 
+// The bundled example's photos and ground truth into `output`.
+void SynthesizeCanonicalTwoViews(const fs::path& output) {
+  const auto synth =
+      RunDpface("synthesizer --subject canonical --preset two20 --output_path " + Quote(output));
+  ASSERT_EQ(synth.exit_code, 0) << synth.output;
+}
+
 // The bundled example: the canonical face (needs nothing outside the registries), two views.
 TEST(AutomaticReconstructor, CanonicalFaceEndToEndAndResume) {
   DPFACE_REQUIRE_MODELS();
   testing::TemporaryDirectory dir;
-  const auto synth = RunDpface("synthesizer --subject canonical --preset two20 --output_path " +
-                               Quote(dir / "data"));
-  ASSERT_EQ(synth.exit_code, 0) << synth.output;
+  ASSERT_NO_FATAL_FAILURE(SynthesizeCanonicalTwoViews(dir / "data"));
   const std::string command = "automatic_reconstructor --image_path " +
                               Quote(dir / "data" / "images") + " --workspace_path " +
                               Quote(dir / "ws") + " --FacePoseRefinement.num_iterations 1";
@@ -183,6 +188,28 @@ TEST(AutomaticReconstructor, ASecondWriterIsRefused) {
   ExpectOneErrorLine(refused, 1, "in use by process " + std::to_string(::getpid()));
   EXPECT_LT(seconds, 1.0);
   EXPECT_FALSE(fs::exists(dir / "ws/landmarks"));
+}
+
+// Same photos and options, same face: two runs on one thread give byte-identical files at every
+// stage (what a user comparing two runs, or a benchmark comparing two changes, relies on).
+TEST(AutomaticReconstructor, RepeatedRunsOnOneThreadAreBitwiseEqual) {
+  DPFACE_REQUIRE_MODELS();
+  testing::TemporaryDirectory dir;
+  ASSERT_NO_FATAL_FAILURE(SynthesizeCanonicalTwoViews(dir / "data"));
+  for (const char* ws : {"ws1", "ws2"}) {
+    const auto run = RunDpface("automatic_reconstructor --image_path " +
+                               Quote(dir / "data" / "images") + " --workspace_path " +
+                               Quote(dir / ws) + " --num_fpr_iterations 1 --num_threads 1");
+    ASSERT_EQ(run.exit_code, 0) << run.output;
+  }
+  for (const char* file : {"landmarks/view_00.png.json", "iterations/0/sparse/images.bin",
+                           "iterations/0/fused.ply", "iterations/0/face.ply",
+                           "iterations/1/sparse/images.bin", "iterations/1/fused.ply",
+                           "face/face_fitted.ply", "face/face.ply"}) {
+    ASSERT_TRUE(fs::exists(dir / "ws1" / file)) << file;
+    EXPECT_TRUE(ReadFileToString(dir / "ws1" / file) == ReadFileToString(dir / "ws2" / file))
+        << file << " differs between two identical runs";
+  }
 }
 
 }  // namespace
