@@ -248,6 +248,7 @@ void AbsolutePoseOptions::Check() const {
     fail("ransac_confidence", ransac_confidence, "in (0, 1)");
   }
   if (ransac_max_iterations < 1) fail("ransac_max_iterations", ransac_max_iterations, ">= 1");
+  if (ransac_seed < 0) fail("ransac_seed", ransac_seed, ">= 0");
   if (refine_max_iterations < 1) fail("refine_max_iterations", refine_max_iterations, ">= 1");
   if (!(contour_weight >= 0)) fail("contour_weight", contour_weight, ">= 0");
   if (!(eyelid_weight >= 0)) fail("eyelid_weight", eyelid_weight, ">= 0");
@@ -454,7 +455,7 @@ AbsolutePose EstimateAbsolutePose(const std::vector<Eigen::Vector2d>& points2D_p
   opengv::sac::Ransac<SacProblem> ransac;
   ransac.sac_model_ = std::make_shared<SeededAbsolutePoseSacProblem>(
       adapter, solver == PnpSolver::kEpnp ? SacProblem::EPNP : SacProblem::KNEIP,
-      options.ransac_seed);
+      static_cast<uint32_t>(options.ransac_seed));
   ransac.threshold_ =
       1.0 - std::cos(std::atan(options.ransac_max_error_px / camera.focal_length_px));
   ransac.max_iterations_ = options.ransac_max_iterations;

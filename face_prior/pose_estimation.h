@@ -79,7 +79,7 @@ struct AbsolutePoseOptions {
   int ransac_max_iterations = 1000;
   // Seed of RANSAC's sample generator (the same for every view; a pose is a function of the
   // landmarks, the prior and this). 12345 is OpenGV's own fixed seed.
-  uint32_t ransac_seed = 12345;
+  int ransac_seed = 12345;
   // Levenberg-Marquardt refinement after the solver.
   bool refine = true;
   // Scale of the Cauchy loss of the refinement, pixels (<= 0: plain least squares).

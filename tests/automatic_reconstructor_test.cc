@@ -190,16 +190,16 @@ TEST(AutomaticReconstructor, ASecondWriterIsRefused) {
   EXPECT_FALSE(fs::exists(dir / "ws/landmarks"));
 }
 
-// Same photos and options, same face: two runs on one thread give byte-identical files at every
-// stage (what a user comparing two runs, or a benchmark comparing two changes, relies on).
-TEST(AutomaticReconstructor, RepeatedRunsOnOneThreadAreBitwiseEqual) {
+// Same photos and options, same face: two runs with every thread give byte-identical files at
+// every stage (what a user comparing two runs, or a benchmark comparing two changes, relies on).
+TEST(AutomaticReconstructor, RepeatedRunsAreBitwiseEqual) {
   DPFACE_REQUIRE_MODELS();
   testing::TemporaryDirectory dir;
   ASSERT_NO_FATAL_FAILURE(SynthesizeCanonicalTwoViews(dir / "data"));
   for (const char* ws : {"ws1", "ws2"}) {
     const auto run = RunDpface("automatic_reconstructor --image_path " +
                                Quote(dir / "data" / "images") + " --workspace_path " +
-                               Quote(dir / ws) + " --num_fpr_iterations 1 --num_threads 1");
+                               Quote(dir / ws) + " --FacePoseRefinement.num_iterations 1");
     ASSERT_EQ(run.exit_code, 0) << run.output;
   }
   for (const char* file : {"landmarks/view_00.png.json", "iterations/0/sparse/images.bin",

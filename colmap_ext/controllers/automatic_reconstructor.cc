@@ -142,8 +142,14 @@ FitSummary FitFromCoefficients(const nlohmann::json& json, const RowMatrixX3d& v
   return fit;
 }
 
+// Checked options with --random_seed applied to every seed.
 AutomaticReconstructorOptions Checked(AutomaticReconstructorOptions options) {
   options.Check();
+  if (options.random_seed >= 0) {
+    options.pose.absolute_pose.ransac_seed = options.random_seed;
+    options.stereo.stereo.patch_match.seed = options.random_seed;
+    options.fit.seed = options.random_seed;
+  }
   return options;
 }
 
@@ -155,6 +161,9 @@ void AutomaticReconstructorOptions::Check() const {
   if (num_fpr_iterations < 0 || num_fpr_iterations > 20) {
     throw UsageError(StrCat("--FacePoseRefinement.num_iterations: expected 0..20, got ",
                             num_fpr_iterations));
+  }
+  if (random_seed < -1) {
+    throw UsageError(StrCat("--random_seed: expected -1 or >= 0, got ", random_seed));
   }
   if (!(fpr_min_landmark_shift_px >= 0)) {
     throw UsageError(StrCat("--FacePoseRefinement.min_landmark_shift_px: expected >= 0, got ",
@@ -583,7 +592,9 @@ bool AutomaticReconstructionController::FuseDepthMaps(Iteration* iteration) {
   Timer stage;
   colmap::StereoFusionOptions fusion_options = options_.fusion;
   fusion_options.input_type = iteration->stereo_input_type;
-  fusion_options.num_threads = options_.num_threads;
+  // One thread: COLMAP 3.8's fusion threads share the fused-pixel masks, so with several the points
+  // (21124 or 21125 on the example) and their order change from run to run. ~0.3 s of the call.
+  fusion_options.num_threads = 1;
   iteration->fused = colmap::RunStereoFusion(workspace_.Dense(), fusion_options);
   const size_t num_points = iteration->fused.num_points;
   iteration->record.num_fused_points = static_cast<int>(num_points);

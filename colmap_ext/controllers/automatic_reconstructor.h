@@ -107,8 +107,12 @@ struct AutomaticReconstructorOptions {
   bool refine = true;
   // Redo every stage even when its outputs exist.
   bool overwrite = false;
-  // Threads (<= 0: all).
+  // Threads (<= 0: all). The result does not depend on them: every stage is deterministic for a
+  // given thread count (COLMAP's fusion always runs on one).
   int num_threads = -1;
+  // >= 0: every random seed of the pipeline (RANSAC, PatchMatch, the fit's point subset) is this;
+  // -1: each component's own default seed.
+  int random_seed = -1;
 
   FaceDetectorOptions detection;
   PoseEstimationOptions pose;

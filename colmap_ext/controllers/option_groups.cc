@@ -57,6 +57,7 @@ void AddPoseEstimationOptions(OptionManager* manager, PoseEstimationOptions* opt
                "RANSAC confidence, in (0, 1)");
   manager->Add("PoseEstimation.ransac_max_iterations", &pnp.ransac_max_iterations,
                "RANSAC iteration cap");
+  manager->Add("PoseEstimation.ransac_seed", &pnp.ransac_seed, "seed of RANSAC's samples");
   manager->Add("PoseEstimation.refine", &pnp.refine, "Levenberg-Marquardt refinement of each pose");
   manager->Add("PoseEstimation.loss_scale_px", &pnp.loss_scale_px,
                "Cauchy loss scale of the refinement, px (<= 0: least squares)");
@@ -365,6 +366,9 @@ void AddAutomaticReconstructorOptions(OptionManager* manager,
   manager->Add("overwrite", &options->overwrite, "redo every stage even when its outputs exist");
   manager->Add("num_threads", &options->num_threads,
                "threads of every stage (<= 0: all); overrides the groups' num_threads");
+  manager->Add("random_seed", &options->random_seed,
+               "every seed (PoseEstimation.ransac_seed, PatchMatchStereo.seed, ModelFit.seed) "
+               "is this when >= 0 (-1: each its own default)");
   AddFacePriorOption(manager, &options->prior);
   AddMorphableModelOptions(manager, &options->model, &options->ict_path);
   manager->Add("FacePoseRefinement.num_iterations", &options->num_fpr_iterations,
