@@ -7,6 +7,7 @@
 #include <chrono>
 #include <fstream>
 #include <regex>
+#include <sstream>
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -90,6 +91,11 @@ TEST(AutomaticReconstructor, NoFaces) {
   ExpectOneErrorLine(RunDpface("automatic_reconstructor --image_path " + Quote(dir / "images") +
                                " --workspace_path " + Quote(dir / "ws")),
                      1, "need at least 2 images with a face");
+  // A failed run writes report.json too: where and why.
+  const nlohmann::json report = ReadJson(dir / "ws" / "report.json");
+  EXPECT_FALSE(report.at("success").get<bool>());
+  EXPECT_EQ(report.at("failed_stage").get<std::string>(), "landmarks");
+  EXPECT_NE(report.at("message").get<std::string>().find("with a face"), std::string::npos);
 }
 
 // The bundled example's photos and ground truth into `output`.
@@ -188,6 +194,57 @@ TEST(AutomaticReconstructor, ASecondWriterIsRefused) {
   ExpectOneErrorLine(refused, 1, "in use by process " + std::to_string(::getpid()));
   EXPECT_LT(seconds, 1.0);
   EXPECT_FALSE(fs::exists(dir / "ws/landmarks"));
+}
+
+// Lines that start with `prefix`.
+int CountLines(const std::string& text, const std::string& prefix) {
+  int count = 0;
+  std::istringstream lines(text);
+  for (std::string line; std::getline(lines, line);) count += line.rfind(prefix, 0) == 0;
+  return count;
+}
+
+// A disk that fills up or turns read-only under a run: one error line each, what the workspace held
+// stays whole and readable, and a rerun on a disk with room resumes. Needs root (mount).
+TEST(AutomaticReconstructor, AFullOrReadOnlyDiskFailsCleanlyAndTheRerunResumes) {
+  DPFACE_REQUIRE_MODELS();
+  testing::TemporaryDirectory dir;
+  ASSERT_NO_FATAL_FAILURE(SynthesizeCanonicalTwoViews(dir / "data"));
+  const fs::path disk = dir / "disk";
+  CreateDirectories(disk);
+  if (testing::RunCommand("mount -t tmpfs -o size=1200k tmpfs " + Quote(disk)).exit_code != 0) {
+    GTEST_SKIP() << "cannot mount a small tmpfs here (needs root): the full-disk case is untested";
+  }
+  struct Unmount {
+    fs::path path;
+    ~Unmount() { testing::RunCommand("umount -l " + Quote(path)); }
+  } unmount{disk};
+  const fs::path ws = disk / "ws";
+  const std::string command = "automatic_reconstructor --image_path " +
+                              Quote(dir / "data" / "images") + " --workspace_path " + Quote(ws) +
+                              " --FacePoseRefinement.num_iterations 0 --MeshRefiner.enabled 0";
+  const auto full = RunDpface(command);
+  ExpectOneErrorLine(full, 1, "error: ");
+  EXPECT_EQ(CountLines(full.output, "error: "), 1) << full.output;
+  if (fs::exists(ws / "report.json")) EXPECT_NO_THROW(ReadJson(ws / "report.json"));
+  // The landmarks were written before the disk filled: whole files, readable.
+  ASSERT_TRUE(fs::exists(ws / "landmarks/stage.json")) << full.output;
+  for (const fs::directory_entry& entry : fs::directory_iterator(ws / "landmarks")) {
+    EXPECT_NO_THROW(ReadJson(entry.path())) << entry.path();
+  }
+
+  ASSERT_EQ(testing::RunCommand("mount -o remount,size=64m " + Quote(disk)).exit_code, 0);
+  const auto resumed = RunDpface(command);
+  ASSERT_EQ(resumed.exit_code, 0) << resumed.output;
+  EXPECT_NE(resumed.output.find("2 landmark files reused"), std::string::npos) << resumed.output;
+  const std::string face = ReadFileToString(ws / "face/face.ply");
+
+  ASSERT_EQ(testing::RunCommand("mount -o remount,ro " + Quote(disk)).exit_code, 0);
+  const auto read_only = RunDpface(command + " --ModelFit.huber_mm 0.7");
+  ExpectOneErrorLine(read_only, 1, "Read-only file system");
+  EXPECT_EQ(CountLines(read_only.output, "error: "), 1) << read_only.output;
+  EXPECT_EQ(ReadFileToString(ws / "face/face.ply"), face);
+  ASSERT_EQ(testing::RunCommand("mount -o remount,rw " + Quote(disk)).exit_code, 0);
 }
 
 // Same photos and options, same face: two runs with every thread give byte-identical files at

@@ -269,27 +269,45 @@ AutomaticReconstructorSummary AutomaticReconstructionController::Run() {
     }
   }
   LOG(INFO) << "options (those not at their defaults): " << changed;
-  LoadModels();
-  DetectLandmarks();
-  for (int k = 0; k <= options_.num_fpr_iterations; ++k) {
-    LogHeading(StrCat("Iteration ", k, " / ", options_.num_fpr_iterations,
-                      k == 0 ? " (initial reconstruction)" : " (Face Pose Refinement)"));
-    if (ResumeIteration(k)) continue;
-    Iteration iteration;
-    iteration.k = k;
-    iteration.record.iteration = k;
-    EstimatePoses(&iteration);
-    CreateDenseWorkspace(&iteration);
-    ComputeStereo(&iteration);
-    if (!FuseDepthMaps(&iteration) || !FitModel(&iteration)) break;
-    SaveIteration(iteration);
-    if (k > 0 && iteration.record.landmark_shift_px < options_.fpr_min_landmark_shift_px) {
-      LOG(INFO) << "landmark shift " << iteration.record.landmark_shift_px << " px below "
-                << options_.fpr_min_landmark_shift_px << " px: refinement converged";
-      break;
+  try {
+    LoadModels();
+    DetectLandmarks();
+    for (int k = 0; k <= options_.num_fpr_iterations; ++k) {
+      LogHeading(StrCat("Iteration ", k, " / ", options_.num_fpr_iterations,
+                        k == 0 ? " (initial reconstruction)" : " (Face Pose Refinement)"));
+      if (ResumeIteration(k)) continue;
+      Iteration iteration;
+      iteration.k = k;
+      iteration.record.iteration = k;
+      EstimatePoses(&iteration);
+      CreateDenseWorkspace(&iteration);
+      ComputeStereo(&iteration);
+      if (!FuseDepthMaps(&iteration) || !FitModel(&iteration)) break;
+      SaveIteration(iteration);
+      if (k > 0 && iteration.record.landmark_shift_px < options_.fpr_min_landmark_shift_px) {
+        LOG(INFO) << "landmark shift " << iteration.record.landmark_shift_px << " px below "
+                  << options_.fpr_min_landmark_shift_px << " px: refinement converged";
+        break;
+      }
     }
+    stage_ = "result";
+    WriteResult();
+  } catch (const std::exception& error) {
+    // A failed run says where and why in report.json too (what was there before stays if even that
+    // cannot be written).
+    summary_.success = false;
+    summary_.message = error.what();
+    summary_.seconds = total_timer.ElapsedSeconds();
+    nlohmann::json report = summary_.ToJson();
+    report["failed_stage"] = stage_;
+    report["options"] = options_.ToJson();
+    try {
+      WriteJson(workspace_.Report(), report);
+    } catch (const std::exception& also) {
+      LOG(WARNING) << "report.json not written: " << also.what();
+    }
+    throw;
   }
-  WriteResult();
   summary_.seconds = total_timer.ElapsedSeconds();
   nlohmann::json report = summary_.ToJson();
   report["options"] = options_.ToJson();
@@ -299,6 +317,7 @@ AutomaticReconstructorSummary AutomaticReconstructionController::Run() {
 }
 
 void AutomaticReconstructionController::LoadModels() {
+  stage_ = "models";
   const fs::path ict_dir =
       options_.ict_path.empty() ? DefaultIctFolder() : fs::path(options_.ict_path);
   model_ = LoadModelByName(options_.model, ict_dir);
@@ -315,6 +334,7 @@ void AutomaticReconstructionController::LoadModels() {
 }
 
 void AutomaticReconstructionController::DetectLandmarks() {
+  stage_ = "landmarks";
   LogHeading("Landmarks (BlazeFace + FaceMesh)");
   Timer timer;
   if (photos_.empty()) photos_ = ListImages(options_.image_path);
@@ -437,6 +457,7 @@ bool AutomaticReconstructionController::ResumeIteration(int k) {
 
 void AutomaticReconstructionController::EstimatePoses(Iteration* iteration) {
   const int k = iteration->k;
+  stage_ = StrCat("iteration ", k, ": pose");
   ReconstructionIteration& record = iteration->record;
   iteration->key = MakeStageKey({{"options", IterationStageOptions(options_, k)},
                                  {"landmarks", landmark_key_.hash},
@@ -536,6 +557,7 @@ void AutomaticReconstructionController::CreateDenseWorkspace(Iteration* iteratio
   // A changed model makes CreateDenseWorkspace drop the old maps; in FPR they are kept aside and
   // put back to warm-start the stereo of the new poses.
   const int k = iteration->k;
+  stage_ = StrCat("iteration ", k, ": dense workspace");
   Timer stage;
   const fs::path dense = workspace_.Dense();
   const fs::path stash = workspace_.root() / ".previous_stereo";
@@ -568,6 +590,7 @@ void AutomaticReconstructionController::CreateDenseWorkspace(Iteration* iteratio
 
 void AutomaticReconstructionController::ComputeStereo(Iteration* iteration) {
   // In FPR every map is recomputed, warm-started from the previous poses'.
+  stage_ = StrCat("iteration ", iteration->k, ": stereo");
   Timer stage;
   colmap::PatchMatchStereoWorkspaceOptions stereo_options = options_.stereo;
   stereo_options.stereo.patch_match.num_threads = options_.num_threads;
@@ -589,6 +612,7 @@ void AutomaticReconstructionController::GiveUp(Iteration* iteration, const std::
 }
 
 bool AutomaticReconstructionController::FuseDepthMaps(Iteration* iteration) {
+  stage_ = StrCat("iteration ", iteration->k, ": fusion");
   Timer stage;
   colmap::StereoFusionOptions fusion_options = options_.fusion;
   fusion_options.input_type = iteration->stereo_input_type;
@@ -618,6 +642,7 @@ bool AutomaticReconstructionController::FuseDepthMaps(Iteration* iteration) {
 
 bool AutomaticReconstructionController::FitModel(Iteration* iteration) {
   const int k = iteration->k;
+  stage_ = StrCat("iteration ", k, ": fit");
   ReconstructionIteration& record = iteration->record;
   Timer stage;
   LogHeading("Model fit");

@@ -193,7 +193,8 @@ class AutomaticReconstructionController {
   // Checks the options (UsageError naming the option) and creates the workspace folder.
   explicit AutomaticReconstructionController(AutomaticReconstructorOptions options);
 
-  // Takes the workspace lock and runs every stage. Throws InputError for bad input (no image
+  // Takes the workspace lock and runs every stage; a run that fails after taking it still writes
+  // WS/report.json (success false, message, failed_stage). Throws InputError for bad input (no image
   // folder, fewer than 2 usable views, a workspace path that is a file or in use, disagreeing
   // poses) and UsageError for bad options.
   AutomaticReconstructorSummary Run();
@@ -231,6 +232,7 @@ class AutomaticReconstructionController {
   void GiveUp(Iteration* iteration, const std::string& reason);
 
   const AutomaticReconstructorOptions options_;
+  std::string stage_;                  // the stage running (report.json of a failed run)
   Workspace workspace_;
   AutomaticReconstructorSummary summary_;
   std::vector<fs::path> photos_;

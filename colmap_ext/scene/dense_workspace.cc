@@ -1,5 +1,7 @@
 #include "colmap_ext/scene/dense_workspace.h"
 
+#include <sys/stat.h>
+
 #include <algorithm>
 #include <cmath>
 #include <fstream>
@@ -86,6 +88,12 @@ void WriteStereoConfigs(const fs::path& dense_dir, const std::vector<PatchMatchC
   std::string fusion_list;
   for (const PatchMatchConfigEntry& entry : entries) fusion_list += entry.reference + "\n";
   AtomicWriteFile(dense_dir / "stereo" / "fusion.cfg", fusion_list);
+}
+
+// Whether two existing folders are on one file system (device).
+bool SameFileSystem(const fs::path& a, const fs::path& b) {
+  struct stat sa {}, sb {};
+  return ::stat(a.c_str(), &sa) == 0 && ::stat(b.c_str(), &sb) == 0 && sa.st_dev == sb.st_dev;
 }
 
 // A finished workspace of the same images can take a new model without colmap image_undistorter
@@ -384,12 +392,28 @@ DenseWorkspace CreateDenseWorkspace(const fs::path& sparse_dir, const fs::path& 
     // colmap image_undistorter refuses to copy over existing images.
     fs::remove_all(dense_dir / "images", error);
     fs::remove_all(dense_dir / "sparse", error);
-    RunColmap("image_undistorter", {{"image_path", image_dir.string()},
+    // COLMAP 3.8 copies distortion-free photos with boost's copy_file, which aborts with "Invalid
+    // cross-device link" when the photos are on another file system than the workspace: give it
+    // copies on the workspace's (std::filesystem copies across devices).
+    fs::path undistorter_images = image_dir;
+    const fs::path staging = dense_dir / ".photos";
+    fs::remove_all(staging, error);
+    if (!SameFileSystem(image_dir, dense_dir)) {
+      CreateDirectories(staging);
+      for (const auto& [id, image] : input.images) {
+        CreateDirectories((staging / image.name).parent_path());
+        fs::copy_file(image_dir / image.name, staging / image.name,
+                      fs::copy_options::overwrite_existing);
+      }
+      undistorter_images = staging;
+    }
+    RunColmap("image_undistorter", {{"image_path", undistorter_images.string()},
                                     {"input_path", sparse_dir.string()},
                                     {"output_path", dense_dir.string()},
                                     {"output_type", "COLMAP"},
                                     {"max_image_size", std::to_string(options.max_image_size)}},
               options.colmap);
+    fs::remove_all(staging, error);
     Reconstruction dense;
     dense.Read(dense_dir / "sparse");
     if (dense.images.size() != input.images.size()) {
