@@ -6,6 +6,9 @@
 #include <cstdio>
 #include <cstdlib>
 #include <random>
+#include <typeinfo>
+
+#include "util/error.h"
 
 namespace dpface::testing {
 namespace {
@@ -77,6 +80,19 @@ CommandResult RunCommand(const std::string& command_line) {
 
 CommandResult RunDpface(const std::string& arguments) {
   return RunCommand(Quote(DpfaceBinary()) + " " + arguments);
+}
+
+std::string InputErrorMessage(const std::function<void()>& run) {
+  try {
+    run();
+  } catch (const InputError& error) {
+    return error.what();
+  } catch (const std::exception& error) {
+    ADD_FAILURE() << "expected InputError, got " << typeid(error).name() << ": " << error.what();
+    return "";
+  }
+  ADD_FAILURE() << "expected InputError, nothing was thrown";
+  return "";
 }
 
 }  // namespace dpface::testing

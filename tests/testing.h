@@ -2,6 +2,7 @@
 
 // Shared test helpers: temporary folders, the paths of ../shared and models/, a subprocess runner.
 
+#include <functional>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -45,6 +46,10 @@ CommandResult RunDpface(const std::string& arguments);
 
 // Quotes a path for the shell.
 std::string Quote(const fs::path& path);
+
+// The message of the InputError that `run` throws; "" (and a test failure) when it throws nothing
+// or anything else.
+std::string InputErrorMessage(const std::function<void()>& run);
 
 }  // namespace dpface::testing
 
