@@ -1,5 +1,6 @@
 #include "face_prior/tflite_importer.h"
 
+#include <algorithm>
 #include <limits>
 #include <map>
 #include <optional>
@@ -17,6 +18,8 @@ struct Value {
   int output = 0;
   int rank = 0;  // rank-4 values are stored NCHW, others in TFLite order
 };
+
+constexpr int kMaxExtent = 1 << 15;
 
 // TFLite NHWC axis -> NCHW axis.
 int NhwcToNchwAxis(int axis) {
@@ -96,6 +99,37 @@ class Importer {
 
   const TfliteTensor& Tensor(int index) const { return model_.tensors[index]; }
 
+  // Input `k` of `op` (a tensor index); throws when the operator has no such input or omits it.
+  int Input(const TfliteOperator& op, size_t k) const {
+    if (k >= op.inputs.size() || op.inputs[k] < 0) {
+      Unsupported(op, StrCat("input ", k, " is missing (the operator has ", op.inputs.size(),
+                             " inputs)"));
+    }
+    return op.inputs[k];
+  }
+  int Output(const TfliteOperator& op) const {
+    if (op.outputs.empty() || op.outputs[0] < 0) Unsupported(op, "no output tensor");
+    return op.outputs[0];
+  }
+
+  // The TFLite shape of `tensor`, which must be rank 4 with positive extents (NHWC or OHWI).
+  const std::vector<int>& Shape4(const TfliteOperator& op, int tensor, const char* what) const {
+    const std::vector<int>& shape = Tensor(tensor).shape;
+    if (shape.size() != 4 || *std::min_element(shape.begin(), shape.end()) <= 0) {
+      Unsupported(op, StrCat(what, " '", Tensor(tensor).name, "' is not rank 4 with positive "
+                             "extents"));
+    }
+    return shape;
+  }
+
+  // Strides, dilations, window and kernel sizes and spatial extents: in [1, kMaxExtent], which
+  // keeps the padding arithmetic far from int overflow (and a zero stride from a division by 0).
+  void CheckExtent(const TfliteOperator& op, int value, const char* what) const {
+    if (value < 1 || value > kMaxExtent) {
+      Unsupported(op, StrCat(what, " ", value, " outside [1, ", kMaxExtent, "]"));
+    }
+  }
+
   std::string LayerName(int tensor) const {
     const std::string& name = Tensor(tensor).name;
     return name.empty() ? StrCat("tensor_", tensor) : name;
@@ -105,7 +139,8 @@ class Importer {
   Value GetValue(int tensor) const {
     const auto it = values_.find(tensor);
     if (it == values_.end()) {
-      throw InputError(StrCat("TFLite tensor '", Tensor(tensor).name, "' (operator ", op_index_,
+      throw InputError(StrCat("TFLite tensor '", tensor < 0 ? "(omitted)" : Tensor(tensor).name,
+                              "' (operator ", op_index_,
                               ") is used before any operator produces it, or is a constant where "
                               "the importer needs an activation"));
     }
@@ -150,7 +185,7 @@ class Importer {
 
   // Sets the output value of `op`, adding a layer for its fused activation when it has one.
   void SetOutput(const TfliteOperator& op, Value value, TfliteActivation activation) {
-    const int output = op.outputs.at(0);
+    const int output = Output(op);
     const std::string name = LayerName(output);
     cv::dnn::LayerParams params;
     switch (activation) {
@@ -196,28 +231,36 @@ class Importer {
   }
 
   Value RequireRank4Input(const TfliteOperator& op) const {
-    const Value value = GetValue(op.inputs.at(0));
+    const Value value = GetValue(Input(op, 0));
     if (value.rank != 4) Unsupported(op, StrCat("input of rank ", value.rank, ", expected 4"));
     return value;
   }
 
   void ImportDequantize(const TfliteOperator& op) {
-    const TfliteTensor& input = Tensor(op.inputs.at(0));
+    const TfliteTensor& input = Tensor(Input(op, 0));
     if (!input.IsConstant()) Unsupported(op, "only constant (weight) inputs can be dequantized");
     if (input.type != static_cast<int>(TfliteTensorType::kFloat16) &&
         input.type != static_cast<int>(TfliteTensorType::kFloat32)) {
       Unsupported(op, StrCat("input type ", input.type, ", expected float16"));
     }
-    constants_[op.outputs.at(0)] = input.FloatData();
+    constants_[Output(op)] = input.FloatData();
   }
 
   void ImportConvolution(const TfliteOperator& op, bool depthwise) {
     const Value input = RequireRank4Input(op);
-    const std::vector<int>& in_shape = Tensor(op.inputs.at(0)).shape;  // N H W C
-    const TfliteTensor& filter = Tensor(op.inputs.at(1));
-    const std::vector<float> weights = RequireConstant(op, op.inputs.at(1), "filter");
-    if (filter.shape.size() != 4) Unsupported(op, "filter of rank other than 4");
+    const std::vector<int>& in_shape = Shape4(op, Input(op, 0), "input");  // N H W C
+    const TfliteTensor& filter = Tensor(Input(op, 1));
+    const std::vector<float> weights = RequireConstant(op, Input(op, 1), "filter");
+    Shape4(op, Input(op, 1), "filter");
     const TfliteOptions& options = op.options;
+    CheckExtent(op, in_shape[1], "input height");
+    CheckExtent(op, in_shape[2], "input width");
+    CheckExtent(op, filter.shape[1], "kernel height");
+    CheckExtent(op, filter.shape[2], "kernel width");
+    CheckExtent(op, options.stride_h, "stride_h");
+    CheckExtent(op, options.stride_w, "stride_w");
+    CheckExtent(op, options.dilation_h, "dilation_h");
+    CheckExtent(op, options.dilation_w, "dilation_w");
     const int in_channels = in_shape[3];
     int out_channels, kernel_h, kernel_w;
     cv::Mat blob;
@@ -225,7 +268,8 @@ class Importer {
       kernel_h = filter.shape[1];
       kernel_w = filter.shape[2];
       out_channels = filter.shape[3];
-      if (filter.shape[0] != 1 || out_channels != in_channels * options.depth_multiplier) {
+      if (filter.shape[0] != 1 ||
+          out_channels != static_cast<int64_t>(in_channels) * options.depth_multiplier) {
         Unsupported(op, "depthwise filter shape does not match input channels x multiplier");
       }
       blob.create(std::vector<int>{out_channels, 1, kernel_h, kernel_w}, CV_32F);
@@ -262,7 +306,7 @@ class Importer {
                                                options.stride_h, options.dilation_h);
     auto [pad_l, pad_r] = TflitePaddingAmounts(options.padding, in_shape[2], kernel_w,
                                                options.stride_w, options.dilation_w);
-    const Value padded = PadAsymmetricExcess(input, LayerName(op.outputs.at(0)), 0.f, &pad_t,
+    const Value padded = PadAsymmetricExcess(input, LayerName(Output(op)), 0.f, &pad_t,
                                              &pad_b, &pad_l, &pad_r);
     cv::dnn::LayerParams params;
     params.set("kernel_h", kernel_h);
@@ -286,15 +330,15 @@ class Importer {
       params.blobs.push_back(cv::Mat(1, out_channels, CV_32F, const_cast<float*>(bias.data()))
                                  .clone());
     }
-    const int id = AddLayer(LayerName(op.outputs.at(0)), "Convolution", params, {padded});
+    const int id = AddLayer(LayerName(Output(op)), "Convolution", params, {padded});
     SetOutput(op, Value{id, 0, 4}, options.activation);
   }
 
   void ImportPrelu(const TfliteOperator& op) {
-    const Value input = GetValue(op.inputs.at(0));
-    const std::vector<int>& in_shape = Tensor(op.inputs.at(0)).shape;
-    const TfliteTensor& alpha_tensor = Tensor(op.inputs.at(1));
-    const std::vector<float> alpha = RequireConstant(op, op.inputs.at(1), "alpha");
+    const Value input = GetValue(Input(op, 0));
+    const std::vector<int>& in_shape = Tensor(Input(op, 0)).shape;
+    const TfliteTensor& alpha_tensor = Tensor(Input(op, 1));
+    const std::vector<float> alpha = RequireConstant(op, Input(op, 1), "alpha");
     const int channels = in_shape.empty() ? 1 : in_shape.back();
     // Per-channel alpha: every leading dimension of alpha must be 1 (broadcast over N, H, W).
     for (size_t d = 0; d + 1 < alpha_tensor.shape.size(); ++d) {
@@ -309,14 +353,14 @@ class Importer {
     cv::dnn::LayerParams params;
     params.blobs.push_back(cv::Mat(1, static_cast<int>(alpha.size()), CV_32F,
                                    const_cast<float*>(alpha.data())).clone());
-    const int id = AddLayer(LayerName(op.outputs.at(0)), "PReLU", params, {input});
+    const int id = AddLayer(LayerName(Output(op)), "PReLU", params, {input});
     SetOutput(op, Value{id, 0, input.rank}, TfliteActivation::kNone);
   }
 
   void ImportSimple(const TfliteOperator& op, const std::string& type,
                     cv::dnn::LayerParams params) {
-    const Value input = GetValue(op.inputs.at(0));
-    const int id = AddLayer(LayerName(op.outputs.at(0)), type, params, {input});
+    const Value input = GetValue(Input(op, 0));
+    const int id = AddLayer(LayerName(Output(op)), type, params, {input});
     SetOutput(op, Value{id, 0, input.rank}, TfliteActivation::kNone);
   }
 
@@ -328,30 +372,36 @@ class Importer {
   }
 
   void ImportAdd(const TfliteOperator& op) {
-    if (Constant(op.inputs.at(0)) || Constant(op.inputs.at(1))) {
+    if (Constant(Input(op, 0)) || Constant(Input(op, 1))) {
       Unsupported(op, "a constant operand (only the sum of two activations is supported)");
     }
-    if (Tensor(op.inputs[0]).shape != Tensor(op.inputs[1]).shape) {
+    if (Tensor(Input(op, 0)).shape != Tensor(Input(op, 1)).shape) {
       Unsupported(op, "operands of different shapes (broadcasting)");
     }
-    const Value a = GetValue(op.inputs[0]);
-    const Value b = GetValue(op.inputs[1]);
+    const Value a = GetValue(Input(op, 0));
+    const Value b = GetValue(Input(op, 1));
     cv::dnn::LayerParams params;
     params.set("operation", "sum");
-    const int id = AddLayer(LayerName(op.outputs.at(0)), "Eltwise", params, {a, b});
+    const int id = AddLayer(LayerName(Output(op)), "Eltwise", params, {a, b});
     SetOutput(op, Value{id, 0, a.rank}, op.options.activation);
   }
 
   void ImportMaxPool(const TfliteOperator& op) {
     const Value input = RequireRank4Input(op);
-    const std::vector<int>& in_shape = Tensor(op.inputs.at(0)).shape;
+    const std::vector<int>& in_shape = Shape4(op, Input(op, 0), "input");
     const TfliteOptions& options = op.options;
+    CheckExtent(op, in_shape[1], "input height");
+    CheckExtent(op, in_shape[2], "input width");
+    CheckExtent(op, options.filter_h, "filter_height");
+    CheckExtent(op, options.filter_w, "filter_width");
+    CheckExtent(op, options.stride_h, "stride_h");
+    CheckExtent(op, options.stride_w, "stride_w");
     auto [pad_t, pad_b] = TflitePaddingAmounts(options.padding, in_shape[1], options.filter_h,
                                                options.stride_h, 1);
     auto [pad_l, pad_r] = TflitePaddingAmounts(options.padding, in_shape[2], options.filter_w,
                                                options.stride_w, 1);
     // Padded cells never win a TFLite max pool: pad with the lowest float.
-    const Value padded = PadAsymmetricExcess(input, LayerName(op.outputs.at(0)),
+    const Value padded = PadAsymmetricExcess(input, LayerName(Output(op)),
                                              -std::numeric_limits<float>::max(), &pad_t, &pad_b,
                                              &pad_l, &pad_r);
     cv::dnn::LayerParams params;
@@ -365,13 +415,13 @@ class Importer {
     params.set("pad_l", pad_l);
     params.set("pad_r", pad_r);
     params.set("ceil_mode", false);
-    const int id = AddLayer(LayerName(op.outputs.at(0)), "Pooling", params, {padded});
+    const int id = AddLayer(LayerName(Output(op)), "Pooling", params, {padded});
     SetOutput(op, Value{id, 0, 4}, options.activation);
   }
 
   void ImportPad(const TfliteOperator& op) {
-    const Value input = GetValue(op.inputs.at(0));
-    const TfliteTensor& paddings_tensor = Tensor(op.inputs.at(1));
+    const Value input = GetValue(Input(op, 0));
+    const TfliteTensor& paddings_tensor = Tensor(Input(op, 1));
     if (!paddings_tensor.IsConstant()) Unsupported(op, "non-constant paddings");
     if (op.inputs.size() > 2 && op.inputs[2] >= 0) Unsupported(op, "a non-zero pad value");
     const std::vector<int> paddings = paddings_tensor.IntData();  // rank x 2, TFLite order
@@ -391,15 +441,15 @@ class Importer {
                cv::dnn::DictValue::arrayInt(ordered.data(), static_cast<int>(ordered.size())));
     params.set("value", 0.f);
     params.set("type", "constant");
-    const int id = AddLayer(LayerName(op.outputs.at(0)), "Padding", params, {input});
+    const int id = AddLayer(LayerName(Output(op)), "Padding", params, {input});
     SetOutput(op, Value{id, 0, input.rank}, TfliteActivation::kNone);
   }
 
   void ImportReshape(const TfliteOperator& op) {
-    Value input = GetValue(op.inputs.at(0));
-    const std::vector<int>& out_shape = Tensor(op.outputs.at(0)).shape;
+    Value input = GetValue(Input(op, 0));
+    const std::vector<int>& out_shape = Tensor(Output(op)).shape;
     if (out_shape.empty()) Unsupported(op, "output of unknown shape");
-    const std::string name = LayerName(op.outputs.at(0));
+    const std::string name = LayerName(Output(op));
     if (input.rank == 4) input = AddPermute(input, {0, 2, 3, 1}, name + "/to_nhwc").second;
     cv::dnn::LayerParams params;
     params.set("dim",
@@ -416,13 +466,14 @@ class Importer {
       if (Constant(tensor)) Unsupported(op, "a constant operand");
       inputs.push_back(GetValue(tensor));
     }
-    const int rank = inputs.at(0).rank;
+    if (inputs.empty()) Unsupported(op, "no inputs");
+    const int rank = inputs[0].rank;
     int axis = op.options.axis < 0 ? op.options.axis + rank : op.options.axis;
     if (axis < 0 || axis >= rank) Unsupported(op, StrCat("axis ", op.options.axis));
     if (rank == 4) axis = NhwcToNchwAxis(axis);
     cv::dnn::LayerParams params;
     params.set("axis", axis);
-    const int id = AddLayer(LayerName(op.outputs.at(0)), "Concat", params, inputs);
+    const int id = AddLayer(LayerName(Output(op)), "Concat", params, inputs);
     SetOutput(op, Value{id, 0, rank}, op.options.activation);
   }
 

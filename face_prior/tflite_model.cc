@@ -1,5 +1,6 @@
 #include "face_prior/tflite_model.h"
 
+#include <algorithm>
 #include <cstring>
 #include <limits>
 
@@ -7,6 +8,8 @@
 
 namespace dpface {
 namespace {
+
+constexpr int64_t kMaxTensorElements = int64_t{1} << 31;
 
 // Bounds-checked access to a flatbuffer held in memory. Every accessor throws InputError naming
 // the file when an offset points outside the buffer.
@@ -205,18 +208,22 @@ float HalfToFloat(uint16_t half) {
 
 std::vector<float> TfliteTensor::FloatData() const {
   const int64_t count = NumElements();
-  std::vector<float> values(static_cast<size_t>(count));
   if (type == static_cast<int>(TfliteTensorType::kFloat32)) {
     if (static_cast<int64_t>(data.size()) != 4 * count) {
       throw InputError(StrCat("TFLite tensor '", name, "' holds ", data.size(),
                               " bytes, expected ", 4 * count, " (float32)"));
     }
+    std::vector<float> values(static_cast<size_t>(count));
     std::memcpy(values.data(), data.data(), data.size());
-  } else if (type == static_cast<int>(TfliteTensorType::kFloat16)) {
+    return values;
+  }
+  std::vector<float> values;
+  if (type == static_cast<int>(TfliteTensorType::kFloat16)) {
     if (static_cast<int64_t>(data.size()) != 2 * count) {
       throw InputError(StrCat("TFLite tensor '", name, "' holds ", data.size(),
                               " bytes, expected ", 2 * count, " (float16)"));
     }
+    values.resize(static_cast<size_t>(count));
     for (int64_t i = 0; i < count; ++i) {
       uint16_t half;
       std::memcpy(&half, data.data() + 2 * i, 2);
@@ -231,7 +238,6 @@ std::vector<float> TfliteTensor::FloatData() const {
 
 std::vector<int> TfliteTensor::IntData() const {
   const int64_t count = NumElements();
-  std::vector<int> values(static_cast<size_t>(count));
   const bool is_int64 = type == static_cast<int>(TfliteTensorType::kInt64);
   if (type != static_cast<int>(TfliteTensorType::kInt32) && !is_int64) {
     throw InputError(StrCat("TFLite tensor '", name, "' has type ", type,
@@ -242,6 +248,7 @@ std::vector<int> TfliteTensor::IntData() const {
     throw InputError(StrCat("TFLite tensor '", name, "' holds ", data.size(), " bytes, expected ",
                             element_size * count));
   }
+  std::vector<int> values(static_cast<size_t>(count));
   for (int64_t i = 0; i < count; ++i) {
     if (is_int64) {
       int64_t value;
@@ -303,6 +310,16 @@ TfliteModel ParseTfliteModel(const std::string& bytes, const std::string& what) 
     tensor.type = fb.Scalar<int8_t>(tensor_table, 1, 0);
     const uint32_t buffer = fb.Scalar<uint32_t>(tensor_table, 2, 0);
     tensor.name = fb.String(tensor_table, 3);
+    // Extents are >= 0 (-1 "unknown" lives in shape_signature, not here); the element count is
+    // bounded so NumElements() and the importer's int arithmetic cannot overflow.
+    int64_t count = 1;
+    for (int extent : tensor.shape) {
+      if (extent < 0 || (extent > 0 && count > kMaxTensorElements / extent)) {
+        fb.Fail(StrCat("tensor '", tensor.name, "' has shape extent ", extent,
+                       extent < 0 ? " (negative)" : " (more than 2^31 elements in all)"));
+      }
+      count *= extent;
+    }
     if (buffer >= buffers.size() && buffer != 0) {
       fb.Fail(StrCat("tensor '", tensor.name, "' refers to buffer ", buffer, " of ",
                      buffers.size()));
@@ -314,9 +331,11 @@ TfliteModel ParseTfliteModel(const std::string& bytes, const std::string& what) 
     result.tensors.push_back(std::move(tensor));
   }
   const int num_tensors = static_cast<int>(result.tensors.size());
-  auto check_indices = [&](const std::vector<int>& indices, const std::string& where) {
+  // -1 marks an omitted optional operator input; graph inputs and outputs must name a tensor.
+  auto check_indices = [&](const std::vector<int>& indices, const std::string& where,
+                           int min = 0) {
     for (int index : indices) {
-      if (index < -1 || index >= num_tensors) {
+      if (index < min || index >= num_tensors) {
         fb.Fail(StrCat(where, " refers to tensor ", index, " of ", num_tensors));
       }
     }
@@ -338,7 +357,7 @@ TfliteModel ParseTfliteModel(const std::string& bytes, const std::string& what) 
     op.outputs = fb.IntVector(op_table, 2);
     const std::string where = StrCat("operator ", result.operators.size(), " (",
                                      TfliteOperatorName(op.builtin_code), ")");
-    check_indices(op.inputs, where);
+    check_indices(op.inputs, where, -1);
     check_indices(op.outputs, where);
     const int options_type = fb.Scalar<uint8_t>(op_table, 3, 0);
     op.options = ReadOptions(fb, op.builtin_code, options_type, fb.Table(op_table, 4));
@@ -364,6 +383,214 @@ std::string TfliteOperatorName(int builtin_code) {
   constexpr int kNumNames = static_cast<int>(sizeof(kNames) / sizeof(kNames[0]));
   if (builtin_code >= 0 && builtin_code < kNumNames) return kNames[builtin_code];
   return StrCat("BUILTIN_", builtin_code);
+}
+
+}  // namespace dpface
+
+// ---- writing --------------------------------------------------------------------------------
+
+namespace dpface {
+namespace {
+
+// A flatbuffer object: a table, a vector of tables, or a length-prefixed byte run (a vector of
+// scalars, or a string with its terminating zero).
+struct FbObject {
+  enum class Kind { kTable, kTableVector, kBytes };
+  Kind kind = Kind::kTable;
+  std::vector<std::pair<int, std::string>> scalars;  // kTable: field id, little-endian bytes
+  std::vector<int> child_ids;                        // kTable: field ids of the children
+  std::vector<FbObject> children;                    // kTable children / kTableVector elements
+  std::string bytes;                                 // kBytes
+  uint32_t length = 0;                               // kBytes: element count
+
+  template <typename T>
+  FbObject& Scalar(int id, T value) {
+    std::string raw(sizeof(T), '\0');
+    std::memcpy(raw.data(), &value, sizeof(T));
+    scalars.emplace_back(id, raw);
+    return *this;
+  }
+  FbObject& Child(int id, FbObject child) {
+    child_ids.push_back(id);
+    children.push_back(std::move(child));
+    return *this;
+  }
+};
+
+FbObject FbBytes(const void* data, size_t size, uint32_t length) {
+  FbObject object;
+  object.kind = FbObject::Kind::kBytes;
+  object.bytes.assign(static_cast<const char*>(data), size);
+  object.length = length;
+  return object;
+}
+FbObject FbString(const std::string& text) {
+  return FbBytes((text + '\0').data(), text.size() + 1, static_cast<uint32_t>(text.size()));
+}
+FbObject FbInts(const std::vector<int>& values) {
+  std::vector<int32_t> ints(values.begin(), values.end());
+  return FbBytes(ints.data(), 4 * ints.size(), static_cast<uint32_t>(ints.size()));
+}
+FbObject FbTables(std::vector<FbObject> tables) {
+  FbObject object;
+  object.kind = FbObject::Kind::kTableVector;
+  object.children = std::move(tables);
+  return object;
+}
+
+template <typename T>
+void Put(std::string* out, size_t at, T value) {
+  std::memcpy(out->data() + at, &value, sizeof(T));
+}
+
+// Appends `object` (a table's vtable first), then its children, each after its referrer, and
+// patches the uoffsets. Returns the object's position (the table, or the vector's length field).
+size_t Serialize(const FbObject& object, std::string* out) {
+  std::vector<size_t> slots;  // where each child's uoffset goes
+  size_t position = 0;
+  if (object.kind == FbObject::Kind::kBytes) {
+    position = out->size();
+    out->resize(position + 4);
+    Put<uint32_t>(out, position, object.length);
+    *out += object.bytes;
+    return position;
+  }
+  if (object.kind == FbObject::Kind::kTableVector) {
+    position = out->size();
+    out->resize(position + 4 + 4 * object.children.size());
+    Put<uint32_t>(out, position, static_cast<uint32_t>(object.children.size()));
+    for (size_t i = 0; i < object.children.size(); ++i) slots.push_back(position + 4 + 4 * i);
+  } else {
+    int max_id = -1;
+    for (const auto& [id, raw] : object.scalars) max_id = std::max(max_id, id);
+    for (int id : object.child_ids) max_id = std::max(max_id, id);
+    const size_t vtable = out->size();
+    const size_t vtable_size = 4 + 2 * static_cast<size_t>(max_id + 1);
+    size_t table_size = 4;
+    for (const auto& [id, raw] : object.scalars) table_size += raw.size();
+    table_size += 4 * object.child_ids.size();
+    position = vtable + vtable_size;
+    out->resize(position + table_size, '\0');
+    Put<uint16_t>(out, vtable, static_cast<uint16_t>(vtable_size));
+    Put<uint16_t>(out, vtable + 2, static_cast<uint16_t>(table_size));
+    Put<int32_t>(out, position, static_cast<int32_t>(position - vtable));
+    size_t field = position + 4;
+    for (const auto& [id, raw] : object.scalars) {
+      Put<uint16_t>(out, vtable + 4 + 2 * id, static_cast<uint16_t>(field - position));
+      out->replace(field, raw.size(), raw);
+      field += raw.size();
+    }
+    for (int id : object.child_ids) {
+      Put<uint16_t>(out, vtable + 4 + 2 * id, static_cast<uint16_t>(field - position));
+      slots.push_back(field);
+      field += 4;
+    }
+  }
+  for (size_t i = 0; i < object.children.size(); ++i) {
+    const size_t child = Serialize(object.children[i], out);
+    Put<uint32_t>(out, slots[i], static_cast<uint32_t>(child - slots[i]));
+  }
+  return position;
+}
+
+// The BuiltinOptions table of `op` and its union type (0 and an empty table: none).
+std::pair<int, FbObject> OptionsTable(const TfliteOperator& op) {
+  const TfliteOptions& o = op.options;
+  FbObject table;
+  const auto padding = static_cast<int8_t>(o.padding);
+  const auto activation = static_cast<int8_t>(o.activation);
+  switch (op.builtin_code) {
+    case tflite_op::kConv2d:
+      table.Scalar<int8_t>(0, padding).Scalar<int32_t>(1, o.stride_w).Scalar<int32_t>(2, o.stride_h)
+          .Scalar<int8_t>(3, activation).Scalar<int32_t>(4, o.dilation_w)
+          .Scalar<int32_t>(5, o.dilation_h);
+      return {kConv2dOptions, table};
+    case tflite_op::kDepthwiseConv2d:
+      table.Scalar<int8_t>(0, padding).Scalar<int32_t>(1, o.stride_w).Scalar<int32_t>(2, o.stride_h)
+          .Scalar<int32_t>(3, o.depth_multiplier).Scalar<int8_t>(4, activation)
+          .Scalar<int32_t>(5, o.dilation_w).Scalar<int32_t>(6, o.dilation_h);
+      return {kDepthwiseConv2dOptions, table};
+    case tflite_op::kMaxPool2d:
+      table.Scalar<int8_t>(0, padding).Scalar<int32_t>(1, o.stride_w).Scalar<int32_t>(2, o.stride_h)
+          .Scalar<int32_t>(3, o.filter_w).Scalar<int32_t>(4, o.filter_h)
+          .Scalar<int8_t>(5, activation);
+      return {kPool2dOptions, table};
+    case tflite_op::kConcatenation:
+      table.Scalar<int32_t>(0, o.axis).Scalar<int8_t>(1, activation);
+      return {kConcatenationOptions, table};
+    case tflite_op::kAdd:
+      table.Scalar<int8_t>(0, activation);
+      return {kAddOptions, table};
+    case tflite_op::kReshape:
+      if (o.new_shape.empty()) return {0, table};
+      table.Child(0, FbInts(o.new_shape));
+      return {kReshapeOptions, table};
+    default:
+      return {0, table};
+  }
+}
+
+}  // namespace
+
+std::string SerializeTfliteModel(const TfliteModel& model) {
+  std::vector<FbObject> buffers(1);  // buffer 0: empty, as TFLite writes it
+  std::vector<FbObject> tensors;
+  for (const TfliteTensor& tensor : model.tensors) {
+    uint32_t buffer = 0;
+    if (tensor.IsConstant()) {
+      buffer = static_cast<uint32_t>(buffers.size());
+      buffers.push_back(FbObject().Child(
+          0, FbBytes(tensor.data.data(), tensor.data.size(),
+                     static_cast<uint32_t>(tensor.data.size()))));
+    }
+    tensors.push_back(FbObject()
+                          .Scalar<int8_t>(1, static_cast<int8_t>(tensor.type))
+                          .Scalar<uint32_t>(2, buffer)
+                          .Child(0, FbInts(tensor.shape))
+                          .Child(3, FbString(tensor.name)));
+  }
+  std::vector<std::pair<int, std::string>> codes;  // (builtin code, custom code), by opcode index
+  std::vector<FbObject> operators;
+  for (const TfliteOperator& op : model.operators) {
+    const std::pair<int, std::string> code(op.builtin_code, op.custom_code);
+    auto found = std::find(codes.begin(), codes.end(), code);
+    if (found == codes.end()) found = codes.insert(codes.end(), code);
+    FbObject table = FbObject()
+                         .Scalar<uint32_t>(0, static_cast<uint32_t>(found - codes.begin()))
+                         .Child(1, FbInts(op.inputs))
+                         .Child(2, FbInts(op.outputs));
+    auto [options_type, options] = OptionsTable(op);
+    if (options_type != 0) {
+      table.Scalar<uint8_t>(3, static_cast<uint8_t>(options_type)).Child(4, std::move(options));
+    }
+    operators.push_back(std::move(table));
+  }
+  std::vector<FbObject> opcodes;
+  for (const auto& [builtin, custom] : codes) {
+    FbObject code = FbObject()
+                        .Scalar<int8_t>(0, static_cast<int8_t>(std::min(builtin, 127)))
+                        .Scalar<int32_t>(3, builtin);
+    if (!custom.empty()) code.Child(1, FbString(custom));
+    opcodes.push_back(std::move(code));
+  }
+  FbObject subgraph = FbObject()
+                          .Child(0, FbTables(std::move(tensors)))
+                          .Child(1, FbInts(model.inputs))
+                          .Child(2, FbInts(model.outputs))
+                          .Child(3, FbTables(std::move(operators)));
+  std::vector<FbObject> subgraphs;
+  subgraphs.push_back(std::move(subgraph));
+  FbObject root = FbObject()
+                      .Scalar<uint32_t>(0, 3)
+                      .Child(1, FbTables(std::move(opcodes)))
+                      .Child(2, FbTables(std::move(subgraphs)))
+                      .Child(3, FbString(model.description))
+                      .Child(4, FbTables(std::move(buffers)));
+  std::string out(8, '\0');
+  out.replace(4, 4, "TFL3");
+  const size_t table = Serialize(root, &out);
+  Put<uint32_t>(&out, 0, static_cast<uint32_t>(table));
+  return out;
 }
 
 }  // namespace dpface

@@ -98,6 +98,12 @@ TfliteModel ReadTfliteModel(const fs::path& path);
 // Parses the bytes of a .tflite file; `what` names it in error messages.
 TfliteModel ParseTfliteModel(const std::string& bytes, const std::string& what);
 
+// Writes `model` as a TFLite flatbuffer (schema fields as above; one buffer per constant tensor,
+// buffer 0 empty; the builtin options of the ops the importer supports). ParseTfliteModel reads it
+// back to the same model. Tables are laid out front to back without padding: this reader accepts
+// that, TFLite's own verifier (which wants aligned scalars) may not.
+std::string SerializeTfliteModel(const TfliteModel& model);
+
 // "CONV_2D", "DEPTHWISE_CONV_2D", ... for a builtin code; "BUILTIN_<code>" for codes not listed.
 std::string TfliteOperatorName(int builtin_code);
 
