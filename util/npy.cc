@@ -2,13 +2,17 @@
 
 #include <zlib.h>
 
+#include <algorithm>
 #include <cstring>
+#include <limits>
 #include <regex>
 
 #include "util/error.h"
 
 namespace dpface {
 namespace {
+
+constexpr size_t kMaxHeaderLength = 4096;
 
 template <typename T>
 T ReadLe(const char* data) {
@@ -45,7 +49,13 @@ double ReadValue(const char* data, const std::string& dtype) {
   return ReadLe<uint8_t>(data);
 }
 
-std::string Inflate(const std::string& compressed, size_t size, const std::string& what) {
+std::string Inflate(const std::string& compressed, uint64_t size, const std::string& what) {
+  // Deflate expands at most 1032:1; a larger claimed size is corrupt (and would be allocated).
+  if (size > 1032 * static_cast<uint64_t>(compressed.size()) + 64 ||
+      size > std::numeric_limits<uInt>::max()) {
+    throw InputError(StrCat(what, ": uncompressed size ", size, " is impossible for ",
+                            compressed.size(), " compressed bytes"));
+  }
   std::string out(size, '\0');
   z_stream stream{};
   stream.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(compressed.data()));
@@ -111,10 +121,19 @@ NpyArray ParseNpy(const std::string& bytes, const std::string& what) {
     throw InputError(StrCat(what, ": unsupported .npy version ", major));
   }
   if (offset + header_length > bytes.size()) throw InputError(what + ": truncated .npy header");
+  // NumPy writes a few hundred bytes; the bound also keeps std::regex's recursion shallow.
+  if (header_length > kMaxHeaderLength) {
+    throw InputError(StrCat(what, ": .npy header of ", header_length, " bytes (at most ",
+                            kMaxHeaderLength, " supported)"));
+  }
   const std::string header = bytes.substr(offset, header_length);
+  static const std::regex kDescr("'descr':\\s*'([^']+)'");
+  static const std::regex kFortranOrder("'fortran_order':\\s*True");
+  static const std::regex kShape("'shape':\\s*\\(([^)]*)\\)");
+  static const std::regex kNumber("[0-9]+");
   NpyArray array;
   std::smatch match;
-  if (!std::regex_search(header, match, std::regex("'descr':\\s*'([^']+)'"))) {
+  if (!std::regex_search(header, match, kDescr)) {
     throw InputError(what + ": .npy header has no descr");
   }
   array.dtype = match[1];
@@ -123,22 +142,40 @@ NpyArray ParseNpy(const std::string& bytes, const std::string& what) {
     throw InputError(StrCat(what, ": unsupported dtype ", array.dtype,
                             " (expected little-endian numbers)"));
   }
-  if (std::regex_search(header, match, std::regex("'fortran_order':\\s*True"))) {
+  if (std::regex_search(header, match, kFortranOrder)) {
     throw InputError(what + ": Fortran-order arrays are not supported (save with C order)");
   }
-  if (!std::regex_search(header, match, std::regex("'shape':\\s*\\(([^)]*)\\)"))) {
+  if (!std::regex_search(header, match, kShape)) {
     throw InputError(what + ": .npy header has no shape");
   }
   const std::string shape_text = match[1];
-  std::regex number("[0-9]+");
-  for (auto it = std::sregex_iterator(shape_text.begin(), shape_text.end(), number);
+  if (shape_text.find('-') != std::string::npos) {
+    throw InputError(StrCat(what, ": negative extent in the .npy shape (", shape_text, ")"));
+  }
+  for (auto it = std::sregex_iterator(shape_text.begin(), shape_text.end(), kNumber);
        it != std::sregex_iterator(); ++it) {
+    if (it->length() > 18) {
+      throw InputError(StrCat(what, ": .npy shape extent ", it->str(), " is too large"));
+    }
     array.shape.push_back(std::stoll(it->str()));
   }
+  // The element count must fit in the data that follows; checked extent by extent so the product
+  // cannot overflow.
   const int item = DtypeSize(array.dtype);
-  const int64_t count = array.size();
   const size_t data_offset = offset + header_length;
-  if (bytes.size() < data_offset + static_cast<size_t>(count) * item) {
+  const uint64_t max_count = (bytes.size() - data_offset) / item;
+  const bool empty = std::find(array.shape.begin(), array.shape.end(), 0) != array.shape.end();
+  uint64_t count = 1;
+  for (int64_t extent : array.shape) {
+    if (empty) break;
+    if (static_cast<uint64_t>(extent) > max_count / count) {
+      throw InputError(StrCat(what, ": truncated data (the shape (", shape_text,
+                              ") needs more than ", max_count, " values)"));
+    }
+    count *= extent;
+  }
+  if (empty) count = 0;
+  if (count > max_count) {  // a 0-d array (shape ()) holds one value
     throw InputError(StrCat(what, ": truncated data (expected ", count, " values)"));
   }
   array.data.resize(count);
@@ -169,6 +206,9 @@ std::map<std::string, NpyArray> ReadNpz(const fs::path& path) {
     for (size_t e = 0; e + 4 <= extra_length;) {
       const uint16_t id = ReadLe<uint16_t>(extra + e);
       const uint16_t length = ReadLe<uint16_t>(extra + e + 2);
+      if (e + 4 + length > extra_length) {
+        throw InputError(StrCat(what, ": zip extra field of ", name, " overruns its header"));
+      }
       if (id == 0x0001 && length >= 16) {
         size = ReadLe<uint64_t>(extra + e + 4);
         compressed_size = ReadLe<uint64_t>(extra + e + 12);
@@ -179,7 +219,10 @@ std::map<std::string, NpyArray> ReadNpz(const fs::path& path) {
       throw InputError(what + ": zip entries with data descriptors are not supported");
     }
     const size_t data_start = position + 30 + name_length + extra_length;
-    if (data_start + compressed_size > bytes.size()) throw InputError(what + ": truncated .npz");
+    if (compressed_size > bytes.size() - data_start) {
+      throw InputError(StrCat(what, ": truncated .npz (", name, " claims ", compressed_size,
+                              " compressed bytes)"));
+    }
     std::string data = bytes.substr(data_start, compressed_size);
     if (method == 8) {
       data = Inflate(data, size, what + ":" + name);

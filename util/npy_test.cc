@@ -27,6 +27,66 @@ TEST(Npy, RejectsGarbage) {
   EXPECT_THROW(ParseNpy(std::string("\x93NUMPY\x01\x00\x05\x00{'de", 15), "x"), InputError);
 }
 
+// An .npy header around `shape`, followed by `data_bytes` zero bytes.
+std::string NpyWithShape(const std::string& shape, size_t data_bytes) {
+  const std::string header =
+      "{'descr': '<f8', 'fortran_order': False, 'shape': (" + shape + "), }\n";
+  std::string bytes = std::string("\x93NUMPY\x01\x00", 8);
+  bytes += static_cast<char>(header.size() & 0xff);
+  bytes += static_cast<char>(header.size() >> 8);
+  return bytes + header + std::string(data_bytes, '\0');
+}
+
+// Fuzz contract (fuzz/npy_fuzzer.cc): shapes whose product overflowed or was allocated before the
+// data size was checked, extents std::stoll could not hold, and negative extents.
+TEST(Npy, ImpossibleShapesAreInputErrors) {
+  EXPECT_EQ(ParseNpy(NpyWithShape("2, 3", 48), "x").data.size(), 6u);
+  EXPECT_EQ(ParseNpy(NpyWithShape("0, 99999999999", 0), "x").data.size(), 0u);
+  // "" (0-d, one value) found by fuzz/npy_fuzzer.cc: its count skipped the data size check.
+  for (const char* shape : {"4294967296, 4294967296", "3037000500, 3037000500, 2", "7, 1", ""}) {
+    const size_t data_bytes = std::string(shape).empty() ? 7 : 48;
+    EXPECT_NE(testing::InputErrorMessage([&] { ParseNpy(NpyWithShape(shape, data_bytes), "x"); })
+                  .find("truncated data"),
+              std::string::npos)
+        << shape;
+  }
+  EXPECT_NE(testing::InputErrorMessage([&] {
+              ParseNpy(NpyWithShape("123456789012345678901234567890,", 8), "x");
+            }).find("too large"),
+            std::string::npos);
+  EXPECT_NE(testing::InputErrorMessage([&] { ParseNpy(NpyWithShape("-1,", 8), "x"); })
+                .find("negative"),
+            std::string::npos);
+}
+
+// Fuzz contract (fuzz/npy_fuzzer.cc): a zip extra field longer than the header, a compressed size
+// past the end of the file (the bounds check overflowed), and a deflated entry whose claimed size
+// was allocated before inflating.
+TEST(Npz, CorruptZipSizesAreInputErrors) {
+  testing::TemporaryDirectory dir;
+  WriteNpz(dir / "x.npz", {{"a", MakeNpy(Eigen::MatrixXd(Eigen::MatrixXd::Ones(2, 2)))}});
+  const std::string good = ReadFileToString(dir / "x.npz");
+  auto patched = [&](const std::vector<std::pair<size_t, std::string>>& patches) {
+    std::string npz = good;
+    for (const auto& [at, bytes] : patches) npz.replace(at, bytes.size(), bytes);
+    AtomicWriteFile(dir / "bad.npz", npz);
+    return testing::InputErrorMessage([&] { ReadNpz(dir / "bad.npz"); });
+  };
+  const std::string deflate("\x08\x00", 2);  // compression method 8 at byte 8
+  EXPECT_NE(patched({{18, "\xff\xff\xff\xff"}}).find("truncated .npz"), std::string::npos);
+  EXPECT_NE(patched({{8, deflate}}).find("corrupt deflate"), std::string::npos);
+  // Deflate claiming 4 GB uncompressed (byte 22) from the entry's few hundred bytes.
+  EXPECT_NE(patched({{8, deflate}, {22, "\xff\xff\xff\xf0"}}).find("uncompressed size"),
+            std::string::npos);
+  // An extra field (length 4 at byte 28) whose one record claims 16 bytes.
+  std::string npz = good;
+  npz.replace(28, 2, std::string("\x04\x00", 2));
+  npz.insert(30 + 5, std::string("\x01\x00\x10\x00", 4));
+  AtomicWriteFile(dir / "extra.npz", npz);
+  EXPECT_NE(testing::InputErrorMessage([&] { ReadNpz(dir / "extra.npz"); }).find("extra field"),
+            std::string::npos);
+}
+
 TEST(Npy, ReadsSharedIctArrays) {
   DPFACE_REQUIRE_SHARED_DATA();
   const fs::path dir = testing::SharedDir() / "data/ict_facekit";
