@@ -1,7 +1,10 @@
 #include "util/mesh.h"
 
 #include <algorithm>
+#include <charconv>
+#include <cmath>
 #include <cstring>
+#include <limits>
 #include <sstream>
 #include <map>
 #include <vector>
@@ -90,7 +93,11 @@ TriangleMesh ReadPly(const fs::path& path) {
       words >> format;
     } else if (keyword == "element") {
       PlyElement element;
-      words >> element.name >> element.count;
+      if (!(words >> element.name >> element.count) || element.count < 0 ||
+          static_cast<uint64_t>(element.count) > bytes.size()) {
+        throw InputError(StrCat(what, ": bad PLY element count in '", line, "' (expected 0 to ",
+                                bytes.size(), ", the file's size)"));
+      }
       elements.push_back(element);
     } else if (keyword == "property") {
       if (elements.empty()) throw InputError(what + ": PLY property before any element");
@@ -131,26 +138,43 @@ TriangleMesh ReadPly(const fs::path& path) {
     if (!(ascii >> value)) throw InputError(what + ": truncated or malformed PLY data");
     return value;
   };
+  // A list length or a vertex index as int: integral and in [min, max] (an index outside the
+  // vertices is caught with the faces below).
+  auto ToInt = [&](double value, double min, double max, const char* field) {
+    if (!(value >= min && value <= max) || value != std::floor(value)) {
+      throw InputError(StrCat(what, ": PLY ", field, " ", value, " is not an integer in [", min,
+                              ", ", max, "]"));
+    }
+    return static_cast<int>(value);
+  };
+  auto ToColor = [](double value) {
+    return static_cast<uint8_t>(std::isfinite(value) ? std::clamp(value, 0.0, 255.0) : 0.0);
+  };
   std::vector<Eigen::Vector3i> triangles;
   for (const PlyElement& element : elements) {
     const bool is_vertex = element.name == "vertex";
     const bool is_face = element.name == "face";
     if (is_vertex) {
-      mesh.vertices.resize(element.count, 3);
+      mesh.vertices.setZero(element.count, 3);
       bool has_normals = false, has_colors = false;
       for (const PlyProperty& p : element.properties) {
-        has_normals |= p.name == "nx";
-        has_colors |= p.name == "red";
+        // Any one of a group allocates it: a file may lack "nx" or "red" and still have the rest.
+        has_normals |= p.name == "nx" || p.name == "ny" || p.name == "nz";
+        has_colors |= p.name == "red" || p.name == "green" || p.name == "blue";
       }
-      if (has_normals) mesh.normals.resize(element.count, 3);
-      if (has_colors) mesh.colors.resize(element.count, 3);
+      if (has_normals) mesh.normals.setZero(element.count, 3);
+      if (has_colors) mesh.colors.setZero(element.count, 3);
     }
     for (int64_t i = 0; i < element.count; ++i) {
       for (const PlyProperty& p : element.properties) {
         if (p.is_list) {
-          const int count = static_cast<int>(next_value(p.count_type));
+          const int count = ToInt(next_value(p.count_type), 0, static_cast<double>(bytes.size()),
+                                  "list length");
           std::vector<int> indices(count);
-          for (int k = 0; k < count; ++k) indices[k] = static_cast<int>(next_value(p.type));
+          for (int k = 0; k < count; ++k) {
+            indices[k] = ToInt(next_value(p.type), std::numeric_limits<int>::min(),
+                               std::numeric_limits<int>::max(), "vertex index");
+          }
           if (is_face && (p.name == "vertex_indices" || p.name == "vertex_index")) {
             for (int k = 1; k + 1 < count; ++k) {
               triangles.emplace_back(indices[0], indices[k], indices[k + 1]);
@@ -166,9 +190,9 @@ TriangleMesh ReadPly(const fs::path& path) {
         if (p.name == "nx") mesh.normals(i, 0) = value;
         if (p.name == "ny") mesh.normals(i, 1) = value;
         if (p.name == "nz") mesh.normals(i, 2) = value;
-        if (p.name == "red") mesh.colors(i, 0) = static_cast<uint8_t>(value);
-        if (p.name == "green") mesh.colors(i, 1) = static_cast<uint8_t>(value);
-        if (p.name == "blue") mesh.colors(i, 2) = static_cast<uint8_t>(value);
+        if (p.name == "red") mesh.colors(i, 0) = ToColor(value);
+        if (p.name == "green") mesh.colors(i, 1) = ToColor(value);
+        if (p.name == "blue") mesh.colors(i, 2) = ToColor(value);
       }
     }
   }
@@ -205,7 +229,14 @@ TriangleMesh ReadObj(const fs::path& path) {
       std::vector<int> indices;
       std::string corner;
       while (words >> corner) {
-        const int index = std::stoi(corner.substr(0, corner.find('/')));
+        const std::string number = corner.substr(0, corner.find('/'));
+        int index = 0;
+        const char* last = number.data() + number.size();
+        const auto [end, error] = std::from_chars(number.data(), last, index);
+        if (error != std::errc() || end != last || index == 0) {
+          throw InputError(StrCat(what, ": malformed face vertex '", corner, "' in line '", line,
+                                  "'"));
+        }
         indices.push_back(index > 0 ? index - 1 : static_cast<int>(vertices.size()) + index);
       }
       for (size_t k = 1; k + 1 < indices.size(); ++k) {

@@ -63,6 +63,51 @@ TEST(Mesh, BadFilesAreInputErrors) {
   EXPECT_THROW(ReadMesh(dir / "x.stl"), InputError);
 }
 
+// Fuzz contract (fuzz/mesh_fuzzer.cc): negative or huge element counts (resized before reading),
+// list lengths and indices that were NaN, negative or beyond int (undefined casts), and OBJ face
+// indices std::stoi threw std::invalid_argument for.
+TEST(Mesh, ImpossibleCountsAndIndicesAreInputErrors) {
+  testing::TemporaryDirectory dir;
+  const std::string vertex_header =
+      "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+      "property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n"
+      "0 0 0\n1 0 0\n0 1 0\n";
+  auto ply_error = [&](const std::string& text) {
+    AtomicWriteFile(dir / "bad.ply", text);
+    return testing::InputErrorMessage([&] { ReadPly(dir / "bad.ply"); });
+  };
+  AtomicWriteFile(dir / "good.ply", vertex_header + "3 0 1 2\n");
+  EXPECT_EQ(ReadPly(dir / "good.ply").NumFaces(), 1);
+  for (const char* count : {"-1", "99999999999999", "x"}) {
+    EXPECT_NE(ply_error(StrCat("ply\nformat ascii 1.0\nelement vertex ", count,
+                               "\nproperty float x\nend_header\n1\n"))
+                  .find("element count"),
+              std::string::npos)
+        << count;
+  }
+  EXPECT_NE(ply_error(vertex_header + "-3 0 1 2\n").find("list length"), std::string::npos);
+  EXPECT_NE(ply_error(vertex_header + "1e300 0 1 2\n").find("list length"), std::string::npos);
+  EXPECT_NE(ply_error(vertex_header + "3 0 1 2.5\n").find("vertex index"), std::string::npos);
+  EXPECT_NE(ply_error(vertex_header + "3 0 1 1e10\n").find("vertex index"), std::string::npos);
+  EXPECT_NE(ply_error(vertex_header + "3 0 1 -2\n").find("outside"), std::string::npos);
+  // Found by fuzz/mesh_fuzzer.cc: "green" without "red" wrote into the unallocated colours.
+  AtomicWriteFile(dir / "green.ply",
+                  "ply\nformat ascii 1.0\nelement vertex 2\nproperty uchar green\n"
+                  "property float ny\nend_header\n7 0.5\n300 -1\n");
+  const TriangleMesh green = ReadPly(dir / "green.ply");
+  ASSERT_TRUE(green.HasColors());
+  EXPECT_EQ(green.colors(0, 1), 7);
+  EXPECT_EQ(green.colors(1, 1), 255);
+  ASSERT_TRUE(green.HasNormals());
+  EXPECT_EQ(green.normals(1, 1), -1);
+  for (const char* face : {"f 1 x 2", "f 1 2 99999999999", "f 0 1 2", "f 1// 2 3"}) {
+    AtomicWriteFile(dir / "bad.obj", StrCat("v 0 0 0\nv 1 0 0\nv 0 1 0\n", face, "\n"));
+    EXPECT_NE(testing::InputErrorMessage([&] { ReadObj(dir / "bad.obj"); }).find("face"),
+              std::string::npos)
+        << face;
+  }
+}
+
 TEST(DelaunayTriangles, SquareCentreAndRepeatedPoint) {
   // A unit square with its centre: 4 triangles around the centre; the repeated corner counts once.
   const std::vector<Eigen::Vector2d> points = {{0, 0}, {10, 0}, {10, 10}, {0, 10}, {5, 5}, {0, 0}};
