@@ -6,34 +6,44 @@
 
 namespace dpface {
 
-DenseMap ReadDenseMap(const fs::path& path) {
-  const std::string bytes = ReadFileToString(path);
-  int fields[3] = {0, 0, 0};
+size_t ParseDenseMapHeader(const std::string& bytes, const std::string& what, int* width,
+                           int* height, int* channels) {
+  static const char* const kFields[3] = {"width", "height", "channels"};
+  int* values[3] = {width, height, channels};
   size_t position = 0;
   for (int k = 0; k < 3; ++k) {
     const size_t amp = bytes.find('&', position);
-    if (amp == std::string::npos || amp - position > 10 || amp == position) {
-      throw InputError(StrCat(path.string(), " is not a COLMAP dense map (expected a W&H&C& header)"));
+    if (amp == std::string::npos || amp == position || amp - position > 9) {
+      throw InputError(StrCat(what, " has no W&H&C& header (", kFields[k],
+                              " is missing or longer than 9 digits)"));
     }
-    try {
-      fields[k] = std::stoi(bytes.substr(position, amp - position));
-    } catch (const std::exception&) {
-      throw InputError(StrCat(path.string(), " is not a COLMAP dense map (bad header)"));
+    const std::string field = bytes.substr(position, amp - position);
+    if (field.find_first_not_of("0123456789") != std::string::npos || std::stoi(field) <= 0) {
+      throw InputError(StrCat(what, ": header ", kFields[k], " '", field,
+                              "' is not a positive integer"));
     }
+    *values[k] = std::stoi(field);
     position = amp + 1;
   }
-  const int width = fields[0], height = fields[1], channels = fields[2];
-  if (width <= 0 || height <= 0 || channels <= 0 || channels > 64) {
-    throw InputError(StrCat(path.string(), ": implausible dense map size ", width, "x", height,
-                            "x", channels));
+  return position;
+}
+
+DenseMap ReadDenseMap(const fs::path& path) {
+  const std::string bytes = ReadFileToString(path);
+  int width = 0, height = 0, channels = 0;
+  const size_t position = ParseDenseMapHeader(bytes, path.string(), &width, &height, &channels);
+  if (channels > 64) {
+    throw InputError(StrCat(path.string(), ": implausible dense map channels ", channels));
+  }
+  // Checked before allocating; W*H*C*4 can exceed 64 bits for a corrupt header.
+  const uint64_t values_present = (bytes.size() - position) / sizeof(float);
+  if (values_present / channels / height < static_cast<uint64_t>(width)) {
+    throw InputError(StrCat(path.string(), ": truncated dense map (", width, "x", height, "x",
+                            channels, " values expected, ", bytes.size() - position,
+                            " bytes of data)"));
   }
   DenseMap map(width, height, channels);
-  const size_t expected = map.data().size() * sizeof(float);
-  if (bytes.size() - position < expected) {
-    throw InputError(StrCat(path.string(), ": truncated dense map (expected ", expected,
-                            " bytes of data, got ", bytes.size() - position, ")"));
-  }
-  std::memcpy(map.data().data(), bytes.data() + position, expected);
+  std::memcpy(map.data().data(), bytes.data() + position, map.data().size() * sizeof(float));
   return map;
 }
 

@@ -45,6 +45,12 @@ class DenseMap {
   std::vector<float> data_;
 };
 
+// Parses the "W&H&C&" header at the start of `bytes` (decimal fields of at most 9 digits, each
+// > 0); returns the position of the first data byte. Throws InputError naming `what` and the
+// field. Shared by dense maps and consistency graphs (mvs_bridge/stereo_backend.h).
+size_t ParseDenseMapHeader(const std::string& bytes, const std::string& what, int* width,
+                           int* height, int* channels);
+
 // Reads a COLMAP .bin map. Throws InputError naming the file on a bad header or truncated data.
 DenseMap ReadDenseMap(const fs::path& path);
 // Writes atomically in COLMAP's format.

@@ -50,5 +50,23 @@ TEST(DenseMap, BadFilesAreInputErrors) {
   }
 }
 
+// Fuzz contract (fuzz/dense_map_fuzzer.cc): a header of 1e9 x 1e9 x 64 was allocated (W*H*C*4
+// bytes) before the data size was checked; fields with signs, spaces or junk after the digits
+// passed.
+TEST(DenseMap, ImpossibleHeadersAreInputErrors) {
+  testing::TemporaryDirectory directory;
+  auto error = [&](const std::string& bytes) {
+    AtomicWriteFile(directory / "map.bin", bytes);
+    return testing::InputErrorMessage([&] { ReadDenseMap(directory / "map.bin"); });
+  };
+  EXPECT_NE(error("999999999&999999999&64&" + std::string(64, '\0')).find("truncated"),
+            std::string::npos);
+  EXPECT_NE(error("-4&4&1&" + std::string(64, '\0')).find("width"), std::string::npos);
+  EXPECT_NE(error("4&+4&1&" + std::string(64, '\0')).find("height"), std::string::npos);
+  EXPECT_NE(error("4&4&1x&" + std::string(64, '\0')).find("channels"), std::string::npos);
+  EXPECT_NE(error("4&4&65&" + std::string(64, '\0')).find("channels"), std::string::npos);
+  EXPECT_NE(error("4&4&").find("channels"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace dpface

@@ -127,23 +127,24 @@ void WriteConsistencyGraph(const fs::path& path, int width, int height,
 
 std::vector<int> ReadConsistencyGraph(const fs::path& path, int* width, int* height) {
   const std::string bytes = ReadFileToString(path);
-  size_t position = 0;
-  int fields[3] = {0, 0, 0};
-  for (int& field : fields) {
-    const size_t amp = bytes.find('&', position);
-    if (amp == std::string::npos || amp == position || amp - position > 10) {
-      throw InputError(StrCat(path.string(), " is not a consistency graph (no W&H&1& header)"));
-    }
-    field = std::atoi(bytes.substr(position, amp - position).c_str());
-    position = amp + 1;
+  int channels = 0;
+  const size_t position = ParseDenseMapHeader(bytes, path.string(), width, height, &channels);
+  if ((bytes.size() - position) % sizeof(int32_t) != 0 || channels != 1) {
+    throw InputError(StrCat(path.string(), ": malformed consistency graph (", channels,
+                            " channels, ", bytes.size() - position, " bytes of records)"));
   }
-  if ((bytes.size() - position) % sizeof(int32_t) != 0 || fields[2] != 1) {
-    throw InputError(StrCat(path.string(), ": malformed consistency graph"));
-  }
-  *width = fields[0];
-  *height = fields[1];
   std::vector<int> records((bytes.size() - position) / sizeof(int32_t));
   std::memcpy(records.data(), bytes.data() + position, records.size() * sizeof(int32_t));
+  // Records: col, row, N, then N image indices.
+  for (size_t i = 0; i < records.size(); i += 3 + static_cast<size_t>(records[i + 2])) {
+    if (records.size() - i < 3 || records[i] < 0 || records[i] >= *width || records[i + 1] < 0 ||
+        records[i + 1] >= *height || records[i + 2] < 0 ||
+        static_cast<size_t>(records[i + 2]) > records.size() - i - 3) {
+      throw InputError(StrCat(path.string(), ": malformed consistency graph record at value ", i,
+                              " (col, row and N must lie inside the ", *width, "x", *height,
+                              " map and the file)"));
+    }
+  }
   return records;
 }
 

@@ -140,5 +140,26 @@ TEST(ConsistencyGraph, RoundTrip) {
   EXPECT_THROW(ReadConsistencyGraph(dir / "bad.bin", &width, &height), InputError);
 }
 
+// Fuzz contract (fuzz/dense_map_fuzzer.cc): the header went through std::atoi (undefined beyond
+// int) and records were not checked against the map and the file.
+TEST(ConsistencyGraph, BadHeadersAndRecordsAreInputErrors) {
+  testing::TemporaryDirectory dir;
+  auto error = [&](int width, int height, const std::vector<int>& records) {
+    WriteConsistencyGraph(dir / "g.bin", width, height, records);
+    int w = 0, h = 0;
+    return testing::InputErrorMessage([&] { ReadConsistencyGraph(dir / "g.bin", &w, &h); });
+  };
+  EXPECT_NE(error(-4, 3, {}).find("width"), std::string::npos);
+  EXPECT_NE(error(4, 3, {4, 0, 0}).find("record at value 0"), std::string::npos);  // col 4
+  EXPECT_NE(error(4, 3, {1, 1, 1, 5, 0, 3, 0}).find("record at value 4"), std::string::npos);
+  EXPECT_NE(error(4, 3, {1, 1, -1}).find("record"), std::string::npos);
+  EXPECT_NE(error(4, 3, {1, 1, 2, 7}).find("record"), std::string::npos);  // N beyond the file
+  AtomicWriteFile(dir / "huge.bin", "99999999999&3&1&");
+  int w = 0, h = 0;
+  EXPECT_NE(testing::InputErrorMessage([&] { ReadConsistencyGraph(dir / "huge.bin", &w, &h); })
+                .find("width"),
+            std::string::npos);
+}
+
 }  // namespace
 }  // namespace dpface
