@@ -28,13 +28,29 @@ void WriteImageObservations(const fs::path& path, const ImageObservations& obser
   WriteJson(path, json);
 }
 
+namespace {
+
+// An image width or height: an integer in [1, 2^30] (a float too large for int is undefined
+// behaviour in nlohmann::json's get<int>, so the range is checked on the number first).
+int ImageSize(const nlohmann::json& json, const char* field, const fs::path& path) {
+  const nlohmann::json& value = json.at(field);
+  const double size = value.is_number_integer() ? value.get<double>() : 0;
+  if (!(size >= 1 && size <= (1 << 30))) {
+    throw InputError(StrCat(path.string(), ": image ", field, " ", value.dump(),
+                            " is not an integer in [1, 2^30]"));
+  }
+  return static_cast<int>(size);
+}
+
+}  // namespace
+
 ImageObservations ReadImageObservations(const fs::path& path) {
   const nlohmann::json json = ReadJson(path);
   ImageObservations observations;
   try {
     observations.image = json.at("image").get<std::string>();
-    observations.width = json.at("width").get<int>();
-    observations.height = json.at("height").get<int>();
+    observations.width = ImageSize(json, "width", path);
+    observations.height = ImageSize(json, "height", path);
     for (const nlohmann::json& entry : json.at("faces")) {
       FaceObservation face;
       face.score = entry.value("score", 0.0);
