@@ -127,7 +127,12 @@ ExifFocal ReadExifFocalFromBytes(const std::string& bytes, int width, int height
   TiffReader tiff(bytes, payload->first, payload->second);
   if (!tiff.ReadHeader()) return result;
   const std::optional<double> exif_ifd = tiff.Number(tiff.FirstIfdOffset(), 0x8769);
-  if (!exif_ifd) return result;
+  // An offset: a non-negative integer inside the payload (a RATIONAL or SRATIONAL pointer could
+  // be anything, and a double outside uint32 has no defined conversion).
+  if (!exif_ifd || !(*exif_ifd >= 0 && *exif_ifd < tiff.Size()) ||
+      *exif_ifd != std::floor(*exif_ifd)) {
+    return result;
+  }
   const auto ifd = static_cast<uint32_t>(*exif_ifd);
 
   const std::optional<double> focal_35mm = tiff.Number(ifd, 0xA405);
