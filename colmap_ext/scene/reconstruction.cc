@@ -5,6 +5,7 @@
 #include <iomanip>
 #include <set>
 #include <sstream>
+#include <type_traits>
 
 #include <Eigen/Dense>
 
@@ -178,9 +179,22 @@ bool IsDataLine(const TextLine& line) { return !line.text.empty() && line.text[0
 
 template <typename T>
 T ParseField(std::istringstream& stream, const fs::path& path, int line, const char* field) {
+  if constexpr (std::is_unsigned_v<T>) {  // operator>> would wrap "-1" around to the maximum
+    stream >> std::ws;
+    if (stream.peek() == '-') ThrowParse(path, line, StrCat(field, " must not be negative"));
+  }
   T value;
   if (!(stream >> value)) ThrowParse(path, line, StrCat("cannot parse ", field));
   return value;
+}
+
+// Image sizes are used as int downstream (dense maps, OpenCV).
+void CheckCameraSize(const Camera& camera, const std::string& where) {
+  constexpr uint64_t kMax = std::numeric_limits<int32_t>::max();
+  if (camera.width > kMax || camera.height > kMax) {
+    throw InputError(StrCat(where, ": camera ", camera.camera_id, " has WIDTH ", camera.width,
+                            " HEIGHT ", camera.height, " (at most ", kMax, ")"));
+  }
 }
 
 // COLMAP writes -1 for "no 3D point"; ids are otherwise non-negative.
@@ -340,6 +354,7 @@ void Reconstruction::ReadBinary(const fs::path& folder) {
       }
       camera.width = reader.Read<uint64_t>();
       camera.height = reader.Read<uint64_t>();
+      CheckCameraSize(camera, reader.path().string());
       camera.params.resize(CameraModelNumParams(camera.model));
       for (double& param : camera.params) param = reader.Read<double>();
       if (!model.cameras.emplace(camera.camera_id, camera).second) {
@@ -426,6 +441,7 @@ void Reconstruction::ReadText(const fs::path& folder) {
       }
       camera.width = ParseField<uint64_t>(stream, path, line.number, "WIDTH");
       camera.height = ParseField<uint64_t>(stream, path, line.number, "HEIGHT");
+      CheckCameraSize(camera, StrCat(path.string(), ":", line.number));
       camera.params.resize(CameraModelNumParams(camera.model));
       for (double& param : camera.params) {
         param = ParseField<double>(stream, path, line.number, "PARAMS");
