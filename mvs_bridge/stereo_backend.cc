@@ -121,7 +121,9 @@ void WriteConsistencyGraph(const fs::path& path, int width, int height,
   std::string out = StrCat(width, "&", height, "&", 1, "&");
   const size_t header = out.size();
   out.resize(header + records.size() * sizeof(int32_t));
-  std::memcpy(out.data() + header, records.data(), records.size() * sizeof(int32_t));
+  if (!records.empty()) {
+    std::memcpy(out.data() + header, records.data(), records.size() * sizeof(int32_t));
+  }
   AtomicWriteFile(path, out);
 }
 
@@ -134,7 +136,10 @@ std::vector<int> ReadConsistencyGraph(const fs::path& path, int* width, int* hei
                             " channels, ", bytes.size() - position, " bytes of records)"));
   }
   std::vector<int> records((bytes.size() - position) / sizeof(int32_t));
-  std::memcpy(records.data(), bytes.data() + position, records.size() * sizeof(int32_t));
+  // A graph without records is valid; memcpy from or to null (an empty vector) is not.
+  if (!records.empty()) {
+    std::memcpy(records.data(), bytes.data() + position, records.size() * sizeof(int32_t));
+  }
   // Records: col, row, N, then N image indices.
   for (size_t i = 0; i < records.size(); i += 3 + static_cast<size_t>(records[i + 2])) {
     if (records.size() - i < 3 || records[i] < 0 || records[i] >= *width || records[i + 1] < 0 ||

@@ -149,6 +149,11 @@ TEST(ConsistencyGraph, BadHeadersAndRecordsAreInputErrors) {
     int w = 0, h = 0;
     return testing::InputErrorMessage([&] { ReadConsistencyGraph(dir / "g.bin", &w, &h); });
   };
+  // Found by fuzz/dense_map_fuzzer.cc: a graph without records passed null to memcpy (UBSan).
+  WriteConsistencyGraph(dir / "empty.bin", 2, 2, {});
+  int empty_width = 0, empty_height = 0;
+  EXPECT_TRUE(ReadConsistencyGraph(dir / "empty.bin", &empty_width, &empty_height).empty());
+  EXPECT_EQ(empty_width, 2);
   EXPECT_NE(error(-4, 3, {}).find("width"), std::string::npos);
   EXPECT_NE(error(4, 3, {4, 0, 0}).find("record at value 0"), std::string::npos);  // col 4
   EXPECT_NE(error(4, 3, {1, 1, 1, 5, 0, 3, 0}).find("record at value 4"), std::string::npos);
