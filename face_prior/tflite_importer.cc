@@ -167,12 +167,19 @@ class Importer {
                const std::vector<Value>& inputs) {
     params.name = name;
     params.type = type;
-    const int id = net_.addLayer(name, type, params);
-    if (id < 0) throw Error(StrCat("OpenCV refused layer '", name, "' of type ", type));
-    for (size_t i = 0; i < inputs.size(); ++i) {
-      net_.connect(inputs[i].layer_id, inputs[i].output, id, static_cast<int>(i));
+    // OpenCV refuses, for example, a second layer of the same name (two operators writing one
+    // tensor): the model is bad input, not a broken invariant.
+    try {
+      const int id = net_.addLayer(name, type, params);
+      if (id < 0) throw cv::Exception(0, "addLayer returned -1", "AddLayer", __FILE__, __LINE__);
+      for (size_t i = 0; i < inputs.size(); ++i) {
+        net_.connect(inputs[i].layer_id, inputs[i].output, id, static_cast<int>(i));
+      }
+      return id;
+    } catch (const cv::Exception& error) {
+      throw InputError(StrCat("TFLite op (operator ", op_index_, "): OpenCV refused layer '", name,
+                              "' of type ", type, ": ", error.what()));
     }
-    return id;
   }
 
   std::pair<std::string, Value> AddPermute(const Value& input, const std::vector<int>& order,

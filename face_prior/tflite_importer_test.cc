@@ -351,6 +351,11 @@ TEST(TfliteModel, ImpossibleShapesAndIndicesAreInputErrors) {
   TfliteModel output = SmallModel();
   output.operators[0].outputs = {-1};
   EXPECT_NE(error(output).find("operator 0"), std::string::npos);
+  // Found by fuzz/tflite_importer_fuzzer.cc: two operators writing one tensor made OpenCV throw
+  // cv::Exception ("already into net").
+  TfliteModel twice = SmallModel();
+  twice.operators[1].outputs = twice.operators[0].outputs;
+  EXPECT_NE(error(twice).find("OpenCV refused layer"), std::string::npos);
 }
 
 TEST(TfliteModel, RejectsFilesThatAreNotTflite) {
