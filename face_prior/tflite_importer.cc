@@ -250,6 +250,9 @@ class Importer {
         input.type != static_cast<int>(TfliteTensorType::kFloat32)) {
       Unsupported(op, StrCat("input type ", input.type, ", expected float16"));
     }
+    if (input.NumElements() != Tensor(Output(op)).NumElements()) {
+      Unsupported(op, "output and input have different element counts");
+    }
     constants_[Output(op)] = input.FloatData();
   }
 
@@ -268,6 +271,10 @@ class Importer {
     CheckExtent(op, options.stride_w, "stride_w");
     CheckExtent(op, options.dilation_h, "dilation_h");
     CheckExtent(op, options.dilation_w, "dilation_w");
+    if (static_cast<int64_t>(weights.size()) != filter.NumElements()) {
+      Unsupported(op, StrCat("filter '", filter.name, "' holds ", weights.size(),
+                             " values, its shape ", filter.NumElements()));
+    }
     const int in_channels = in_shape[3];
     int out_channels, kernel_h, kernel_w;
     cv::Mat blob;

@@ -354,8 +354,21 @@ TEST(TfliteModel, ImpossibleShapesAndIndicesAreInputErrors) {
   // Found by fuzz/tflite_importer_fuzzer.cc: two operators writing one tensor made OpenCV throw
   // cv::Exception ("already into net").
   TfliteModel twice = SmallModel();
-  twice.operators[1].outputs = twice.operators[0].outputs;
-  EXPECT_NE(error(twice).find("OpenCV refused layer"), std::string::npos);
+  auto op_index = [&](int code) {
+    for (size_t i = 0; i < twice.operators.size(); ++i) {
+      if (twice.operators[i].builtin_code == code) return i;
+    }
+    return size_t{0};
+  };
+  twice.operators[op_index(tflite_op::kDepthwiseConv2d)].outputs =
+      twice.operators[op_index(tflite_op::kConv2d)].outputs;
+  const std::string message = error(twice);
+  EXPECT_NE(message.find("OpenCV refused layer"), std::string::npos) << message;
+  // A DEQUANTIZE whose output tensor has another element count than its input fed the
+  // convolution weights of the wrong size (an out-of-bounds read).
+  TfliteModel resized = SmallModel();
+  resized.tensors[resized.operators[0].outputs[0]].shape = {2, 3, 3, 3};
+  EXPECT_NE(error(resized).find("DEQUANTIZE"), std::string::npos);
 }
 
 TEST(TfliteModel, RejectsFilesThatAreNotTflite) {
