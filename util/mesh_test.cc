@@ -100,7 +100,7 @@ TEST(Mesh, ImpossibleCountsAndIndicesAreInputErrors) {
   EXPECT_EQ(green.colors(1, 1), 255);
   ASSERT_TRUE(green.HasNormals());
   EXPECT_EQ(green.normals(1, 1), -1);
-  for (const char* face : {"f 1 x 2", "f 1 2 99999999999", "f 0 1 2", "f 1// 2 3"}) {
+  for (const char* face : {"f 1 x 2", "f 1 2 99999999999", "f 0 1 2", "f 1 2 3x"}) {
     AtomicWriteFile(dir / "bad.obj", StrCat("v 0 0 0\nv 1 0 0\nv 0 1 0\n", face, "\n"));
     EXPECT_NE(testing::InputErrorMessage([&] { ReadObj(dir / "bad.obj"); }).find("face"),
               std::string::npos)
