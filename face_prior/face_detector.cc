@@ -4,7 +4,7 @@
 #include <cmath>
 #include <numeric>
 
-#include "face_prior/tflite_image_tensor.h"
+#include "face_prior/tflite/tflite_image_tensor.h"
 #include "util/error.h"
 
 namespace dpface {

@@ -22,7 +22,7 @@
 
 #include <opencv2/core.hpp>
 
-#include "face_prior/tflite_importer.h"
+#include "face_prior/tflite/tflite_importer.h"
 #include "util/file.h"
 
 namespace dpface {

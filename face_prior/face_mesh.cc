@@ -2,7 +2,7 @@
 
 #include <cmath>
 
-#include "face_prior/tflite_image_tensor.h"
+#include "face_prior/tflite/tflite_image_tensor.h"
 #include "util/error.h"
 
 namespace dpface {

@@ -9,7 +9,7 @@
 // (right eye) to keypoint 1 (left eye), in pixels; then RectTransformationCalculator squares it to
 // its long side in pixels and scales it by 1.5.
 // Crop (face_landmark_cpu.pbtxt): the rotated ROI sampled to 192 x 192, values in [0, 1],
-// clamp-to-edge border (face_prior/tflite_image_tensor.h).
+// clamp-to-edge border (face_prior/tflite/tflite_image_tensor.h).
 // Output: 1404 floats = 468 x (x, y, z) in crop pixels, and a face-presence logit (sigmoid).
 // Landmark (x, y, z) / 192 is projected back (LandmarkProjectionCalculator):
 //   x' = (cos r * (x - 0.5) - sin r * (y - 0.5)) * roi_w + roi_cx   (normalised image units)
@@ -21,7 +21,7 @@
 #include <opencv2/core.hpp>
 
 #include "face_prior/face_detector.h"
-#include "face_prior/tflite_importer.h"
+#include "face_prior/tflite/tflite_importer.h"
 #include "util/file.h"
 
 namespace dpface {

@@ -1,4 +1,4 @@
-#include "face_prior/tflite_image_tensor.h"
+#include "face_prior/tflite/tflite_image_tensor.h"
 
 #include <cmath>
 

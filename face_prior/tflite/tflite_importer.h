@@ -1,7 +1,7 @@
 #pragma once
 
 // Builds an OpenCV DNN network (cv::dnn::Net, OpenCV 4.6, which has no TFLite reader) from a
-// TFLite model (face_prior/tflite_model.h), layer by layer.
+// TFLite model (face_prior/tflite/tflite_model.h), layer by layer.
 //
 // Supported ops: CONV_2D, DEPTHWISE_CONV_2D (any depth multiplier), PRELU (per-channel alpha),
 // RELU, RELU6, ADD (same shapes), MAX_POOL_2D, PAD (constant zero), RESHAPE, CONCATENATION and
@@ -26,7 +26,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/dnn.hpp>
 
-#include "face_prior/tflite_model.h"
+#include "face_prior/tflite/tflite_model.h"
 #include "util/file.h"
 
 namespace dpface {

@@ -1,4 +1,4 @@
-#include "face_prior/tflite_model.h"
+#include "face_prior/tflite/tflite_model.h"
 
 #include <algorithm>
 #include <cstring>

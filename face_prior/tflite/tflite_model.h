@@ -4,7 +4,7 @@
 // schema.fbs) into plain structs: tensors (shape, type, constant data), operators (builtin code,
 // inputs, outputs, the builtin options the importer needs) and the graph's inputs and outputs.
 // Only the first subgraph is read. Constant buffers are kept as raw little-endian bytes; the
-// importer (face_prior/tflite_importer.h) turns them into float weights.
+// importer (face_prior/tflite/tflite_importer.h) turns them into float weights.
 //
 // Schema facts used (table field ids):
 //   Model { 0 version; 1 operator_codes; 2 subgraphs; 3 description; 4 buffers; ... }

@@ -1,4 +1,4 @@
-#include "face_prior/tflite_importer.h"
+#include "face_prior/tflite/tflite_importer.h"
 
 #include <algorithm>
 #include <limits>
