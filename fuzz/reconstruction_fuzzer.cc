@@ -1,10 +1,9 @@
-// COLMAP sparse models, binary and text (colmap_ext/reconstruction.h; the header moves to
-// colmap_ext/scene/ with the colmap_ext restructuring). The input's first byte picks the form
-// ('B' binary, anything else text); the rest holds cameras, images and points3D, separated by
+// COLMAP sparse models, binary and text (colmap_ext/scene/reconstruction.h). The input's first
+// byte picks the form ('B' binary, anything else text); the rest holds cameras, images and points3D, separated by
 // kFileSeparator. A model that reads must have int-sized cameras, and is validated as its callers
 // do (Validate may throw Error for inconsistent ids: that is its contract, so it is caught here).
 
-#include "colmap_ext/reconstruction.h"
+#include "colmap_ext/scene/reconstruction.h"
 #include "fuzz/fuzz_target.h"
 
 namespace dpface::fuzz {

@@ -1,9 +1,9 @@
-// TFLite flatbuffers (face_prior/tflite_model.h) and their import onto OpenCV DNN
-// (face_prior/tflite_importer.h): a model that parses is imported. Seeds are small models written
+// TFLite flatbuffers (face_prior/tflite/tflite_model.h) and their import onto OpenCV DNN
+// (face_prior/tflite/tflite_importer.h): a model that parses is imported. Seeds are small models written
 // by SerializeTfliteModel; the fetched MediaPipe models are not used (large, and not ours to copy).
 
-#include "face_prior/tflite_importer.h"
-#include "face_prior/tflite_test_util.h"
+#include "face_prior/tflite/tflite_importer.h"
+#include "face_prior/tflite/tflite_test_util.h"
 #include "fuzz/fuzz_target.h"
 
 namespace dpface::fuzz {

@@ -8,7 +8,7 @@
 
 #include <gtest/gtest.h>
 
-#include "face_prior/tflite_test_util.h"
+#include "face_prior/tflite/tflite_test_util.h"
 #include "tests/testing.h"
 #include "util/error.h"
 

@@ -10,7 +10,7 @@
 
 #include <opencv2/core.hpp>
 
-#include "face_prior/tflite_model.h"
+#include "face_prior/tflite/tflite_model.h"
 
 namespace dpface::tflite_testing {
 
