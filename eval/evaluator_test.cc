@@ -10,6 +10,7 @@
 #include "eval/ict_face.h"
 #include "tests/testing.h"
 #include "util/error.h"
+#include "util/math.h"
 
 namespace dpface {
 namespace {
@@ -131,7 +132,7 @@ TEST(Evaluator, RotatedAndShiftedPredictionIsRecovered) {
   DPFACE_REQUIRE_SHARED_DATA();
   const IctMean& mean = LoadIctMean();
   const Eigen::Matrix3d rotation =
-      Eigen::AngleAxisd(10.0 * M_PI / 180, Eigen::Vector3d(0.3, 1.0, 0.2).normalized())
+      Eigen::AngleAxisd(DegToRad(10.0), Eigen::Vector3d(0.3, 1.0, 0.2).normalized())
           .toRotationMatrix();
   const Eigen::Vector3d shift = 30.0 * Eigen::Vector3d(1, -1, 0.5).normalized();
   const TriangleMesh moved = Transformed(mean.mesh, 1.0, rotation, shift);
@@ -171,7 +172,7 @@ TEST(Evaluator, ScaleFreePredictionFromACentroidStartIsRecovered) {
   DPFACE_REQUIRE_SHARED_DATA();
   const IctMean& mean = LoadIctMean();
   const Eigen::Matrix3d rotation =
-      Eigen::AngleAxisd(3.0 * M_PI / 180, Eigen::Vector3d::UnitY()).toRotationMatrix();
+      Eigen::AngleAxisd(DegToRad(3.0), Eigen::Vector3d::UnitY()).toRotationMatrix();
   const TriangleMesh tiny = Transformed(mean.mesh, 1.0 / 60, rotation, Eigen::Vector3d(1, 2, 3));
   EvaluatorOptions options = TestOptions();
   options.min_face_width_mm = 1e-6;  // as the benchmark scores the scale-free baseline

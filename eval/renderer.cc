@@ -7,12 +7,12 @@
 #include <vector>
 
 #include "util/error.h"
+#include "util/math.h"
 #include "util/parallel.h"
 
 namespace dpface {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr int kBandRows = 16;  // sample rows per parallel work unit
 
 // What the z-buffer keeps per sample.
@@ -98,9 +98,9 @@ void RenderCamera::Check() const {
 RenderCamera MakeLookAtCamera(int width, int height, double focal_px,
                               const Eigen::Vector3d& target_world, double distance_mm,
                               double yaw_deg, double pitch_deg, double roll_deg) {
-  const double yaw = yaw_deg * kPi / 180.0;
-  const double pitch = pitch_deg * kPi / 180.0;
-  const double roll = roll_deg * kPi / 180.0;
+  const double yaw = DegToRad(yaw_deg);
+  const double pitch = DegToRad(pitch_deg);
+  const double roll = DegToRad(roll_deg);
   const Eigen::Vector3d direction(std::sin(yaw) * std::cos(pitch), std::sin(pitch),
                                   std::cos(yaw) * std::cos(pitch));
   const Eigen::Vector3d center = target_world + distance_mm * direction;

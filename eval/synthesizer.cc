@@ -19,6 +19,7 @@
 #include "face_prior/landmarks.h"
 #include "mvs_bridge/dense_map.h"
 #include "util/error.h"
+#include "util/math.h"
 #include "util/timer.h"
 
 #ifndef DPFACE_MODELS_DIR
@@ -410,7 +411,7 @@ TriangleMesh VisibleGroundTruth(const SyntheticSubject& subject, const Eigen::Ve
   constexpr double kFocalPx = 2.2 * kSize;  // a 280 mm field of view at 600 mm
   // A scanner captures a surface patch where at least two of its views see it away from grazing
   // incidence: count, per triangle, the rig views that see it within max_incidence_deg.
-  const double min_cosine = std::cos(max_incidence_deg * M_PI / 180);
+  const double min_cosine = std::cos(DegToRad(max_incidence_deg));
   std::vector<int> num_views(num_gt_faces, 0);
   std::vector<char> in_view(num_gt_faces);
   for (int yaw = -80; yaw <= 80; yaw += 20) {

@@ -11,11 +11,10 @@
 
 #include "tests/testing.h"
 #include "util/error.h"
+#include "util/math.h"
 
 namespace dpface {
 namespace {
-
-constexpr float kPi = 3.14159265358979323846f;
 
 TEST(BlazeFace, AnchorsMatchMediaPipeLayout) {
   const std::vector<SsdAnchor> anchors = BlazeFaceShortRangeAnchors();
@@ -103,7 +102,7 @@ TEST(FaceMesh, RoiLevelsTheEyesSquaresAndScales) {
   d.keypoints[1] = {0.55f, 0.20f};  // left eye: 40 px right, 40 px up
   const NormalizedRect roi = FaceMeshRoiFromDetection(d, 400, 800);
   // The left eye is 40 px right of and 40 px above the right eye: 0 - atan2(40, 40).
-  EXPECT_NEAR(roi.rotation, -kPi / 4, 1e-6);
+  EXPECT_NEAR(roi.rotation, -kPiFloat / 4, 1e-6);
   EXPECT_NEAR(roi.x_center, 0.5f, 1e-7);
   EXPECT_NEAR(roi.y_center, 0.25f, 1e-7);
   EXPECT_NEAR(roi.width * 400, 120.f, 1e-4);  // square of the long side (80 px) x 1.5

@@ -4,13 +4,13 @@
 
 #include "face_prior/tflite/tflite_image_tensor.h"
 #include "util/error.h"
+#include "util/math.h"
 
 namespace dpface {
 namespace {
 
 float NormalizeRadians(float angle) {
-  constexpr float kPi = 3.14159265358979323846f;
-  return angle - 2 * kPi * std::floor((angle - (-kPi)) / (2 * kPi));
+  return angle - 2 * kPiFloat * std::floor((angle - (-kPiFloat)) / (2 * kPiFloat));
 }
 
 }  // namespace

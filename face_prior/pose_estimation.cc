@@ -24,12 +24,11 @@
 #include <opengv/sac_problems/absolute_pose/AbsolutePoseSacProblem.hpp>
 
 #include "util/error.h"
+#include "util/math.h"
 #include "util/parallel.h"
 
 namespace dpface {
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
 
 // OpenGV 1.0's EPnP (modules::Epnp::qr_solve) keeps its work rows in function-static buffers,
 // allocated on first use: concurrent calls race on them (a segmentation fault in
@@ -362,7 +361,7 @@ Rigid3d LookAtCamFromWorld(const Eigen::Vector3d& center_mm, const Eigen::Vector
   rotation.row(0) = x.transpose();
   rotation.row(1) = y.transpose();
   rotation.row(2) = z.transpose();
-  rotation = Eigen::AngleAxisd(roll_deg * kPi / 180.0, Eigen::Vector3d::UnitZ()).toRotationMatrix() *
+  rotation = Eigen::AngleAxisd(DegToRad(roll_deg), Eigen::Vector3d::UnitZ()).toRotationMatrix() *
              rotation;
   return Rigid3d(rotation, -rotation * center_mm);
 }

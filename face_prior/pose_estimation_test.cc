@@ -11,17 +11,17 @@
 #include "face_prior/face_prior_model.h"
 #include "tests/testing.h"
 #include "util/error.h"
+#include "util/math.h"
 
 namespace dpface {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 
 // A camera at `distance_mm` from the prior's centroid, yaw about y and pitch about x (degrees).
 Rigid3d OrbitCamera(const RowMatrixX3d& prior, double yaw_deg, double pitch_deg,
                     double distance_mm, double roll_deg = 0) {
   const Eigen::Vector3d target = prior.colwise().mean().transpose();
-  const double yaw = yaw_deg * kPi / 180, pitch = pitch_deg * kPi / 180;
+  const double yaw = DegToRad(yaw_deg), pitch = DegToRad(pitch_deg);
   const Eigen::Vector3d direction(std::sin(yaw) * std::cos(pitch), std::sin(pitch),
                                   std::cos(yaw) * std::cos(pitch));
   return LookAtCamFromWorld(target + distance_mm * direction, target, roll_deg);
@@ -236,7 +236,7 @@ TEST(EstimatePoses, ImageMatchesFixTheRelativeRotation) {
     std::vector<Eigen::Vector2d> pixels = ProjectPoints(face, camera, truth[v]);
     Eigen::Vector2d centroid = Eigen::Vector2d::Zero();
     for (const Eigen::Vector2d& pixel : pixels) centroid += pixel / pixels.size();
-    const Eigen::Rotation2Dd bias(v == 1 ? 1.5 * kPi / 180 : 0.0);
+    const Eigen::Rotation2Dd bias(v == 1 ? DegToRad(1.5) : 0.0);
     for (Eigen::Vector2d& pixel : pixels) {
       pixel = centroid + bias * (pixel - centroid) + Eigen::Vector2d(noise(random), noise(random));
     }
@@ -264,7 +264,7 @@ TEST(EstimatePoses, ImageMatchesFixTheRelativeRotation) {
     const Eigen::AngleAxisd error(summary.images[1].cam_from_world.rotation *
                                   summary.images[0].cam_from_world.rotation.inverse() *
                                   (truth[1].rotation * truth[0].rotation.inverse()).inverse());
-    return error.axis() * error.angle() * 180 / kPi;
+    return error.axis() * RadToDeg(error.angle());
   };
 
   PoseEstimationOptions options;

@@ -6,6 +6,7 @@
 
 #include "tests/testing.h"
 #include "util/error.h"
+#include "util/math.h"
 #include "util/npy.h"
 
 namespace dpface {
@@ -80,7 +81,7 @@ TEST(FlameModel, RootRotationRotatesAboutTheRootJoint) {
   WriteNpz(dir / "flame.npz", TinyFlame());
   const MorphableModel model = LoadFlame(dir / "flame.npz", TinyOptions());
   Eigen::VectorXd pose = Eigen::VectorXd::Zero(15);
-  pose(2) = M_PI / 2;  // root: 90 degrees about z
+  pose(2) = kPi / 2;  // root: 90 degrees about z
   const RowMatrixX3d posed = model.Evaluate(Eigen::VectorXd(), Eigen::VectorXd(), pose);
   // Root joint at vertex 0 = origin: vertex 1 (100, 0, 0) -> (0, 100, 0).
   EXPECT_NEAR(posed(1, 0), 0.0, 1e-9);

@@ -16,13 +16,12 @@
 #include <flann/flann.hpp>
 
 #include "util/error.h"
+#include "util/math.h"
 #include "util/parallel.h"
 #include "util/timer.h"
 
 namespace dpface {
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
 
 // Edges of a triangle mesh: each undirected edge once (v0 < v1), with up to two incident faces
 // and the number of incident faces (2 inside a manifold, 1 on its boundary).
@@ -495,7 +494,7 @@ class Deformer {
 
   std::vector<int> TurnedFaces() const {
     const RowMatrixX3d deformed = Deformed();
-    const double min_cos = std::cos(options_.max_normal_change_deg * kPi / 180.0);
+    const double min_cos = std::cos(DegToRad(options_.max_normal_change_deg));
     std::vector<int> bad;
     for (int f = 0; f < faces_.rows(); ++f) {
       if (FaceTurned(rest_, deformed, faces_, f, min_cos)) bad.push_back(f);
@@ -783,7 +782,7 @@ TriangleMesh UpsampleMesh(const TriangleMesh& mesh, const MeshRefinerOptions& op
 int CountFlippedTriangles(const RowMatrixX3d& reference_vertices, const RowMatrixX3d& vertices,
                           const RowMatrixX3i& faces, double max_angle_deg) {
   DPFACE_CHECK(reference_vertices.rows() == vertices.rows());
-  const double min_cos = std::cos(max_angle_deg * kPi / 180.0);
+  const double min_cos = std::cos(DegToRad(max_angle_deg));
   int count = 0;
   for (int f = 0; f < faces.rows(); ++f) {
     count += Deformer::FaceTurned(reference_vertices, vertices, faces, f, min_cos);
@@ -833,7 +832,7 @@ RefineSummary RefineMesh(const TriangleMesh& fitted, const RowMatrixX3d& points,
     deformer.FindCorrespondences(points, *normals, 1.0, -1.0, &correspondences, &votes);
     normal_sign = votes < 0 ? -1.0 : 1.0;
   }
-  const double min_normal_cos = std::cos(options.max_normal_angle_deg * kPi / 180.0);
+  const double min_normal_cos = std::cos(DegToRad(options.max_normal_angle_deg));
 
   const int num_steps = options.num_stiffness_steps;
   for (int step = 0; step < num_steps; ++step) {

@@ -8,11 +8,10 @@
 #include "flame/ict_facekit.h"
 #include "tests/testing.h"
 #include "util/error.h"
+#include "util/math.h"
 
 namespace dpface {
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
 
 // A smooth height-field "face" (mm): a cap of a 90 mm sphere with a Gaussian "nose".
 double SmoothHeight(double x, double y) {

@@ -4,6 +4,7 @@
 
 #include "flame/model_fitter.h"
 #include "util/error.h"
+#include "util/math.h"
 
 namespace dpface {
 namespace {
@@ -47,8 +48,7 @@ NostrilSummary CarveNostrils(const RowMatrixX3d& canonical_landmarks,
   if (options.depth_mm == 0) return summary;
 
   const Eigen::Matrix3d rotation = to_face.rigid.RotationMatrix();
-  constexpr double kPi = 3.14159265358979323846;
-  const double elevation = options.axis_elevation_deg * kPi / 180.0;
+  const double elevation = DegToRad(options.axis_elevation_deg);
   // Canonical frame: y up, z out of the face. The openings face down and a little forward.
   const Eigen::Vector3d normal = rotation * Eigen::Vector3d(0, -0.8, 0.6).normalized();
   const Eigen::Vector3d axis =

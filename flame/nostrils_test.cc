@@ -8,11 +8,10 @@
 #include <Eigen/Geometry>
 
 #include "util/error.h"
+#include "util/math.h"
 
 namespace dpface {
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
 
 // 468 spread-out "landmarks" (the carving only needs a non-degenerate set) and a fine grid
 // (0.5 mm) in the plane of the right opening, through its centre.
@@ -71,7 +70,7 @@ TEST(CarveNostrils, CavityOfTheGivenDepthAlongTheAxisInsideTheOpeningOnly) {
   EXPECT_EQ(summary.num_moved_vertices[1], 0);
   EXPECT_GT(summary.num_moved_vertices[0], 200);
   EXPECT_LT(summary.num_moved_vertices[0], 280);
-  const double elevation = options.axis_elevation_deg * kPi / 180.0;
+  const double elevation = DegToRad(options.axis_elevation_deg);
   const Eigen::Vector3d axis(0, std::sin(elevation), -std::cos(elevation));
   double deepest = 0;
   int moved_outside = 0;

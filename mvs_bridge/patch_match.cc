@@ -8,6 +8,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "util/error.h"
+#include "util/math.h"
 #include "util/mesh.h"
 #include "util/parallel.h"
 
@@ -16,8 +17,6 @@ namespace {
 
 constexpr float kMaxCost = 2.0f;
 constexpr float kMinVariance = 1e-5f;
-constexpr double kPi = 3.14159265358979323846;
-
 // Small counter-based generator (splitmix64): one independent stream per pixel and step, so the
 // result does not depend on the thread schedule.
 class PixelRandom {
@@ -143,7 +142,7 @@ class PatchMatcher {
       const float difference = i / 1024.0f;
       color_weight_[i] = std::exp(-difference * difference / (2.0f * sigma_color * sigma_color));
     }
-    cos_min_angle_ = static_cast<float>(std::cos(options.min_triangulation_angle * kPi / 180.0));
+    cos_min_angle_ = static_cast<float>(std::cos(DegToRad(options.min_triangulation_angle)));
     hypotheses_.resize(static_cast<size_t>(width_) * height_);
     cost_.assign(static_cast<size_t>(width_) * height_, kMaxCost);
   }
@@ -594,7 +593,7 @@ class PatchMatcher {
   void Finalise(DepthNormalMaps* result) {
     const float max_ncc_cost = static_cast<float>(1.0 - options_.filter_min_ncc);
     const float cos_filter_angle =
-        static_cast<float>(std::cos(options_.filter_min_triangulation_angle * kPi / 180.0));
+        static_cast<float>(std::cos(DegToRad(options_.filter_min_triangulation_angle)));
     const float max_geometric = static_cast<float>(options_.filter_geom_consistency_max_cost);
     const int required = std::min<int>(options_.filter_min_num_consistent,
                                        static_cast<int>(sources_.size()));

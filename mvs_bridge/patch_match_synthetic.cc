@@ -5,11 +5,10 @@
 #include <random>
 
 #include "util/error.h"
+#include "util/math.h"
 
 namespace dpface {
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
 
 struct Texture {
   std::vector<Eigen::Vector3d> frequency;  // rad / mm
@@ -74,7 +73,7 @@ SyntheticStereoScene MakeSyntheticStereoScene(const SyntheticStereoSceneOptions&
   K << options.focal_px, 0, (options.width - 1) / 2.0, 0, options.focal_px,
       (options.height - 1) / 2.0, 0, 0, 1;
   for (size_t i = 0; i < options.yaw_deg.size(); ++i) {
-    const double yaw = options.yaw_deg[i] * kPi / 180.0;
+    const double yaw = DegToRad(options.yaw_deg[i]);
     const Eigen::Vector3d centre = options.distance_mm * Eigen::Vector3d(std::sin(yaw), 0, -std::cos(yaw));
     const Eigen::Vector3d z = -centre.normalized();
     const Eigen::Vector3d x = Eigen::Vector3d(0, 1, 0).cross(z).normalized();

@@ -7,6 +7,7 @@
 
 #include "mvs_bridge/patch_match_synthetic.h"
 #include "util/error.h"
+#include "util/math.h"
 #include "util/timer.h"
 
 namespace dpface {
@@ -122,7 +123,7 @@ TEST_F(PatchMatchSphere, TwoViewPhotometricAndGeometric) {
       const Eigen::Vector3d n(geometric.normal.at(r, c, 0), geometric.normal.at(r, c, 1),
                               geometric.normal.at(r, c, 2));
       ++checked;
-      good += n.dot(truth) > std::cos(15.0 * 3.14159 / 180.0);
+      good += n.dot(truth) > std::cos(DegToRad(15.0));
     }
   }
   EXPECT_GT(checked, 50);

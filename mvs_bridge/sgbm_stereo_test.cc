@@ -5,6 +5,7 @@
 
 #include "mvs_bridge/patch_match_synthetic.h"
 #include "util/error.h"
+#include "util/math.h"
 
 namespace dpface {
 namespace {
@@ -66,7 +67,7 @@ TEST(Sgbm, VerticalBaselineIsInputError) {
   SyntheticStereoScene scene = MakeSyntheticStereoScene(scene_options);
   // Roll camera 1 by 90 degrees about its axis: its baseline becomes vertical in its image.
   const Eigen::Matrix3d roll =
-      Eigen::AngleAxisd(3.14159265358979 / 2, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+      Eigen::AngleAxisd(kPi / 2, Eigen::Vector3d::UnitZ()).toRotationMatrix();
   for (StereoView& v : scene.problem.views) {
     v.cam_from_world = Rigid3d(roll * v.cam_from_world.RotationMatrix(),
                                roll * v.cam_from_world.translation);

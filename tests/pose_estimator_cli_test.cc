@@ -9,6 +9,7 @@
 #include "face_prior/face_prior_model.h"
 #include "face_prior/pose_estimation.h"
 #include "tests/testing.h"
+#include "util/math.h"
 
 namespace dpface {
 namespace {
@@ -30,7 +31,7 @@ class PoseEstimatorCli : public ::testing::Test {
 
   void AddView(const std::string& name, double yaw_deg, int width, int height) {
     const Eigen::Vector3d target = prior_.points.colwise().mean().transpose();
-    const double yaw = yaw_deg * 3.14159265358979323846 / 180;
+    const double yaw = DegToRad(yaw_deg);
     const Rigid3d pose =
         LookAtCamFromWorld(target + 450.0 * Eigen::Vector3d(std::sin(yaw), 0, std::cos(yaw)),
                            target);

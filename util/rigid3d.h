@@ -10,6 +10,8 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include "util/math.h"
+
 namespace dpface {
 
 struct Rigid3d {
@@ -45,7 +47,7 @@ inline Rigid3d operator*(const Rigid3d& a, const Rigid3d& b) {
 
 // Angle of the rotation a^-1 b, in degrees.
 inline double RotationDifferenceDeg(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b) {
-  return Eigen::AngleAxisd(a.conjugate() * b).angle() * 180.0 / 3.14159265358979323846;
+  return RadToDeg(Eigen::AngleAxisd(a.conjugate() * b).angle());
 }
 
 // Projection centre of a camera in world coordinates: -R^T t.
