@@ -52,7 +52,22 @@ class SeededAbsolutePoseSacProblem
   }
 };
 
-// Pinhole reprojection residual in pixels; rotation as angle-axis (Ceres' convention).
+// Pinhole reprojection residual in pixels of `point` (world), rotation as angle-axis (Ceres'
+// convention): f (R X + t)_xy / (R X + t)_z + c - observed. False behind the camera.
+template <typename T>
+bool PinholeResidual(const T* rotation, const T* translation, const T* focal, const T* point,
+                     const Eigen::Vector2d& observed, const Eigen::Vector2d& principal_point,
+                     T* residuals) {
+  T in_cam[3];
+  ceres::AngleAxisRotatePoint(rotation, point, in_cam);
+  for (int k = 0; k < 3; ++k) in_cam[k] += translation[k];
+  if (in_cam[2] <= T(1e-6)) return false;
+  residuals[0] = focal[0] * in_cam[0] / in_cam[2] + T(principal_point.x()) - T(observed.x());
+  residuals[1] = focal[0] * in_cam[1] / in_cam[2] + T(principal_point.y()) - T(observed.y());
+  return true;
+}
+
+// The residual of a fixed 3-D point.
 struct ReprojectionCost {
   ReprojectionCost(const Eigen::Vector2d& observed, const Eigen::Vector3d& point,
                    const Eigen::Vector2d& principal_point)
@@ -61,13 +76,8 @@ struct ReprojectionCost {
   template <typename T>
   bool operator()(const T* rotation, const T* translation, const T* focal, T* residuals) const {
     const T point[3] = {T(point_.x()), T(point_.y()), T(point_.z())};
-    T in_cam[3];
-    ceres::AngleAxisRotatePoint(rotation, point, in_cam);
-    for (int k = 0; k < 3; ++k) in_cam[k] += translation[k];
-    if (in_cam[2] <= T(1e-6)) return false;
-    residuals[0] = focal[0] * in_cam[0] / in_cam[2] + T(principal_point_.x()) - T(observed_.x());
-    residuals[1] = focal[0] * in_cam[1] / in_cam[2] + T(principal_point_.y()) - T(observed_.y());
-    return true;
+    return PinholeResidual(rotation, translation, focal, point, observed_, principal_point_,
+                           residuals);
   }
 
   static ceres::CostFunction* Create(const Eigen::Vector2d& observed, const Eigen::Vector3d& point,
@@ -89,13 +99,8 @@ struct FreePointReprojectionCost {
   template <typename T>
   bool operator()(const T* rotation, const T* translation, const T* focal, const T* point,
                   T* residuals) const {
-    T in_cam[3];
-    ceres::AngleAxisRotatePoint(rotation, point, in_cam);
-    for (int k = 0; k < 3; ++k) in_cam[k] += translation[k];
-    if (in_cam[2] <= T(1e-6)) return false;
-    residuals[0] = focal[0] * in_cam[0] / in_cam[2] + T(principal_point_.x()) - T(observed_.x());
-    residuals[1] = focal[0] * in_cam[1] / in_cam[2] + T(principal_point_.y()) - T(observed_.y());
-    return true;
+    return PinholeResidual(rotation, translation, focal, point, observed_, principal_point_,
+                           residuals);
   }
 
   static ceres::CostFunction* Create(const Eigen::Vector2d& observed,
