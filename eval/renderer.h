@@ -31,8 +31,6 @@
 
 namespace dpface {
 
-using RowMatrixX2d = Eigen::Matrix<double, Eigen::Dynamic, 2, Eigen::RowMajor>;
-
 // A pinhole camera without distortion.
 struct RenderCamera {
   int width = 0;   // px

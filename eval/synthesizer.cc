@@ -93,59 +93,6 @@ cv::Mat ReadTexture(const fs::path& path) {
   return texture;
 }
 
-// The scan OBJ with its texture coordinates (util/mesh.h's reader drops them).
-void ReadTexturedObj(const fs::path& path, RenderMesh* mesh) {
-  std::istringstream file(ReadFileToString(path));
-  std::vector<Eigen::Vector3d> vertices;
-  std::vector<Eigen::Vector2d> uvs;
-  std::vector<Eigen::Vector3i> faces, face_uvs;
-  std::string line;
-  while (std::getline(file, line)) {
-    std::istringstream words(line);
-    std::string keyword;
-    words >> keyword;
-    if (keyword == "v") {
-      Eigen::Vector3d v;
-      if (!(words >> v.x() >> v.y() >> v.z())) {
-        throw InputError(StrCat(path.string(), ": malformed line '", line, "'"));
-      }
-      vertices.push_back(v);
-    } else if (keyword == "vt") {
-      Eigen::Vector2d uv;
-      if (!(words >> uv.x() >> uv.y())) {
-        throw InputError(StrCat(path.string(), ": malformed line '", line, "'"));
-      }
-      uvs.push_back(uv);
-    } else if (keyword == "f") {
-      std::vector<int> corner_vertices, corner_uvs;
-      for (std::string corner; words >> corner;) {
-        const size_t slash = corner.find('/');
-        if (slash == std::string::npos || slash + 1 >= corner.size() || corner[slash + 1] == '/') {
-          throw InputError(StrCat(path.string(), ": face corner '", corner,
-                                  "' has no texture coordinate (expected v/vt or v/vt/vn)"));
-        }
-        corner_vertices.push_back(std::stoi(corner.substr(0, slash)) - 1);
-        corner_uvs.push_back(std::stoi(corner.substr(slash + 1)) - 1);
-      }
-      for (size_t k = 1; k + 1 < corner_vertices.size(); ++k) {
-        faces.emplace_back(corner_vertices[0], corner_vertices[k], corner_vertices[k + 1]);
-        face_uvs.emplace_back(corner_uvs[0], corner_uvs[k], corner_uvs[k + 1]);
-      }
-    }
-  }
-  if (faces.empty()) throw InputError(StrCat(path.string(), ": no faces"));
-  mesh->vertices.resize(static_cast<int>(vertices.size()), 3);
-  for (size_t i = 0; i < vertices.size(); ++i) mesh->vertices.row(i) = vertices[i].transpose();
-  mesh->uvs.resize(static_cast<int>(uvs.size()), 2);
-  for (size_t i = 0; i < uvs.size(); ++i) mesh->uvs.row(i) = uvs[i].transpose();
-  mesh->faces.resize(static_cast<int>(faces.size()), 3);
-  mesh->face_uvs.resize(static_cast<int>(faces.size()), 3);
-  for (size_t f = 0; f < faces.size(); ++f) {
-    mesh->faces.row(f) = faces[f].transpose();
-    mesh->face_uvs.row(f) = face_uvs[f].transpose();
-  }
-}
-
 // Closes every boundary loop except the longest (the outer contour) with a triangle fan, so the
 // canonical face's eye and mouth openings render as surface. Returns the added triangles.
 RowMatrixX3i CloseInnerHoles(const RowMatrixX3i& faces) {
@@ -313,8 +260,15 @@ SyntheticSubject MakeLpsSubject(const fs::path& data) {
   const fs::path scan_folder = data / "heads" / "lee_perry_smith";
   const fs::path ict_folder = data / "ict_facekit";
   SyntheticSubject subject;
-  RequireFile(scan_folder / "head.obj", "head scan");
-  ReadTexturedObj(scan_folder / "head.obj", &subject.render_mesh);
+  const fs::path scan_path = scan_folder / "head.obj";
+  RequireFile(scan_path, "head scan");
+  ObjTextureCoordinates scan_uvs;
+  TriangleMesh scan = ReadObj(scan_path, &scan_uvs);
+  if (scan.NumFaces() == 0) throw InputError(StrCat(scan_path.string(), ": no faces"));
+  subject.render_mesh.vertices = std::move(scan.vertices);
+  subject.render_mesh.faces = std::move(scan.faces);
+  subject.render_mesh.uvs = std::move(scan_uvs.uvs);
+  subject.render_mesh.face_uvs = std::move(scan_uvs.face_uvs);
   subject.render_mesh.texture = ReadTexture(scan_folder / "Map-COL.jpg");
 
   // scan_mm = s R X_ict + t (lps_fit.json); the scan goes to the ICT frame rigidly: R^T (scan - t).

@@ -209,11 +209,16 @@ TriangleMesh ReadPly(const fs::path& path) {
   return mesh;
 }
 
-TriangleMesh ReadObj(const fs::path& path) {
+TriangleMesh ReadObj(const fs::path& path, ObjTextureCoordinates* texture_coordinates) {
   std::istringstream file(ReadFileToString(path));
   const std::string what = path.string();
-  std::vector<Eigen::Vector3d> vertices, normals;
-  std::vector<Eigen::Vector3i> triangles;
+  std::vector<Eigen::Vector3d> vertices;
+  std::vector<Eigen::Vector2d> uvs;
+  std::vector<Eigen::Vector3i> triangles, triangle_uvs;
+  // A 1-based OBJ index, or a negative one counting back from the last of `count` so far.
+  auto to_zero_based = [](int index, size_t count) {
+    return index > 0 ? index - 1 : static_cast<int>(count) + index;
+  };
   std::string line;
   while (std::getline(file, line)) {
     std::istringstream words(line);
@@ -225,22 +230,45 @@ TriangleMesh ReadObj(const fs::path& path) {
         throw InputError(StrCat(what, ": malformed vertex line '", line, "'"));
       }
       vertices.push_back(v);
+    } else if (keyword == "vt" && texture_coordinates) {
+      Eigen::Vector2d uv;
+      if (!(words >> uv.x() >> uv.y())) {
+        throw InputError(StrCat(what, ": malformed texture coordinate line '", line, "'"));
+      }
+      uvs.push_back(uv);
     } else if (keyword == "f") {
-      std::vector<int> indices;
+      std::vector<int> indices, uv_indices;
       std::string corner;
       while (words >> corner) {
-        const std::string number = corner.substr(0, corner.find('/'));
-        int index = 0;
-        const char* last = number.data() + number.size();
-        const auto [end, error] = std::from_chars(number.data(), last, index);
-        if (error != std::errc() || end != last || index == 0) {
-          throw InputError(StrCat(what, ": malformed face vertex '", corner, "' in line '", line,
-                                  "'"));
+        // A whole, non-zero integer (std::stoi threw on junk and accepted a trailing one).
+        const auto parse_index = [&](const std::string& number) {
+          int index = 0;
+          const char* last = number.data() + number.size();
+          const auto [end, error] = std::from_chars(number.data(), last, index);
+          if (error != std::errc() || end != last || index == 0) {
+            throw InputError(StrCat(what, ": malformed face vertex '", corner, "' in line '", line,
+                                    "'"));
+          }
+          return index;
+        };
+        const size_t slash = corner.find('/');
+        indices.push_back(to_zero_based(parse_index(corner.substr(0, slash)), vertices.size()));
+        if (!texture_coordinates) continue;
+        if (slash == std::string::npos || slash + 1 >= corner.size() || corner[slash + 1] == '/') {
+          throw InputError(StrCat(what, ": face corner '", corner,
+                                  "' has no texture coordinate (expected v/vt or v/vt/vn)"));
         }
-        indices.push_back(index > 0 ? index - 1 : static_cast<int>(vertices.size()) + index);
+        const size_t second = corner.find('/', slash + 1);
+        const std::string uv = corner.substr(slash + 1, second == std::string::npos
+                                                            ? std::string::npos
+                                                            : second - slash - 1);
+        uv_indices.push_back(to_zero_based(parse_index(uv), uvs.size()));
       }
       for (size_t k = 1; k + 1 < indices.size(); ++k) {
         triangles.emplace_back(indices[0], indices[k], indices[k + 1]);
+        if (texture_coordinates) {
+          triangle_uvs.emplace_back(uv_indices[0], uv_indices[k], uv_indices[k + 1]);
+        }
       }
     }
   }
@@ -255,6 +283,19 @@ TriangleMesh ReadObj(const fs::path& path) {
       }
     }
     mesh.faces.row(f) = triangles[f].transpose();
+  }
+  if (texture_coordinates) {
+    texture_coordinates->uvs.resize(static_cast<int>(uvs.size()), 2);
+    for (size_t i = 0; i < uvs.size(); ++i) texture_coordinates->uvs.row(i) = uvs[i].transpose();
+    texture_coordinates->face_uvs.resize(static_cast<int>(triangle_uvs.size()), 3);
+    for (size_t f = 0; f < triangle_uvs.size(); ++f) {
+      for (int k = 0; k < 3; ++k) {
+        if (triangle_uvs[f][k] < 0 || triangle_uvs[f][k] >= static_cast<int>(uvs.size())) {
+          throw InputError(StrCat(what, ": face ", f, " refers to a missing texture coordinate"));
+        }
+      }
+      texture_coordinates->face_uvs.row(f) = triangle_uvs[f].transpose();
+    }
   }
   return mesh;
 }

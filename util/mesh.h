@@ -5,7 +5,8 @@
 // PLY: ascii and binary_little_endian are read (vertex x, y, z; optional nx, ny, nz; optional
 // red, green, blue; face `vertex_indices` or `vertex_index` lists, triangles or polygons fanned
 // into triangles); binary_little_endian is written. This covers COLMAP's fused.ply and meshes.
-// OBJ: `v`, `vn`, `f` (with v/vt/vn forms; polygons fanned) are read; v and f are written.
+// OBJ: `v` and `f` are read (corners v, v/vt, v//vn or v/vt/vn, 1-based or negative = relative;
+// polygons fanned), and on request `vt` with each corner's vt index; v and f are written.
 // Units are whatever the file holds; dpface writes millimetres.
 
 #include <cstdint>
@@ -22,6 +23,7 @@ namespace dpface {
 using RowMatrixX3d = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
 using RowMatrixX3i = Eigen::Matrix<int, Eigen::Dynamic, 3, Eigen::RowMajor>;
 using RowMatrixX3u8 = Eigen::Matrix<uint8_t, Eigen::Dynamic, 3, Eigen::RowMajor>;
+using RowMatrixX2d = Eigen::Matrix<double, Eigen::Dynamic, 2, Eigen::RowMajor>;
 
 struct TriangleMesh {
   RowMatrixX3d vertices;  // N x 3
@@ -49,7 +51,14 @@ std::vector<Eigen::Vector3i> DelaunayTriangles(const std::vector<Eigen::Vector2d
 // Reads .ply or .obj by extension. Throws InputError naming the path on a malformed file.
 TriangleMesh ReadMesh(const fs::path& path);
 TriangleMesh ReadPly(const fs::path& path);
-TriangleMesh ReadObj(const fs::path& path);
+// An OBJ file's texture coordinates: its `vt` lines, in OBJ's convention (u right, v = 0 at the
+// bottom row of the texture), and for each triangle of the mesh read the vt index of its corners.
+struct ObjTextureCoordinates {
+  RowMatrixX2d uvs;       // K x 2
+  RowMatrixX3i face_uvs;  // M x 3 indices into `uvs`, row f for the mesh's triangle f
+};
+// With `texture_coordinates`, every face corner must name a vt (v/vt or v/vt/vn).
+TriangleMesh ReadObj(const fs::path& path, ObjTextureCoordinates* texture_coordinates = nullptr);
 
 // Writes .ply (binary) or .obj by extension, atomically.
 void WriteMesh(const fs::path& path, const TriangleMesh& mesh);

@@ -33,6 +33,33 @@ TEST(Mesh, PlyAndObjRoundTrip) {
   EXPECT_EQ(ply.colors, mesh.colors);
 }
 
+TEST(Mesh, ObjTextureCoordinatesPerCorner) {
+  testing::TemporaryDirectory dir;
+  // A quad (fanned into two triangles) with v/vt and v/vt/vn corners and a relative index.
+  AtomicWriteFile(dir / "quad.obj",
+                  "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\n"
+                  "vt 0 0\nvt 1 0\nvt 1 1\nvt 0.25 0.75\nvn 0 0 1\n"
+                  "f 1/1 2/2/1 3/3/1 -1/-1\n");
+  ObjTextureCoordinates uvs;
+  const TriangleMesh quad = ReadObj(dir / "quad.obj", &uvs);
+  RowMatrixX3i expected_faces(2, 3);
+  expected_faces << 0, 1, 2, 0, 2, 3;
+  EXPECT_EQ(quad.faces, expected_faces);
+  EXPECT_EQ(uvs.face_uvs, expected_faces);
+  ASSERT_EQ(uvs.uvs.rows(), 4);
+  EXPECT_DOUBLE_EQ(uvs.uvs(3, 0), 0.25);
+  EXPECT_DOUBLE_EQ(uvs.uvs(3, 1), 0.75);
+  // The same file without texture coordinates requested: the mesh alone.
+  EXPECT_EQ(ReadObj(dir / "quad.obj").faces, expected_faces);
+
+  // Texture coordinates requested, but a corner has none or names a missing one.
+  AtomicWriteFile(dir / "no_vt.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nvt 0 0\nf 1/1 2//1 3/1\n");
+  EXPECT_THROW(ReadObj(dir / "no_vt.obj", &uvs), InputError);
+  EXPECT_NO_THROW(ReadObj(dir / "no_vt.obj"));
+  AtomicWriteFile(dir / "bad_vt.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nvt 0 0\nf 1/1 2/1 3/2\n");
+  EXPECT_THROW(ReadObj(dir / "bad_vt.obj", &uvs), InputError);
+}
+
 TEST(Mesh, NormalsPointOutwards) {
   const TriangleMesh mesh = Tetrahedron();
   const RowMatrixX3d normals = ComputeVertexNormals(mesh.vertices, mesh.faces);
