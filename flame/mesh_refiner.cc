@@ -15,6 +15,7 @@
 #include <Eigen/IterativeLinearSolvers>
 #include <flann/flann.hpp>
 
+#include "flame/mesh_topology.h"
 #include "util/error.h"
 #include "util/math.h"
 #include "util/parallel.h"
@@ -22,50 +23,6 @@
 
 namespace dpface {
 namespace {
-
-// Edges of a triangle mesh: each undirected edge once (v0 < v1), with up to two incident faces
-// and the number of incident faces (2 inside a manifold, 1 on its boundary).
-struct EdgeTopology {
-  std::vector<std::array<int, 2>> edges;
-  std::vector<std::array<int, 2>> edge_faces;  // -1 where absent
-  std::vector<int> edge_face_count;
-  std::vector<std::array<int, 3>> face_edges;  // edges (v0 v1), (v1 v2), (v2 v0) of each face
-};
-
-EdgeTopology BuildEdgeTopology(const RowMatrixX3i& faces) {
-  struct HalfEdge {
-    int64_t key;
-    int face;
-    int corner;
-  };
-  std::vector<HalfEdge> half_edges;
-  half_edges.reserve(3 * faces.rows());
-  for (int f = 0; f < faces.rows(); ++f) {
-    for (int k = 0; k < 3; ++k) {
-      const int64_t a = faces(f, k), b = faces(f, (k + 1) % 3);
-      half_edges.push_back({(std::min(a, b) << 32) | std::max(a, b), f, k});
-    }
-  }
-  std::sort(half_edges.begin(), half_edges.end(),
-            [](const HalfEdge& x, const HalfEdge& y) { return x.key < y.key; });
-  EdgeTopology topology;
-  topology.face_edges.resize(faces.rows());
-  for (size_t i = 0; i < half_edges.size();) {
-    size_t j = i;
-    const int edge = static_cast<int>(topology.edges.size());
-    std::array<int, 2> incident = {-1, -1};
-    for (; j < half_edges.size() && half_edges[j].key == half_edges[i].key; ++j) {
-      if (j - i < 2) incident[j - i] = half_edges[j].face;
-      topology.face_edges[half_edges[j].face][half_edges[j].corner] = edge;
-    }
-    topology.edges.push_back({static_cast<int>(half_edges[i].key >> 32),
-                              static_cast<int>(half_edges[i].key & 0xffffffff)});
-    topology.edge_faces.push_back(incident);
-    topology.edge_face_count.push_back(static_cast<int>(j - i));
-    i = j;
-  }
-  return topology;
-}
 
 // The vertex of face `f` that is not on edge (a, b).
 int OppositeVertex(const RowMatrixX3i& faces, int f, int a, int b) {

@@ -1,10 +1,46 @@
 #include "flame/mesh_topology.h"
 
 #include <algorithm>
+#include <cstdint>
 #include <map>
 #include <utility>
 
 namespace dpface {
+
+EdgeTopology BuildEdgeTopology(const RowMatrixX3i& faces) {
+  struct HalfEdge {
+    int64_t key;
+    int face;
+    int corner;
+  };
+  std::vector<HalfEdge> half_edges;
+  half_edges.reserve(3 * faces.rows());
+  for (int f = 0; f < faces.rows(); ++f) {
+    for (int k = 0; k < 3; ++k) {
+      const int64_t a = faces(f, k), b = faces(f, (k + 1) % 3);
+      half_edges.push_back({(std::min(a, b) << 32) | std::max(a, b), f, k});
+    }
+  }
+  std::sort(half_edges.begin(), half_edges.end(),
+            [](const HalfEdge& x, const HalfEdge& y) { return x.key < y.key; });
+  EdgeTopology topology;
+  topology.face_edges.resize(faces.rows());
+  for (size_t i = 0; i < half_edges.size();) {
+    size_t j = i;
+    const int edge = static_cast<int>(topology.edges.size());
+    std::array<int, 2> incident = {-1, -1};
+    for (; j < half_edges.size() && half_edges[j].key == half_edges[i].key; ++j) {
+      if (j - i < 2) incident[j - i] = half_edges[j].face;
+      topology.face_edges[half_edges[j].face][half_edges[j].corner] = edge;
+    }
+    topology.edges.push_back({static_cast<int>(half_edges[i].key >> 32),
+                              static_cast<int>(half_edges[i].key & 0xffffffff)});
+    topology.edge_faces.push_back(incident);
+    topology.edge_face_count.push_back(static_cast<int>(j - i));
+    i = j;
+  }
+  return topology;
+}
 
 std::vector<std::vector<int>> VertexTriangles(const RowMatrixX3i& faces, int num_vertices) {
   std::vector<std::vector<int>> triangles(num_vertices);
@@ -15,19 +51,14 @@ std::vector<std::vector<int>> VertexTriangles(const RowMatrixX3i& faces, int num
 }
 
 std::vector<std::vector<int>> BoundaryLoops(const RowMatrixX3i& faces) {
-  std::map<std::pair<int, int>, int> edge_count;
-  for (int f = 0; f < faces.rows(); ++f) {
-    for (int k = 0; k < 3; ++k) {
-      const int a = faces(f, k), b = faces(f, (k + 1) % 3);
-      ++edge_count[{std::min(a, b), std::max(a, b)}];
-    }
-  }
+  const EdgeTopology topology = BuildEdgeTopology(faces);
   // Boundary edges keep the triangle's orientation: next[a] = b.
   std::multimap<int, int> next;
   for (int f = 0; f < faces.rows(); ++f) {
     for (int k = 0; k < 3; ++k) {
-      const int a = faces(f, k), b = faces(f, (k + 1) % 3);
-      if (edge_count[{std::min(a, b), std::max(a, b)}] == 1) next.emplace(a, b);
+      if (topology.edge_face_count[topology.face_edges[f][k]] == 1) {
+        next.emplace(faces(f, k), faces(f, (k + 1) % 3));
+      }
     }
   }
   std::vector<std::vector<int>> loops;

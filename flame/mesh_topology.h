@@ -2,11 +2,23 @@
 
 // Connectivity helpers for triangle meshes (0-based indices, counter-clockwise triangles).
 
+#include <array>
 #include <vector>
 
 #include "util/mesh.h"
 
 namespace dpface {
+
+// The edges of a triangle mesh: each undirected edge once (v0 < v1), with up to two incident faces
+// and the number of incident faces (2 inside a manifold, 1 on its boundary).
+struct EdgeTopology {
+  std::vector<std::array<int, 2>> edges;
+  std::vector<std::array<int, 2>> edge_faces;  // -1 where absent
+  std::vector<int> edge_face_count;
+  std::vector<std::array<int, 3>> face_edges;  // edges (v0 v1), (v1 v2), (v2 v0) of each face
+};
+
+EdgeTopology BuildEdgeTopology(const RowMatrixX3i& faces);
 
 // For each vertex, the triangles that use it.
 std::vector<std::vector<int>> VertexTriangles(const RowMatrixX3i& faces, int num_vertices);
