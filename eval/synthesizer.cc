@@ -5,9 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
-#include <map>
 #include <random>
-#include <set>
 #include <sstream>
 
 #include <opencv2/imgcodecs.hpp>
@@ -17,6 +15,7 @@
 #include "eval/ict_face.h"
 #include "face_prior/canonical_face.h"
 #include "face_prior/landmarks.h"
+#include "flame/mesh_topology.h"
 #include "mvs_bridge/dense_map.h"
 #include "util/error.h"
 #include "util/math.h"
@@ -96,28 +95,7 @@ cv::Mat ReadTexture(const fs::path& path) {
 // Closes every boundary loop except the longest (the outer contour) with a triangle fan, so the
 // canonical face's eye and mouth openings render as surface. Returns the added triangles.
 RowMatrixX3i CloseInnerHoles(const RowMatrixX3i& faces) {
-  // Directed boundary edges: a -> b of a face whose reverse b -> a belongs to no face.
-  std::set<std::pair<int, int>> edges;
-  for (int f = 0; f < faces.rows(); ++f) {
-    for (int k = 0; k < 3; ++k) edges.insert({faces(f, k), faces(f, (k + 1) % 3)});
-  }
-  std::map<int, int> next;
-  for (const auto& [a, b] : edges) {
-    if (!edges.count({b, a})) next[a] = b;
-  }
-  std::vector<std::vector<int>> loops;
-  std::set<int> visited;
-  for (const auto& [start, unused] : next) {
-    if (visited.count(start)) continue;
-    std::vector<int> loop;
-    for (int v = start; !visited.count(v) && next.count(v); v = next[v]) {
-      visited.insert(v);
-      loop.push_back(v);
-    }
-    if (loop.size() >= 3) loops.push_back(loop);
-  }
-  std::sort(loops.begin(), loops.end(),
-            [](const auto& a, const auto& b) { return a.size() > b.size(); });
+  const std::vector<std::vector<int>> loops = BoundaryLoops(faces);  // longest first
   std::vector<Eigen::Vector3i> added;
   for (size_t l = 1; l < loops.size(); ++l) {
     const std::vector<int>& loop = loops[l];
@@ -671,33 +649,6 @@ std::vector<SyntheticView> ReadSyntheticCameras(const fs::path& dataset) {
   }
   if (views.empty()) throw InputError(StrCat(path.string(), ": no images"));
   return views;
-}
-
-void WriteLandmarks3d(const fs::path& path, const RowMatrixX3d& landmarks) {
-  nlohmann::json points = nlohmann::json::array();
-  for (int i = 0; i < landmarks.rows(); ++i) {
-    points.push_back({landmarks(i, 0), landmarks(i, 1), landmarks(i, 2)});
-  }
-  WriteJson(path, {{"units", "mm"}, {"landmarks", points}});
-}
-
-RowMatrixX3d ReadLandmarks3d(const fs::path& path) {
-  const nlohmann::json json = ReadJson(path);
-  RowMatrixX3d landmarks;
-  try {
-    const nlohmann::json& points = json.at("landmarks");
-    landmarks.resize(static_cast<int>(points.size()), 3);
-    for (size_t i = 0; i < points.size(); ++i) {
-      if (points[i].size() != 3) throw InputError("a landmark is not [x, y, z]");
-      for (int k = 0; k < 3; ++k) landmarks(i, k) = points[i].at(k).get<double>();
-    }
-  } catch (const nlohmann::json::exception& error) {
-    throw InputError(StrCat(path.string(), ": ", error.what()));
-  } catch (const InputError& error) {
-    throw InputError(StrCat(path.string(), ": ", error.what()));
-  }
-  if (landmarks.rows() == 0) throw InputError(StrCat(path.string(), ": no landmarks"));
-  return landmarks;
 }
 
 }  // namespace dpface

@@ -37,6 +37,7 @@
 #include <nlohmann/json.hpp>
 
 #include "eval/renderer.h"
+#include "face_prior/landmarks.h"  // gt_landmarks3d.json: WriteLandmarks3d / ReadLandmarks3d
 #include "util/file.h"
 #include "util/mesh.h"
 
@@ -134,10 +135,5 @@ struct SyntheticView {
 };
 // Reads `dataset/cameras.json`. Throws InputError naming the file on a malformed entry.
 std::vector<SyntheticView> ReadSyntheticCameras(const fs::path& dataset);
-
-// gt_landmarks3d.json: {"units": "mm", "landmarks": [[x, y, z], ...]}.
-void WriteLandmarks3d(const fs::path& path, const RowMatrixX3d& landmarks);
-// Throws InputError naming the file unless it holds N x 3 numbers (N > 0).
-RowMatrixX3d ReadLandmarks3d(const fs::path& path);
 
 }  // namespace dpface

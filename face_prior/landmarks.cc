@@ -80,4 +80,31 @@ ImageObservations ReadImageObservations(const fs::path& path) {
   return observations;
 }
 
+void WriteLandmarks3d(const fs::path& path, const RowMatrixX3d& landmarks) {
+  nlohmann::json points = nlohmann::json::array();
+  for (int i = 0; i < landmarks.rows(); ++i) {
+    points.push_back({landmarks(i, 0), landmarks(i, 1), landmarks(i, 2)});
+  }
+  WriteJson(path, {{"units", "mm"}, {"landmarks", points}});
+}
+
+RowMatrixX3d ReadLandmarks3d(const fs::path& path) {
+  const nlohmann::json json = ReadJson(path);
+  RowMatrixX3d landmarks;
+  try {
+    const nlohmann::json& points = json.at("landmarks");
+    landmarks.resize(static_cast<int>(points.size()), 3);
+    for (size_t i = 0; i < points.size(); ++i) {
+      if (points[i].size() != 3) throw InputError("a landmark is not [x, y, z]");
+      for (int k = 0; k < 3; ++k) landmarks(i, k) = points[i].at(k).get<double>();
+    }
+  } catch (const nlohmann::json::exception& error) {
+    throw InputError(StrCat(path.string(), ": ", error.what()));
+  } catch (const InputError& error) {
+    throw InputError(StrCat(path.string(), ": ", error.what()));
+  }
+  if (landmarks.rows() == 0) throw InputError(StrCat(path.string(), ": no landmarks"));
+  return landmarks;
+}
+
 }  // namespace dpface

@@ -18,6 +18,7 @@
 #include <Eigen/Core>
 
 #include "util/file.h"
+#include "util/mesh.h"
 
 namespace dpface {
 
@@ -41,5 +42,11 @@ struct ImageObservations {
 // Writes atomically; reads with InputError naming the file and what is wrong.
 void WriteImageObservations(const fs::path& path, const ImageObservations& observations);
 ImageObservations ReadImageObservations(const fs::path& path);
+
+// 3-D landmarks (the pipeline's face/landmarks3d.json, the synthesizer's gt_landmarks3d.json):
+//   {"units": "mm", "landmarks": [[x, y, z], ...]}, row i = FaceMesh landmark i.
+// Writes atomically; reads with InputError naming the file unless it holds N x 3 numbers (N > 0).
+void WriteLandmarks3d(const fs::path& path, const RowMatrixX3d& landmarks);
+RowMatrixX3d ReadLandmarks3d(const fs::path& path);
 
 }  // namespace dpface

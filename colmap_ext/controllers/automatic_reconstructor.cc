@@ -7,8 +7,8 @@
 #include <set>
 
 #include "colmap_ext/controllers/option_groups.h"
-#include "eval/synthesizer.h"
 #include "face_prior/image_poses.h"
+#include "face_prior/landmarks.h"
 #include "mvs_bridge/fused_points.h"
 #include "util/error.h"
 #include "util/option_manager.h"
