@@ -15,6 +15,7 @@
 #include "tests/testing.h"
 #include "util/error.h"
 #include "util/mesh.h"
+#include "util/math.h"
 
 namespace dpface::colmap {
 namespace {
@@ -26,7 +27,7 @@ const double kYawsDeg[3] = {-15.0, 0.0, 15.0};
 
 Rigid3d GroundTruthPose(int k) {
   return Rigid3d(
-      Eigen::AngleAxisd(kYawsDeg[k] * M_PI / 180, Eigen::Vector3d::UnitY()).toRotationMatrix(),
+      Eigen::AngleAxisd(DegToRad(kYawsDeg[k]), Eigen::Vector3d::UnitY()).toRotationMatrix(),
       Eigen::Vector3d(0, 0, 400));
 }
 

@@ -4,6 +4,7 @@
 #include "colmap_ext/exe/commands.h"
 #include "eval/evaluator.h"
 #include "eval/synthesizer.h"
+#include "face_prior/landmarks.h"
 #include "util/error.h"
 #include "util/option_manager.h"
 

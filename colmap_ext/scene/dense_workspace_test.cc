@@ -16,6 +16,7 @@
 #include "mvs_bridge/patch_match_config.h"
 #include "tests/testing.h"
 #include "util/error.h"
+#include "util/math.h"
 
 namespace dpface::colmap {
 namespace {
@@ -48,17 +49,17 @@ SphereScene WriteSphereScene(const fs::path& root, double cap_deg, uint32_t seed
     image.camera_id = 1;
     image.name = k == 0 ? "left.png" : "right.png";
     image.cam_from_world =
-        Rigid3d(Eigen::AngleAxisd(angles_deg[k] * M_PI / 180, Eigen::Vector3d::UnitY())
+        Rigid3d(Eigen::AngleAxisd(DegToRad(angles_deg[k]), Eigen::Vector3d::UnitY())
                     .toRotationMatrix(),
                 Eigen::Vector3d(0, 0, 400));
     model.images[image.image_id] = image;
   }
   // Points on the cap around -z (towards the cameras), seen by both views.
   std::uniform_real_distribution<double> uniform(0.0, 1.0);
-  const double cos_cap = std::cos(cap_deg * M_PI / 180);
+  const double cos_cap = std::cos(DegToRad(cap_deg));
   for (uint64_t id = 1; id <= 150; ++id) {
     const double z = -(cos_cap + (1 - cos_cap) * uniform(random));  // uniform on the cap
-    const double phi = 2 * M_PI * uniform(random);
+    const double phi = 2 * kPi * uniform(random);
     const double s = std::sqrt(1 - z * z);
     Point3D point;
     point.xyz = kRadiusMm * Eigen::Vector3d(s * std::cos(phi), s * std::sin(phi), z);
@@ -275,14 +276,14 @@ TEST(DenseWorkspace, FaceMasksLimitTheFusion) {
   double max_angle_deg = 0;
   for (int i = 0; i < masked.points.rows(); ++i) {
     const Eigen::Vector3d direction = masked.points.row(i).normalized();
-    max_angle_deg = std::max(max_angle_deg, std::acos(-direction.z()) * 180 / M_PI);
+    max_angle_deg = std::max(max_angle_deg, RadToDeg(std::acos(-direction.z())));
   }
   EXPECT_LT(max_angle_deg, cap_deg + 8);
   double unmasked_max_angle_deg = 0;
   for (int i = 0; i < unmasked.points.rows(); ++i) {
     const Eigen::Vector3d direction = unmasked.points.row(i).normalized();
     unmasked_max_angle_deg =
-        std::max(unmasked_max_angle_deg, std::acos(-direction.z()) * 180 / M_PI);
+        std::max(unmasked_max_angle_deg, RadToDeg(std::acos(-direction.z())));
   }
   EXPECT_GT(unmasked_max_angle_deg, cap_deg + 20);
 }
@@ -297,7 +298,7 @@ TEST(DenseWorkspace, FaceMaskFromPointsIsTheDilatedHull) {
   EXPECT_EQ(mask.at<uint8_t>(40, 66), 0);
   EXPECT_EQ(mask.at<uint8_t>(16, 16), 0);    // beyond the rounded corner
   const int area = cv::countNonZero(mask);
-  const double expected = 41 * 41 + 4 * 41 * 5 + M_PI * 25;  // pixel centres 20..60
+  const double expected = 41 * 41 + 4 * 41 * 5 + kPi * 25;  // pixel centres 20..60
   EXPECT_NEAR(area, expected, 0.03 * expected);
   EXPECT_EQ(cv::countNonZero(FaceMaskFromPoints({{1, 1}, {2, 2}}, 10, 10, 3)), 0);
   // Scaled 1.5x about the hull's centre (40, 40): the square spans 10..70, then the margin.
@@ -324,7 +325,7 @@ TEST(DenseWorkspace, LimitStereoReferencesSpreadsTheKeptViews) {
     image.image_id = i + 1;
     image.camera_id = 1;
     image.name = StrCat("view_", i, ".png");
-    const double yaw = (-40 + 10 * i) * M_PI / 180;
+    const double yaw = DegToRad(-40 + 10 * i);
     const Eigen::Quaterniond world_from_cam(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitY()));
     image.cam_from_world.rotation = world_from_cam.inverse();
     image.cam_from_world.translation = Eigen::Vector3d(0, 0, 500);

@@ -11,11 +11,11 @@
 #include "face_prior/face_prior_model.h"
 #include "tests/testing.h"
 #include "util/error.h"
+#include "util/math.h"
 
 namespace dpface::colmap {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 
 // Exact projections of the canonical prior into `yaws_deg` views of 341 x 512, f = 600, and their
 // estimated poses (focal estimated).

@@ -10,6 +10,7 @@
 #include <opencv2/core.hpp>
 
 #include "colmap_ext/scene/reconstruction.h"
+#include "util/math.h"
 #include "mvs_bridge/dense_map.h"
 
 namespace dpface::colmap::testing_scenes {
@@ -73,9 +74,9 @@ inline cv::Mat RenderTexturedSphere(const Eigen::Matrix3d& K, const Rigid3d& cam
       const double s = RaySphere(ray, centre_in_cam, radius, 0.05);
       if (s < 0) continue;
       const Eigen::Vector3d direction = world_from_cam * ((s * ray - centre_in_cam) / radius);
-      const double u = (std::atan2(direction.y(), direction.x()) / (2 * M_PI) + 0.5) *
+      const double u = (std::atan2(direction.y(), direction.x()) / (2 * kPi) + 0.5) *
                        (texture.cols - 1);
-      const double v = std::acos(std::clamp(direction.z(), -1.0, 1.0)) / M_PI * (texture.rows - 1);
+      const double v = std::acos(std::clamp(direction.z(), -1.0, 1.0)) / kPi * (texture.rows - 1);
       const int u0 = static_cast<int>(u), v0 = static_cast<int>(v);
       const int u1 = std::min(u0 + 1, texture.cols - 1), v1 = std::min(v0 + 1, texture.rows - 1);
       const double fu = u - u0, fv = v - v0;

@@ -12,11 +12,10 @@
 #include "mvs_bridge/patch_match_config.h"
 #include "util/error.h"
 #include "util/timer.h"
+#include "util/math.h"
 
 namespace dpface::colmap {
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
 
 // Shared sparse points and median triangulation angle between every pair of images.
 struct PairOverlap {
@@ -44,7 +43,7 @@ PairOverlap ComputeOverlap(const Reconstruction& model, const std::map<uint32_t,
         const int i = views[a], j = views[b];
         const Eigen::Vector3d ray_i = (centres[i] - point.xyz).normalized();
         const Eigen::Vector3d ray_j = (centres[j] - point.xyz).normalized();
-        const double angle = std::acos(std::clamp(ray_i.dot(ray_j), -1.0, 1.0)) * 180.0 / kPi;
+        const double angle = RadToDeg(std::acos(std::clamp(ray_i.dot(ray_j), -1.0, 1.0)));
         ++overlap.shared[i][j];
         ++overlap.shared[j][i];
         angles[i][j].push_back(angle);
