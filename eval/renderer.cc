@@ -6,6 +6,8 @@
 #include <random>
 #include <vector>
 
+#include <opencv2/imgproc.hpp>
+
 #include "util/error.h"
 #include "util/math.h"
 #include "util/parallel.h"
@@ -144,6 +146,30 @@ void RenderOptions::Check() const {
   if (!(near_mm > 0)) {
     throw UsageError(StrCat("RenderOptions.near_mm must be > 0, got ", near_mm));
   }
+  for (size_t i = 0; i < lights.size(); ++i) {
+    if (!(lights[i].intensity >= 0)) {
+      throw UsageError(StrCat("RenderOptions.lights[", i, "].intensity must be >= 0, got ",
+                              lights[i].intensity));
+    }
+    if (!lights[i].is_point && !(lights[i].direction_world.norm() > 0)) {
+      throw UsageError(StrCat("RenderOptions.lights[", i, "].direction_world must be non-zero"));
+    }
+  }
+  if (!(specular >= 0) || !(shininess > 0)) {
+    throw UsageError(StrCat("RenderOptions.specular must be >= 0 and .shininess > 0, got ",
+                            specular, " and ", shininess));
+  }
+  if (!(gain_rgb.minCoeff() >= 0) || !std::isfinite(gain_rgb.maxCoeff())) {
+    throw UsageError(StrCat("RenderOptions.gain_rgb must be finite and >= 0, got ", gain_rgb.x(),
+                            ", ", gain_rgb.y(), ", ", gain_rgb.z()));
+  }
+  if (!(blur_sigma_px >= 0 && blur_sigma_px <= 20)) {
+    throw UsageError(StrCat("RenderOptions.blur_sigma_px must be in [0, 20], got ",
+                            blur_sigma_px));
+  }
+  if (!background_image.empty() && background_image.type() != CV_8UC3) {
+    throw UsageError("RenderOptions.background_image must be an 8-bit, 3-channel image");
+  }
 }
 
 RenderResult Render(const RenderMesh& mesh, const RenderCamera& camera,
@@ -151,6 +177,12 @@ RenderResult Render(const RenderMesh& mesh, const RenderCamera& camera,
   options.Check();
   camera.Check();
   CheckMesh(mesh);
+  if (!options.background_image.empty() && (options.background_image.cols != camera.width ||
+                                            options.background_image.rows != camera.height)) {
+    throw UsageError(StrCat("RenderOptions.background_image is ", options.background_image.cols,
+                            " x ", options.background_image.rows, ", the camera ", camera.width,
+                            " x ", camera.height));
+  }
   const int ss = options.supersampling;
   const int sample_width = camera.width * ss;
   const int sample_height = camera.height * ss;
@@ -283,39 +315,76 @@ RenderResult Render(const RenderMesh& mesh, const RenderCamera& camera,
                b1 * mesh.vertex_colors.row(i1).transpose() +
                b2 * mesh.vertex_colors.row(i2).transpose();
     }
-    return albedo * (options.ambient + options.diffuse * std::max(0.0, normal.dot(light)));
+    double lambert = options.ambient + options.diffuse * std::max(0.0, normal.dot(light));
+    if (options.lights.empty() && options.specular == 0) return albedo * lambert;
+    const Eigen::Vector3d view = (camera_center - point).normalized();
+    double highlight = 0;
+    auto add_highlight = [&](const Eigen::Vector3d& direction, double weight) {
+      if (options.specular == 0 || normal.dot(direction) <= 0) return;
+      const double cosine = std::max(0.0, normal.dot((direction + view).normalized()));
+      highlight += weight * std::pow(cosine, options.shininess);
+    };
+    add_highlight(light, options.diffuse);
+    for (const RenderLight& extra : options.lights) {
+      const Eigen::Vector3d direction = extra.is_point ? (extra.position_world - point).normalized()
+                                                       : extra.direction_world.normalized();
+      lambert += extra.intensity * std::max(0.0, normal.dot(direction));
+      add_highlight(direction, extra.intensity);
+    }
+    Eigen::Vector3d colour = albedo * lambert;
+    if (highlight > 0) colour += Eigen::Vector3d::Constant(options.specular * highlight);
+    return colour;
+  };
+  auto background = [&](int row, int col) -> Eigen::Vector3d {
+    if (options.background_image.empty()) return options.background_rgb;
+    const cv::Vec3b& bgr = options.background_image.at<cv::Vec3b>(row, col);
+    return Eigen::Vector3d(bgr[2], bgr[1], bgr[0]) / 255.0;
   };
 
   RenderResult result;
   result.image.create(camera.height, camera.width, CV_8UC3);
   result.depth.create(camera.height, camera.width, CV_32F);
   result.face_index.create(camera.height, camera.width, CV_32S);
+  // The exposed image (8-bit scale, RGB) before blur and noise.
+  cv::Mat exposed(camera.height, camera.width, CV_64FC3);
   const int centre = ss / 2;
   ParallelFor(
       0, camera.height,
       [&](int row) {
-        std::mt19937_64 random(options.seed * 1000003ULL + static_cast<uint64_t>(row));
-        std::normal_distribution<double> noise(0.0, 1.0);
         for (int col = 0; col < camera.width; ++col) {
           Eigen::Vector3d sum = Eigen::Vector3d::Zero();
           for (int j = 0; j < ss; ++j) {
             for (int i = 0; i < ss; ++i) {
               const Sample& sample =
                   samples[static_cast<size_t>(row * ss + j) * sample_width + col * ss + i];
-              sum += sample.face >= 0 ? shade(sample) : options.background_rgb;
+              sum += sample.face >= 0 ? shade(sample) : background(row, col);
             }
           }
-          const Eigen::Vector3d rgb = sum * (255.0 / (ss * ss));
+          const Eigen::Vector3d rgb = (sum * (255.0 / (ss * ss))).cwiseProduct(options.gain_rgb);
+          exposed.at<cv::Vec3d>(row, col) = cv::Vec3d(rgb.x(), rgb.y(), rgb.z());
+          const Sample& centre_sample =
+              samples[static_cast<size_t>(row * ss + centre) * sample_width + col * ss + centre];
+          result.depth.at<float>(row, col) = centre_sample.face >= 0 ? centre_sample.depth : 0.0f;
+          result.face_index.at<int>(row, col) = centre_sample.face;
+        }
+      },
+      options.num_threads, 8);
+  if (options.blur_sigma_px > 0) {
+    cv::GaussianBlur(exposed, exposed, cv::Size(0, 0), options.blur_sigma_px);
+  }
+  ParallelFor(
+      0, camera.height,
+      [&](int row) {
+        std::mt19937_64 random(options.seed * 1000003ULL + static_cast<uint64_t>(row));
+        std::normal_distribution<double> noise(0.0, 1.0);
+        for (int col = 0; col < camera.width; ++col) {
+          const cv::Vec3d& rgb = exposed.at<cv::Vec3d>(row, col);
           cv::Vec3b& pixel = result.image.at<cv::Vec3b>(row, col);
           for (int k = 0; k < 3; ++k) {
             const double value =
                 rgb[2 - k] + (options.noise_sigma > 0 ? options.noise_sigma * noise(random) : 0.0);
             pixel[k] = static_cast<uint8_t>(std::clamp(std::lround(value), 0L, 255L));
           }
-          const Sample& centre_sample =
-              samples[static_cast<size_t>(row * ss + centre) * sample_width + col * ss + centre];
-          result.depth.at<float>(row, col) = centre_sample.face >= 0 ? centre_sample.depth : 0.0f;
-          result.face_index.at<int>(row, col) = centre_sample.face;
         }
       },
       options.num_threads, 8);

@@ -1,8 +1,19 @@
 #pragma once
 
 // A CPU z-buffer rasteriser for synthetic ground truth: textured (or vertex-coloured) triangle
-// meshes seen by a pinhole camera, Lambert + ambient shading under a light fixed in the world,
-// supersampling anti-aliasing, mild seeded Gaussian sensor noise and a plain background.
+// meshes seen by a pinhole camera, Lambert + ambient shading under a light fixed in the world
+// (plus optional extra directional or point lights and a Blinn-Phong specular lobe),
+// supersampling anti-aliasing, a per-channel gain (exposure, white balance), optional Gaussian
+// defocus, mild seeded Gaussian sensor noise and a plain or given background image.
+//
+// Shading of a sample with albedo a, unit normal n (turned towards the camera), unit direction
+// to the camera v and unit directions to the lights l_0 (the main light) ... l_k:
+//   c = a * (ambient + diffuse * max(0, n.l_0) + sum_i intensity_i * max(0, n.l_i))
+//       + specular * sum_i w_i * max(0, n.h_i)^shininess      (h_i = normalise(l_i + v), only
+//                                                              where n.l_i > 0; w_0 = diffuse)
+// then pixel = gain_rgb * mean over the samples, blurred by blur_sigma_px, plus noise, rounded.
+// With the defaults (no extra lights, specular 0, gain 1, no blur) this is the plain Lambert
+// render, bit for bit.
 //
 // Frames and units: mesh vertices in world coordinates (mm); x_cam = R x_world + t (Rigid3d
 // cam_from_world, util/rigid3d.h), camera x right, y down, z forward. Pixels in COLMAP's SfM
@@ -22,6 +33,7 @@
 // camera.
 
 #include <cstdint>
+#include <vector>
 
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
@@ -71,6 +83,17 @@ struct RenderMesh {
   int flat_from = -1;
 };
 
+// A light besides RenderOptions' main one.
+struct RenderLight {
+  // Point light: `position_world` is where it is (mm); directional: `direction_world` points
+  // towards it (normalised internally).
+  bool is_point = false;
+  Eigen::Vector3d position_world = Eigen::Vector3d::Zero();
+  Eigen::Vector3d direction_world = Eigen::Vector3d::UnitZ();
+  // Lambert weight, like RenderOptions::diffuse (>= 0).
+  double intensity = 0.3;
+};
+
 struct RenderOptions {
   // Samples per pixel along each axis (odd, so that the centre sample is the pixel centre).
   int supersampling = 3;
@@ -80,8 +103,20 @@ struct RenderOptions {
   // Direction towards the light in world coordinates (normalised internally). Fixed in the world,
   // so Lambert shading is the same in every view (stereo can match it).
   Eigen::Vector3d light_direction_world = Eigen::Vector3d(0.35, 0.45, 1.0);
+  // Lights besides the main one (flash at the camera, fill lights, ...).
+  std::vector<RenderLight> lights;
+  // Blinn-Phong specular lobe: strength (0: none, a mild skin sheen is ~0.1) and exponent.
+  double specular = 0;
+  double shininess = 20;
+  // Multiplies each output channel (RGB) before noise: exposure times white balance.
+  Eigen::Vector3d gain_rgb = Eigen::Vector3d::Ones();
+  // Standard deviation (px) of a Gaussian blur of the image before noise (defocus; 0: none).
+  double blur_sigma_px = 0;
   // Plain background colour, RGB in [0, 1].
   Eigen::Vector3d background_rgb = Eigen::Vector3d(0.55, 0.57, 0.6);
+  // Background image instead (CV_8UC3, BGR, the image's size; each sample takes the pixel it
+  // falls in); empty: `background_rgb`.
+  cv::Mat background_image;
   // Standard deviation of the additive Gaussian sensor noise, in 8-bit grey levels (0: none).
   double noise_sigma = 1.5;
   // Seed of the noise.
