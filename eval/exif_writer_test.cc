@@ -27,7 +27,8 @@ TEST(ExifWriter, FocalIn35mmRoundTrips) {
   const ExifFocal focal = ReadExifFocalFromBytes(jpeg, 64, 48);
   ASSERT_TRUE(focal.found);
   EXPECT_EQ(focal.source, "FocalLengthIn35mmFilm");
-  EXPECT_NEAR(focal.focal_length_px, 52 * std::hypot(64.0, 48.0) / 43.266615305567875, 1e-9);
+  EXPECT_NEAR(focal.focal_length_px, 52 * std::hypot(64.0, 48.0) / kFullFrameDiagonalMm,
+              1e-9);
   // The image still decodes.
   const std::vector<uchar> buffer(jpeg.begin(), jpeg.end());
   const cv::Mat decoded = cv::imdecode(buffer, cv::IMREAD_COLOR);

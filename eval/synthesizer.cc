@@ -5,15 +5,21 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <iterator>
+#include <map>
+#include <optional>
 #include <random>
 #include <sstream>
+#include <stdexcept>
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "eval/closest_point.h"
+#include "eval/exif_writer.h"
 #include "eval/ict_face.h"
 #include "face_prior/canonical_face.h"
+#include "face_prior/exif.h"
 #include "face_prior/landmarks.h"
 #include "flame/mesh_topology.h"
 #include "mvs_bridge/dense_map.h"
@@ -189,6 +195,158 @@ RowMatrixX3d SnapToSurface(const RowMatrixX3d& points, const RowMatrixX3d& verti
   }
   return snapped;
 }
+
+// Image sizes of randomised datasets (portrait width x height; landscape swaps them).
+constexpr int kRandomSizes[][2] = {{341, 512}, {384, 512}, {480, 640}, {600, 800},
+                                   {720, 960}, {768, 1024}, {1080, 1440}};
+constexpr const char* kLightingModes[] = {"world", "flash", "head_turn", "two_lights"};
+constexpr const char* kExifModes[] = {"none", "35mm", "focal_plane", "both"};
+constexpr double kFaceRadiusMm = 105;  // a circle around the landmark centroid holding the face
+
+// Random views from the preset (not a custom list).
+bool UsesRandomPreset(const SynthesizerOptions& options) {
+  return options.yaws_deg.empty() && (options.preset == "random2" || options.preset == "random3");
+}
+
+// Independent random streams of one seed (subject, lighting, camera, image): a draw added to one
+// stream leaves the others as they were.
+enum RandomStream : uint32_t {
+  kSubjectStream = 1,
+  kLightingStream,
+  kCameraStream,
+  kImageStream,
+  kBackgroundStream
+};
+std::mt19937_64 RandomStreamOf(int seed, RandomStream stream) {
+  std::seed_seq sequence{static_cast<uint32_t>(seed), static_cast<uint32_t>(stream), 0x5EEDu};
+  return std::mt19937_64(sequence);
+}
+
+Eigen::Vector3d DirectionFromAngles(double azimuth_deg, double elevation_deg) {
+  const double azimuth = azimuth_deg * M_PI / 180;
+  const double elevation = elevation_deg * M_PI / 180;
+  return Eigen::Vector3d(std::sin(azimuth) * std::cos(elevation), std::sin(elevation),
+                         std::cos(azimuth) * std::cos(elevation));
+}
+
+nlohmann::json VectorToJson(const Eigen::VectorXd& vector) {
+  return std::vector<double>(vector.data(), vector.data() + vector.size());
+}
+
+// A procedural indoor background twice the image's width (no face): a tinted gradient wall,
+// soft blotches, a few rectangles and bars (frames, shelves, doors), fine grain, slightly out of
+// focus. Each view crops it at RandomViewConditions::background_shift.
+cv::Mat MakeBackgroundTexture(int width, int height, int seed) {
+  std::mt19937_64 random = RandomStreamOf(seed, kBackgroundStream);
+  std::uniform_real_distribution<double> uniform(0.0, 1.0);
+  std::normal_distribution<float> normal(0.0f, 1.0f);
+  const int texture_width = 2 * width;
+  cv::Mat texture(height, texture_width, CV_32FC3);
+  // Muted colours: half of each is its grey.
+  auto muted = [&]() {
+    const cv::Vec3f colour(uniform(random), uniform(random), uniform(random));
+    return 0.5f * colour + cv::Vec3f::all((colour[0] + colour[1] + colour[2]) / 6);
+  };
+  const cv::Vec3f top = muted();
+  const cv::Vec3f bottom = muted();
+  for (int row = 0; row < height; ++row) {
+    const float t = static_cast<float>(row) / std::max(1, height - 1);
+    texture.row(row).setTo(cv::Scalar((1 - t) * top * 0.7f + t * bottom * 0.7f + cv::Vec3f::all(0.15f)));
+  }
+  cv::Mat blotches(6, 12, CV_32FC3);
+  for (int r = 0; r < blotches.rows; ++r) {
+    for (int c = 0; c < blotches.cols; ++c) {
+      blotches.at<cv::Vec3f>(r, c) = cv::Vec3f(normal(random), normal(random), normal(random));
+    }
+  }
+  cv::resize(blotches, blotches, texture.size(), 0, 0, cv::INTER_CUBIC);
+  texture += blotches * 0.06;
+  const int num_shapes = 3 + static_cast<int>(uniform(random) * 8);
+  for (int k = 0; k < num_shapes; ++k) {
+    const cv::Vec3f shade = muted();
+    const cv::Scalar colour(shade[0], shade[1], shade[2]);
+    const int x = static_cast<int>(uniform(random) * texture_width);
+    const int y = static_cast<int>(uniform(random) * height);
+    const int w = static_cast<int>((0.05 + 0.4 * uniform(random)) * width);
+    const int h = static_cast<int>((0.02 + 0.5 * uniform(random)) * height);
+    if (uniform(random) < 0.5) {
+      cv::rectangle(texture, cv::Rect(x, y, w, h), colour, cv::FILLED);
+    } else {
+      cv::rectangle(texture, cv::Rect(x, y, w, h), colour, 2 + static_cast<int>(uniform(random) * 6));
+    }
+  }
+  for (int row = 0; row < height; ++row) {
+    for (int col = 0; col < texture_width; ++col) {
+      cv::Vec3f& texel = texture.at<cv::Vec3f>(row, col);
+      for (int k = 0; k < 3; ++k) texel[k] += 0.03f * normal(random);
+    }
+  }
+  cv::GaussianBlur(texture, texture, cv::Size(0, 0), 1.2);
+  cv::Mat result;
+  texture.convertTo(result, CV_8UC3, 255.0);
+  return result;
+}
+
+// The render options of view `view` of a randomised dataset seen by `camera`.
+RenderOptions RandomRenderOptions(const RandomConditions& conditions, size_t view,
+                                  const RenderCamera& camera, const cv::Mat& background,
+                                  RenderOptions render) {
+  const RandomViewConditions& draws = conditions.views[view];
+  const Eigen::Matrix3d world_from_cam = camera.cam_from_world.RotationMatrix().transpose();
+  render.ambient = conditions.ambient;
+  render.diffuse = conditions.diffuse;
+  render.light_direction_world = conditions.light_direction;
+  render.lights.clear();
+  if (conditions.lighting == "head_turn") {
+    render.light_direction_world = world_from_cam * conditions.light_direction;
+  } else if (conditions.lighting == "flash") {
+    render.diffuse = 0;
+    RenderLight flash;
+    flash.is_point = true;
+    flash.position_world = camera.cam_from_world.Inverse() * conditions.flash_offset_cam;
+    flash.intensity = conditions.diffuse;
+    render.lights.push_back(flash);
+  } else if (conditions.lighting == "two_lights") {
+    RenderLight fill;
+    fill.direction_world = conditions.fill_direction_world;
+    fill.intensity = conditions.fill_intensity;
+    render.lights.push_back(fill);
+  }
+  render.specular = conditions.specular;
+  render.shininess = conditions.shininess;
+  render.gain_rgb = draws.exposure * draws.white_balance_rgb;
+  render.blur_sigma_px = conditions.blur_sigma_px;
+  render.noise_sigma = conditions.noise_sigma;
+  render.background_rgb = conditions.background_rgb;
+  render.background_image = cv::Mat();
+  if (!background.empty()) {
+    const int x = static_cast<int>(std::lround(draws.background_shift * camera.width));
+    render.background_image = background(cv::Rect(x, 0, camera.width, camera.height)).clone();
+  }
+  return render;
+}
+
+// The EXIF block of a randomised JPEG (an empty string for exif "none").
+std::string RandomExifSegment(const RandomConditions& conditions) {
+  if (conditions.exif == "none") return "";
+  ExifFocalTags tags;
+  if (conditions.exif == "35mm" || conditions.exif == "both") {
+    tags.focal_length_35mm = static_cast<int>(std::lround(
+        conditions.focal_px * kFullFrameDiagonalMm /
+        std::hypot(static_cast<double>(conditions.width), static_cast<double>(conditions.height))));
+  }
+  if (conditions.exif == "focal_plane" || conditions.exif == "both") {
+    // A capture exif_capture_scale times the image size with pixels exif_pixel_pitch_um apart.
+    const int scale = conditions.exif_capture_scale;
+    tags.focal_length_mm = conditions.focal_px * scale * conditions.exif_pixel_pitch_um * 1e-3;
+    tags.focal_plane_resolution = 1e4 / conditions.exif_pixel_pitch_um;  // px per cm
+    tags.focal_plane_resolution_unit = 3;
+    tags.pixel_x_dimension = conditions.width * scale;
+    tags.pixel_y_dimension = conditions.height * scale;
+  }
+  return MakeExifSegment(tags);
+}
+
 
 SyntheticSubject MakeIctSubject(const SynthesizerOptions& options, const fs::path& data) {
   const fs::path folder = data / "ict_facekit";
@@ -401,6 +559,170 @@ TriangleMesh VisibleGroundTruth(const SyntheticSubject& subject, const Eigen::Ve
   return visible;
 }
 
+nlohmann::json RandomConditions::ToJson() const {
+  nlohmann::json json = {
+      {"seed", seed},
+      {"subject", {{"subject", subject}, {"expression_max", expression_max}}},
+      {"lighting",
+       {{"mode", lighting},
+        {"light_direction", VectorToJson(light_direction)},
+        {"light_direction_frame", lighting == "head_turn" ? "camera" : "world"},
+        {"fill_direction_world", VectorToJson(fill_direction_world)},
+        {"fill_intensity", fill_intensity},
+        {"flash_offset_cam_mm", VectorToJson(flash_offset_cam)},
+        {"ambient", ambient},
+        {"diffuse", diffuse},
+        {"specular", specular},
+        {"shininess", shininess},
+        {"per_view_exposure", per_view_exposure}}},
+      {"camera",
+       {{"width", width},
+        {"height", height},
+        {"orientation", width > height ? "landscape" : "portrait"},
+        {"focal_factor", focal_factor},
+        {"focal_px", focal_px},
+        {"principal_point_offset_px", VectorToJson(principal_point_offset_px)},
+        {"distance_mm", distance_mm},
+        {"camera_draws", camera_draws}}},
+      {"image",
+       {{"noise_sigma", noise_sigma},
+        {"blur_sigma_px", blur_sigma_px},
+        {"background", background},
+        {"background_rgb", VectorToJson(background_rgb)},
+        {"format", format},
+        {"jpeg_quality", jpeg_quality},
+        {"exif", exif},
+        {"exif_capture_scale", exif_capture_scale},
+        {"exif_pixel_pitch_um", exif_pixel_pitch_um}}},
+      {"views", nlohmann::json::array()}};
+  for (const RandomViewConditions& view : views) {
+    json["views"].push_back({{"yaw_deg", view.yaw_deg},
+                             {"pitch_deg", view.pitch_deg},
+                             {"roll_deg", view.roll_deg},
+                             {"distance_mm", view.distance_mm},
+                             {"exposure", view.exposure},
+                             {"white_balance_rgb", VectorToJson(view.white_balance_rgb)},
+                             {"background_shift", view.background_shift}});
+  }
+  return json;
+}
+
+RandomConditions DrawRandomConditions(int seed, int num_views) {
+  if (num_views < 1) throw UsageError(StrCat("random conditions need >= 1 view, got ", num_views));
+  using Uniform = std::uniform_real_distribution<double>;
+  RandomConditions conditions;
+  conditions.seed = seed;
+  conditions.views.resize(num_views);
+
+  std::mt19937_64 subject = RandomStreamOf(seed, kSubjectStream);
+  const bool scan = Uniform(0, 1)(subject) < 1.0 / 6;
+  const bool expressive = Uniform(0, 1)(subject) < 0.5;
+  const double expression_max = Uniform(0.3, 0.8)(subject);
+  conditions.subject = scan ? "lps" : "ict";
+  conditions.expression_max = !scan && expressive ? expression_max : 0.0;
+
+  std::mt19937_64 lighting = RandomStreamOf(seed, kLightingStream);
+  conditions.lighting = kLightingModes[std::uniform_int_distribution<int>(0, 3)(lighting)];
+  conditions.ambient = Uniform(0.25, 0.5)(lighting);
+  conditions.diffuse = Uniform(0.45, 0.75)(lighting);
+  const double azimuth_deg = Uniform(-60, 60)(lighting);
+  const double elevation_deg = Uniform(-10, 50)(lighting);
+  const Eigen::Vector3d direction = DirectionFromAngles(azimuth_deg, elevation_deg);
+  // head_turn: the same angles about the camera's axes (x right, y down, z towards the face).
+  conditions.light_direction = conditions.lighting == "head_turn"
+                                   ? Eigen::Vector3d(direction.x(), -direction.y(), -direction.z())
+                                   : direction;
+  const double fill_azimuth_deg = -std::copysign(Uniform(30, 70)(lighting), azimuth_deg);
+  const double fill_elevation_deg = Uniform(0, 30)(lighting);
+  const double fill_intensity = Uniform(0.15, 0.35)(lighting);
+  if (conditions.lighting == "two_lights") {
+    conditions.fill_direction_world = DirectionFromAngles(fill_azimuth_deg, fill_elevation_deg);
+    conditions.fill_intensity = fill_intensity;
+  }
+  const Eigen::Vector3d flash_offset(Uniform(-15, 15)(lighting), Uniform(-40, -10)(lighting), 0);
+  if (conditions.lighting == "flash") conditions.flash_offset_cam = flash_offset;
+  const bool shiny = Uniform(0, 1)(lighting) < 0.5;
+  const double specular = Uniform(0.04, 0.15)(lighting);
+  conditions.shininess = Uniform(10, 40)(lighting);
+  conditions.specular = shiny ? specular : 0.0;
+  conditions.per_view_exposure = Uniform(0, 1)(lighting) < 0.5;
+  const double exposure = Uniform(0.85, 1.15)(lighting);
+  const Eigen::Vector3d white_balance(Uniform(0.93, 1.07)(lighting), 1.0,
+                                      Uniform(0.93, 1.07)(lighting));
+  for (RandomViewConditions& view : conditions.views) {
+    const double exposure_change = Uniform(0.9, 1.1)(lighting);
+    const Eigen::Vector3d balance_change(Uniform(0.97, 1.03)(lighting), 1.0,
+                                         Uniform(0.97, 1.03)(lighting));
+    view.exposure = exposure * (conditions.per_view_exposure ? exposure_change : 1.0);
+    view.white_balance_rgb =
+        conditions.per_view_exposure ? white_balance.cwiseProduct(balance_change) : white_balance;
+  }
+
+  std::mt19937_64 camera = RandomStreamOf(seed, kCameraStream);
+  const int size = std::uniform_int_distribution<int>(
+      0, static_cast<int>(std::size(kRandomSizes)) - 1)(camera);
+  const bool landscape = Uniform(0, 1)(camera) < 0.3;
+  conditions.width = kRandomSizes[size][landscape ? 1 : 0];
+  conditions.height = kRandomSizes[size][landscape ? 0 : 1];
+  conditions.principal_point_offset_px = {Uniform(-6, 6)(camera), Uniform(-6, 6)(camera)};
+  const double centre_yaw = Uniform(-10, 10)(camera);
+  const double half_span = num_views == 2 ? Uniform(12, 25)(camera) : Uniform(15, 25)(camera);
+  const double pitch = Uniform(-10, 10)(camera);
+  for (int i = 0; i < num_views; ++i) {
+    RandomViewConditions& view = conditions.views[i];
+    const double spread = num_views == 1 ? 0.0 : -1.0 + 2.0 * i / (num_views - 1);
+    const double yaw_change = num_views == 2 ? 0.0 : Uniform(-3, 3)(camera);
+    view.yaw_deg = centre_yaw + spread * half_span + yaw_change;
+    view.pitch_deg = std::clamp(pitch + Uniform(-5, 5)(camera), -15.0, 15.0);
+    view.roll_deg = Uniform(-10, 10)(camera);
+    view.background_shift = std::clamp(0.5 + view.yaw_deg / 90, 0.0, 1.0);
+  }
+  const double short_side = std::min(conditions.width, conditions.height);
+  const double long_side = std::max(conditions.width, conditions.height);
+  const Eigen::Vector2d centre =
+      0.5 * Eigen::Vector2d(conditions.width, conditions.height) +
+      conditions.principal_point_offset_px;
+  const double room = std::min({centre.x(), conditions.width - centre.x(), centre.y(),
+                                conditions.height - centre.y()}) - 4;
+  for (conditions.camera_draws = 1;; ++conditions.camera_draws) {
+    conditions.focal_factor = Uniform(0.7, 2.2)(camera);
+    conditions.distance_mm = Uniform(300, 1000)(camera);
+    conditions.focal_px = conditions.focal_factor * long_side;
+    bool fits = true;
+    for (RandomViewConditions& view : conditions.views) {
+      view.distance_mm = conditions.distance_mm * Uniform(0.9, 1.1)(camera);
+      const double radius_px = conditions.focal_px * kFaceRadiusMm / view.distance_mm;
+      fits = fits && radius_px <= room && 2 * radius_px >= 0.25 * short_side;
+    }
+    if (fits) break;
+    if (conditions.camera_draws == 10000) {
+      throw std::logic_error("DrawRandomConditions: no camera fits the face");
+    }
+  }
+
+  std::mt19937_64 image = RandomStreamOf(seed, kImageStream);
+  conditions.noise_sigma = Uniform(0.5, 4.0)(image);
+  const bool blurred = Uniform(0, 1)(image) < 0.35;
+  const double blur = Uniform(0.4, 1.2)(image);
+  conditions.blur_sigma_px = blurred ? blur : 0.0;
+  conditions.background = Uniform(0, 1)(image) < 0.7 ? "texture" : "plain";
+  conditions.background_rgb = {Uniform(0.2, 0.8)(image), Uniform(0.2, 0.8)(image),
+                               Uniform(0.2, 0.8)(image)};
+  const bool jpeg = Uniform(0, 1)(image) < 0.4;
+  const int quality = std::uniform_int_distribution<int>(70, 95)(image);
+  const char* exif = kExifModes[std::uniform_int_distribution<int>(0, 3)(image)];
+  const int capture_scale = std::uniform_int_distribution<int>(1, 3)(image);
+  const double pixel_pitch_um = Uniform(0.8, 2.0)(image);
+  conditions.format = jpeg ? "jpg" : "png";
+  conditions.jpeg_quality = jpeg ? quality : 0;
+  conditions.exif = jpeg ? exif : "none";
+  if (conditions.exif == "focal_plane" || conditions.exif == "both") {
+    conditions.exif_capture_scale = capture_scale;
+    conditions.exif_pixel_pitch_um = pixel_pitch_um;
+  }
+  return conditions;
+}
+
 void SynthesizerOptions::Check() const {
   if (gt_min_views < 1 || gt_min_views > kNumGtRigViews) {
     throw UsageError(StrCat("SynthesizerOptions.gt_min_views must be in [1, ", kNumGtRigViews,
@@ -434,8 +756,16 @@ void SynthesizerOptions::Check() const {
     throw UsageError(StrCat("SynthesizerOptions.expression_max must be in [0, 1.5], got ",
                             expression_max));
   }
+  if (randomize && jitter) {
+    throw UsageError("SynthesizerOptions.randomize and .jitter exclude each other (randomize "
+                     "draws the whole camera)");
+  }
   render.Check();
   SynthesizerViews(*this);
+}
+
+bool SynthesizerOptions::IsRandomized() const {
+  return randomize || UsesRandomPreset(*this);
 }
 
 fs::path DefaultSharedDataPath() {
@@ -466,13 +796,18 @@ std::vector<ViewPose> SynthesizerViews(const SynthesizerOptions& options) {
     views = {{-yaw, 0, 0}, {yaw, 0, 0}};
   } else if (options.preset == "three") {
     views = {{-20, 0, 0}, {0, 0, 0}, {20, 0, 0}};
+  } else if (options.preset == "random2" || options.preset == "random3") {
+    for (const RandomViewConditions& view :
+         DrawRandomConditions(options.seed, options.preset == "random2" ? 2 : 3).views) {
+      views.push_back({view.yaw_deg, view.pitch_deg, view.roll_deg});
+    }
   } else if (options.preset == "fifty") {
     for (int p = 0; p < 5; ++p) {
       for (int y = 0; y < 10; ++y) views.push_back({-45.0 + 10.0 * y, -20.0 + 10.0 * p, 0});
     }
   } else {
-    throw UsageError(StrCat("SynthesizerOptions.preset must be two15, two20, two25, three or "
-                            "fifty, got '",
+    throw UsageError(StrCat("SynthesizerOptions.preset must be two15, two20, two25, three, "
+                            "fifty, random2 or random3, got '",
                             options.preset, "'"));
   }
   if (options.jitter) {
@@ -495,12 +830,35 @@ SyntheticSubject MakeSyntheticSubject(const SynthesizerOptions& options) {
   return MakeCanonicalSubject(options);
 }
 
-void SynthesizeDataset(const SynthesizerOptions& options, const fs::path& output) {
-  options.Check();
+void SynthesizeDataset(const SynthesizerOptions& requested, const fs::path& output) {
+  requested.Check();
   LogHeading("Synthesizer");
   Timer timer;
+  SynthesizerOptions options = requested;
+  std::vector<ViewPose> views = SynthesizerViews(options);
+  std::optional<RandomConditions> conditions;
+  if (options.IsRandomized()) {
+    conditions = DrawRandomConditions(options.seed, static_cast<int>(views.size()));
+    for (size_t i = 0; i < views.size(); ++i) {
+      RandomViewConditions& drawn = conditions->views[i];
+      if (!UsesRandomPreset(options)) {
+        // A fixed view set keeps its yaws; the drawn pitch and roll are added to its own.
+        drawn.yaw_deg = views[i].yaw_deg;
+        drawn.pitch_deg += views[i].pitch_deg;
+        drawn.roll_deg += views[i].roll_deg;
+        drawn.background_shift = std::clamp(0.5 + drawn.yaw_deg / 90, 0.0, 1.0);
+      }
+      views[i] = {drawn.yaw_deg, drawn.pitch_deg, drawn.roll_deg};
+    }
+    options.subject = conditions->subject;
+    options.expression_max = conditions->expression_max;
+    options.width = conditions->width;
+    options.height = conditions->height;
+    options.distance_mm = conditions->distance_mm;
+    options.focal_factor = conditions->focal_factor;
+    LOG(INFO) << "random conditions: " << conditions->ToJson().dump();
+  }
   const SyntheticSubject subject = MakeSyntheticSubject(options);
-  const std::vector<ViewPose> views = SynthesizerViews(options);
 
   double distance_mm = options.distance_mm;
   double focal_px = options.focal_factor * std::max(options.width, options.height);
@@ -510,6 +868,12 @@ void SynthesizeDataset(const SynthesizerOptions& options, const fs::path& output
     focal_px = std::uniform_real_distribution<double>(1.2, 2.0)(random) *
                std::max(options.width, options.height);
   }
+  if (conditions) focal_px = conditions->focal_px;
+  const cv::Mat background = conditions && conditions->background == "texture"
+                                 ? MakeBackgroundTexture(options.width, options.height,
+                                                         options.seed)
+                                 : cv::Mat();
+  const std::string exif_segment = conditions ? RandomExifSegment(*conditions) : "";
   const Eigen::Vector3d target = subject.landmarks.colwise().mean().transpose();
 
   CreateDirectories(output / "images");
@@ -528,24 +892,45 @@ void SynthesizeDataset(const SynthesizerOptions& options, const fs::path& output
                              "top-left pixel at (0.5, 0.5)); x right, y down"},
                             {"images", nlohmann::json::array()}};
   RenderOptions render_options = options.render;
+  std::vector<double> exif_focals;  // px, what face_prior/exif.h reads from each JPEG (0: none)
   for (size_t i = 0; i < views.size(); ++i) {
     const ViewPose& view = views[i];
     char name_buffer[32];
-    std::snprintf(name_buffer, sizeof(name_buffer), "view_%02zu.png", i);
+    std::snprintf(name_buffer, sizeof(name_buffer), "view_%02zu.%s", i,
+                  conditions ? conditions->format.c_str() : "png");
     const std::string name = name_buffer;
     LOG(INFO) << "image " << i + 1 << " / " << views.size() << ": " << name << " yaw "
               << view.yaw_deg << " pitch " << view.pitch_deg << " roll " << view.roll_deg;
-    const RenderCamera camera =
-        MakeLookAtCamera(options.width, options.height, focal_px, target, distance_mm,
-                         view.yaw_deg, view.pitch_deg, view.roll_deg);
+    RenderCamera camera = MakeLookAtCamera(
+        options.width, options.height, focal_px, target,
+        conditions ? conditions->views[i].distance_mm : distance_mm, view.yaw_deg,
+        view.pitch_deg, view.roll_deg);
+    if (conditions) {
+      camera.K(0, 2) += conditions->principal_point_offset_px.x();
+      camera.K(1, 2) += conditions->principal_point_offset_px.y();
+      render_options = RandomRenderOptions(*conditions, i, camera, background, options.render);
+    }
     render_options.seed = static_cast<uint64_t>(options.seed) * 1000ULL + i;
     const RenderResult render = Render(subject.render_mesh, camera, render_options);
 
-    AtomicWriteWith(output / "images" / name, [&](const fs::path& temporary) {
-      if (!cv::imwrite(temporary.string(), render.image)) {
-        throw InputError(StrCat("cannot write ", temporary.string()));
+    if (conditions && conditions->format == "jpg") {
+      std::vector<uchar> encoded;
+      if (!cv::imencode(".jpg", render.image, encoded,
+                        {cv::IMWRITE_JPEG_QUALITY, conditions->jpeg_quality})) {
+        throw InputError(StrCat("cannot encode ", name));
       }
-    });
+      std::string bytes(encoded.begin(), encoded.end());
+      if (!exif_segment.empty()) bytes = InsertJpegSegment(bytes, exif_segment);
+      const ExifFocal exif = ReadExifFocalFromBytes(bytes, options.width, options.height);
+      exif_focals.push_back(exif.found ? exif.focal_length_px : 0.0);
+      AtomicWriteFile(output / "images" / name, bytes);
+    } else {
+      AtomicWriteWith(output / "images" / name, [&](const fs::path& temporary) {
+        if (!cv::imwrite(temporary.string(), render.image)) {
+          throw InputError(StrCat("cannot write ", temporary.string()));
+        }
+      });
+    }
     DenseMap depth(options.width, options.height, 1);
     for (int row = 0; row < options.height; ++row) {
       for (int col = 0; col < options.width; ++col) {
@@ -599,6 +984,15 @@ void SynthesizeDataset(const SynthesizerOptions& options, const fs::path& output
                                  {"roll_deg", view.roll_deg}});
   }
   WriteJson(output / "cameras.json", cameras);
+  // Renders of an earlier dataset in this folder (other views or format) would join this one's.
+  std::set<std::string> names;
+  for (const auto& image : cameras["images"]) names.insert(image["name"].get<std::string>());
+  for (const auto& entry : fs::directory_iterator(output / "images")) {
+    if (!names.count(entry.path().filename().string())) {
+      LOG(INFO) << "removing " << entry.path().string() << " (not a view of this dataset)";
+      fs::remove(entry.path());
+    }
+  }
 
   nlohmann::json description = subject.description;
   description["seed"] = options.seed;
@@ -621,6 +1015,21 @@ void SynthesizeDataset(const SynthesizerOptions& options, const fs::path& output
                            {"ambient", options.render.ambient},
                            {"diffuse", options.render.diffuse},
                            {"noise_sigma", options.render.noise_sigma}};
+  if (conditions) {
+    description["randomized"] = true;
+    description["conditions"] = "conditions.json";
+    description["render"] = {{"supersampling", options.render.supersampling},
+                             {"lighting_camera_and_image", "conditions.json"}};
+    nlohmann::json recorded = conditions->ToJson();
+    recorded["preset"] = description["preset"];
+    recorded["image_names"] = nlohmann::json::array();
+    for (const auto& image : cameras["images"]) recorded["image_names"].push_back(image["name"]);
+    if (!exif_focals.empty()) recorded["image"]["exif_focal_px"] = exif_focals;
+    WriteJson(output / "conditions.json", recorded);
+  } else {
+    std::error_code error;
+    fs::remove(output / "conditions.json", error);  // of an earlier randomised dataset
+  }
   WriteJson(output / "subject.json", description);
   LOG(INFO) << "wrote " << views.size() << " views of subject '" << options.subject << "' to "
             << output.string();

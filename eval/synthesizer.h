@@ -29,6 +29,18 @@
 //   landmarks_gt/<image>.json     the 468 landmarks projected into the view, in the format of
 //                                 face_prior/landmarks.h (box and keypoints derived from them)
 //   subject.json                  what was rendered: subject, seed, coefficients, cameras, credit
+//   conditions.json               randomised datasets only (SynthesizerOptions::randomize): every
+//                                 draw (RandomConditions::ToJson); images are then view_XX.png or
+//                                 view_XX.jpg
+//
+// Randomised datasets (presets random2 / random3, or `randomize` with any view set) draw, from
+// the seed alone (DrawRandomConditions), the subject (ICT identity with or without expressions,
+// or the head scan), the lighting (a light fixed in the world; a flash at the camera; a room light
+// fixed to the camera while the head turns, i.e. moving in the face frame; a key and a fill light;
+// each with ambient, optionally a mild specular lobe and per-view exposure and white balance), the
+// camera (focal 0.7-2.2 x the long side, 300-1000 mm with per-view changes, sizes 341 x 512 to
+// 1080 x 1440 portrait or landscape, principal point off centre, pitch and roll) and the image
+// (noise, defocus, plain or procedural background, PNG or JPEG 70-95 with or without EXIF focal).
 
 #include <string>
 #include <vector>
@@ -43,6 +55,69 @@
 
 namespace dpface {
 
+// The draws of a randomised dataset (see the header comment). All angles in degrees, lengths mm.
+struct RandomViewConditions {
+  double yaw_deg = 0;
+  double pitch_deg = 0;
+  double roll_deg = 0;
+  double distance_mm = 600;
+  double exposure = 1;                                         // gain on all channels
+  Eigen::Vector3d white_balance_rgb = Eigen::Vector3d::Ones();  // gain per channel
+  double background_shift = 0;  // horizontal crop position in the background texture, [0, 1]
+};
+
+struct RandomConditions {
+  int seed = 0;
+  // Subject: "ict" or "lps"; ict expressions (0: neutral).
+  std::string subject = "ict";
+  double expression_max = 0;
+  // Lighting: "world" (one light fixed in the world), "flash" (a point light at the camera,
+  // `flash_offset_cam` from its centre), "head_turn" (a light fixed in the camera frame: a room
+  // light while the head turns), "two_lights" (key and fill fixed in the world).
+  std::string lighting = "world";
+  Eigen::Vector3d light_direction = Eigen::Vector3d(0.35, 0.45, 1.0);  // world; camera frame
+                                                                       // for head_turn
+  Eigen::Vector3d fill_direction_world = Eigen::Vector3d::UnitZ();     // two_lights
+  double fill_intensity = 0;                                           // two_lights
+  Eigen::Vector3d flash_offset_cam = Eigen::Vector3d::Zero();          // flash, mm
+  double ambient = 0.45;
+  double diffuse = 0.65;  // the key light's (or the flash's) Lambert weight
+  double specular = 0;    // 0: matte
+  double shininess = 20;
+  bool per_view_exposure = false;  // exposure and white balance differ between the views
+  // Camera, shared by the views: size, focal, principal point offset from the image centre.
+  int width = 341;
+  int height = 512;
+  double focal_factor = 1.6;  // x the long side
+  double focal_px = 819.2;
+  Eigen::Vector2d principal_point_offset_px = Eigen::Vector2d::Zero();
+  double distance_mm = 600;  // the views' distances are this times U[0.9, 1.1]
+  int camera_draws = 1;      // draws until the face fitted every view (see DrawRandomConditions)
+  // Image.
+  double noise_sigma = 1.5;
+  double blur_sigma_px = 0;
+  std::string background = "plain";  // "plain" or "texture" (procedural, no face)
+  Eigen::Vector3d background_rgb = Eigen::Vector3d(0.55, 0.57, 0.6);
+  std::string format = "png";  // "png" or "jpg"
+  int jpeg_quality = 0;
+  // jpg only: "none", "35mm" (FocalLengthIn35mmFilm), "focal_plane" (FocalLength +
+  // FocalPlaneXResolution of a capture `exif_capture_scale` times the image size) or "both".
+  std::string exif = "none";
+  int exif_capture_scale = 1;
+  double exif_pixel_pitch_um = 0;
+  std::vector<RandomViewConditions> views;
+
+  nlohmann::json ToJson() const;
+};
+
+// Draws the conditions of a `num_views`-view dataset from `seed` (std::mt19937_64 streams seeded
+// with {seed, stream}): a pure function of its arguments. Yaws: two views at c -+ h (c ~ U[-10,
+// 10], h ~ U[12, 25]); more views spread evenly over [c - h, c + h] plus U[-3, 3] (h ~ U[15, 25]).
+// Focal factor, distance and per-view distances are redrawn together until a 105 mm circle
+// around the face centre fits inside every view with 4 px to spare and spans at least a quarter
+// of the short side.
+RandomConditions DrawRandomConditions(int seed, int num_views);
+
 // Views of the ground-truth scanner rig (SynthesizerOptions::gt_visible_only): 9 yaws x 3 pitches.
 constexpr int kNumGtRigViews = 9 * 3;
 
@@ -52,7 +127,8 @@ struct SynthesizerOptions {
   // Seed of the identity, expressions, camera jitter and sensor noise.
   int seed = 0;
   // Camera set: two15 (yaw +-15), two20, two25, three (yaw -20, 0, 20), fifty (10 yaws in
-  // [-45, 45] x 5 pitches in [-20, 20]). Ignored when `yaws_deg` is given.
+  // [-45, 45] x 5 pitches in [-20, 20]), random2 / random3 (two / three randomised views, see
+  // `randomize`). Ignored when `yaws_deg` is given.
   std::string preset = "two20";
   // Custom views: comma-separated yaws (deg); pitches and rolls empty (0) or one per yaw.
   std::string yaws_deg;
@@ -87,11 +163,19 @@ struct SynthesizerOptions {
   // the camera) of at most gt_max_incidence_deg.
   int gt_min_views = 2;
   double gt_max_incidence_deg = 75;
+  // Randomise the conditions (see the header comment; presets random2 and random3 imply it):
+  // subject, lighting, camera, image format are drawn from the seed, and the options above that
+  // they set (subject, expression_max, width, height, distance_mm, focal_factor, the render
+  // lighting and noise) are ignored. With a fixed preset or custom views its yaws are kept and
+  // the drawn pitches and rolls are added to its own.
+  bool randomize = false;
   // Rendering; its seed is replaced by `seed` * 1000 + view index.
   RenderOptions render;
 
   // Throws UsageError naming the field and value.
   void Check() const;
+  // `randomize`, or a random preset without custom views.
+  bool IsRandomized() const;
 };
 
 // The default shared data folder (see SynthesizerOptions::data_path).

@@ -2,7 +2,13 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdint>
+#include <functional>
+#include <set>
+
 #include <opencv2/imgcodecs.hpp>
+
+#include "face_prior/exif.h"
 
 #include "face_prior/landmarks.h"
 #include "mvs_bridge/dense_map.h"
@@ -11,6 +17,8 @@
 
 namespace dpface {
 namespace {
+
+constexpr uint64_t kCanonicalTwo20Fingerprint = 3519609767303018633ULL;
 
 TEST(SynthesizerOptions, DefaultsAreValid) { EXPECT_NO_THROW(SynthesizerOptions().Check()); }
 
@@ -148,6 +156,23 @@ TEST(Synthesizer, VisibleGroundTruthDropsGrazingSurfaces) {
   EXPECT_EQ(VisibleGroundTruth(subject, Eigen::Vector3d::Zero(), 2, 18, 75).NumFaces(), 2);
 }
 
+// 64-bit FNV-1a of the decoded pixels of every image and the bytes of the depth maps, cameras
+// and GT mesh: what a change of the renderer or of the camera would move.
+uint64_t DatasetFingerprint(const fs::path& folder) {
+  uint64_t hash = 14695981039346656037ULL;
+  auto add = [&](const std::string& bytes) {
+    for (const char c : bytes) hash = (hash ^ static_cast<uint8_t>(c)) * 1099511628211ULL;
+  };
+  for (const SyntheticView& view : ReadSyntheticCameras(folder)) {
+    const cv::Mat image = cv::imread((folder / "images" / view.name).string(), cv::IMREAD_COLOR);
+    add(std::string(reinterpret_cast<const char*>(image.data), image.total() * image.elemSize()));
+    add(ReadFileToString(folder / "depth" / (view.name + ".bin")));
+  }
+  add(ReadFileToString(folder / "cameras.json"));
+  add(ReadFileToString(folder / "gt_mesh.ply"));
+  return hash;
+}
+
 TEST(Synthesizer, CanonicalTwoViewDataset) {
   DPFACE_REQUIRE_MODELS();
   testing::TemporaryDirectory folder;
@@ -156,6 +181,138 @@ TEST(Synthesizer, CanonicalTwoViewDataset) {
   options.preset = "two20";
   SynthesizeDataset(options, folder.path());
   CheckDataset(folder.path(), 2);
+  EXPECT_FALSE(fs::exists(folder / "conditions.json"));
+  // The fixed presets render as before the random conditions existed (the value of the code
+  // of faa8e99, whose two20 datasets of all three subjects were checked bitwise equal by md5).
+  EXPECT_EQ(DatasetFingerprint(folder.path()), kCanonicalTwo20Fingerprint);
+}
+
+TEST(SynthesizerRandom, ConditionsAreAFunctionOfTheSeed) {
+  EXPECT_EQ(DrawRandomConditions(1000, 2).ToJson(), DrawRandomConditions(1000, 2).ToJson());
+  EXPECT_NE(DrawRandomConditions(1000, 2).ToJson(), DrawRandomConditions(1001, 2).ToJson());
+  std::set<std::string> lightings, exifs, subjects, sizes;
+  int jpegs = 0, textured = 0, blurred = 0, shiny = 0;
+  for (int seed = 0; seed < 300; ++seed) {
+    const RandomConditions c = DrawRandomConditions(seed, 3);
+    ASSERT_EQ(c.views.size(), 3u);
+    lightings.insert(c.lighting);
+    exifs.insert(c.exif);
+    subjects.insert(c.subject);
+    sizes.insert(StrCat(c.width, "x", c.height));
+    jpegs += c.format == "jpg";
+    textured += c.background == "texture";
+    blurred += c.blur_sigma_px > 0;
+    shiny += c.specular > 0;
+    EXPECT_TRUE(c.format == "jpg" || c.exif == "none") << seed;
+    EXPECT_GE(c.focal_factor, 0.7);
+    EXPECT_LE(c.focal_factor, 2.2);
+    EXPECT_DOUBLE_EQ(c.focal_px, c.focal_factor * std::max(c.width, c.height));
+    EXPECT_GE(c.distance_mm, 300);
+    EXPECT_LE(c.distance_mm, 1000);
+    EXPECT_LE(c.principal_point_offset_px.cwiseAbs().maxCoeff(), 6);
+    EXPECT_LT(c.views[0].yaw_deg, c.views[1].yaw_deg);
+    EXPECT_LT(c.views[1].yaw_deg, c.views[2].yaw_deg);
+    for (const RandomViewConditions& view : c.views) {
+      EXPECT_LE(std::abs(view.pitch_deg), 15);
+      EXPECT_LE(std::abs(view.roll_deg), 10);
+      // The face circle fits the view.
+      const double radius_px = c.focal_px * 105 / view.distance_mm;
+      const Eigen::Vector2d centre =
+          0.5 * Eigen::Vector2d(c.width, c.height) + c.principal_point_offset_px;
+      EXPECT_LE(radius_px + 4, std::min({centre.x(), c.width - centre.x(), centre.y(),
+                                         c.height - centre.y()}))
+          << seed;
+      EXPECT_GE(2 * radius_px, 0.25 * std::min(c.width, c.height)) << seed;
+    }
+  }
+  EXPECT_EQ(lightings.size(), 4u);
+  EXPECT_EQ(exifs.size(), 4u);
+  EXPECT_EQ(subjects.size(), 2u);
+  EXPECT_EQ(sizes.size(), 14u);
+  for (const int count : {jpegs, textured, blurred, shiny}) {
+    EXPECT_GT(count, 50);
+    EXPECT_LT(count, 250);
+  }
+}
+
+TEST(SynthesizerRandom, PresetsAndOptions) {
+  SynthesizerOptions options;
+  options.preset = "random3";
+  options.seed = 7;
+  EXPECT_TRUE(options.IsRandomized());
+  const std::vector<ViewPose> views = SynthesizerViews(options);
+  ASSERT_EQ(views.size(), 3u);
+  EXPECT_EQ(views[2].roll_deg, DrawRandomConditions(7, 3).views[2].roll_deg);
+  options.preset = "two20";
+  EXPECT_FALSE(options.IsRandomized());
+  options.randomize = true;
+  EXPECT_TRUE(options.IsRandomized());
+  options.jitter = true;
+  EXPECT_THROW(options.Check(), UsageError);
+}
+
+// Finds a seed whose draws satisfy `wanted` (a small image keeps the test fast).
+int SeedWith(const std::function<bool(const RandomConditions&)>& wanted) {
+  for (int seed = 0;; ++seed) {
+    const RandomConditions c = DrawRandomConditions(seed, 2);
+    if (c.width * c.height <= 512 * 384 && wanted(c)) return seed;
+  }
+}
+
+TEST(SynthesizerRandom, DatasetRecordsEveryDrawAndRepeatsBitwise) {
+  DPFACE_REQUIRE_SHARED_DATA();
+  const int seed = SeedWith([](const RandomConditions& c) {
+    return c.format == "jpg" && c.exif == "focal_plane" && c.background == "texture" &&
+           c.subject == "ict";
+  });
+  SynthesizerOptions options;
+  options.preset = "random2";
+  options.seed = seed;
+  options.gt_visible_only = false;  // the scanner rig's 27 renders are not under test here
+  options.data_path = (testing::SharedDir() / "data").string();
+  testing::TemporaryDirectory first, second;
+  SynthesizeDataset(options, first.path());
+  SynthesizeDataset(options, second.path());
+  CheckDataset(first.path(), 2);
+  for (const auto& entry : fs::recursive_directory_iterator(first.path())) {
+    if (!entry.is_regular_file()) continue;
+    const fs::path relative = fs::relative(entry.path(), first.path());
+    EXPECT_EQ(ReadFileToString(entry.path()), ReadFileToString(second.path() / relative))
+        << relative.string();
+  }
+
+  const RandomConditions drawn = DrawRandomConditions(seed, 2);
+  const nlohmann::json recorded = ReadJson(first / "conditions.json");
+  for (const char* group : {"subject", "lighting", "camera", "views"}) {
+    EXPECT_EQ(recorded[group], drawn.ToJson()[group]) << group;
+  }
+  EXPECT_EQ(recorded["preset"], "random2");
+  const std::vector<SyntheticView> views = ReadSyntheticCameras(first.path());
+  for (size_t i = 0; i < views.size(); ++i) {
+    EXPECT_EQ(views[i].name, StrCat("view_0", i, ".jpg"));
+    const Eigen::Matrix3d& K = views[i].camera.K;
+    EXPECT_EQ(views[i].camera.width, drawn.width);
+    EXPECT_DOUBLE_EQ(K(0, 0), drawn.focal_px);
+    EXPECT_NEAR(K(0, 2), 0.5 * drawn.width + drawn.principal_point_offset_px.x(), 1e-9);
+    EXPECT_NEAR(K(1, 2), 0.5 * drawn.height + drawn.principal_point_offset_px.y(), 1e-9);
+    // The distance to the face centre is the drawn one.
+    const nlohmann::json subject = ReadJson(first / "subject.json");
+    const Eigen::Vector3d target(subject["target_mm"][0].get<double>(),
+                                 subject["target_mm"][1].get<double>(),
+                                 subject["target_mm"][2].get<double>());
+    EXPECT_NEAR(views[i].camera.Depth(target), drawn.views[i].distance_mm, 1e-6);
+    // The JPEG's EXIF gives the focal back (to its 4-decimal rationals: ~3e-5 of f_mm).
+    const ExifFocal exif =
+        ReadExifFocal(first / "images" / views[i].name, drawn.width, drawn.height);
+    ASSERT_TRUE(exif.found);
+    EXPECT_NEAR(exif.focal_length_px, drawn.focal_px, 1e-4 * drawn.focal_px);
+    EXPECT_DOUBLE_EQ(recorded["image"]["exif_focal_px"][i].get<double>(), exif.focal_length_px);
+  }
+  // Another seed is another dataset.
+  options.seed = seed + 1;
+  SynthesizeDataset(options, second.path());
+  EXPECT_NE(ReadFileToString(first / "conditions.json"),
+            ReadFileToString(second / "conditions.json"));
 }
 
 TEST(Synthesizer, IctDatasetWithExpressionAndJitter) {

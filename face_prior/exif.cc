@@ -7,8 +7,6 @@
 namespace dpface {
 namespace {
 
-constexpr double kFullFrameDiagonalMm = 43.266615305567875;  // sqrt(36^2 + 24^2)
-
 // A TIFF structure (the EXIF payload after "Exif\0\0") with bounds-checked reads.
 class TiffReader {
  public:

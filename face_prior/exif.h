@@ -23,6 +23,10 @@
 
 namespace dpface {
 
+// The 35 mm frame's diagonal (mm): sqrt(36^2 + 24^2), CIPA DC-008's reference for
+// FocalLengthIn35mmFilm.
+constexpr double kFullFrameDiagonalMm = 43.266615305567875;
+
 struct ExifFocal {
   bool found = false;
   double focal_length_px = 0;

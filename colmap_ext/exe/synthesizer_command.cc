@@ -13,15 +13,17 @@ int RunSynthesizer(int argc, char** argv) {
   OptionManager manager("synthesizer",
                         "Render a face from N cameras into a dataset folder with ground truth: "
                         "images/, cameras.json, gt_mesh.ply, gt_landmarks3d.json, depth/, "
-                        "landmarks_gt/, subject.json");
+                        "landmarks_gt/, subject.json (randomised: conditions.json)");
   manager.Add("output_path", &output_path, "Dataset folder to write (created)", true);
   manager.AddChoice("subject", &options.subject, {"ict", "lps", "canonical"},
                     "ict: an ICT-FaceKit identity; lps: the Lee Perry-Smith scan (both need "
                     "../shared/data); canonical: MediaPipe's canonical face (models/ only)");
   manager.Add("seed", &options.seed, "Seed of identity, expressions, jitter and noise");
-  manager.AddChoice("preset", &options.preset, {"two15", "two20", "two25", "three", "fifty"},
+  manager.AddChoice("preset", &options.preset,
+                    {"two15", "two20", "two25", "three", "fifty", "random2", "random3"},
                     "Views: two15/two20/two25 (yaw +-15/20/25), three (yaw -20, 0, 20), fifty "
-                    "(10 yaws in [-45, 45] x 5 pitches in [-20, 20])");
+                    "(10 yaws in [-45, 45] x 5 pitches in [-20, 20]), random2/random3 (two/three "
+                    "views with every condition drawn from the seed, as Synthesizer.randomize)");
   manager.Add("Camera.yaws_deg", &options.yaws_deg,
               "Custom views instead of the preset: comma-separated yaws (deg, + = subject's left)");
   manager.Add("Camera.pitches_deg", &options.pitches_deg,
@@ -37,6 +39,11 @@ int RunSynthesizer(int argc, char** argv) {
   manager.Add("Camera.jitter", &options.jitter,
               "Draw distance in [500, 700] mm and focal factor in [1.2, 2] from the seed; add "
               "+-2 deg to every yaw, pitch and roll");
+  manager.Add("Synthesizer.randomize", &options.randomize,
+              "Draw subject, lighting, camera (focal, distance, size, principal point, pitch, "
+              "roll) and image (noise, defocus, background, PNG/JPEG, EXIF) from the seed, "
+              "recorded in conditions.json; overrides subject, Camera.* except the views, "
+              "Subject.expression_max, Render.* except supersampling and threads");
   manager.Add("Subject.identity_sd", &options.identity_sd,
               "ict: standard deviation of the identity weights (0: mean face)");
   manager.Add("Subject.expression_max", &options.expression_max,
