@@ -42,56 +42,9 @@ else
   N=${SUBJECTS:-20}; TWO_PRESETS=(two15 two25); THREE_CASES=5; FIFTY=1; ABLATE_CASES=6
 fi
 mkdir -p "$OUT"/{data,runs,eval,logs}
+source "$ROOT/scripts/bench_common.sh"
 START=$(date +%s)
 echo "benchmark: $N ICT subjects + head scan, presets ${TWO_PRESETS[*]}, output $OUT"
-
-synth() {  # name subject seed preset
-  local dir="$OUT/data/$1"
-  # Reuse a dataset only when it was made with the scanner-rule GT (subject.json "gt_mesh").
-  [[ -f "$dir/cameras.json" ]] && grep -q '"gt_mesh": "the surface a rig .* scans' "$dir/subject.json" 2>/dev/null && return 0
-  "$BIN" synthesizer --output_path "$dir" --subject "$2" --seed "$3" --preset "$4" \
-    --Subject.data_path "$SHARED/data" >"$OUT/logs/synth_$1.log" 2>&1 ||
-    { echo "benchmark: synthesizer failed for $1 (see $OUT/logs/synth_$1.log)" >&2; return 1; }
-}
-
-evaluate() {  # case method prediction [prediction_landmarks | -] [evaluator flags...]
-  local out="$OUT/eval/$1/$2"
-  mkdir -p "$out"
-  # The head scan's GT includes neck and shoulders (~400 mm wide): widen the plausibility check.
-  local args=(--prediction "$3" --ground_truth "$OUT/data/$1" --output_path "$out"
-              --Evaluator.max_face_width_mm 600)
-  [[ -n "${4:-}" && -f "${4:-}" ]] && args+=(--prediction_landmarks "$4")
-  (($# > 4)) && args+=("${@:5}")
-  "$BIN" evaluator "${args[@]}" >"$out/log.txt" 2>&1 || echo "failed" >"$out/FAILED"
-}
-
-ours() {  # case variant [extra flags...]
-  local case=$1 variant=$2; shift 2
-  local ws="$OUT/runs/$case/$variant"
-  mkdir -p "$ws"
-  local start=$(date +%s%N)
-  if "$BIN" automatic_reconstructor --image_path "$OUT/data/$case/images" --workspace_path "$ws" \
-      "$@" >"$OUT/logs/${case}_$variant.log" 2>&1; then
-    echo "$(( ($(date +%s%N) - start) / 1000000 ))" >"$ws/wall_ms.txt"
-    # "Ours" is the model fit (face_fitted.ply; face.ply before it existed); the deformed face,
-    # which the pipeline also writes as face.ply, is Table 4's second row.
-    local fitted="$ws/face/face_fitted.ply"
-    [[ -f "$fitted" ]] || fitted="$ws/face/face.ply"
-    evaluate "$case" "$variant" "$fitted" "$ws/face/landmarks3d.json"
-    for it in "$ws"/iterations/*/; do
-      local k=$(basename "$it")
-      evaluate "$case" "$variant.iter$k" "$it/face.ply" "$it/landmarks3d.json"
-    done
-    [[ -f "$ws/face/face_deformed.ply" ]] &&
-      evaluate "$case" "$variant.deformed" "$ws/face/face_deformed.ply" "$ws/face/landmarks3d.json"
-    if [[ "$variant" == ours ]]; then
-      evaluate "$case" mean_face "$ws/face/model_mean.ply" "$ws/face/model_mean_landmarks3d.json"
-    fi
-  else
-    mkdir -p "$OUT/eval/$case/$variant"
-    tail -1 "$OUT/logs/${case}_$variant.log" >"$OUT/eval/$case/$variant/FAILED"
-  fi
-}
 
 baseline() {  # case
   local ws="$OUT/runs/$1/baseline"

@@ -4,11 +4,18 @@
 Reads OUT/eval/<case>/<method>/{metrics.json,cdf.csv,FAILED} and OUT/runs/<case>/<method>/report.json,
 writes OUT/results.json, OUT/tables.md and OUT/index.html (offline: inline SVG, relative PNGs), and
 prints the tables. Only Debian's python3 (+ numpy) is needed.
+
+With --random 1 (scripts/benchmark_random.sh) the tables are per split (dev_*, test_*, devcase_*
+cases) and, within each, overall and per condition from OUT/data/<case>/conditions.json; they add
+the focal error (estimated vs cameras.json, in %) and the relative rotation error between the
+views (deg), both from the result iteration's cameras (WS/iterations/<k>/done.json, else the
+COLMAP model WS/sparse/0).
 """
 import argparse
 import html
 import json
 import os
+import struct
 import sys
 
 import numpy as np
@@ -179,14 +186,255 @@ def stage_times(out, cases, method="ours"):
     return rows
 
 
+def markdown_page(md):
+    """The blocks of markdown `md` as the start of an HTML page (a list of lines)."""
+    page = ["<!doctype html><html><head><meta charset='utf-8'><title>dpface benchmark</title>",
+            "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}table{border-collapse:"
+            "collapse}td,th{border:1px solid #ccc;padding:3px 6px}img{width:200px}</style></head><body>"]
+    for block in md:
+        for line in block.splitlines():
+            if line.startswith("# "):
+                page.append(f"<h1>{html.escape(line[2:])}</h1>")
+            elif line.startswith("### "):
+                page.append(f"<h3>{html.escape(line[4:])}</h3>")
+            elif line.startswith("|---"):
+                continue
+            elif line.startswith("|"):
+                cells = [html.escape(c.strip()) for c in line.strip("|").split("|")]
+                page.append("<table><tr>" if not page[-1].startswith("<tr") and not page[-1].startswith("<table") else "")
+                page.append("<tr>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
+            else:
+                if page and page[-1].startswith("<tr"):
+                    page.append("</table>")
+                if line.strip():
+                    page.append(f"<p>{html.escape(line)}</p>")
+        if page and page[-1].startswith("<tr"):
+            page.append("</table>")
+    return page
+
+
+def write_results(out, results):
+    with open(os.path.join(out, "results.json"), "w") as f:
+        json.dump({k: {m: {kk: vv for kk, vv in e.items() if kk != "cdf"} for m, e in v.items()}
+                   for k, v in results.items()}, f, indent=1)
+
+
+# ---- the randomised benchmark (--random 1) ----
+
+SPLITS = [("dev", "dev: seeds 1000-"), ("test", "test: seeds 2000- (never tuned on)"),
+          ("devcase", "dev_cases: another renderer (../shared/data/dev_cases)")]
+
+
+def quaternion_to_matrix(w, x, y, z):
+    n = np.sqrt(w * w + x * x + y * y + z * z)
+    w, x, y, z = w / n, x / n, y / n, z / n
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+# COLMAP camera models: id -> number of parameters (focal first).
+COLMAP_MODEL_PARAMS = {0: 3, 1: 4, 2: 4, 3: 5, 4: 8, 5: 8, 6: 12, 7: 5, 8: 4, 9: 5, 10: 12}
+
+
+def read_colmap_binary(sparse):
+    """{image name: (focal_px, R_cam_from_world)} from cameras.bin and images.bin."""
+    cameras = {}
+    with open(os.path.join(sparse, "cameras.bin"), "rb") as f:
+        for _ in range(struct.unpack("<Q", f.read(8))[0]):
+            camera_id, model, _, _ = struct.unpack("<iiQQ", f.read(24))
+            params = struct.unpack(f"<{COLMAP_MODEL_PARAMS[model]}d",
+                                   f.read(8 * COLMAP_MODEL_PARAMS[model]))
+            cameras[camera_id] = params[0]
+    views = {}
+    with open(os.path.join(sparse, "images.bin"), "rb") as f:
+        for _ in range(struct.unpack("<Q", f.read(8))[0]):
+            values = struct.unpack("<i7di", f.read(64))
+            name = b""
+            while (c := f.read(1)) != b"\0":
+                name += c
+            num_points = struct.unpack("<Q", f.read(8))[0]
+            f.seek(24 * num_points, 1)
+            views[name.decode()] = (cameras[values[8]], quaternion_to_matrix(*values[1:5]))
+    return views
+
+
+def estimated_cameras(ws):
+    """{image name: (focal_px, R_cam_from_world)} of the result iteration, or None."""
+    report = load_json(os.path.join(ws, "report.json")) or {}
+    done = load_json(os.path.join(ws, "iterations", str(report.get("result_iteration", 0)),
+                                  "done.json"))
+    if done and "views" in done:
+        return {v["image"]: (v["focal_length_px"], quaternion_to_matrix(*v["qvec_wxyz"]))
+                for v in done["views"]}
+    try:
+        return read_colmap_binary(os.path.join(ws, "sparse", "0"))
+    except (OSError, KeyError, struct.error):
+        return None
+
+
+def rotation_angle_deg(R):
+    return float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1.0, 1.0))))
+
+
+def camera_errors(out, case):
+    """(mean |f - f_true| / f_true in %, median relative-rotation error over view pairs, deg)."""
+    truth = load_json(os.path.join(out, "data", case, "cameras.json"))
+    estimated = estimated_cameras(os.path.join(out, "runs", case, "ours"))
+    if not truth or not estimated:
+        return None, None
+    views = [(v["name"], v["K"][0][0], np.asarray(v["R"])) for v in truth["images"]
+             if v["name"] in estimated]
+    if not views:
+        return None, None
+    focal = float(np.mean([abs(estimated[n][0] - f) / f * 100 for n, f, _ in views]))
+    pairs = []
+    for i in range(len(views)):
+        for j in range(i + 1, len(views)):
+            Ri, Rj = views[i][2], views[j][2]
+            Ei, Ej = estimated[views[i][0]][1], estimated[views[j][0]][1]
+            pairs.append(rotation_angle_deg((Ej @ Ei.T) @ (Rj @ Ri.T).T))
+    return focal, (float(np.median(pairs)) if pairs else None)
+
+
+def focal_bin(factor):
+    if factor < 1.2:
+        return "focal 0.7-1.2 x long side"
+    if factor < 1.7:
+        return "focal 1.2-1.7 x long side"
+    return "focal 1.7-2.2 x long side"
+
+
+def size_bin(width, height):
+    long_side = max(width, height)
+    orientation = "landscape" if width > height else "portrait"
+    if long_side <= 512:
+        return f"size <= 512 px ({orientation})"
+    if long_side <= 1024:
+        return f"size 640-1024 px ({orientation})"
+    return f"size 1440 px ({orientation})"
+
+
+def case_conditions(out, case):
+    """[(condition group, value)] of a case from its conditions.json."""
+    c = load_json(os.path.join(out, "data", case, "conditions.json")) or {}
+    camera, image, lighting = c.get("camera", {}), c.get("image", {}), c.get("lighting", {})
+    groups = [("lighting", lighting.get("mode", "?"))]
+    if lighting.get("specular"):
+        groups.append(("lighting", "with specular lobe"))
+    if lighting.get("per_view_exposure"):
+        groups.append(("lighting", "exposure/WB differ per view"))
+    if "focal_factor" in camera:
+        groups.append(("focal", focal_bin(camera["focal_factor"])))
+    if "width" in camera:
+        groups.append(("size", size_bin(camera["width"], camera["height"])))
+    fmt = image.get("format", "png")
+    groups.append(("format", "png" if fmt == "png" else
+                   ("jpg, no EXIF" if image.get("exif", "none") == "none" else "jpg + EXIF focal")))
+    if image.get("blur_sigma_px"):
+        groups.append(("image", "defocus"))
+    if image.get("background") == "texture":
+        groups.append(("image", "textured background"))
+    subject = c.get("subject", {})
+    groups.append(("subject", subject.get("subject", "?") +
+                   (" + expression" if subject.get("expression_max") else "")))
+    return groups
+
+
+def random_rows(results, out, cases, method):
+    """Per case: (similarity, rigid, focal error %, relative rotation deg) or None if failed."""
+    rows = {}
+    for case in cases:
+        entry = results.get(case, {}).get(method)
+        if entry is None or "failed" in entry:
+            rows[case] = None
+            continue
+        focal, rotation = camera_errors(out, case)
+        rows[case] = (entry["similarity"], entry["rigid"], focal, rotation)
+    return rows
+
+
+def random_table(out, rows, cases, title):
+    header = ("| condition | cases | failed | sim. mean | sim. median | sim. M90 | rigid mean | "
+              "focal err. median (%) | rel. rotation median (deg) |")
+    lines = [f"### {title}", "", header, "|---|---|---|---|---|---|---|---|---|"]
+    groups = {}
+    for case in cases:
+        for group in case_conditions(out, case):
+            groups.setdefault(group, []).append(case)
+    ordered = [(("all", "overall"), cases)] + sorted(groups.items())
+    for (kind, value), members in ordered:
+        ok = [rows[c] for c in members if rows.get(c)]
+        failed = sum(1 for c in members if rows.get(c) is None)
+        fmt = lambda values: f"{np.mean(values):.3f}" if values else "—"
+        med = lambda values, digits: f"{np.median(values):.{digits}f}" if values else "—"
+        focal = [r[2] for r in ok if r[2] is not None]
+        rotation = [r[3] for r in ok if r[3] is not None]
+        label = value if kind == "all" else f"{kind}: {value}"
+        lines.append(f"| {label} | {len(members)} | {failed} | "
+                     f"{fmt([r[0]['mean_mm'] for r in ok])} | {fmt([r[0]['median_mm'] for r in ok])} | "
+                     f"{fmt([r[0]['m90_mm'] for r in ok])} | {fmt([r[1]['mean_mm'] for r in ok])} | "
+                     f"{med(focal, 1)} | {med(rotation, 2)} |")
+    return "\n".join(lines) + "\n"
+
+
+def random_per_case(out, rows_fit, rows_final, cases, title):
+    lines = [f"### {title}", "",
+             "| case | lighting | focal x | size | format | fit sim. mean | final sim. mean | "
+             "final rigid mean | focal err. (%) | rel. rotation (deg) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for case in cases:
+        c = load_json(os.path.join(out, "data", case, "conditions.json")) or {}
+        camera, image = c.get("camera", {}), c.get("image", {})
+        fit, final = rows_fit.get(case), rows_final.get(case)
+        cell = lambda r, i: "fail" if r is None else f"{r[i]['mean_mm']:.3f}"
+        extra = lambda r, i, d: "—" if r is None or r[i] is None else f"{r[i]:.{d}f}"
+        fmt = image.get("format", "png") + ("" if image.get("exif", "none") == "none"
+                                           else f" ({image['exif']})")
+        lines.append(f"| {case} | {c.get('lighting', {}).get('mode', '?')} | "
+                     f"{camera.get('focal_factor', 0):.2f} | {camera.get('width')}x{camera.get('height')} | "
+                     f"{fmt} | {cell(fit, 0)} | {cell(final, 0)} | {cell(final, 1)} | "
+                     f"{extra(final, 2, 1)} | {extra(final, 3, 2)} |")
+    return "\n".join(lines) + "\n"
+
+
+def random_report(results, out, seconds):
+    md = [f"# dpface randomised benchmark ({seconds:.0f} s on this machine)\n",
+          "Final face = the pipeline's face.ply (deformed fit, nostrils); mm; means over cases of "
+          "each case's mean / median / M90; focal error and relative rotation: medians over "
+          "cases.\n"]
+    for prefix, title in SPLITS:
+        cases = sorted(c for c in results if c.startswith(prefix + "_"))
+        if not cases:
+            continue
+        final = random_rows(results, out, cases, "ours.deformed")
+        fit = random_rows(results, out, cases, "ours")
+        md.append(random_table(out, final, cases, f"{title} — final face"))
+        md.append(random_table(out, fit, cases, f"{title} — model fit"))
+        md.append(random_per_case(out, fit, final, cases, f"{title} — per case"))
+    return md
+
+
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--out", required=True)
     parser.add_argument("--seconds", type=float, default=0)
     parser.add_argument("--quick", type=int, default=0)
+    parser.add_argument("--random", type=int, default=0)
     args = parser.parse_args()
     out = args.out
     results = collect(out)
+    if args.random:
+        tables = "\n".join(random_report(results, out, args.seconds))
+        with open(os.path.join(out, "tables.md"), "w") as f:
+            f.write(tables)
+        write_results(out, results)
+        page = markdown_page(tables.split("\n\n"))
+        page.append("</body></html>")
+        with open(os.path.join(out, "index.html"), "w") as f:
+            f.write("\n".join(p for p in page if p))
+        print(tables)
+        return 0
     two = [c for c in results if case_kind(c) == "two"]
     three = [c for c in results if case_kind(c) == "three"]
     fifty = [c for c in results if case_kind(c) == "fifty"]
@@ -220,33 +468,9 @@ def main():
     tables = "\n".join(md)
     with open(os.path.join(out, "tables.md"), "w") as f:
         f.write(tables)
-    with open(os.path.join(out, "results.json"), "w") as f:
-        json.dump({k: {m: {kk: vv for kk, vv in e.items() if kk != "cdf"} for m, e in v.items()}
-                   for k, v in results.items()}, f, indent=1)
+    write_results(out, results)
 
-    # The page.
-    page = ["<!doctype html><html><head><meta charset='utf-8'><title>dpface benchmark</title>",
-            "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}table{border-collapse:"
-            "collapse}td,th{border:1px solid #ccc;padding:3px 6px}img{width:200px}</style></head><body>"]
-    for block in md:
-        for line in block.splitlines():
-            if line.startswith("# "):
-                page.append(f"<h1>{html.escape(line[2:])}</h1>")
-            elif line.startswith("### "):
-                page.append(f"<h3>{html.escape(line[4:])}</h3>")
-            elif line.startswith("|---"):
-                continue
-            elif line.startswith("|"):
-                cells = [html.escape(c.strip()) for c in line.strip("|").split("|")]
-                page.append("<table><tr>" if not page[-1].startswith("<tr") and not page[-1].startswith("<table") else "")
-                page.append("<tr>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
-            else:
-                if page and page[-1].startswith("<tr"):
-                    page.append("</table>")
-                if line.strip():
-                    page.append(f"<p>{html.escape(line)}</p>")
-        if page and page[-1].startswith("<tr"):
-            page.append("</table>")
+    page = markdown_page(md)
     page.append("<h3>Figure 3: CDF of per-point error (two views, similarity alignment)</h3>")
     page.append(svg_lines(cdf_series(results, two, ["ours", "ours.iter0", "baseline", "mean_face",
                                                      "ours.deformed"]),
