@@ -756,9 +756,9 @@ void SynthesizerOptions::Check() const {
     throw UsageError(StrCat("SynthesizerOptions.expression_max must be in [0, 1.5], got ",
                             expression_max));
   }
-  if (randomize && jitter) {
-    throw UsageError("SynthesizerOptions.randomize and .jitter exclude each other (randomize "
-                     "draws the whole camera)");
+  if (IsRandomized() && jitter) {
+    throw UsageError("SynthesizerOptions.randomize (or a random preset) and .jitter exclude each "
+                     "other (randomize draws the whole camera)");
   }
   render.Check();
   SynthesizerViews(*this);

@@ -13,7 +13,8 @@ using testing::RunDpface;
 TEST(SynthesizerCli, HelpListsOptions) {
   const auto result = RunDpface("synthesizer -h");
   EXPECT_EQ(result.exit_code, 0) << result.output;
-  for (const char* option : {"--output_path", "--subject", "--preset", "--Camera.jitter"}) {
+  for (const char* option : {"--output_path", "--subject", "--preset", "--Camera.jitter",
+                             "--Synthesizer.randomize", "random2"}) {
     EXPECT_NE(result.output.find(option), std::string::npos) << option;
   }
 }
@@ -24,6 +25,17 @@ TEST(SynthesizerCli, UnknownSubjectIsUsageError) {
       RunDpface("synthesizer --subject flame --output_path " + Quote(folder / "out"));
   EXPECT_EQ(result.exit_code, 2) << result.output;
   EXPECT_NE(result.output.find("error: --subject"), std::string::npos) << result.output;
+}
+
+TEST(SynthesizerCli, RandomizeWithJitterIsUsageError) {
+  testing::TemporaryDirectory folder;
+  const auto result = RunDpface("synthesizer --preset random2 --Camera.jitter 1 --output_path " +
+                                Quote(folder / "out"));
+  EXPECT_EQ(result.exit_code, 2) << result.output;
+  EXPECT_NE(result.output.find("error: SynthesizerOptions.randomize (or a random preset)"),
+            std::string::npos)
+      << result.output;
+  EXPECT_FALSE(fs::exists(folder / "out"));
 }
 
 TEST(SynthesizerCli, MissingSharedDataIsOneClearError) {
