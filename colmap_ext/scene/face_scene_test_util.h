@@ -30,7 +30,7 @@ struct FaceScene {
   // In front of the camera, inside the image, and on the side of the cap facing it.
   bool Sees(int view, const Eigen::Vector3d& point) const {
     const Eigen::Vector3d centre = ProjectionCenter(cam_from_world[view]);
-    const Eigen::Vector3d normal = (point - Eigen::Vector3d(0, 0, -80)).normalized();
+    const Eigen::Vector3d normal = (point - Eigen::Vector3d(0, 0, -60)).normalized();
     if (normal.dot((centre - point).normalized()) < 0.2) return false;
     const Eigen::Vector2d p = Pixel(view, point);
     return (cam_from_world[view] * point).z() > 0 && p.x() > 0 && p.y() > 0 && p.x() < width &&
@@ -38,16 +38,20 @@ struct FaceScene {
   }
 };
 
-// Points on the sphere of radius 100 mm centred at (0, 0, -80) (a cap ~120 mm across around z),
-// cameras at 500 mm on a yaw arc from -yaw_span_deg to +yaw_span_deg (pitch alternating +-5 deg).
+// Points on a cap of the sphere of radius 80 mm centred at (0, 0, -60), up to 60 deg from its
+// pole on +z (~140 mm across, 40 mm deep, like a face), cameras at 500 mm from the origin on a yaw
+// arc from -yaw_span_deg to +yaw_span_deg (pitch alternating +-5 deg).
 inline FaceScene MakeFaceScene(int num_views, double yaw_span_deg, int num_landmarks = 468,
                                int num_match_points = 1500, unsigned seed = 7) {
   FaceScene scene;
   std::mt19937 random(seed);
-  std::uniform_real_distribution<double> uniform(-55, 55);
+  std::uniform_real_distribution<double> uniform(0, 1);
   const auto on_cap = [&] {
-    const double x = uniform(random), y = uniform(random);
-    return Eigen::Vector3d(x, y, std::sqrt(100.0 * 100.0 - x * x - y * y) - 80);
+    const double cos_theta = 1 - uniform(random) * (1 - std::cos(M_PI / 3));  // area-uniform
+    const double sin_theta = std::sqrt(1 - cos_theta * cos_theta);
+    const double phi = 2 * M_PI * uniform(random);
+    return Eigen::Vector3d(80 * sin_theta * std::cos(phi), 80 * sin_theta * std::sin(phi),
+                           80 * cos_theta - 60);
   };
   for (int i = 0; i < num_landmarks; ++i) scene.landmarks.push_back(on_cap());
   for (int i = 0; i < num_match_points; ++i) scene.match_points.push_back(on_cap());

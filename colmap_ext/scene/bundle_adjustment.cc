@@ -1,0 +1,383 @@
+#include "colmap_ext/scene/bundle_adjustment.h"
+
+#include <glog/logging.h>
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <set>
+
+#include <Eigen/Geometry>
+
+#include "colmap_ext/scene/database.h"
+#include "colmap_ext/scene/face_reconstruction.h"
+#include "util/error.h"
+#include "util/timer.h"
+
+namespace dpface::colmap {
+namespace {
+
+constexpr double kRadToDeg = 180.0 / 3.14159265358979323846;
+
+Eigen::Matrix<double, 3, 4> Projection(const Reconstruction& model, const Image& image) {
+  return model.cameras.at(image.camera_id).CalibrationMatrix() * image.cam_from_world.ToMatrix();
+}
+
+// Mean pixel reprojection error of a point over its track; -1 if it is behind a camera.
+double TrackError(const Reconstruction& model, const Point3D& point) {
+  double sum = 0;
+  for (const TrackElement& element : point.track) {
+    const Image& image = model.images.at(element.image_id);
+    const Eigen::Vector3d in_cam = image.cam_from_world * point.xyz;
+    if (in_cam.z() <= 0) return -1;
+    sum += (model.cameras.at(image.camera_id).ImgFromCam(in_cam) -
+            image.points2D.at(element.point2D_idx).xy).norm();
+  }
+  return point.track.empty() ? -1 : sum / point.track.size();
+}
+
+// Keypoints of one image: its landmarks first, then each distinct match position once.
+class KeypointIndex {
+ public:
+  explicit KeypointIndex(const Image& image) {
+    for (const Point2D& point : image.points2D) keypoints_.push_back(point.xy);
+    num_landmarks_ = keypoints_.size();
+  }
+  uint32_t Add(const Eigen::Vector2d& xy) {
+    // Positions equal to 1e-3 px are one keypoint (the same corner matched into several views).
+    const std::pair<int64_t, int64_t> key(std::llround(xy.x() * 1000), std::llround(xy.y() * 1000));
+    const auto [it, inserted] = index_.emplace(key, static_cast<uint32_t>(keypoints_.size()));
+    if (inserted) keypoints_.push_back(xy);
+    return it->second;
+  }
+  const std::vector<Eigen::Vector2d>& keypoints() const { return keypoints_; }
+  size_t num_landmarks() const { return num_landmarks_; }
+
+ private:
+  std::vector<Eigen::Vector2d> keypoints_;
+  size_t num_landmarks_ = 0;
+  std::map<std::pair<int64_t, int64_t>, uint32_t> index_;
+};
+
+// Applies x' = s R x + t to cameras and points.
+void ApplySimilarity(const Eigen::Matrix4d& transform, Reconstruction* model) {
+  const double scale = transform.block<3, 1>(0, 0).norm();
+  const Eigen::Matrix3d rotation = transform.block<3, 3>(0, 0) / scale;
+  const Eigen::Vector3d translation = transform.block<3, 1>(0, 3);
+  for (auto& [id, image] : model->images) {
+    const Eigen::Matrix3d cam_rotation = image.cam_from_world.RotationMatrix() * rotation.transpose();
+    image.cam_from_world =
+        Rigid3d(cam_rotation, scale * image.cam_from_world.translation - cam_rotation * translation);
+  }
+  for (auto& [id, point] : model->points3D) {
+    point.xyz = scale * rotation * point.xyz + translation;
+  }
+}
+
+std::string Failure(const std::string& subcommand, const ColmapResult& result) {
+  const std::vector<std::string> last = LastLines(result.output, 1);
+  return StrCat("colmap ", subcommand, " failed (exit ", result.exit_code, ")",
+                last.empty() ? std::string() : ": " + last.front());
+}
+
+}  // namespace
+
+void FaceBundleAdjustmentOptions::Check() const {
+  const auto fail = [](const char* field, double value, const char* expected) {
+    throw UsageError(StrCat("FaceBundleAdjustmentOptions::", field, " = ", value, ": expected ",
+                            expected));
+  };
+  if (min_num_views < 2) fail("min_num_views", min_num_views, ">= 2");
+  if (num_neighbours < 1) fail("num_neighbours", num_neighbours, ">= 1");
+  if (num_rounds < 1) fail("num_rounds", num_rounds, ">= 1");
+  if (!(filter_max_reproj_error_px > 0)) {
+    fail("filter_max_reproj_error_px", filter_max_reproj_error_px, "> 0");
+  }
+  if (!(first_round_max_reproj_error_px >= filter_max_reproj_error_px)) {
+    fail("first_round_max_reproj_error_px", first_round_max_reproj_error_px,
+         ">= filter_max_reproj_error_px");
+  }
+  if (!(first_round_max_angle_error_deg > 0)) {
+    fail("first_round_max_angle_error_deg", first_round_max_angle_error_deg, "> 0");
+  }
+  if (!(filter_min_tri_angle_deg >= 0)) {
+    fail("filter_min_tri_angle_deg", filter_min_tri_angle_deg, ">= 0");
+  }
+  if (max_num_iterations < 1) fail("max_num_iterations", max_num_iterations, ">= 1");
+  if (min_num_points < 0) fail("min_num_points", min_num_points, ">= 0");
+}
+
+std::string FaceBundleAdjustmentSummary::BriefReport() const {
+  if (!success) return StrCat("bundle adjustment not used: ", message);
+  return StrCat("bundle adjustment: ", num_pairs, " pairs, ", num_matches, " matches -> ",
+                num_points3D, " points, ", num_observations, " observations, mean reprojection "
+                "error ", mean_reprojection_error_px, " px; scale to the prior ",
+                similarity_scale, "; cameras moved ", mean_rotation_change_deg, " deg / ",
+                mean_center_change_mm, " mm on average; ", seconds, " s");
+}
+
+std::vector<std::pair<uint32_t, uint32_t>> ViewingDirectionPairs(const Reconstruction& model,
+                                                                 int num_neighbours) {
+  std::vector<uint32_t> ids;
+  std::vector<Eigen::Vector3d> axes;
+  for (const auto& [id, image] : model.images) {
+    ids.push_back(id);
+    axes.push_back(image.cam_from_world.rotation.conjugate() * Eigen::Vector3d::UnitZ());
+  }
+  std::set<std::pair<uint32_t, uint32_t>> pairs;
+  for (size_t i = 0; i < ids.size(); ++i) {
+    std::vector<std::pair<double, size_t>> by_angle;
+    for (size_t j = 0; j < ids.size(); ++j) {
+      if (j != i) by_angle.emplace_back(-axes[i].dot(axes[j]), j);
+    }
+    std::sort(by_angle.begin(), by_angle.end());
+    const size_t count = std::min(by_angle.size(), static_cast<size_t>(num_neighbours));
+    for (size_t n = 0; n < count; ++n) {
+      const uint32_t a = ids[i], b = ids[by_angle[n].second];
+      pairs.emplace(std::min(a, b), std::max(a, b));
+    }
+  }
+  return {pairs.begin(), pairs.end()};
+}
+
+FaceBundleAdjustmentSummary AdjustFaceReconstruction(const Reconstruction& face_prior,
+                                                     const std::vector<ImagePairMatches>& matches,
+                                                     const FaceBundleAdjustmentOptions& options,
+                                                     const fs::path& work_dir,
+                                                     const fs::path& image_path,
+                                                     Reconstruction* adjusted,
+                                                     const ColmapRunOptions& run_options) {
+  options.Check();
+  Timer timer;
+  FaceBundleAdjustmentSummary summary;
+  face_prior.Validate();
+  DPFACE_CHECK(!face_prior.images.empty());
+  const size_t num_landmarks = face_prior.images.begin()->second.points2D.size();
+  for (const auto& [id, image] : face_prior.images) {
+    if (image.points2D.size() != num_landmarks) {
+      throw Error(StrCat("bundle adjustment: image ", image.name, " has ", image.points2D.size(),
+                         " points2D, the first image ", num_landmarks,
+                         " (every image holds the same landmarks)"));
+    }
+  }
+
+  // 1. The database.
+  std::map<uint32_t, KeypointIndex> keypoints;
+  for (const auto& [id, image] : face_prior.images) keypoints.emplace(id, KeypointIndex(image));
+  Database database;
+  for (const auto& [id, camera] : face_prior.cameras) database.cameras.push_back(camera);
+  for (const ImagePairMatches& pair : matches) {
+    if (!keypoints.count(pair.image_id1) || !keypoints.count(pair.image_id2) ||
+        pair.image_id1 == pair.image_id2 || pair.points1_px.size() != pair.points2_px.size()) {
+      throw Error(StrCat("bundle adjustment: bad matches between images ", pair.image_id1, " and ",
+                         pair.image_id2));
+    }
+    DatabaseMatches stored;
+    stored.image_id1 = pair.image_id1;
+    stored.image_id2 = pair.image_id2;
+    std::set<std::pair<uint32_t, uint32_t>> seen;
+    for (size_t m = 0; m < pair.points1_px.size(); ++m) {
+      const uint32_t a = keypoints.at(pair.image_id1).Add(pair.points1_px[m]);
+      const uint32_t b = keypoints.at(pair.image_id2).Add(pair.points2_px[m]);
+      if (seen.emplace(a, b).second) stored.matches.emplace_back(a, b);
+    }
+    summary.num_matches += static_cast<int>(stored.matches.size());
+    if (options.landmark_tracks) {
+      for (uint32_t i = 0; i < num_landmarks; ++i) stored.matches.emplace_back(i, i);
+    }
+    stored.inlier_matches = stored.matches;
+    stored.config = TwoViewConfig::kCalibrated;
+    database.pairs.push_back(std::move(stored));
+  }
+  summary.num_pairs = static_cast<int>(database.pairs.size());
+  Reconstruction input = face_prior;
+  input.points3D.clear();
+  for (auto& [id, image] : input.images) {
+    DatabaseImage stored;
+    stored.image_id = id;
+    stored.camera_id = image.camera_id;
+    stored.name = image.name;
+    image.points2D.clear();
+    for (const Eigen::Vector2d& xy : keypoints.at(id).keypoints()) {
+      stored.keypoints_px.push_back(xy.cast<float>());
+      Point2D point;
+      point.xy = xy.cast<float>().cast<double>();  // what COLMAP reads back
+      image.points2D.push_back(point);
+    }
+    database.images.push_back(std::move(stored));
+  }
+  CreateDirectories(work_dir);
+  const fs::path database_path = work_dir / "database.db";
+  WriteDatabase(database, database_path);
+  WriteSparseModel(input, work_dir / "input", "TXT");
+  LOG(INFO) << "bundle adjustment: " << summary.num_pairs << " pairs, " << summary.num_matches
+            << " matches" << (options.landmark_tracks ? " (and the landmarks)" : "");
+
+  // 2. Triangulate and adjust.
+  ColmapRunOptions run = run_options;
+  run.throw_on_failure = false;
+  fs::path model_path = work_dir / "input";
+  for (int round = 0; round < options.num_rounds; ++round) {
+    const fs::path triangulated = work_dir / StrCat("triangulated_", round);
+    const fs::path bundled = work_dir / StrCat("adjusted_", round);
+    for (const fs::path& folder : {triangulated, bundled}) {
+      fs::remove_all(folder);
+      CreateDirectories(folder);
+    }
+    const bool colours = !image_path.empty() && fs::is_directory(image_path);
+    const double max_error_px = round == 0 ? options.first_round_max_reproj_error_px
+                                           : options.filter_max_reproj_error_px;
+    const double angle_error_deg = round == 0 ? options.first_round_max_angle_error_deg : 2.0;
+    ColmapResult result = RunColmap(
+        "point_triangulator",
+        {{"database_path", database_path.string()},
+         {"image_path", colours ? image_path.string() : work_dir.string()},
+         {"input_path", model_path.string()},
+         {"output_path", triangulated.string()},
+         {"clear_points", "1"},
+         {"Mapper.extract_colors", colours ? "1" : "0"},
+         {"Mapper.num_threads", std::to_string(options.num_threads)},
+         // The cameras stay as given: the adjustment below refines them with the poses.
+         {"Mapper.ba_refine_focal_length", "0"},
+         {"Mapper.ba_refine_principal_point", "0"},
+         {"Mapper.ba_refine_extra_params", "0"},
+         // Two views have two-view tracks only.
+         {"Mapper.tri_ignore_two_view_tracks", "0"},
+         {"Mapper.tri_create_max_angle_error", std::to_string(angle_error_deg)},
+         {"Mapper.tri_continue_max_angle_error", std::to_string(angle_error_deg)},
+         {"Mapper.tri_merge_max_reproj_error", std::to_string(max_error_px)},
+         {"Mapper.tri_complete_max_reproj_error", std::to_string(max_error_px)},
+         {"Mapper.filter_max_reproj_error", std::to_string(max_error_px)},
+         {"Mapper.filter_min_tri_angle", std::to_string(options.filter_min_tri_angle_deg)}},
+        run);
+    if (!result.ok()) {
+      summary.message = Failure("point_triangulator", result);
+      return summary;
+    }
+    result = RunColmap(
+        "bundle_adjuster",
+        {{"input_path", triangulated.string()},
+         {"output_path", bundled.string()},
+         {"BundleAdjustment.max_num_iterations", std::to_string(options.max_num_iterations)},
+         {"BundleAdjustment.refine_focal_length", options.refine_focal_length ? "1" : "0"},
+         {"BundleAdjustment.refine_principal_point", "0"},
+         {"BundleAdjustment.refine_extra_params", "0"},
+         {"BundleAdjustment.refine_extrinsics", "1"}},
+        run);
+    if (!result.ok()) {
+      summary.message = Failure("bundle_adjuster", result);
+      return summary;
+    }
+    model_path = bundled;
+  }
+  Reconstruction colmap_model;
+  colmap_model.Read(model_path);
+  if (colmap_model.images.size() != face_prior.images.size()) {
+    summary.message = StrCat("COLMAP's model has ", colmap_model.images.size(), " of ",
+                             face_prior.images.size(), " images");
+    return summary;
+  }
+
+  // 3. The prior's frame and scale: the landmarks triangulated with the adjusted cameras, aligned
+  // to the face-prior ones.
+  Reconstruction result = face_prior;
+  for (auto& [id, camera] : result.cameras) camera = colmap_model.cameras.at(id);
+  for (auto& [id, image] : result.images) {
+    image.cam_from_world = colmap_model.images.at(id).cam_from_world;
+  }
+  std::vector<Eigen::Vector3d> source, target;
+  std::vector<uint64_t> lost;
+  for (auto& [point_id, point] : result.points3D) {
+    std::vector<Eigen::Matrix<double, 3, 4>> projections;
+    std::vector<Eigen::Vector2d> pixels;
+    for (const TrackElement& element : point.track) {
+      const Image& image = result.images.at(element.image_id);
+      projections.push_back(Projection(result, image));
+      pixels.push_back(image.points2D.at(element.point2D_idx).xy);
+    }
+    Eigen::Vector3d xyz;
+    if (projections.size() < 2 || !TriangulateMultiView(projections, pixels, true, &xyz)) {
+      lost.push_back(point_id);
+      continue;
+    }
+    source.push_back(xyz);
+    target.push_back(point.xyz);
+    point.xyz = xyz;
+  }
+  for (const uint64_t point_id : lost) {
+    for (const TrackElement& element : result.points3D.at(point_id).track) {
+      result.images.at(element.image_id).points2D.at(element.point2D_idx).point3D_id =
+          kInvalidPoint3DId;
+    }
+    result.points3D.erase(point_id);
+  }
+  if (source.size() < 4) {
+    summary.message = StrCat(source.size(), " landmarks triangulate with the adjusted cameras");
+    return summary;
+  }
+  Eigen::Matrix3Xd source_matrix(3, source.size()), target_matrix(3, target.size());
+  for (size_t i = 0; i < source.size(); ++i) {
+    source_matrix.col(i) = source[i];
+    target_matrix.col(i) = target[i];
+  }
+  const Eigen::Matrix4d similarity = Eigen::umeyama(source_matrix, target_matrix, true);
+  summary.similarity_scale = similarity.block<3, 1>(0, 0).norm();
+  if (!std::isfinite(summary.similarity_scale) || summary.similarity_scale <= 0) {
+    summary.message = "the similarity to the prior's landmarks is degenerate";
+    return summary;
+  }
+
+  // COLMAP's points beyond the landmarks: points2D L.. of each image, ids above the landmarks'.
+  const uint64_t id_offset = face_prior.points3D.empty() ? 0 : face_prior.points3D.rbegin()->first;
+  for (auto& [id, image] : result.images) {
+    const Image& colmap_image = colmap_model.images.at(id);
+    for (size_t idx = num_landmarks; idx < colmap_image.points2D.size(); ++idx) {
+      image.points2D.push_back({colmap_image.points2D[idx].xy, kInvalidPoint3DId});
+    }
+  }
+  for (const auto& [colmap_id, point] : colmap_model.points3D) {
+    const bool on_landmark = std::any_of(
+        point.track.begin(), point.track.end(),
+        [&](const TrackElement& element) { return element.point2D_idx < num_landmarks; });
+    if (on_landmark) continue;  // the landmarks are the face-prior model's points
+    const uint64_t point_id = id_offset + colmap_id;
+    result.points3D[point_id] = point;
+    for (const TrackElement& element : point.track) {
+      result.images.at(element.image_id).points2D.at(element.point2D_idx).point3D_id = point_id;
+    }
+    summary.num_observations += static_cast<int>(point.track.size());
+  }
+  ApplySimilarity(similarity, &result);
+  double error_sum = 0;
+  int error_count = 0;
+  for (auto& [point_id, point] : result.points3D) {
+    point.error = TrackError(result, point);
+    if (point_id > id_offset && point.error >= 0) {
+      error_sum += point.error;
+      ++error_count;
+    }
+  }
+  summary.num_points3D = static_cast<int>(result.points3D.size() - source.size());
+  summary.mean_reprojection_error_px = error_count > 0 ? error_sum / error_count : 0;
+  for (const auto& [id, image] : result.images) {
+    const Rigid3d& before = face_prior.images.at(id).cam_from_world;
+    summary.mean_rotation_change_deg +=
+        RotationDifferenceDeg(before.rotation, image.cam_from_world.rotation) /
+        result.images.size();
+    summary.mean_center_change_mm +=
+        (ProjectionCenter(before) - ProjectionCenter(image.cam_from_world)).norm() /
+        result.images.size();
+  }
+  summary.seconds = timer.ElapsedSeconds();
+  if (summary.num_points3D < options.min_num_points) {
+    summary.message = StrCat(summary.num_points3D, " adjusted points, fewer than ",
+                             options.min_num_points);
+    return summary;
+  }
+  result.Validate();
+  *adjusted = std::move(result);
+  summary.success = true;
+  return summary;
+}
+
+}  // namespace dpface::colmap

@@ -1,0 +1,124 @@
+#pragma once
+
+// COLMAP's own triangulation and bundle adjustment, started from the face-prior poses (issue 17).
+// The face-prior poses (PnP against a mean face, face_prior/pose_estimation.h) are ~3-5 deg off
+// pairwise at many views, where COLMAP's SfM gets < 1 deg; with the poses as the initialisation,
+// COLMAP refines them over real image correspondences, and the prior keeps what SfM lacks: the
+// metric scale, the frame, and a solution when the views are few.
+//
+// AdjustFaceReconstruction, on a face-prior model (colmap_ext/scene/face_reconstruction.h: points2D
+// 0..L-1 are the landmarks, points3D their triangulations) and image matches between image pairs:
+//   1. a COLMAP database (colmap_ext/scene/database.h) in work_dir: the model's cameras and images,
+//      keypoints = the L landmarks, then each image's match points (one keypoint per distinct
+//      position), matches and two_view_geometries (config 2, calibrated: the matches passed a
+//      fundamental-matrix RANSAC) per pair; with landmark_tracks also landmark i <-> landmark i
+//      for every pair;
+//   2. num_rounds times: `colmap point_triangulator` (tracks from the matches, COLMAP's merging,
+//      completion and filtering: Mapper.filter_max_reproj_error, filter_min_tri_angle, looser in
+//      the first round, whose poses are the prior's; cameras and poses held) then `colmap bundle_adjuster` (poses, focal length per camera, points; COLMAP
+//      fixes the gauge with the first image's pose and one coordinate of the second's position);
+//   3. the adjusted model has COLMAP's frame and an arbitrary scale: the landmarks are triangulated
+//      with the adjusted cameras (colmap::TriangulateMultiView) and the similarity
+//      (Umeyama, PAMI 1991) from them to the face-prior model's landmark points is applied to the
+//      cameras and points: x' = s R x + t; cam_from_world' = [R_c R^T | s t_c - R_c R^T t].
+// The result keeps the face-prior model's ids and landmark points (points3D 1..L with a track in
+// every view, re-triangulated with the adjusted cameras, so fusion and LimitStereoReferences find
+// them), and adds COLMAP's match points (ids above the landmarks', points2D L.. in each image).
+// World frame and units: the face prior's (mm).
+
+#include <cstdint>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "colmap_ext/scene/colmap_runner.h"
+#include "colmap_ext/scene/reconstruction.h"
+#include "util/file.h"
+
+namespace dpface::colmap {
+
+struct FaceBundleAdjustmentOptions {
+  // Fewer registered views than this: the face-prior poses are kept, unadjusted (with few views the
+  // prior constrains what the matches do not; README: bundle adjustment by view count), >= 2.
+  int min_num_views = 5;
+  // Candidate pairs: each view with this many nearest views by the angle between their optical
+  // axes (ViewingDirectionPairs), >= 1.
+  int num_neighbours = 6;
+  // Rounds of colmap point_triangulator + colmap bundle_adjuster, >= 1.
+  int num_rounds = 2;
+  // Refine each camera's focal length (COLMAP's BundleAdjustment.refine_focal_length).
+  bool refine_focal_length = true;
+  // Also add landmark i <-> landmark i between the views of each pair as matches: COLMAP then
+  // triangulates and adjusts the landmarks like any track.
+  bool landmark_tracks = false;
+  // COLMAP's Mapper.filter_max_reproj_error (px, > 0; also the triangulator's merge and
+  // completion thresholds) and Mapper.filter_min_tri_angle (deg, >= 0).
+  double filter_max_reproj_error_px = 4.0;
+  // The first round's reprojection-error threshold (px, >= filter_max_reproj_error_px) and ray
+  // angle threshold for creating and continuing tracks (deg, > 0; COLMAP's default is 2, the later
+  // rounds'): the face-prior poses disagree with the matches by more than COLMAP's defaults allow
+  // (1 deg of rotation is 14 px at f = 800 px; measured on the test scene, 2 deg of pose noise
+  // with a 20 px threshold filtered every observation of a view, which the adjustment then could
+  // not move). The matches passed a RANSAC already, so the first adjustment sees nearly no
+  // outliers.
+  double first_round_max_reproj_error_px = 100.0;
+  double first_round_max_angle_error_deg = 15.0;
+  double filter_min_tri_angle_deg = 1.5;
+  // Ceres iterations of each bundle adjustment, >= 1.
+  int max_num_iterations = 100;
+  // Fewer adjusted match points than this: the adjustment is not trusted (the face-prior poses
+  // are kept), >= 0.
+  int min_num_points = 100;
+  // Threads of point_triangulator (<= 0: all).
+  int num_threads = -1;
+
+  // Throws UsageError naming the field and value.
+  void Check() const;
+};
+
+// Correspondences between two images of the model (pixels, SfM convention), same order.
+struct ImagePairMatches {
+  uint32_t image_id1 = 0;
+  uint32_t image_id2 = 0;
+  std::vector<Eigen::Vector2d> points1_px;
+  std::vector<Eigen::Vector2d> points2_px;
+};
+
+struct FaceBundleAdjustmentSummary {
+  bool success = false;
+  std::string message;  // why the face-prior poses were kept, when they were
+  int num_pairs = 0;
+  int num_matches = 0;
+  int num_points3D = 0;      // COLMAP's adjusted match points
+  int num_observations = 0;  // their observations
+  double mean_reprojection_error_px = 0;  // of those, after the last adjustment
+  double similarity_scale = 0;  // of the similarity to the prior's frame (COLMAP units -> mm)
+  // Mean change of the cameras against the face-prior model after the similarity.
+  double mean_rotation_change_deg = 0;
+  double mean_center_change_mm = 0;
+  double seconds = 0;
+  std::string BriefReport() const;
+};
+
+// Pairs of image ids (first < second, sorted, unique): each image with its num_neighbours nearest
+// images by the angle between optical axes (world frame).
+std::vector<std::pair<uint32_t, uint32_t>> ViewingDirectionPairs(const Reconstruction& model,
+                                                                 int num_neighbours);
+
+// See the header comment. `face_prior` must hold its landmarks as points2D 0..L-1 of every image
+// (L the same in every image) and points3D with ids 1..L; image_path (may be empty) is where
+// COLMAP reads the points' colours. work_dir is created and holds the database and each round's
+// models. On success *adjusted is the adjusted model; on failure (a COLMAP run failing, too few
+// points, a degenerate similarity) success is false, the message says why and *adjusted is
+// untouched. Throws UsageError for bad options, Error for a model that breaks the contract.
+FaceBundleAdjustmentSummary AdjustFaceReconstruction(const Reconstruction& face_prior,
+                                                     const std::vector<ImagePairMatches>& matches,
+                                                     const FaceBundleAdjustmentOptions& options,
+                                                     const fs::path& work_dir,
+                                                     const fs::path& image_path,
+                                                     Reconstruction* adjusted,
+                                                     const ColmapRunOptions& run_options = {});
+
+}  // namespace dpface::colmap
