@@ -13,6 +13,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "colmap_ext/controllers/workspace.h"
+#include "colmap_ext/scene/reconstruction.h"
 #include "tests/testing.h"
 #include "util/file.h"
 #include "util/mesh.h"
@@ -127,6 +128,8 @@ TEST(AutomaticReconstructor, CanonicalFaceEndToEndAndResume) {
   EXPECT_TRUE(report.at("success").get<bool>());
   EXPECT_EQ(report.at("iterations").size(), 2u);
   EXPECT_GT(report.at("iterations")[0].at("num_fused_points").get<int>(), 5000);
+  // Two views keep the face prior's poses (BundleAdjustment.min_num_views, README).
+  EXPECT_EQ(report.at("iterations")[0].at("bundle_adjustment").get<std::string>(), "");
   // The FPR iteration's fit starts from iteration 0's (FacePoseRefinement.fit_iterations) and
   // succeeds.
   EXPECT_NE(run.output.find("fit starts from iteration 0's"), std::string::npos) << run.output;
@@ -264,6 +267,48 @@ TEST(AutomaticReconstructor, RepeatedRunsAreBitwiseEqual) {
                            "iterations/1/sparse/images.bin", "iterations/1/fused.ply",
                            "face/face_fitted.ply", "face/face.ply"}) {
     ASSERT_TRUE(fs::exists(dir / "ws1" / file)) << file;
+    EXPECT_TRUE(ReadFileToString(dir / "ws1" / file) == ReadFileToString(dir / "ws2" / file))
+        << file << " differs between two identical runs";
+  }
+}
+
+// BundleAdjustment.min_num_views 2: COLMAP's triangulation and bundle adjustment refine the
+// face-prior poses, and WS/sparse/0 is a normal COLMAP model that keeps the landmarks as points3D
+// with tracks, plus COLMAP's match points; two runs give the same files.
+TEST(AutomaticReconstructor, BundleAdjustmentFromFacePriorPoses) {
+  DPFACE_REQUIRE_MODELS();
+  testing::TemporaryDirectory dir;
+  ASSERT_NO_FATAL_FAILURE(SynthesizeCanonicalTwoViews(dir / "data"));
+  for (const char* ws : {"ws1", "ws2"}) {
+    const auto run = RunDpface("automatic_reconstructor --image_path " +
+                               Quote(dir / "data" / "images") + " --workspace_path " +
+                               Quote(dir / ws) +
+                               " --FacePoseRefinement.num_iterations 0 --MeshRefiner.enabled 0"
+                               " --BundleAdjustment.min_num_views 2");
+    ASSERT_EQ(run.exit_code, 0) << run.output;
+  }
+  const nlohmann::json report = ReadJson(dir / "ws1" / "report.json");
+  const std::string adjusted = report.at("iterations")[0].at("bundle_adjustment");
+  EXPECT_EQ(adjusted.rfind("bundle adjustment: 1 pairs", 0), 0u) << adjusted;
+  EXPECT_GT(report.at("iterations")[0].at("num_fused_points").get<int>(), 5000);
+  EXPECT_TRUE(fs::exists(dir / "ws1/bundle_adjustment/database.db"));
+  colmap::Reconstruction model;
+  model.Read(dir / "ws1/sparse/0");
+  ASSERT_EQ(model.images.size(), 2u);
+  int num_landmarks = 0;
+  for (const auto& [id, point] : model.points3D) {
+    if (id <= 468) {
+      ++num_landmarks;
+      EXPECT_EQ(point.track.size(), 2u);
+    }
+  }
+  EXPECT_GT(num_landmarks, 400);
+  EXPECT_GT(model.points3D.size(), 468u + 100u);  // COLMAP's match points
+  const auto analyzed = testing::RunCommand("colmap model_analyzer --log_to_stderr 1 --path " +
+                                       Quote(dir / "ws1/sparse/0") + " 2>&1");
+  EXPECT_NE(analyzed.output.find("Mean reprojection error"), std::string::npos)
+      << analyzed.output;
+  for (const char* file : {"sparse/0/images.bin", "sparse/0/cameras.bin", "face/face.ply"}) {
     EXPECT_TRUE(ReadFileToString(dir / "ws1" / file) == ReadFileToString(dir / "ws2" / file))
         << file << " differs between two identical runs";
   }

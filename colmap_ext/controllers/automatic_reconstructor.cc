@@ -4,7 +4,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
 #include <set>
+
+#include <opencv2/imgcodecs.hpp>
 
 #include "colmap_ext/controllers/option_groups.h"
 #include "face_prior/image_poses.h"
@@ -176,6 +179,7 @@ void AutomaticReconstructorOptions::Check() const {
   detection.Check();
   pose.Check();
   sparse.Check();
+  bundle_adjustment.Check();
   dense.Check();
   stereo.Check();
   fusion.Check();
@@ -234,6 +238,7 @@ nlohmann::json AutomaticReconstructorSummary::ToJson() const {
                                   {"rotation_change_deg", it.rotation_change_deg},
                                   {"center_change_mm", it.center_change_mm},
                                   {"mean_reprojection_error_px", it.mean_reprojection_error_px},
+                                  {"bundle_adjustment", it.bundle_adjustment},
                                   {"num_fused_points", it.num_fused_points},
                                   {"fit_median_residual_mm", it.fit_median_residual_mm},
                                   {"fit_success", it.fit_success},
@@ -280,6 +285,7 @@ AutomaticReconstructorSummary AutomaticReconstructionController::Run() {
       iteration.k = k;
       iteration.record.iteration = k;
       EstimatePoses(&iteration);
+      AdjustBundle(&iteration);
       CreateDenseWorkspace(&iteration);
       ComputeStereo(&iteration);
       if (!FuseDepthMaps(&iteration) || !FitModel(&iteration)) break;
@@ -551,6 +557,104 @@ void AutomaticReconstructionController::EstimatePoses(Iteration* iteration) {
   CreateDirectories(workspace_.root() / "sparse");
   colmap::WriteSparseModel(iteration->reconstruction, workspace_.Sparse());
   record.stage_seconds["pose"] = LogElapsed(stage, "Pose estimation");
+}
+
+void AutomaticReconstructionController::AdjustBundle(Iteration* iteration) {
+  colmap::FaceBundleAdjustmentOptions options = options_.bundle_adjustment;
+  options.num_threads = options_.num_threads;
+  if (static_cast<int>(iteration->views.size()) < options.min_num_views) {
+    LOG(INFO) << "bundle adjustment skipped: " << iteration->views.size()
+              << " views, fewer than BundleAdjustment.min_num_views = " << options.min_num_views
+              << " (the face prior's poses are kept)";
+    return;
+  }
+  Timer stage;
+  LogHeading("Bundle adjustment (COLMAP, from the face-prior poses)");
+  colmap::Reconstruction& model = iteration->reconstruction;
+  // Pairs by viewing direction; their matches are the pose stage's where it matched the pair,
+  // else matched here once (again in the first FPR iteration, like the pose stage's).
+  if (iteration->k <= 1) pair_matches_.clear();
+  const auto find_matches = [&](const std::string& a, const std::string& b, bool* swapped) {
+    for (const std::vector<ImageMatches>* list : {&image_matches_, &pair_matches_}) {
+      for (const ImageMatches& matches : *list) {
+        if ((matches.image_a == a && matches.image_b == b) ||
+            (matches.image_a == b && matches.image_b == a)) {
+          *swapped = matches.image_a != a;
+          return &matches;
+        }
+      }
+    }
+    return static_cast<const ImageMatches*>(nullptr);
+  };
+  const auto view_of = [&](const std::string& name) {
+    for (const ImagePose& view : iteration->views) {
+      if (view.image == name) return &view;
+    }
+    throw Error(StrCat("bundle adjustment: no view ", name));
+  };
+  std::map<std::string, cv::Mat> photos;
+  const auto photo = [&](const std::string& name) -> const cv::Mat& {
+    cv::Mat& image = photos[name];
+    if (image.empty()) {
+      // Decoded as the pose stage decodes it (face_prior/image_poses.h).
+      const fs::path path = fs::path(options_.image_path) / name;
+      image = cv::imread(path.string(), cv::IMREAD_COLOR);
+      if (image.empty()) throw InputError(StrCat("cannot decode image ", path.string()));
+    }
+    return image;
+  };
+  const std::vector<std::pair<uint32_t, uint32_t>> pairs =
+      colmap::ViewingDirectionPairs(model, options.num_neighbours);
+  std::vector<colmap::ImagePairMatches> matches;
+  int num_matched_here = 0;
+  for (const auto& [id1, id2] : pairs) {
+    const std::string& name1 = model.images.at(id1).name;
+    const std::string& name2 = model.images.at(id2).name;
+    bool swapped = false;
+    const ImageMatches* found = find_matches(name1, name2, &swapped);
+    if (found == nullptr) {
+      pair_matches_.push_back(MatchFaceImages(photo(name1), photo(name2),
+                                              view_of(name1)->landmarks_px,
+                                              view_of(name2)->landmarks_px, options_.pose.matching));
+      pair_matches_.back().image_a = name1;
+      pair_matches_.back().image_b = name2;
+      found = &pair_matches_.back();
+      ++num_matched_here;
+    }
+    colmap::ImagePairMatches pair;
+    pair.image_id1 = id1;
+    pair.image_id2 = id2;
+    pair.points1_px = swapped ? found->points_b_px : found->points_a_px;
+    pair.points2_px = swapped ? found->points_a_px : found->points_b_px;
+    if (!pair.points1_px.empty()) matches.push_back(std::move(pair));
+  }
+  LOG(INFO) << pairs.size() << " candidate pairs by viewing direction (" << num_matched_here
+            << " matched here, the others by the pose stage), " << matches.size()
+            << " with matches";
+  colmap::Reconstruction adjusted;
+  const colmap::FaceBundleAdjustmentSummary summary = colmap::AdjustFaceReconstruction(
+      model, matches, options, workspace_.root() / "bundle_adjustment", options_.image_path,
+      &adjusted);
+  LOG(INFO) << summary.BriefReport();
+  iteration->record.bundle_adjustment = summary.BriefReport();
+  iteration->record.stage_seconds["bundle_adjustment"] = stage.ElapsedSeconds();
+  if (!summary.success) {
+    LOG(WARNING) << "the face prior's poses are kept: " << summary.message;
+    return;
+  }
+  model = std::move(adjusted);
+  for (ImagePose& view : iteration->views) {
+    const colmap::Image* image = model.FindImageWithName(view.image);
+    DPFACE_CHECK(image != nullptr, view.image);
+    const colmap::Camera& camera = model.cameras.at(image->camera_id);
+    view.cam_from_world = image->cam_from_world;
+    view.focal_length_px = camera.FocalLengthX();
+    view.principal_point_px = {camera.PrincipalPointX(), camera.PrincipalPointY()};
+  }
+  iteration->record.mean_reprojection_error_px = MeanReprojectionError(model);
+  colmap::WriteSparseModel(model, workspace_.Sparse());
+  iteration->record.stage_seconds["bundle_adjustment"] =
+      LogElapsed(stage, "Bundle adjustment");
 }
 
 void AutomaticReconstructionController::CreateDenseWorkspace(Iteration* iteration) {

@@ -6,6 +6,9 @@
 // Stages, each logged with a heading, its options, progress and its time:
 //   1. landmarks   BlazeFace + FaceMesh per image          -> WS/landmarks/<image>.json
 //   2. pose        PnP of the landmarks against the prior  -> WS/sparse/0 (COLMAP model)
+//   2b. bundle adjustment (from BundleAdjustment.min_num_views views on): COLMAP's
+//                  point_triangulator + bundle_adjuster from those poses, in the prior's frame
+//                  and scale (colmap_ext/scene/bundle_adjustment.h) -> WS/sparse/0
 //   3. dense       colmap image_undistorter + face masks   -> WS/dense/{images,sparse,masks}
 //   4. stereo      PatchMatch (cpu | sgbm | colmap)        -> WS/dense/stereo/*_maps/*.bin
 //   5. fusion      colmap stereo_fusion                    -> WS/dense/fused.ply
@@ -48,6 +51,7 @@
 #include <nlohmann/json.hpp>
 
 #include "colmap_ext/controllers/workspace.h"
+#include "colmap_ext/scene/bundle_adjustment.h"
 #include "colmap_ext/scene/dense_workspace.h"
 #include "colmap_ext/scene/face_reconstruction.h"
 #include "colmap_ext/scene/stereo_workspace.h"
@@ -117,6 +121,9 @@ struct AutomaticReconstructorOptions {
   FaceDetectorOptions detection;
   PoseEstimationOptions pose;
   colmap::FaceReconstructionOptions sparse;
+  // COLMAP's triangulation and bundle adjustment after the face-prior poses (num_threads is the
+  // run's).
+  colmap::FaceBundleAdjustmentOptions bundle_adjustment;
   colmap::DenseWorkspaceOptions dense;
   // Dense stereo: backend, sources, masks and PatchMatch (num_threads is the run's).
   colmap::PatchMatchStereoWorkspaceOptions stereo;
@@ -142,6 +149,8 @@ struct ReconstructionIteration {
   double rotation_change_deg = 0;   // mean over views vs the previous iteration
   double center_change_mm = 0;
   double mean_reprojection_error_px = 0;
+  // COLMAP's bundle adjustment (empty when not run): its brief report.
+  std::string bundle_adjustment;
   int num_fused_points = 0;
   double fit_median_residual_mm = 0;
   bool fit_success = false;
@@ -208,6 +217,11 @@ class AutomaticReconstructionController {
   bool ResumeIteration(int k);
   // Stage 2: the poses (PnP against the prior; in FPR from the last fit) -> WS/sparse/0.
   void EstimatePoses(Iteration* iteration);
+  // Stage 2b: with BundleAdjustment.min_num_views views or more, COLMAP's triangulation and
+  // bundle adjustment from the poses (candidate pairs by viewing direction, their image matches
+  // reused from the pose stage or computed) -> the views' poses and focal lengths and WS/sparse/0;
+  // a failed adjustment keeps the face-prior poses (logged, in the record).
+  void AdjustBundle(Iteration* iteration);
   // Stage 3: the dense workspace for those poses (WS/dense), the old maps kept for a warm start.
   void CreateDenseWorkspace(Iteration* iteration);
   // Stage 4: depth and normal maps.
@@ -244,6 +258,7 @@ class AutomaticReconstructionController {
   std::vector<ImageObservations> detected_;
   std::vector<ImagePose> previous_;          // the last finished iteration's views
   std::vector<ImageMatches> image_matches_;  // see EstimatePoses
+  std::vector<ImageMatches> pair_matches_;   // the other pairs of AdjustBundle, kept likewise
   FitSummary fit_;                           // the last fit
   RowMatrixX3d fitted_landmarks_;            // its 468 landmarks, world frame
   int best_iteration_ = -1;                  // the result so far: the most fused points

@@ -138,6 +138,35 @@ void AddSparseModelOptions(OptionManager* manager, colmap::FaceReconstructionOpt
                "Gauss-Newton refinement of each triangulated landmark");
 }
 
+void AddBundleAdjustmentOptions(OptionManager* manager,
+                                colmap::FaceBundleAdjustmentOptions* options) {
+  manager->Add("BundleAdjustment.min_num_views", &options->min_num_views,
+               "COLMAP's triangulation and bundle adjustment refine the face-prior poses from this "
+               "many registered views on (fewer: the prior's poses are kept), >= 2");
+  manager->Add("BundleAdjustment.num_neighbours", &options->num_neighbours,
+               "candidate pairs: each view with this many nearest views by viewing direction");
+  manager->Add("BundleAdjustment.num_rounds", &options->num_rounds,
+               "rounds of colmap point_triangulator + colmap bundle_adjuster");
+  manager->Add("BundleAdjustment.refine_focal_length", &options->refine_focal_length,
+               "refine each camera's focal length");
+  manager->Add("BundleAdjustment.landmark_tracks", &options->landmark_tracks,
+               "also match landmark i to landmark i in every pair (COLMAP adjusts them too)");
+  manager->Add("BundleAdjustment.filter_max_reproj_error_px", &options->filter_max_reproj_error_px,
+               "COLMAP's track filter and merge threshold, px");
+  manager->Add("BundleAdjustment.first_round_max_reproj_error_px",
+               &options->first_round_max_reproj_error_px,
+               "the same in the first round (the prior's poses), px");
+  manager->Add("BundleAdjustment.first_round_max_angle_error_deg",
+               &options->first_round_max_angle_error_deg,
+               "the first round's ray angle threshold for creating tracks, deg");
+  manager->Add("BundleAdjustment.filter_min_tri_angle_deg", &options->filter_min_tri_angle_deg,
+               "COLMAP's minimum triangulation angle of a track, deg");
+  manager->Add("BundleAdjustment.max_num_iterations", &options->max_num_iterations,
+               "Ceres iterations of each bundle adjustment");
+  manager->Add("BundleAdjustment.min_num_points", &options->min_num_points,
+               "fewer adjusted points: the prior's poses are kept");
+}
+
 void AddDenseWorkspaceOptions(OptionManager* manager, colmap::DenseWorkspaceOptions* options) {
   manager->Add("DenseWorkspace.max_image_size", &options->max_image_size,
                "largest side of the undistorted images, px (-1 keeps the size)");
@@ -387,6 +416,7 @@ void AddAutomaticReconstructorOptions(OptionManager* manager,
   AddCameraOptions(manager, &options->pose);
   AddPoseEstimationOptions(manager, &options->pose);
   AddSparseModelOptions(manager, &options->sparse);
+  AddBundleAdjustmentOptions(manager, &options->bundle_adjustment);
   AddDenseWorkspaceOptions(manager, &options->dense);
   manager->Add("DenseWorkspace.max_stereo_references", &options->max_stereo_references,
                "most views that get depth maps, spread over the viewing directions (<= 0: all)");
@@ -407,6 +437,7 @@ void CheckAutomaticReconstructorOptions(const OptionManager& manager,
   manager.Check([&] { options.pose.Check(); },
                 {"Camera", "PoseEstimation", "FaceMatching", "FocalEstimation"});
   manager.Check([&] { options.sparse.Check(); }, {"Camera", "SparseModel"});
+  manager.Check([&] { options.bundle_adjustment.Check(); }, {"BundleAdjustment"});
   manager.Check([&] { options.dense.Check(); }, {"DenseWorkspace"});
   manager.Check([&] { options.stereo.Check(); }, {"PatchMatchStereo", "Sgbm"});
   manager.Check([&] { options.fusion.Check(); }, {"StereoFusion"});

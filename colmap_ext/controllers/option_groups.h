@@ -7,7 +7,8 @@
 // ::ToJson), so what a command line can set is exactly what the resume keys see.
 //
 // Groups: FaceDetection, Camera, PoseEstimation, FaceMatching, FocalEstimation, SparseModel,
-// DenseWorkspace, PatchMatchStereo, Sgbm, StereoFusion, ModelFit, MeshRefiner, Nostrils,
+// BundleAdjustment, DenseWorkspace, PatchMatchStereo, Sgbm, StereoFusion, ModelFit, MeshRefiner,
+// Nostrils,
 // FacePoseRefinement, Models. Paths and run-wide settings (image_path, workspace_path, overwrite,
 // num_threads) have no group, as in COLMAP.
 
@@ -31,6 +32,9 @@ void AddCameraOptions(OptionManager* manager, PoseEstimationOptions* options);
 void AddPoseEstimationOptions(OptionManager* manager, PoseEstimationOptions* options);
 // Camera.model and SparseModel.refine_points (the face-prior sparse model).
 void AddSparseModelOptions(OptionManager* manager, colmap::FaceReconstructionOptions* options);
+// BundleAdjustment.* (COLMAP's triangulation and bundle adjustment from the face-prior poses).
+void AddBundleAdjustmentOptions(OptionManager* manager,
+                                colmap::FaceBundleAdjustmentOptions* options);
 // DenseWorkspace.* (image_undistorter size, face masks).
 void AddDenseWorkspaceOptions(OptionManager* manager, colmap::DenseWorkspaceOptions* options);
 // PatchMatchStereo.backend alone (the baseline's dense stage).

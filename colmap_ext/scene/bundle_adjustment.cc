@@ -31,7 +31,8 @@ double TrackError(const Reconstruction& model, const Point3D& point) {
     const Eigen::Vector3d in_cam = image.cam_from_world * point.xyz;
     if (in_cam.z() <= 0) return -1;
     sum += (model.cameras.at(image.camera_id).ImgFromCam(in_cam) -
-            image.points2D.at(element.point2D_idx).xy).norm();
+            image.points2D.at(element.point2D_idx).xy)
+               .norm();
   }
   return point.track.empty() ? -1 : sum / point.track.size();
 }
@@ -65,9 +66,10 @@ void ApplySimilarity(const Eigen::Matrix4d& transform, Reconstruction* model) {
   const Eigen::Matrix3d rotation = transform.block<3, 3>(0, 0) / scale;
   const Eigen::Vector3d translation = transform.block<3, 1>(0, 3);
   for (auto& [id, image] : model->images) {
-    const Eigen::Matrix3d cam_rotation = image.cam_from_world.RotationMatrix() * rotation.transpose();
-    image.cam_from_world =
-        Rigid3d(cam_rotation, scale * image.cam_from_world.translation - cam_rotation * translation);
+    const Eigen::Matrix3d cam_rotation =
+        image.cam_from_world.RotationMatrix() * rotation.transpose();
+    image.cam_from_world = Rigid3d(
+        cam_rotation, scale * image.cam_from_world.translation - cam_rotation * translation);
   }
   for (auto& [id, point] : model->points3D) {
     point.xyz = scale * rotation * point.xyz + translation;
@@ -84,8 +86,8 @@ std::string Failure(const std::string& subcommand, const ColmapResult& result) {
 
 void FaceBundleAdjustmentOptions::Check() const {
   const auto fail = [](const char* field, double value, const char* expected) {
-    throw UsageError(StrCat("FaceBundleAdjustmentOptions::", field, " = ", value, ": expected ",
-                            expected));
+    throw UsageError(
+        StrCat("FaceBundleAdjustmentOptions::", field, " = ", value, ": expected ", expected));
   };
   if (min_num_views < 2) fail("min_num_views", min_num_views, ">= 2");
   if (num_neighbours < 1) fail("num_neighbours", num_neighbours, ">= 1");
@@ -110,10 +112,12 @@ void FaceBundleAdjustmentOptions::Check() const {
 std::string FaceBundleAdjustmentSummary::BriefReport() const {
   if (!success) return StrCat("bundle adjustment not used: ", message);
   return StrCat("bundle adjustment: ", num_pairs, " pairs, ", num_matches, " matches -> ",
-                num_points3D, " points, ", num_observations, " observations, mean reprojection "
-                "error ", mean_reprojection_error_px, " px; scale to the prior ",
-                similarity_scale, "; cameras moved ", mean_rotation_change_deg, " deg / ",
-                mean_center_change_mm, " mm on average; ", seconds, " s");
+                num_points3D, " points, ", num_observations,
+                " observations, mean reprojection "
+                "error ",
+                mean_reprojection_error_px, " px; scale to the prior ", similarity_scale,
+                "; cameras moved ", mean_rotation_change_deg, " deg / ", mean_center_change_mm,
+                " mm on average; ", seconds, " s");
 }
 
 std::vector<std::pair<uint32_t, uint32_t>> ViewingDirectionPairs(const Reconstruction& model,
@@ -140,13 +144,10 @@ std::vector<std::pair<uint32_t, uint32_t>> ViewingDirectionPairs(const Reconstru
   return {pairs.begin(), pairs.end()};
 }
 
-FaceBundleAdjustmentSummary AdjustFaceReconstruction(const Reconstruction& face_prior,
-                                                     const std::vector<ImagePairMatches>& matches,
-                                                     const FaceBundleAdjustmentOptions& options,
-                                                     const fs::path& work_dir,
-                                                     const fs::path& image_path,
-                                                     Reconstruction* adjusted,
-                                                     const ColmapRunOptions& run_options) {
+FaceBundleAdjustmentSummary AdjustFaceReconstruction(
+    const Reconstruction& face_prior, const std::vector<ImagePairMatches>& matches,
+    const FaceBundleAdjustmentOptions& options, const fs::path& work_dir,
+    const fs::path& image_path, Reconstruction* adjusted, const ColmapRunOptions& run_options) {
   options.Check();
   Timer timer;
   FaceBundleAdjustmentSummary summary;
@@ -225,8 +226,8 @@ FaceBundleAdjustmentSummary AdjustFaceReconstruction(const Reconstruction& face_
       CreateDirectories(folder);
     }
     const bool colours = !image_path.empty() && fs::is_directory(image_path);
-    const double max_error_px = round == 0 ? options.first_round_max_reproj_error_px
-                                           : options.filter_max_reproj_error_px;
+    const double max_error_px =
+        round == 0 ? options.first_round_max_reproj_error_px : options.filter_max_reproj_error_px;
     const double angle_error_deg = round == 0 ? options.first_round_max_angle_error_deg : 2.0;
     ColmapResult result = RunColmap(
         "point_triangulator",
@@ -370,8 +371,8 @@ FaceBundleAdjustmentSummary AdjustFaceReconstruction(const Reconstruction& face_
   }
   summary.seconds = timer.ElapsedSeconds();
   if (summary.num_points3D < options.min_num_points) {
-    summary.message = StrCat(summary.num_points3D, " adjusted points, fewer than ",
-                             options.min_num_points);
+    summary.message =
+        StrCat(summary.num_points3D, " adjusted points, fewer than ", options.min_num_points);
     return summary;
   }
   result.Validate();

@@ -15,8 +15,9 @@
 //      for every pair;
 //   2. num_rounds times: `colmap point_triangulator` (tracks from the matches, COLMAP's merging,
 //      completion and filtering: Mapper.filter_max_reproj_error, filter_min_tri_angle, looser in
-//      the first round, whose poses are the prior's; cameras and poses held) then `colmap bundle_adjuster` (poses, focal length per camera, points; COLMAP
-//      fixes the gauge with the first image's pose and one coordinate of the second's position);
+//      the first round, whose poses are the prior's; cameras and poses held) then `colmap
+//      bundle_adjuster` (poses, focal length per camera, points; COLMAP fixes the gauge with the
+//      first image's pose and one coordinate of the second's position);
 //   3. the adjusted model has COLMAP's frame and an arbitrary scale: the landmarks are triangulated
 //      with the adjusted cameras (colmap::TriangulateMultiView) and the similarity
 //      (Umeyama, PAMI 1991) from them to the face-prior model's landmark points is applied to the
@@ -40,9 +41,11 @@
 namespace dpface::colmap {
 
 struct FaceBundleAdjustmentOptions {
-  // Fewer registered views than this: the face-prior poses are kept, unadjusted (with few views the
-  // prior constrains what the matches do not; README: bundle adjustment by view count), >= 2.
-  int min_num_views = 5;
+  // Fewer registered views than this: the face-prior poses are kept, unadjusted, >= 2. Measured
+  // (README, bundle adjustment): from 3 views on the adjusted poses and faces are better; at 2
+  // views the relative rotation is better but the face worse (2 views do not fix the focal length
+  // and the depth scale; the prior does).
+  int min_num_views = 3;
   // Candidate pairs: each view with this many nearest views by the angle between their optical
   // axes (ViewingDirectionPairs), >= 1.
   int num_neighbours = 6;
@@ -91,8 +94,8 @@ struct FaceBundleAdjustmentSummary {
   std::string message;  // why the face-prior poses were kept, when they were
   int num_pairs = 0;
   int num_matches = 0;
-  int num_points3D = 0;      // COLMAP's adjusted match points
-  int num_observations = 0;  // their observations
+  int num_points3D = 0;                   // COLMAP's adjusted match points
+  int num_observations = 0;               // their observations
   double mean_reprojection_error_px = 0;  // of those, after the last adjustment
   double similarity_scale = 0;  // of the similarity to the prior's frame (COLMAP units -> mm)
   // Mean change of the cameras against the face-prior model after the similarity.
@@ -113,12 +116,9 @@ std::vector<std::pair<uint32_t, uint32_t>> ViewingDirectionPairs(const Reconstru
 // models. On success *adjusted is the adjusted model; on failure (a COLMAP run failing, too few
 // points, a degenerate similarity) success is false, the message says why and *adjusted is
 // untouched. Throws UsageError for bad options, Error for a model that breaks the contract.
-FaceBundleAdjustmentSummary AdjustFaceReconstruction(const Reconstruction& face_prior,
-                                                     const std::vector<ImagePairMatches>& matches,
-                                                     const FaceBundleAdjustmentOptions& options,
-                                                     const fs::path& work_dir,
-                                                     const fs::path& image_path,
-                                                     Reconstruction* adjusted,
-                                                     const ColmapRunOptions& run_options = {});
+FaceBundleAdjustmentSummary AdjustFaceReconstruction(
+    const Reconstruction& face_prior, const std::vector<ImagePairMatches>& matches,
+    const FaceBundleAdjustmentOptions& options, const fs::path& work_dir,
+    const fs::path& image_path, Reconstruction* adjusted, const ColmapRunOptions& run_options = {});
 
 }  // namespace dpface::colmap

@@ -37,10 +37,10 @@ Reconstruction FacePriorModel(const FaceScene& scene, double rotation_noise_deg,
     const Eigen::Quaterniond error(
         Eigen::AngleAxisd(rotation_noise_deg * M_PI / 180, axis.normalized()));
     const Rigid3d& truth = scene.cam_from_world[v];
-    view.cam_from_world = Rigid3d(error * truth.rotation,
-                                  error * truth.translation +
-                                      5 * Eigen::Vector3d(normal(random), normal(random),
-                                                          normal(random)).normalized());
+    view.cam_from_world = Rigid3d(
+        error * truth.rotation,
+        error * truth.translation +
+            5 * Eigen::Vector3d(normal(random), normal(random), normal(random)).normalized());
     for (const Eigen::Vector3d& landmark : scene.landmarks) {
       view.landmarks_px.push_back(scene.Pixel(static_cast<int>(v), landmark) +
                                   Eigen::Vector2d(normal(random), normal(random)));
@@ -56,7 +56,8 @@ double MedianRelativeRotationErrorDeg(const Reconstruction& model, const FaceSce
   for (const auto& [id_a, a] : model.images) {
     for (const auto& [id_b, b] : model.images) {
       if (id_b <= id_a) continue;
-      const Eigen::Quaterniond estimated = b.cam_from_world.rotation * a.cam_from_world.rotation.conjugate();
+      const Eigen::Quaterniond estimated =
+          b.cam_from_world.rotation * a.cam_from_world.rotation.conjugate();
       const Eigen::Quaterniond truth = scene.cam_from_world[id_b - 1].rotation *
                                        scene.cam_from_world[id_a - 1].rotation.conjugate();
       errors.push_back(RotationDifferenceDeg(estimated, truth));
@@ -88,7 +89,7 @@ TEST(FaceBundleAdjustment, PairsAreViewingDirectionNeighbours) {
   std::swap(scene.cam_from_world[1], scene.cam_from_world[3]);
   const Reconstruction model = FacePriorModel(scene, 0, 1);
   const std::vector<std::pair<uint32_t, uint32_t>> expected = {{1, 3}, {1, 4}, {2, 3},
-                                                                {2, 5}, {3, 4}, {3, 5}};
+                                                               {2, 5}, {3, 4}, {3, 5}};
   EXPECT_EQ(ViewingDirectionPairs(model, 2), expected);
   EXPECT_EQ(ViewingDirectionPairs(model, 4).size(), 10u);  // all pairs
 }
@@ -129,9 +130,11 @@ TEST(FaceBundleAdjustment, AdjustsPerturbedPosesInThePriorsFrame) {
   }
   EXPECT_LT((mean_prior - mean_adjusted).norm(), 30.0);
   const double span_prior = (ProjectionCenter(face_prior.images.at(1).cam_from_world) -
-                             ProjectionCenter(face_prior.images.at(6).cam_from_world)).norm();
+                             ProjectionCenter(face_prior.images.at(6).cam_from_world))
+                                .norm();
   const double span_adjusted = (ProjectionCenter(adjusted.images.at(1).cam_from_world) -
-                                ProjectionCenter(adjusted.images.at(6).cam_from_world)).norm();
+                                ProjectionCenter(adjusted.images.at(6).cam_from_world))
+                                   .norm();
   EXPECT_NEAR(span_adjusted / span_prior, 1.0, 0.05);
   // Written as a normal COLMAP model: COLMAP reads it back.
   WriteSparseModel(adjusted, directory / "model");
@@ -147,9 +150,9 @@ TEST(FaceBundleAdjustment, TwoViews) {
   // for self-calibration): it stays the prior's.
   FaceBundleAdjustmentOptions options;
   options.refine_focal_length = false;
-  const FaceBundleAdjustmentSummary summary = AdjustFaceReconstruction(
-      face_prior, testing_scenes::SceneMatches(scene, {{1, 2}}, 0.3), options, directory / "ba",
-      "", &adjusted);
+  const FaceBundleAdjustmentSummary summary =
+      AdjustFaceReconstruction(face_prior, testing_scenes::SceneMatches(scene, {{1, 2}}, 0.3),
+                               options, directory / "ba", "", &adjusted);
   ASSERT_TRUE(summary.success) << summary.message;
   EXPECT_GT(summary.num_points3D, 300);
   EXPECT_LT(MedianRelativeRotationErrorDeg(adjusted, scene), 0.2);

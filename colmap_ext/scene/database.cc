@@ -78,8 +78,8 @@ SqlitePtr Open(const fs::path& path, int flags) {
 
 void Check(sqlite3* database, int rc, const fs::path& path, const char* what) {
   if (rc != SQLITE_OK && rc != SQLITE_DONE && rc != SQLITE_ROW) {
-    throw InputError(StrCat("COLMAP database ", path.string(), ": ", what, ": ",
-                            sqlite3_errmsg(database)));
+    throw InputError(
+        StrCat("COLMAP database ", path.string(), ": ", what, ": ", sqlite3_errmsg(database)));
   }
 }
 
@@ -179,15 +179,15 @@ void Database::Validate() const {
                          ") names a missing image or one image twice"));
     }
     if (!pair_ids.insert(ImagePairToPairId(pair.image_id1, pair.image_id2)).second) {
-      throw Error(StrCat("database: pair (", pair.image_id1, ", ", pair.image_id2,
-                         ") is given twice"));
+      throw Error(
+          StrCat("database: pair (", pair.image_id1, ", ", pair.image_id2, ") is given twice"));
     }
     for (const auto* list : {&pair.matches, &pair.inlier_matches}) {
       for (const auto& [index1, index2] : *list) {
         if (index1 >= a->second || index2 >= b->second) {
           throw Error(StrCat("database: pair (", pair.image_id1, ", ", pair.image_id2,
-                             ") matches keypoint ", index1, " / ", index2, " of ", a->second,
-                             " / ", b->second));
+                             ") matches keypoint ", index1, " / ", index2, " of ", a->second, " / ",
+                             b->second));
         }
       }
     }
@@ -205,8 +205,8 @@ void WriteDatabase(const Database& database, const fs::path& path) {
     Check(handle, sqlite3_exec(handle, "BEGIN TRANSACTION", nullptr, nullptr, nullptr), temporary,
           "begin");
     for (const Camera& camera : database.cameras) {
-      const StatementPtr statement = Prepare(
-          handle, "INSERT INTO cameras VALUES (?, ?, ?, ?, ?, ?)", temporary);
+      const StatementPtr statement =
+          Prepare(handle, "INSERT INTO cameras VALUES (?, ?, ?, ?, ?, ?)", temporary);
       sqlite3_bind_int64(statement.get(), 1, camera.camera_id);
       sqlite3_bind_int(statement.get(), 2, static_cast<int>(camera.model));
       sqlite3_bind_int64(statement.get(), 3, static_cast<sqlite3_int64>(camera.width));
@@ -216,8 +216,8 @@ void WriteDatabase(const Database& database, const fs::path& path) {
       Check(handle, sqlite3_step(statement.get()), temporary, "cameras");
     }
     for (const DatabaseImage& image : database.images) {
-      const StatementPtr statement = Prepare(
-          handle, "INSERT INTO images VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)", temporary);
+      const StatementPtr statement =
+          Prepare(handle, "INSERT INTO images VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)", temporary);
       sqlite3_bind_int64(statement.get(), 1, image.image_id);
       sqlite3_bind_text(statement.get(), 2, image.name.c_str(), -1, SQLITE_TRANSIENT);
       sqlite3_bind_int64(statement.get(), 3, image.camera_id);
@@ -250,8 +250,8 @@ void WriteDatabase(const Database& database, const fs::path& path) {
       InsertMatches(handle,
                     "INSERT INTO two_view_geometries (pair_id, rows, cols, data, config) VALUES "
                     "(?, ?, ?, ?, ?)",
-                    pair_id, MatchesBlob(pair.inlier_matches, swap),
-                    static_cast<int>(pair.config), temporary);
+                    pair_id, MatchesBlob(pair.inlier_matches, swap), static_cast<int>(pair.config),
+                    temporary);
     }
     Check(handle, sqlite3_exec(handle, "COMMIT", nullptr, nullptr, nullptr), temporary, "commit");
   });
@@ -303,8 +303,8 @@ Database ReadDatabase(const fs::path& path) {
     const StatementPtr statement =
         Prepare(handle, "SELECT image_id, cols, data FROM keypoints", path);
     while (sqlite3_step(statement.get()) == SQLITE_ROW) {
-      const auto it = index_of_image.find(
-          static_cast<uint32_t>(sqlite3_column_int64(statement.get(), 0)));
+      const auto it =
+          index_of_image.find(static_cast<uint32_t>(sqlite3_column_int64(statement.get(), 0)));
       if (it == index_of_image.end()) continue;
       const int cols = sqlite3_column_int(statement.get(), 1);
       const std::vector<float> data = ColumnBlob<float>(statement.get(), 2);

@@ -17,9 +17,9 @@
 namespace dpface::colmap::testing_scenes {
 
 struct FaceScene {
-  std::vector<Eigen::Vector3d> landmarks;      // mm
-  std::vector<Eigen::Vector3d> match_points;   // mm
-  std::vector<Rigid3d> cam_from_world;         // true poses
+  std::vector<Eigen::Vector3d> landmarks;     // mm
+  std::vector<Eigen::Vector3d> match_points;  // mm
+  std::vector<Rigid3d> cam_from_world;        // true poses
   double focal_length_px = 800;
   int width = 512, height = 512;
 
