@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Builds the whole project and its tests with AddressSanitizer and UndefinedBehaviorSanitizer
-# (g++ or clang, RelWithDebInfo) in build_asan/ and runs ctest there. Any sanitizer report fails
+# (g++ or clang; -O2 with line tables only, which compiles ~2x faster than -g and is all a
+# sanitizer's stack trace needs) in build_asan/ and runs ctest there. Any sanitizer report fails
 # its test: ASan and UBSan halt on the first error, and UBSan's checks do not recover.
 #
 # Usage: scripts/sanitize.sh [ctest arguments, e.g. -R Npy]
@@ -16,6 +17,7 @@ FLAGS="-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-fr
 
 # shellcheck disable=SC2086
 cmake -S "$ROOT" -B "$BUILD" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -g1 -DNDEBUG" \
   -DCMAKE_CXX_FLAGS="$FLAGS" -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" \
   ${DPFACE_CMAKE_ARGS:-} >/dev/null
 

@@ -6,8 +6,11 @@
 
 #include <chrono>
 #include <fstream>
+#include <functional>
+#include <future>
 #include <regex>
 #include <sstream>
+#include <thread>
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -229,7 +232,9 @@ TEST(AutomaticReconstructor, AFullOrReadOnlyDiskFailsCleanlyAndTheRerunResumes) 
   const auto full = RunDpface(command);
   ExpectOneErrorLine(full, 1, "error: ");
   EXPECT_EQ(CountLines(full.output, "error: "), 1) << full.output;
-  if (fs::exists(ws / "report.json")) EXPECT_NO_THROW(ReadJson(ws / "report.json"));
+  if (fs::exists(ws / "report.json")) {
+    EXPECT_NO_THROW(ReadJson(ws / "report.json"));
+  }
   // The landmarks were written before the disk filled: whole files, readable.
   ASSERT_TRUE(fs::exists(ws / "landmarks/stage.json")) << full.output;
   for (const fs::directory_entry& entry : fs::directory_iterator(ws / "landmarks")) {
@@ -252,16 +257,40 @@ TEST(AutomaticReconstructor, AFullOrReadOnlyDiskFailsCleanlyAndTheRerunResumes) 
 
 // Same photos and options, same face: two runs with every thread give byte-identical files at
 // every stage (what a user comparing two runs, or a benchmark comparing two changes, relies on).
+// The first run has a second writer started on its workspace while it runs: that one is refused
+// within a second, and the first still gives the same files as the run that was alone.
 TEST(AutomaticReconstructor, RepeatedRunsAreBitwiseEqual) {
   DPFACE_REQUIRE_MODELS();
   testing::TemporaryDirectory dir;
   ASSERT_NO_FATAL_FAILURE(SynthesizeCanonicalTwoViews(dir / "data"));
-  for (const char* ws : {"ws1", "ws2"}) {
-    const auto run = RunDpface("automatic_reconstructor --image_path " +
-                               Quote(dir / "data" / "images") + " --workspace_path " +
-                               Quote(dir / ws) + " --FacePoseRefinement.num_iterations 1");
-    ASSERT_EQ(run.exit_code, 0) << run.output;
+  const auto command = [&](const char* ws) {
+    return "automatic_reconstructor --image_path " + Quote(dir / "data" / "images") +
+           " --workspace_path " + Quote(dir / ws) + " --FacePoseRefinement.num_iterations 1";
+  };
+  std::future<testing::CommandResult> first =
+      std::async(std::launch::async, [&] { return RunDpface(command("ws1")); });
+  const Workspace ws1(dir / "ws1");
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (!fs::exists(ws1.LockFile()) && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
+  ASSERT_TRUE(fs::exists(ws1.LockFile()));
+  // Within a second of its start; the machine is busy with the first run (and maybe others), so
+  // what a bare `dpface help` takes to start right now is not counted.
+  const auto Seconds = [](const std::function<void()>& run) {
+    const auto start = std::chrono::steady_clock::now();
+    run();
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  };
+  const double startup = Seconds([] { RunDpface("help"); });
+  testing::CommandResult second;
+  const double seconds = Seconds([&] { second = RunDpface(command("ws1")); });
+  ExpectOneErrorLine(second, 1, "is in use by process ");
+  EXPECT_LT(seconds - startup, 1.0) << seconds << " s, of which starting a process " << startup;
+  const testing::CommandResult alone_first = first.get();
+  ASSERT_EQ(alone_first.exit_code, 0) << alone_first.output;
+  const auto run = RunDpface(command("ws2"));
+  ASSERT_EQ(run.exit_code, 0) << run.output;
   for (const char* file : {"landmarks/view_00.png.json", "iterations/0/sparse/images.bin",
                            "iterations/0/fused.ply", "iterations/0/face.ply",
                            "iterations/1/sparse/images.bin", "iterations/1/fused.ply",
@@ -270,6 +299,74 @@ TEST(AutomaticReconstructor, RepeatedRunsAreBitwiseEqual) {
     EXPECT_TRUE(ReadFileToString(dir / "ws1" / file) == ReadFileToString(dir / "ws2" / file))
         << file << " differs between two identical runs";
   }
+}
+
+// Copies the fetched models into `folder` (for a run whose models may vanish).
+void CopyModels(const fs::path& folder) {
+  CreateDirectories(folder);
+  for (const fs::directory_entry& entry : fs::directory_iterator(testing::ModelsDir())) {
+    if (entry.is_regular_file()) fs::copy_file(entry.path(), folder / entry.path().filename());
+  }
+}
+
+// A model file that vanishes: models are read once, at the start of a run, so one removed while
+// a run goes on cannot hurt it, and one missing at the start is one error line naming it; either
+// way the workspace keeps what it held, and once the model is back a rerun resumes.
+TEST(AutomaticReconstructor, AVanishedModelFailsCleanlyAndTheRerunResumes) {
+  DPFACE_REQUIRE_MODELS();
+  testing::TemporaryDirectory dir;
+  ASSERT_NO_FATAL_FAILURE(SynthesizeCanonicalTwoViews(dir / "data"));
+  const fs::path models = dir / "models";
+  ASSERT_NO_FATAL_FAILURE(CopyModels(models));
+  const fs::path model = models / "default_model.npz";
+  ASSERT_TRUE(fs::exists(model));
+  const fs::path backup = dir / "default_model.npz";
+  fs::copy_file(model, backup);
+  const std::string command = "DPFACE_MODELS_DIR=" + Quote(models) + " " +
+                              Quote(testing::DpfaceBinary()) +
+                              " automatic_reconstructor --image_path " +
+                              Quote(dir / "data" / "images") + " --workspace_path " +
+                              Quote(dir / "ws") +
+                              " --FacePoseRefinement.num_iterations 0 --MeshRefiner.enabled 0";
+  const auto run = [&](const std::string& extra) { return testing::RunCommand(command + extra); };
+
+  // Removed while the run goes on (as soon as it holds the workspace): it runs to the end, or it
+  // stops with one error line naming the model; never anything else.
+  std::future<testing::CommandResult> during =
+      std::async(std::launch::async, [&] { return run(""); });
+  const Workspace workspace(dir / "ws");
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (!fs::exists(workspace.LockFile()) && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  fs::remove(model);
+  const testing::CommandResult vanished = during.get();
+  if (vanished.exit_code != 0) {
+    ExpectOneErrorLine(vanished, 1, "default_model.npz");
+    EXPECT_EQ(CountLines(vanished.output, "error: "), 1) << vanished.output;
+    fs::copy_file(backup, model);  // a finished workspace for what follows
+    ASSERT_EQ(run("").exit_code, 0);
+    fs::remove(model);
+  }
+  ASSERT_TRUE(fs::exists(dir / "ws/face/face.ply")) << vanished.output;
+
+  // Missing at the start of a rerun that has work to do: one error line naming the file, and
+  // what the workspace held stays as it was.
+  const std::string landmarks = ReadFileToString(dir / "ws/landmarks/view_00.png.json");
+  const std::string face = ReadFileToString(dir / "ws/face/face.ply");
+  const auto missing = run(" --ModelFit.huber_mm 0.7");
+  ExpectOneErrorLine(missing, 1, "default_model.npz");
+  EXPECT_EQ(CountLines(missing.output, "error: "), 1) << missing.output;
+  EXPECT_EQ(ReadFileToString(dir / "ws/landmarks/view_00.png.json"), landmarks);
+  EXPECT_EQ(ReadFileToString(dir / "ws/face/face.ply"), face);
+  EXPECT_NO_THROW(ReadJson(dir / "ws/report.json"));
+
+  // The model back: the rerun resumes (the landmarks are reused) and ends with a face.
+  fs::copy_file(backup, model);
+  const auto resumed = run(" --ModelFit.huber_mm 0.7");
+  ASSERT_EQ(resumed.exit_code, 0) << resumed.output;
+  EXPECT_NE(resumed.output.find("2 landmark files reused"), std::string::npos) << resumed.output;
+  EXPECT_TRUE(fs::exists(dir / "ws/face/face.ply"));
 }
 
 // BundleAdjustment.min_num_views 2: COLMAP's triangulation and bundle adjustment refine the
