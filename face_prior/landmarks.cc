@@ -1,5 +1,8 @@
 #include "face_prior/landmarks.h"
 
+#include <algorithm>
+#include <cmath>
+
 #include "util/error.h"
 
 namespace dpface {
@@ -42,6 +45,18 @@ int ImageSize(const nlohmann::json& json, const char* field, const fs::path& pat
   return static_cast<int>(size);
 }
 
+// A coordinate or score: a number within ±limit (JSON has no NaN or infinity, and nlohmann::json
+// refuses 1e400, but 1e300 is a number that no image coordinate can be).
+double BoundedNumber(const nlohmann::json& value, double limit, const std::string& field,
+                     const fs::path& path) {
+  const double number = value.get<double>();
+  if (!(std::abs(number) <= limit)) {
+    throw InputError(StrCat(path.string(), ": ", field, " is ", value.dump(),
+                            " (expected a number within +-", limit, ")"));
+  }
+  return number;
+}
+
 }  // namespace
 
 ImageObservations ReadImageObservations(const fs::path& path) {
@@ -53,20 +68,27 @@ ImageObservations ReadImageObservations(const fs::path& path) {
     observations.height = ImageSize(json, "height", path);
     for (const nlohmann::json& entry : json.at("faces")) {
       FaceObservation face;
-      face.score = entry.value("score", 0.0);
+      // Points may lie off the image (a face cut by its border), not 16 images away.
+      const double limit = 16.0 * std::max(observations.width, observations.height);
+      const auto finite = [&](const nlohmann::json& value, const std::string& field) {
+        return BoundedNumber(value, limit, field, path);
+      };
+      face.score = entry.contains("score") ? BoundedNumber(entry["score"], 1e6, "score", path) : 0.0;
       if (entry.contains("box")) {
-        for (int k = 0; k < 4; ++k) face.box[k] = entry["box"].at(k).get<double>();
+        for (int k = 0; k < 4; ++k) face.box[k] = finite(entry["box"].at(k), "box");
       }
       if (entry.contains("keypoints")) {
         for (int k = 0; k < 6 && k < static_cast<int>(entry["keypoints"].size()); ++k) {
-          face.keypoints[k] = {entry["keypoints"][k].at(0).get<double>(),
-                               entry["keypoints"][k].at(1).get<double>()};
+          face.keypoints[k] = {finite(entry["keypoints"][k].at(0), "keypoint"),
+                               finite(entry["keypoints"][k].at(1), "keypoint")};
         }
       }
-      face.presence = entry.value("presence", 0.0);
+      face.presence =
+          entry.contains("presence") ? BoundedNumber(entry["presence"], 1e6, "presence", path) : 0.0;
       for (const nlohmann::json& point : entry.at("landmarks")) {
-        face.landmarks.emplace_back(point.at(0).get<double>(), point.at(1).get<double>(),
-                                    point.size() > 2 ? point.at(2).get<double>() : 0.0);
+        const std::string field = StrCat("landmark ", face.landmarks.size());
+        face.landmarks.emplace_back(finite(point.at(0), field), finite(point.at(1), field),
+                                    point.size() > 2 ? finite(point.at(2), field) : 0.0);
       }
       if (face.landmarks.size() != kNumFaceMeshLandmarks) {
         throw InputError(StrCat(path.string(), ": a face has ", face.landmarks.size(),

@@ -4,6 +4,7 @@
 
 #include "tests/testing.h"
 #include "util/error.h"
+#include "util/file.h"
 
 namespace dpface {
 namespace {
@@ -53,6 +54,25 @@ TEST(ImageObservations, ImpossibleImageSizesAreInputErrors) {
           std::string::npos)
           << field << " " << size.dump();
     }
+  }
+}
+
+// Numbers that are not coordinates: 1e400 (infinity) is refused by the JSON parser, 1e300 (a
+// number, 16 images off) by the reader, each naming what is wrong; never used.
+TEST(ImageObservations, AbsurdCoordinatesAreInputErrors) {
+  testing::TemporaryDirectory dir;
+  WriteImageObservations(dir / "a.png.json", OneFace());
+  for (const std::string number : {"1e400", "-1e300", "20000"}) {
+    nlohmann::json bad = ReadJson(dir / "a.png.json");
+    bad["faces"][0]["landmarks"][3][0] = "placeholder";
+    std::string text = bad.dump();
+    text.replace(text.find("\"placeholder\""), std::string("\"placeholder\"").size(), number);
+    AtomicWriteFile(dir / "bad.json", text);
+    const std::string message =
+        testing::InputErrorMessage([&] { ReadImageObservations(dir / "bad.json"); });
+    EXPECT_NE(message.find(number == "1e400" ? "number overflow" : "landmark 3 is"),
+              std::string::npos)
+        << message;
   }
 }
 
