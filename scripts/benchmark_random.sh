@@ -11,8 +11,10 @@
 # relative rotation error between the views (scripts/benchmark_report.py --random 1).
 #
 # Usage: scripts/benchmark_random.sh [--dev N] [--test N] [--views 2|3] [--no_dev_cases]
-#                                    [--out DIR]
+#                                    [--repeats K] [--out DIR]
 #   defaults: 50 dev + 50 test two-view cases and the dev cases; --quick: 6 + 6 + dev cases
+#   --repeats K: every case run K times, identically (workspaces ours, repeat2 .. repeatK); the
+#   report adds the run-to-run spread of the face error and how many faces were bitwise equal
 # Default DIR: bench_out_random/ (git-ignored).
 # Output: DIR/tables.md, DIR/results.json, DIR/index.html; the tables are printed.
 set -euo pipefail
@@ -24,6 +26,7 @@ NUM_DEV=50
 NUM_TEST=50
 VIEWS=2
 DEV_CASES=1
+REPEATS=1
 while (($#)); do
   case "$1" in
     --quick) NUM_DEV=6; NUM_TEST=6 ;;
@@ -31,6 +34,7 @@ while (($#)); do
     --test) NUM_TEST="$2"; shift ;;
     --views) VIEWS="$2"; shift ;;
     --no_dev_cases) DEV_CASES=0 ;;
+    --repeats) REPEATS="$2"; shift ;;
     --out) OUT="$2"; shift ;;
     *) echo "benchmark_random: unknown argument $1" >&2; exit 2 ;;
   esac
@@ -70,6 +74,7 @@ for case in "${CASES[@]}"; do
   i=$((i + 1))
   echo "benchmark_random: case $i / ${#CASES[@]}: $case ($(($(date +%s) - START)) s)"
   ours "$case" ours --MeshRefiner.enabled 1
+  for ((r = 2; r <= REPEATS; r++)); do ours "$case" "repeat$r" --MeshRefiner.enabled 1; done
 done
 TOTAL=$(($(date +%s) - START))
 echo "benchmark_random: runs finished after $TOTAL s"

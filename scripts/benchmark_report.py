@@ -12,6 +12,7 @@ views (deg), both from the result iteration's cameras (WS/iterations/<k>/done.js
 COLMAP model WS/sparse/0).
 """
 import argparse
+import hashlib
 import html
 import json
 import os
@@ -398,6 +399,39 @@ def random_per_case(out, rows_fit, rows_final, cases, title):
     return "\n".join(lines) + "\n"
 
 
+def file_digest(path):
+    try:
+        with open(path, "rb") as f:
+            return hashlib.sha256(f.read()).hexdigest()
+    except OSError:
+        return None
+
+
+def run_to_run_table(results, out, cases, title):
+    """The spread of identical runs (workspaces ours, repeat2, ...): per case the largest minus
+    the smallest final-face similarity mean, and whether every face.ply was bitwise equal."""
+    spreads, equal, counted = [], 0, 0
+    for case in cases:
+        runs = sorted(m[:-len(".deformed")] for m in results.get(case, {})
+                      if m.endswith(".deformed") and (m == "ours.deformed" or m.startswith("repeat")))
+        if len(runs) < 2:
+            continue
+        errors = [results[case][r + ".deformed"] for r in runs]
+        if any("failed" in e for e in errors):
+            continue
+        means = [e["similarity"]["mean_mm"] for e in errors]
+        spreads.append(max(means) - min(means))
+        digests = {file_digest(os.path.join(out, "runs", case, r, "face", "face.ply")) for r in runs}
+        counted += 1
+        equal += len(digests) == 1
+    if not spreads:
+        return ""
+    return (f"### {title} — run-to-run spread ({len(runs)} identical runs per case)\n\n"
+            f"| cases | face.ply bitwise equal | spread of sim. mean: median | max |\n"
+            f"|---|---|---|---|\n| {counted} | {equal} / {counted} | "
+            f"{np.median(spreads):.4f} mm | {max(spreads):.4f} mm |\n")
+
+
 def random_report(results, out, seconds):
     md = [f"# dpface randomised benchmark ({seconds:.0f} s on this machine)\n",
           "Final face = the pipeline's face.ply (deformed fit, nostrils); mm; means over cases of "
@@ -412,6 +446,7 @@ def random_report(results, out, seconds):
         md.append(random_table(out, final, cases, f"{title} — final face"))
         md.append(random_table(out, fit, cases, f"{title} — model fit"))
         md.append(random_per_case(out, fit, final, cases, f"{title} — per case"))
+        md.append(run_to_run_table(results, out, cases, title))
     return md
 
 
