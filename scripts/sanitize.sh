@@ -13,7 +13,13 @@ set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 BUILD="${DPFACE_ASAN_BUILD_DIR:-$ROOT/build_asan}"
 JOBS="${DPFACE_JOBS:-$(nproc)}"
+# EIGEN_MALLOC_ALREADY_ALIGNED=1: under ASan, Eigen falls back to its own aligned allocator (it
+# offsets the pointer), while Debian's OpenGV and Ceres, built without ASan, free with plain
+# free(); a weak Eigen template instantiated in dpface and called from libopengv (JacobiSVD's
+# allocate, in EPnP) then allocates the one way and libopengv frees the other: "attempting free
+# on address which was not malloc()-ed". ASan's malloc is 16-byte aligned on x86-64, as glibc's.
 FLAGS="-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer"
+FLAGS+=" -DEIGEN_MALLOC_ALREADY_ALIGNED=1"
 
 # shellcheck disable=SC2086
 cmake -S "$ROOT" -B "$BUILD" -DCMAKE_BUILD_TYPE=RelWithDebInfo \

@@ -182,6 +182,21 @@ TEST(AutomaticReconstructor, CanonicalFaceEndToEndAndResume) {
   EXPECT_EQ(refit.output.find("is finished: reused"), std::string::npos) << refit.output;
 }
 
+double SecondsOf(const std::function<void()>& run) {
+  const auto start = std::chrono::steady_clock::now();
+  run();
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+// `run` (a dpface command) ends within a second of its start. A busy machine (a run alongside, a
+// sanitizer build) slows the loading of a process, so what a bare `dpface help` takes right now
+// is not counted.
+void ExpectWithinASecondOfItsStart(const std::function<void()>& run) {
+  const double startup = SecondsOf([] { RunDpface("help"); });
+  const double seconds = SecondsOf(run);
+  EXPECT_LT(seconds - startup, 1.0) << seconds << " s, of which starting a process " << startup;
+}
+
 // One writer per workspace: a run on a workspace that another process holds is refused at once,
 // naming the holder, and leaves the workspace as it was.
 TEST(AutomaticReconstructor, ASecondWriterIsRefused) {
@@ -192,13 +207,12 @@ TEST(AutomaticReconstructor, ASecondWriterIsRefused) {
   const Workspace workspace(dir / "ws");
   workspace.Create();
   const WorkspaceLock held(workspace);  // as a running reconstruction holds it
-  const auto start = std::chrono::steady_clock::now();
-  const auto refused = RunDpface("automatic_reconstructor --image_path " +
-                                 Quote(dir / "images") + " --workspace_path " + Quote(dir / "ws"));
-  const double seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  testing::CommandResult refused;
+  ExpectWithinASecondOfItsStart([&] {
+    refused = RunDpface("automatic_reconstructor --image_path " + Quote(dir / "images") +
+                        " --workspace_path " + Quote(dir / "ws"));
+  });
   ExpectOneErrorLine(refused, 1, "in use by process " + std::to_string(::getpid()));
-  EXPECT_LT(seconds, 1.0);
   EXPECT_FALSE(fs::exists(dir / "ws/landmarks"));
 }
 
@@ -275,18 +289,9 @@ TEST(AutomaticReconstructor, RepeatedRunsAreBitwiseEqual) {
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
   ASSERT_TRUE(fs::exists(ws1.LockFile()));
-  // Within a second of its start; the machine is busy with the first run (and maybe others), so
-  // what a bare `dpface help` takes to start right now is not counted.
-  const auto Seconds = [](const std::function<void()>& run) {
-    const auto start = std::chrono::steady_clock::now();
-    run();
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  };
-  const double startup = Seconds([] { RunDpface("help"); });
   testing::CommandResult second;
-  const double seconds = Seconds([&] { second = RunDpface(command("ws1")); });
+  ExpectWithinASecondOfItsStart([&] { second = RunDpface(command("ws1")); });
   ExpectOneErrorLine(second, 1, "is in use by process ");
-  EXPECT_LT(seconds - startup, 1.0) << seconds << " s, of which starting a process " << startup;
   const testing::CommandResult alone_first = first.get();
   ASSERT_EQ(alone_first.exit_code, 0) << alone_first.output;
   const auto run = RunDpface(command("ws2"));
