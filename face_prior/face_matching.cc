@@ -11,6 +11,7 @@
 #include <opencv2/video/tracking.hpp>
 
 #include "util/error.h"
+#include "util/image_filter.h"
 #include "util/mesh.h"
 
 namespace dpface {
@@ -175,14 +176,23 @@ void TrackCornersWarped(const cv::Mat& grey_a, const cv::Mat& grey_b, const cv::
   cv::goodFeaturesToTrack(grey_a, corners, options.max_features, options.corner_quality,
                           options.min_corner_distance_px, mask_a);
   if (corners.empty()) return;
+  cv::Mat track_a = grey_a, track_b = warped_b;
+  if (options.normalization == "local") {
+    LocalNormalizationOptions normalization;
+    normalization.sigma_px = options.normalization_sigma_px;
+    // b's statistics over the pixels the warp filled (its triangles), not the black outside.
+    const cv::Mat warped_valid = map_x >= 0;
+    track_a = NormalizedToGrey8(LocallyNormalize(grey_a, normalization));
+    track_b = NormalizedToGrey8(LocallyNormalize(warped_b, normalization, warped_valid));
+  }
   const cv::Size window(options.window_size_px, options.window_size_px);
   const cv::TermCriteria criteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 50, 1e-3);
   std::vector<cv::Point2f> tracked = corners, back = corners;
   std::vector<unsigned char> status, back_status;
   std::vector<float> error, back_error;
-  cv::calcOpticalFlowPyrLK(grey_a, warped_b, corners, tracked, status, error, window,
+  cv::calcOpticalFlowPyrLK(track_a, track_b, corners, tracked, status, error, window,
                            options.pyramid_levels, criteria, cv::OPTFLOW_USE_INITIAL_FLOW);
-  cv::calcOpticalFlowPyrLK(warped_b, grey_a, tracked, back, back_status, back_error, window,
+  cv::calcOpticalFlowPyrLK(track_b, track_a, tracked, back, back_status, back_error, window,
                            options.pyramid_levels, criteria, cv::OPTFLOW_USE_INITIAL_FLOW);
   for (size_t i = 0; i < corners.size(); ++i) {
     if (!status[i] || !back_status[i]) continue;
@@ -238,6 +248,13 @@ void FaceMatchingOptions::Check() const {
   if (!(min_corner_distance_px > 0)) fail("min_corner_distance_px", min_corner_distance_px, "> 0");
   if (window_size_px < 5 || window_size_px % 2 == 0) {
     fail("window_size_px", window_size_px, "odd and >= 5");
+  }
+  if (normalization != "local" && normalization != "none") {
+    throw UsageError(StrCat("FaceMatching.normalization must be local or none (got '",
+                            normalization, "')"));
+  }
+  if (!(normalization_sigma_px > 0)) {
+    fail("normalization_sigma_px", normalization_sigma_px, "> 0");
   }
   if (pyramid_levels < 0) fail("pyramid_levels", pyramid_levels, ">= 0");
   if (!(max_forward_backward_px > 0)) {

@@ -1,5 +1,7 @@
 #include "face_prior/face_matching.h"
 
+#include <cmath>
+#include <iostream>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -43,10 +45,43 @@ WarpedPair MakeWarpedPair() {
   return pair;
 }
 
+// Errors (px) of matches against the known warp, sorted.
+std::vector<double> WarpErrors(const WarpedPair& pair, const ImageMatches& matches) {
+  std::vector<double> errors;
+  for (size_t k = 0; k < matches.points_a_px.size(); ++k) {
+    errors.push_back(
+        (pair.b_from_a * matches.points_a_px[k].homogeneous() - matches.points_b_px[k]).norm());
+  }
+  std::sort(errors.begin(), errors.end());
+  return errors;
+}
+
+// b relit as a light that moved would: a gain from 0.45 (left) to 1.55 (right), a bias from +60
+// (top) to -30 (bottom) grey levels and a bright blob (a highlight) off centre.
+void Relight(cv::Mat* image) {
+  cv::Mat relit(image->size(), CV_32F);
+  for (int row = 0; row < image->rows; ++row) {
+    for (int col = 0; col < image->cols; ++col) {
+      const double x = static_cast<double>(col) / image->cols;
+      const double y = static_cast<double>(row) / image->rows;
+      const double blob = 50 * std::exp(-(std::pow(x - 0.65, 2) + std::pow(y - 0.4, 2)) / 0.02);
+      relit.at<float>(row, col) = static_cast<float>(
+          (0.45 + 1.1 * x) * image->at<unsigned char>(row, col) + 60 - 90 * y + blob);
+    }
+  }
+  relit.convertTo(*image, CV_8U);
+}
+
 TEST(FaceMatchingOptions, DefaultsAreValidAndBadValuesNameTheField) {
   EXPECT_NO_THROW(FaceMatchingOptions().Check());
   FaceMatchingOptions options;
   options.method = "orb";
+  EXPECT_THROW(options.Check(), UsageError);
+  options = FaceMatchingOptions();
+  options.normalization = "global";
+  EXPECT_THROW(options.Check(), UsageError);
+  options = FaceMatchingOptions();
+  options.normalization_sigma_px = 0;
   EXPECT_THROW(options.Check(), UsageError);
   options = FaceMatchingOptions();
   options.window_size_px = 20;
@@ -67,14 +102,33 @@ TEST_P(FaceMatchingTest, MatchesFollowTheKnownWarp) {
   const ImageMatches matches =
       MatchFaceImages(pair.a, pair.b, pair.landmarks_a, pair.landmarks_b, options);
   ASSERT_GT(matches.points_a_px.size(), 100u) << matches.num_candidates << " candidates";
-  std::vector<double> errors;
-  for (size_t k = 0; k < matches.points_a_px.size(); ++k) {
-    errors.push_back(
-        (pair.b_from_a * matches.points_a_px[k].homogeneous() - matches.points_b_px[k]).norm());
-  }
-  std::sort(errors.begin(), errors.end());
+  const std::vector<double> errors = WarpErrors(pair, matches);
   EXPECT_LT(errors[errors.size() / 2], 0.1);
   EXPECT_LT(errors[errors.size() * 9 / 10], 0.5);
+}
+
+// The second view under other lighting: the locally normalised images still match along the
+// warp; the raw ones, which assume equal brightness, find fewer matches or worse ones.
+TEST(MatchFaceImages, LocalNormalizationSurvivesAGainBiasAndShadingChange) {
+  WarpedPair pair = MakeWarpedPair();
+  Relight(&pair.b);
+  FaceMatchingOptions options;
+  ASSERT_EQ(options.normalization, "local");
+  const std::vector<double> normalized =
+      WarpErrors(pair, MatchFaceImages(pair.a, pair.b, pair.landmarks_a, pair.landmarks_b,
+                                       options));
+  options.normalization = "none";
+  const std::vector<double> raw =
+      WarpErrors(pair, MatchFaceImages(pair.a, pair.b, pair.landmarks_a, pair.landmarks_b,
+                                       options));
+  ASSERT_GT(normalized.size(), 100u);
+  const double normalized_p90 = normalized[normalized.size() * 9 / 10];
+  EXPECT_LT(normalized[normalized.size() / 2], 0.1);
+  EXPECT_LT(normalized_p90, 0.5);
+  const double raw_p90 = raw.empty() ? 1e9 : raw[raw.size() * 9 / 10];
+  std::cout << "relit view: local " << normalized.size() << " matches, p90 " << normalized_p90
+            << " px; raw " << raw.size() << " matches, p90 " << raw_p90 << " px\n";
+  EXPECT_TRUE(raw.size() < 0.8 * normalized.size() || raw_p90 > 1.5 * normalized_p90);
 }
 
 INSTANTIATE_TEST_SUITE_P(Methods, FaceMatchingTest, ::testing::Values("warped_lk", "sift"));

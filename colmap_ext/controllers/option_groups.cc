@@ -100,6 +100,11 @@ void AddPoseEstimationOptions(OptionManager* manager, PoseEstimationOptions* opt
                "minimum distance between corners, px");
   manager->Add("FaceMatching.window_size_px", &matching.window_size_px,
                "Lucas-Kanade window side, px (odd)");
+  manager->AddChoice("FaceMatching.normalization", &matching.normalization, {"local", "none"},
+                     "images Lucas-Kanade compares: locally normalised (gain and bias per "
+                     "window, robust to lighting that differs between views) or raw grey");
+  manager->Add("FaceMatching.normalization_sigma_px", &matching.normalization_sigma_px,
+               "Gaussian window of the local normalisation, px");
   manager->Add("FaceMatching.pyramid_levels", &matching.pyramid_levels,
                "Lucas-Kanade pyramid levels");
   manager->Add("FaceMatching.max_forward_backward_px", &matching.max_forward_backward_px,
