@@ -11,7 +11,7 @@
 #include <opencv2/video/tracking.hpp>
 
 #include "util/error.h"
-#include "util/image_filter.h"
+#include "face_prior/image_filter.h"
 #include "util/mesh.h"
 
 namespace dpface {

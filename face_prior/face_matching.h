@@ -17,11 +17,11 @@
 //            Lucas-Kanade (Bouguet 2001, cv::calcOpticalFlowPyrLK), kept when tracking back
 //            returns within max_forward_backward_px, and mapped back into b through the warp
 //            Lucas-Kanade compares the two images after `normalization`: "local" (default) runs it
-//            on locally normalised images (util/image_filter.h: per pixel (I - local mean) / local
-//            std over a Gaussian window of normalization_sigma_px, b's statistics over the warped
-//            pixels only), which cancels a gain and bias per window, so a light that moved with
-//            the camera or the head, or exposure and white balance that differ, do not break the
-//            brightness constancy Lucas-Kanade assumes; "none" tracks the raw grey images
+//            on locally normalised images (face_prior/image_filter.h: per pixel (I - local mean) /
+//            local std over a Gaussian window of normalization_sigma_px, b's statistics over the
+//            warped pixels only), which cancels a gain and bias per window, so a light that moved
+//            with the camera or the head, or exposure and white balance that differ, do not break
+//            the brightness constancy Lucas-Kanade assumes; "none" tracks the raw grey images
 //            (on the benchmark's renders, 341 x 512: 0.25-0.35 px median error against the true
 //            depth, 0.6-1.0 px at the 90th percentile; unwarped Lucas-Kanade with 21 px windows
 //            0.8-1.3 px median, SIFT under 10 candidates);

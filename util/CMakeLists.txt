@@ -1,3 +1,3 @@
 dpface_library(NAME util
-  DEPS Eigen3::Eigen glog::glog nlohmann_json::nlohmann_json Threads::Threads opencv_core
-  PRIVATE_DEPS ZLIB::ZLIB opencv_imgproc)
+  DEPS Eigen3::Eigen glog::glog nlohmann_json::nlohmann_json Threads::Threads
+  PRIVATE_DEPS ZLIB::ZLIB opencv_core opencv_imgproc)

@@ -1,4 +1,4 @@
-#include "util/image_filter.h"
+#include "face_prior/image_filter.h"
 
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
