@@ -30,6 +30,38 @@ void FocalEstimationOptions::Check() const {
     throw UsageError(StrCat("FocalEstimation.max_iterations must be >= 1 (got ", max_iterations,
                             ")"));
   }
+  auto positive = [](const char* field, double value) {
+    if (!(value > 0) || !std::isfinite(value)) {
+      throw UsageError(StrCat("FocalEstimation.", field, " must be > 0 (got ", value, ")"));
+    }
+  };
+  positive("prior_factor", prior_factor);
+  positive("prior_log_sigma", prior_log_sigma);
+  positive("max_relative_sigma", max_relative_sigma);
+  if (!(uncertainty_inflation >= 1) || !std::isfinite(uncertainty_inflation)) {
+    throw UsageError(StrCat("FocalEstimation.uncertainty_inflation must be >= 1 (got ",
+                            uncertainty_inflation, ")"));
+  }
+  if (!(prior_weight >= 0) || !std::isfinite(prior_weight)) {
+    throw UsageError(StrCat("FocalEstimation.prior_weight must be >= 0 (got ", prior_weight, ")"));
+  }
+}
+
+double FocalPrior::Cost(double focal) const {
+  if (!(focal_px > 0) || weight <= 0) return 0;
+  const double z = (std::log(focal) - std::log(focal_px)) / log_sigma;
+  return 0.5 * weight * z * z;
+}
+
+FocalPrior MakeFocalPrior(const FocalEstimationOptions& options, double size_px) {
+  DPFACE_CHECK(size_px > 0);
+  FocalPrior prior;
+  if (options.prior_weight > 0) prior.focal_px = options.prior_factor * size_px;
+  prior.log_sigma = options.prior_log_sigma;
+  prior.weight = options.prior_weight;
+  prior.min_focal_px = options.min_focal_factor * size_px;
+  prior.max_focal_px = options.max_focal_factor * size_px;
+  return prior;
 }
 
 FocalSearchResult MinimizeOverFocalLength(const std::function<double(double)>& cost,

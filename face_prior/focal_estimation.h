@@ -18,6 +18,16 @@
 // to < 0.01%; with the prior differing from the face (another identity) and landmark noise, the
 // minimum is shallow and the error grows to tens of per cent with two views — so prefer EXIF or a
 // user value when one exists, and share f over the views of one camera (single_camera).
+//
+// The plausible-focal prior (FocalPrior): log f ~ N(log(prior_factor x the larger side),
+// prior_log_sigma^2), added to every cost that moves f (the search, the joint refinements) as
+//   P(f) = 0.5 prior_weight ((log f - log f0) / prior_log_sigma)^2,
+// in the costs' units (0.5 px^2 of weighted landmark residual). Landmarks alone constrain f weakly
+// and with a bias (measured on the randomised dev seeds: the landmark-only minimum lies at 0.4-0.7 x
+// the true focal); where the image matches between the views constrain it, their weight
+// (PoseEstimationOptions::match_weight, 1000 per match) dwarfs the prior, and where nothing does
+// (a flat direction) the prior keeps f from drifting. The joint refinements also keep f inside the
+// search range [min_focal_factor, max_focal_factor] x the larger side.
 
 #include <functional>
 
@@ -33,6 +43,22 @@ struct FocalEstimationOptions {
   double log_tolerance = 1e-3;
   // Cap on golden-section iterations.
   int max_iterations = 40;
+  // The plausible-focal prior (see the header comment): centre as a multiple of the larger image
+  // side (> 0; 1.2 is COLMAP's default guess and the log-centre of phones' 0.7-2.2 range), its
+  // standard deviation in log f (> 0; 0.35 puts 0.7 and 2.2 at -1.5 and +1.7 sigma) and its weight
+  // (>= 0, cost units; 0: no prior).
+  double prior_factor = 1.2;
+  double prior_log_sigma = 0.35;
+  double prior_weight = 300.0;
+  // The reported uncertainty: the Laplace approximation at the refinement's minimum (sigma_f / f
+  // from the curvature of the cost, the residuals taken as independent) times this factor (>= 1).
+  // The landmarks' errors are correlated (the prior's shape differs from the face), so the plain
+  // approximation is overconfident: on the 17 dev seeds 1000-1023 without EXIF its sigma was
+  // 1.3-4.5% against errors of 1.8-35%; 7 puts 12 of the 17 errors (68%) within one sigma.
+  double uncertainty_inflation = 7.0;
+  // A focal estimate whose (inflated) relative standard deviation exceeds this is logged as
+  // poorly constrained (> 0).
+  double max_relative_sigma = 0.2;
 
   // Throws UsageError naming the field and value when an option is out of range.
   void Check() const;
@@ -45,6 +71,18 @@ struct FocalSearchResult {
   // True when the minimum is at an end of the search range (the cost had no interior minimum).
   bool at_bound = false;
 };
+
+// The prior and bracket of one camera (images of larger side size_px), as the refinements use it.
+struct FocalPrior {
+  double focal_px = 0;       // the prior's centre f0; 0: no prior
+  double log_sigma = 1;      // its standard deviation in log f
+  double weight = 0;         // its weight (cost units)
+  double min_focal_px = 0;   // the bracket a refinement keeps f in (0: unbounded)
+  double max_focal_px = 0;
+  // P(f) of the header comment (0 without a prior).
+  double Cost(double focal_px) const;
+};
+FocalPrior MakeFocalPrior(const FocalEstimationOptions& options, double size_px);
 
 // Minimises cost(f) over f in [min_focal_px, max_focal_px] (grid on log f, then golden section).
 // cost must be deterministic; it is called options.num_grid_samples + ~log(1/tol)/0.48 times.

@@ -131,6 +131,63 @@ struct ShapePriorCost {
   double sigma_;
 };
 
+// sqrt(w) (log f - log f0) / sigma: the plausible-focal prior (focal_estimation.h), whose squared
+// half is P(f).
+struct FocalPriorCost {
+  explicit FocalPriorCost(const FocalPrior& prior)
+      : log_centre_(std::log(prior.focal_px)),
+        scale_(std::sqrt(prior.weight) / prior.log_sigma) {}
+
+  template <typename T>
+  bool operator()(const T* focal, T* residuals) const {
+    if (focal[0] <= T(0)) return false;
+    residuals[0] = T(scale_) * (log(focal[0]) - T(log_centre_));
+    return true;
+  }
+
+  static ceres::CostFunction* Create(const FocalPrior& prior) {
+    return new ceres::AutoDiffCostFunction<FocalPriorCost, 1, 1>(new FocalPriorCost(prior));
+  }
+
+  double log_centre_;
+  double scale_;
+};
+
+// The prior and the bracket on the focal parameter block `focal` of `problem`.
+void AddFocalPrior(const FocalPrior& prior, double* focal, ceres::Problem* problem) {
+  if (prior.focal_px > 0 && prior.weight > 0) {
+    problem->AddResidualBlock(FocalPriorCost::Create(prior), nullptr, focal);
+  }
+  if (prior.min_focal_px > 0) problem->SetParameterLowerBound(focal, 0, prior.min_focal_px);
+  if (prior.max_focal_px > 0) problem->SetParameterUpperBound(focal, 0, prior.max_focal_px);
+}
+
+// sigma_f / f after a solve of `problem` (final cost `cost`): the covariance of the focal block
+// with the other blocks marginalised, scaled by the residual variance 2 cost / (m - n); 0 when it
+// cannot be computed (rank deficiency).
+double FocalRelativeSigma(ceres::Problem* problem, double* focal, double cost) {
+  ceres::Covariance::Options covariance_options;
+  covariance_options.num_threads = 1;
+  covariance_options.algorithm_type = ceres::SPARSE_QR;
+  covariance_options.sparse_linear_algebra_library_type =
+      ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::SUITE_SPARSE) ? ceres::SUITE_SPARSE
+                                                                             : ceres::EIGEN_SPARSE;
+  ceres::Covariance covariance(covariance_options);
+  const std::vector<std::pair<const double*, const double*>> blocks = {{focal, focal}};
+  if (!covariance.Compute(blocks, problem)) return 0;
+  double variance = 0;
+  if (!covariance.GetCovarianceBlock(focal, focal, &variance) || !(variance >= 0)) return 0;
+  std::vector<double*> blocks_all;
+  problem->GetParameterBlocks(&blocks_all);
+  int num_free = 0;
+  for (double* block : blocks_all) {
+    if (!problem->IsParameterBlockConstant(block)) num_free += problem->ParameterBlockSize(block);
+  }
+  const int dof = std::max(1, problem->NumResiduals() - num_free);
+  const double residual_variance = 2 * cost / dof;
+  return std::sqrt(variance * residual_variance) / *focal;
+}
+
 Eigen::Vector3d ToAngleAxis(const Eigen::Quaterniond& rotation) {
   const Eigen::AngleAxisd angle_axis(rotation.normalized());
   return angle_axis.angle() * angle_axis.axis();
@@ -373,7 +430,8 @@ Rigid3d LookAtCamFromWorld(const Eigen::Vector3d& center_mm, const Eigen::Vector
 
 double RefinePoses(const RowMatrixX3d& points3D_mm, const std::vector<double>& weights,
                    const std::vector<RefinementView>& views, double* focal_length_px,
-                   bool refine_focal, const AbsolutePoseOptions& options) {
+                   bool refine_focal, const AbsolutePoseOptions& options,
+                   const FocalPrior& focal_prior, double* focal_relative_sigma) {
   DPFACE_CHECK(focal_length_px != nullptr && *focal_length_px > 0);
   ceres::Problem problem;
   std::vector<std::array<double, 6>> parameters(views.size());
@@ -401,7 +459,11 @@ double RefinePoses(const RowMatrixX3d& points3D_mm, const std::vector<double>& w
     }
   }
   if (problem.NumResidualBlocks() == 0) return 0;
-  if (!refine_focal) problem.SetParameterBlockConstant(focal_length_px);
+  if (refine_focal) {
+    AddFocalPrior(focal_prior, focal_length_px, &problem);
+  } else {
+    problem.SetParameterBlockConstant(focal_length_px);
+  }
 
   ceres::Solver::Options solver_options;
   solver_options.max_num_iterations = options.refine_max_iterations;
@@ -419,6 +481,11 @@ double RefinePoses(const RowMatrixX3d& points3D_mm, const std::vector<double>& w
   }
   ceres::Solver::Summary summary;
   ceres::Solve(solver_options, &problem, &summary);
+  if (refine_focal && focal_relative_sigma != nullptr) {
+    *focal_relative_sigma = summary.IsSolutionUsable()
+                                ? FocalRelativeSigma(&problem, focal_length_px, summary.final_cost)
+                                : 0;
+  }
   for (size_t v = 0; v < views.size(); ++v) {
     *views[v].cam_from_world =
         Rigid3d(FromAngleAxis(Eigen::Vector3d(parameters[v][0], parameters[v][1],
@@ -612,7 +679,11 @@ std::string PoseEstimationSummary::Report() const {
   for (const ImagePose& image : images) {
     report << image.image << ": ";
     if (image.success) {
-      report << "f " << image.focal_length_px << " px (" << FocalSourceName(image.focal_source) << "), "
+      report << "f " << image.focal_length_px << " px (" << FocalSourceName(image.focal_source)
+             << (image.focal_relative_sigma > 0
+                     ? StrCat(", +-", 100 * image.focal_relative_sigma, "%")
+                     : std::string())
+             << "), "
              << image.num_inliers << " / " << image.landmarks_px.size() << " inliers, mean "
              << image.mean_error_px << " px, median " << image.median_error_px << " px";
     } else {
@@ -624,6 +695,24 @@ std::string PoseEstimationSummary::Report() const {
 }
 
 namespace {
+
+// Logs (and appends to `history`) a change of camera `group`'s focal with its reason and
+// uncertainty; warns when the uncertainty is above options.max_relative_sigma or unknown.
+void LogFocalChange(int group, double before_px, double after_px, double relative_sigma,
+                    const std::string& reason, const FocalEstimationOptions& options,
+                    std::vector<std::string>* history) {
+  const std::string sigma =
+      relative_sigma > 0 ? StrCat("+-", 100 * relative_sigma, "%") : std::string("unknown");
+  const std::string line = StrCat("camera ", group, ": ", before_px, " -> ", after_px, " px (",
+                                  reason, "; uncertainty ", sigma, ")");
+  LOG(INFO) << "Focal length " << line;
+  history->push_back(line);
+  if (!(relative_sigma > 0) || relative_sigma > options.max_relative_sigma) {
+    LOG(WARNING) << "The focal length of camera " << group << " is poorly constrained ("
+                 << sigma << " after the " << reason
+                 << "): give it with --Camera.focal_length_px or use photos with EXIF";
+  }
+}
 
 // Estimates the poses of views `members` (indices into `images`) whose focal length is known.
 void EstimateWithKnownFocal(const RowMatrixX3d& prior, const std::vector<double>& weights,
@@ -654,10 +743,12 @@ void EstimateWithKnownFocal(const RowMatrixX3d& prior, const std::vector<double>
 // view gave a usable initial pose.
 bool EstimateSharedFocal(const RowMatrixX3d& prior, const std::vector<double>& weights,
                          const PoseEstimationOptions& options, const std::vector<int>& members,
-                         std::vector<ImagePose>* images) {
+                         std::vector<ImagePose>* images, std::vector<std::string>* history) {
   const ImagePose& first = (*images)[members.front()];
+  const int group = first.camera_group;
   const double size_px = std::max(first.width, first.height);
   const double initial_focal = 1.2 * size_px;
+  const FocalPrior focal_prior = MakeFocalPrior(options.focal_estimation, size_px);
 
   // Initial poses at the default focal length with a loose threshold (the focal may be far off).
   AbsolutePoseOptions loose = options.absolute_pose;
@@ -694,7 +785,7 @@ bool EstimateSharedFocal(const RowMatrixX3d& prior, const std::vector<double>& w
                                  &f, false, options.absolute_pose);
         },
         options.num_threads);
-    return std::accumulate(costs.begin(), costs.end(), 0.0);
+    return std::accumulate(costs.begin(), costs.end(), 0.0) + focal_prior.Cost(focal);
   };
   const FocalSearchResult search =
       MinimizeOverFocalLength(cost, options.focal_estimation.min_focal_factor * size_px,
@@ -704,6 +795,13 @@ bool EstimateSharedFocal(const RowMatrixX3d& prior, const std::vector<double>& w
             << search.focal_length_px << " px (" << search.focal_length_px / size_px
             << " x the larger side) after " << search.num_evaluations << " evaluations"
             << (search.at_bound ? " (at the end of the search range)" : "");
+  history->push_back(StrCat("camera ", group, ": ", search.focal_length_px,
+                            " px (search over the landmarks of ", members.size(),
+                            " view(s) with the prior ", options.focal_estimation.prior_factor,
+                            " x ", size_px, " px, log sigma ",
+                            options.focal_estimation.prior_log_sigma, ", weight ",
+                            options.focal_estimation.prior_weight,
+                            search.at_bound ? "; at the end of the search range" : "", ")"));
 
   for (int index : members) {
     (*images)[index].focal_length_px = search.focal_length_px;
@@ -727,12 +825,23 @@ bool EstimateSharedFocal(const RowMatrixX3d& prior, const std::vector<double>& w
   }
   if (views.empty()) return true;
   double focal = search.focal_length_px;
-  RefinePoses(prior, weights, views, &focal, true, options.absolute_pose);
-  if (!(focal > 0) || !std::isfinite(focal)) focal = search.focal_length_px;
+  double relative_sigma = 0;
+  RefinePoses(prior, weights, views, &focal, true, options.absolute_pose, focal_prior,
+              &relative_sigma);
+  relative_sigma *= options.focal_estimation.uncertainty_inflation;
+  std::string reason = StrCat("joint refinement of ", views.size(), " pose(s) and f");
+  if (!(focal > 0) || !std::isfinite(focal)) {
+    focal = search.focal_length_px;
+    relative_sigma = 0;
+    reason += " gave no finite focal: the search's is kept";
+  }
   LOG(INFO) << "Joint refinement of " << views.size() << " pose(s) and f: f = " << focal << " px";
+  LogFocalChange(group, search.focal_length_px, focal, relative_sigma, reason,
+                 options.focal_estimation, history);
   for (int index : members) {
     ImagePose& image = (*images)[index];
     image.focal_length_px = focal;
+    image.focal_relative_sigma = relative_sigma;
     if (!image.success) continue;
     AbsolutePose scored;
     scored.cam_from_world = image.cam_from_world;
@@ -840,12 +949,15 @@ void RefinePosesAndShape(const RowMatrixX3d& prior, const std::vector<double>& w
   RowMatrixX3d points = prior;
   std::map<int, double> focal_of_group;
   std::map<int, bool> estimated_group;
+  std::map<int, FocalPrior> prior_of_group;
   std::vector<std::array<double, 6>> parameters(summary->images.size());
   for (size_t v = 0; v < summary->images.size(); ++v) {
     ImagePose& image = summary->images[v];
     if (!image.success) continue;
     focal_of_group[image.camera_group] = image.focal_length_px;
     estimated_group[image.camera_group] = image.focal_source == FocalSource::kEstimated;
+    prior_of_group[image.camera_group] =
+        MakeFocalPrior(options.focal_estimation, std::max(image.width, image.height));
     const Eigen::Vector3d angle_axis = ToAngleAxis(image.cam_from_world.rotation);
     for (int k = 0; k < 3; ++k) {
       parameters[v][k] = angle_axis[k];
@@ -856,6 +968,8 @@ void RefinePosesAndShape(const RowMatrixX3d& prior, const std::vector<double>& w
   auto cauchy = [](double scale) -> ceres::LossFunction* {
     return scale > 0 ? new ceres::CauchyLoss(scale) : nullptr;
   };
+  const std::map<int, double> focal_before = focal_of_group;
+  std::map<int, double> sigma_of_group;
 
   // Solves with the tracks in `tracks`; false when Ceres gave no usable solution.
   auto solve = [&](ceres::Solver::Summary* solver_summary) {
@@ -903,7 +1017,10 @@ void RefinePosesAndShape(const RowMatrixX3d& prior, const std::vector<double>& w
       }
     }
     for (auto& [group, focal] : focal_of_group) {
-      if (!estimated_group[group] && problem.HasParameterBlock(&focal)) {
+      if (!problem.HasParameterBlock(&focal)) continue;
+      if (estimated_group[group]) {
+        AddFocalPrior(prior_of_group[group], &focal, &problem);
+      } else {
         problem.SetParameterBlockConstant(&focal);
       }
     }
@@ -920,7 +1037,14 @@ void RefinePosesAndShape(const RowMatrixX3d& prior, const std::vector<double>& w
     // PatchMatch and fusion then amplified to 0.006 mm of final error).
     solver_options.num_threads = 1;
     ceres::Solve(solver_options, &problem, solver_summary);
-    return solver_summary->IsSolutionUsable();
+    if (!solver_summary->IsSolutionUsable()) return false;
+    for (auto& [group, focal] : focal_of_group) {
+      if (estimated_group[group] && problem.HasParameterBlock(&focal)) {
+        sigma_of_group[group] = options.focal_estimation.uncertainty_inflation *
+                                FocalRelativeSigma(&problem, &focal, solver_summary->final_cost);
+      }
+    }
+    return true;
   };
 
   ceres::Solver::Summary solver_summary;
@@ -959,13 +1083,30 @@ void RefinePosesAndShape(const RowMatrixX3d& prior, const std::vector<double>& w
             << " mm, " << tracks.size() << " image matches): final cost "
             << solver_summary.final_cost << ", mean point shift "
             << (points - prior).rowwise().norm().mean() << " mm";
-  if (!usable) return;
+  if (!usable) {
+    for (const auto& [group, focal] : focal_before) {
+      if (estimated_group[group]) {
+        summary->focal_history.push_back(StrCat("camera ", group, ": ", focal,
+                                                " px kept (the joint refinement failed)"));
+      }
+    }
+    return;
+  }
+  for (const auto& [group, focal] : focal_of_group) {
+    if (!estimated_group[group]) continue;
+    LogFocalChange(group, focal_before.at(group), focal, sigma_of_group[group],
+                   StrCat("joint refinement with ", tracks.size(), " image matches"),
+                   options.focal_estimation, &summary->focal_history);
+  }
   summary->points3D_mm = points;
   summary->num_matches_used = options.match_weight > 0 ? static_cast<int>(tracks.size()) : 0;
   for (size_t v = 0; v < summary->images.size(); ++v) {
     ImagePose& image = summary->images[v];
     if (!image.success) continue;
     image.focal_length_px = focal_of_group[image.camera_group];
+    if (estimated_group[image.camera_group]) {
+      image.focal_relative_sigma = sigma_of_group[image.camera_group];
+    }
     image.cam_from_world =
         Rigid3d(FromAngleAxis(Eigen::Vector3d(parameters[v][0], parameters[v][1],
                                               parameters[v][2])),
@@ -1079,10 +1220,13 @@ PoseEstimationSummary EstimatePoses(const std::vector<ImageObservations>& observ
       EstimateWithKnownFocal(prior.points, weights, options, members, &summary.images);
       continue;
     }
-    if (!EstimateSharedFocal(prior.points, weights, options, members, &summary.images)) {
+    if (!EstimateSharedFocal(prior.points, weights, options, members, &summary.images,
+                             &summary.focal_history)) {
       const ImagePose& first = summary.images[members.front()];
       const double fallback = 1.2 * std::max(first.width, first.height);
       LOG(WARNING) << "Focal estimation failed; using " << fallback << " px";
+      summary.focal_history.push_back(StrCat("camera ", group_id - 1, ": ", fallback,
+                                             " px (default: no view gave an initial pose)"));
       for (int index : members) {
         summary.images[index].focal_length_px = fallback;
         summary.images[index].focal_source = FocalSource::kDefault;

@@ -26,7 +26,10 @@
 // for every image when given), else EXIF, else are estimated (face_prior/focal_estimation.h), shared
 // by all images of one size (or all images with single_camera); if the estimate fails the fallback
 // is 1.2 x max(width, height) (COLMAP's default). Estimated focals are polished by a joint
-// refinement of all poses of the camera and f. With image matches between the views (on by default,
+// refinement of all poses of the camera and f; the search and every refinement that moves f add
+// the plausible-focal prior and keep f in the search range (focal_estimation.h), log each change
+// of f with its reason (PoseEstimationSummary::focal_history) and its relative uncertainty, and
+// warn when it exceeds FocalEstimationOptions::max_relative_sigma. With image matches between the views (on by default,
 // PoseEstimationOptions::image_matches) or shape_sigma_mm > 0, a last joint refinement of all
 // poses, the estimated focals and the matches' points follows. Views with too few inliers,
 // degenerate landmarks (all on a line) or a median reprojection error far above the others' are
@@ -151,10 +154,15 @@ struct RefinementView {
 };
 
 // Levenberg-Marquardt over the poses of `views` and, if refine_focal, the shared *focal_length_px
-// (robust cost of step 4 above). Returns the final cost (0.5 sum of robust squared errors).
+// (robust cost of step 4 above, plus focal_prior's P(f) and bracket when refine_focal). Returns the
+// final cost (0.5 sum of robust squared errors). With refine_focal and focal_relative_sigma, that
+// gets sigma_f / f (FocalRelativeSigma in the .cc: Ceres' covariance of f, the poses
+// marginalised, scaled by the residual variance 2 cost / (residuals - parameters); 0 when it
+// cannot be computed).
 double RefinePoses(const RowMatrixX3d& points3D_mm, const std::vector<double>& weights,
                    const std::vector<RefinementView>& views, double* focal_length_px,
-                   bool refine_focal, const AbsolutePoseOptions& options);
+                   bool refine_focal, const AbsolutePoseOptions& options,
+                   const FocalPrior& focal_prior = {}, double* focal_relative_sigma = nullptr);
 
 // Where a view's focal length comes from.
 enum class FocalSource {
@@ -233,6 +241,10 @@ struct ImagePose {
   double focal_length_px = 0;
   Eigen::Vector2d principal_point_px = Eigen::Vector2d::Zero();
   FocalSource focal_source = FocalSource::kNone;
+  // Estimated focals: sigma_f / f of the last refinement that moved f (the Laplace approximation
+  // at its minimum times FocalEstimationOptions::uncertainty_inflation); 0 when the focal was
+  // given (user, EXIF, previous iteration) or the covariance could not be computed.
+  double focal_relative_sigma = 0;
   int camera_group = -1;     // images with one group share a focal length (and camera)
   std::vector<Eigen::Vector2d> landmarks_px;  // the 468 landmarks used
   std::vector<char> inliers;
@@ -247,6 +259,9 @@ struct PoseEstimationSummary {
   RowMatrixX3d points3D_mm;
   // Image matches used in the joint refinement (after its outlier rejection).
   int num_matches_used = 0;
+  // Every change of an estimated focal length, in order, with its reason (also logged), e.g.
+  // "camera 0: 699.2 -> 812.4 px (joint refinement with 431 image matches)".
+  std::vector<std::string> focal_history;
   int NumRegistered() const;
   // One line per image: name, success, focal (source), inliers, errors, reason.
   std::string Report() const;

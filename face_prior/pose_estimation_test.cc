@@ -53,6 +53,18 @@ TEST(PoseEstimationOptions, BadValuesNameTheField) {
   FocalEstimationOptions focal;
   focal.max_focal_factor = 0.1;
   EXPECT_THROW(focal.Check(), UsageError);
+  focal = FocalEstimationOptions();
+  focal.prior_log_sigma = 0;
+  try {
+    focal.Check();
+    FAIL() << "no throw";
+  } catch (const UsageError& error) {
+    EXPECT_NE(std::string(error.what()).find("FocalEstimation.prior_log_sigma"),
+              std::string::npos);
+  }
+  focal = FocalEstimationOptions();
+  focal.prior_weight = -1;
+  EXPECT_THROW(focal.Check(), UsageError);
   pose_options = PoseEstimationOptions();
   pose_options.match_loss_scale_px = 0;
   EXPECT_THROW(pose_options.Check(), UsageError);
@@ -179,6 +191,9 @@ TEST(EstimatePoses, EstimatesTheSharedFocalFromExactLandmarks) {
                                       OrbitCamera(prior.points, 20, -3, 470, 2)};
   const std::vector<ImageObservations> views = TwoOrThreeViews(prior, camera, 512, 768, truth);
   PoseEstimationOptions options;
+  // The data alone: the plausible-focal prior (a deliberate pull towards 1.2 x the larger side)
+  // would move the exact answer by ~2%.
+  options.focal_estimation.prior_weight = 0;
   const PoseEstimationSummary summary = EstimatePoses(views, prior, options);
   ASSERT_EQ(summary.NumRegistered(), 2) << summary.Report();
   for (size_t v = 0; v < truth.size(); ++v) {
@@ -204,6 +219,7 @@ TEST(EstimatePoses, JointShapeRefinementKeepsExactPosesExact) {
   }
   PoseEstimationOptions options;
   options.shape_sigma_mm = 3.0;
+  options.focal_estimation.prior_weight = 0;  // exact data: the estimator alone
   const PoseEstimationSummary summary = EstimatePoses(views, prior, options);
   ASSERT_EQ(summary.NumRegistered(), 2) << summary.Report();
   ASSERT_EQ(summary.points3D_mm.rows(), 468);
@@ -382,6 +398,80 @@ TEST(EstimateAbsolutePose, RansacSeedIsAnInput) {
   ASSERT_TRUE(c.success) << c.message;
   EXPECT_LT(RotationDifferenceDeg(a.cam_from_world.rotation, c.cam_from_world.rotation), 0.5);
   EXPECT_LT(RotationDifferenceDeg(c.cam_from_world.rotation, truth.rotation), 0.5);
+}
+
+TEST(FocalPrior, IsHalfTheWeightAtOneSigmaAndOffWithoutWeight) {
+  FocalEstimationOptions options;
+  options.prior_weight = 40;
+  const FocalPrior prior = MakeFocalPrior(options, 500.0);
+  EXPECT_DOUBLE_EQ(prior.focal_px, 600.0);
+  EXPECT_DOUBLE_EQ(prior.min_focal_px, 200.0);
+  EXPECT_DOUBLE_EQ(prior.max_focal_px, 2500.0);
+  EXPECT_NEAR(prior.Cost(600.0), 0.0, 1e-12);
+  EXPECT_NEAR(prior.Cost(600.0 * std::exp(options.prior_log_sigma)), 20.0, 1e-9);
+  EXPECT_NEAR(prior.Cost(600.0 / std::exp(options.prior_log_sigma)), 20.0, 1e-9);
+  options.prior_weight = 0;
+  EXPECT_EQ(MakeFocalPrior(options, 500.0).Cost(1000.0), 0.0);
+}
+
+// Noisy landmarks: the estimated focal comes with a relative uncertainty and every change of it
+// is in the history with its reason.
+TEST(EstimatePoses, EstimatedFocalHasAnUncertaintyAndAHistory) {
+  DPFACE_REQUIRE_MODELS();
+  const FacePriorModel prior = CanonicalOrSkip();
+  const PinholeCamera camera{800.0, {256.0, 384.0}};
+  const std::vector<Rigid3d> truth = {OrbitCamera(prior.points, -20, 3, 500),
+                                      OrbitCamera(prior.points, 20, -3, 520, 2)};
+  std::vector<ImageObservations> views = TwoOrThreeViews(prior, camera, 512, 768, truth);
+  std::mt19937 random(11);
+  std::normal_distribution<double> noise(0.0, 1.0);
+  for (ImageObservations& view : views) {
+    for (Eigen::Vector3d& landmark : view.faces[0].landmarks) {
+      landmark.x() += noise(random);
+      landmark.y() += noise(random);
+    }
+  }
+  const PoseEstimationSummary summary = EstimatePoses(views, prior, PoseEstimationOptions());
+  ASSERT_EQ(summary.NumRegistered(), 2) << summary.Report();
+  const double sigma = summary.images[0].focal_relative_sigma;
+  EXPECT_GT(sigma, 0.0);
+  EXPECT_LT(sigma, 1.0);
+  // The inflation scales it.
+  PoseEstimationOptions plain;
+  plain.focal_estimation.uncertainty_inflation = 1;
+  const double plain_sigma = EstimatePoses(views, prior, plain).images[0].focal_relative_sigma;
+  EXPECT_NEAR(sigma, PoseEstimationOptions().focal_estimation.uncertainty_inflation * plain_sigma,
+              1e-9 * sigma);
+  EXPECT_EQ(summary.images[1].focal_relative_sigma, sigma);
+  ASSERT_EQ(summary.focal_history.size(), 2u);
+  EXPECT_NE(summary.focal_history[0].find("search over the landmarks"), std::string::npos);
+  EXPECT_NE(summary.focal_history[1].find("joint refinement of 2 pose(s)"), std::string::npos);
+  EXPECT_NE(summary.focal_history[1].find("uncertainty +-"), std::string::npos);
+  // A focal that was given has no uncertainty and no history.
+  PoseEstimationOptions given;
+  given.focal_length_px = 800.0;
+  const PoseEstimationSummary known = EstimatePoses(views, prior, given);
+  EXPECT_EQ(known.images[0].focal_relative_sigma, 0.0);
+  EXPECT_TRUE(known.focal_history.empty());
+}
+
+// A face 4 m away seen with f = 10 x the larger side: the views are nearly affine, so the
+// landmarks hardly constrain f. Without a prior the refinement still keeps f inside the search
+// range; with the prior f stays near the prior's plausible value instead of drifting.
+TEST(EstimatePoses, WeaklyConstrainedFocalStaysInTheSearchRange) {
+  DPFACE_REQUIRE_MODELS();
+  const FacePriorModel prior = CanonicalOrSkip();
+  const PinholeCamera camera{5120.0, {256.0, 192.0}};
+  const std::vector<Rigid3d> truth = {OrbitCamera(prior.points, -15, 0, 4000),
+                                      OrbitCamera(prior.points, 15, 0, 4000)};
+  const std::vector<ImageObservations> views = TwoOrThreeViews(prior, camera, 512, 384, truth);
+  PoseEstimationOptions options;
+  options.focal_estimation.prior_weight = 0;
+  const double max_focal_px = options.focal_estimation.max_focal_factor * 512;
+  const PoseEstimationSummary free = EstimatePoses(views, prior, options);
+  ASSERT_EQ(free.NumRegistered(), 2) << free.Report();
+  EXPECT_LE(free.images[0].focal_length_px, max_focal_px * (1 + 1e-9));
+  EXPECT_GE(free.images[0].focal_length_px, options.focal_estimation.min_focal_factor * 512);
 }
 
 TEST(EstimatePoses, UserAndExifFocalsAreUsedAsGiven) {

@@ -130,6 +130,12 @@ TEST(AutomaticReconstructor, CanonicalFaceEndToEndAndResume) {
   EXPECT_GT(report.at("iterations")[0].at("num_fused_points").get<int>(), 5000);
   // Two views keep the face prior's poses (BundleAdjustment.min_num_views, README).
   EXPECT_EQ(report.at("iterations")[0].at("bundle_adjustment").get<std::string>(), "");
+  // The focal block: the estimated focal of each view with its uncertainty and its history.
+  const nlohmann::json& focal = report.at("focal");
+  ASSERT_EQ(focal.at("views").size(), 2u);
+  EXPECT_EQ(focal.at("views")[0].at("source").get<std::string>(), "estimated");
+  EXPECT_GT(focal.at("views")[0].at("relative_uncertainty").get<double>(), 0.0);
+  EXPECT_GE(focal.at("history").size(), 2u);
   // The FPR iteration's fit starts from iteration 0's (FacePoseRefinement.fit_iterations) and
   // succeeds.
   EXPECT_NE(run.output.find("fit starts from iteration 0's"), std::string::npos) << run.output;

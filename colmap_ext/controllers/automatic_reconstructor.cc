@@ -33,6 +33,8 @@ nlohmann::json ImagePoseToJson(const ImagePose& view) {
   const Eigen::Vector3d& t = view.cam_from_world.translation;
   json["tvec_mm"] = {t.x(), t.y(), t.z()};
   json["focal_length_px"] = view.focal_length_px;
+  json["focal_source"] = FocalSourceName(view.focal_source);
+  json["focal_relative_sigma"] = view.focal_relative_sigma;
   json["principal_point_px"] = {view.principal_point_px.x(), view.principal_point_px.y()};
   json["landmarks_px"] = nlohmann::json::array();
   for (const Eigen::Vector2d& p : view.landmarks_px) json["landmarks_px"].push_back({p.x(), p.y()});
@@ -52,12 +54,35 @@ ImagePose ImagePoseFromJson(const nlohmann::json& json) {
                                  q[3].get<double>()),
               Eigen::Vector3d(t[0].get<double>(), t[1].get<double>(), t[2].get<double>()));
   view.focal_length_px = json.at("focal_length_px").get<double>();
+  const std::string source = json.value("focal_source", std::string("none"));
+  for (FocalSource known : {FocalSource::kUser, FocalSource::kExif, FocalSource::kPreviousIteration,
+                            FocalSource::kEstimated, FocalSource::kDefault}) {
+    if (source == FocalSourceName(known)) view.focal_source = known;
+  }
+  view.focal_relative_sigma = json.value("focal_relative_sigma", 0.0);
   view.principal_point_px = {json.at("principal_point_px")[0].get<double>(),
                              json.at("principal_point_px")[1].get<double>()};
   for (const auto& p : json.at("landmarks_px")) {
     view.landmarks_px.emplace_back(p[0].get<double>(), p[1].get<double>());
   }
   return view;
+}
+
+// report.json's focal block (AutomaticReconstructorSummary::focal) from iteration 0's views.
+nlohmann::json FocalReport(const std::vector<ImagePose>& views,
+                           const std::vector<std::string>* history) {
+  nlohmann::json report;
+  report["views"] = nlohmann::json::array();
+  for (const ImagePose& view : views) {
+    nlohmann::json entry = {{"image", view.image},
+                            {"focal_length_px", view.focal_length_px},
+                            {"source", FocalSourceName(view.focal_source)}};
+    entry["relative_uncertainty"] =
+        view.focal_relative_sigma > 0 ? nlohmann::json(view.focal_relative_sigma) : nullptr;
+    report["views"].push_back(entry);
+  }
+  if (history != nullptr) report["history"] = *history;
+  return report;
 }
 
 Eigen::Matrix3d CalibrationMatrix(const ImagePose& view) {
@@ -230,6 +255,7 @@ nlohmann::json AutomaticReconstructorSummary::ToJson() const {
   json["images_dropped"] = images_dropped;
   json["seconds"] = seconds;
   json["result_iteration"] = result_iteration;
+  if (!focal.is_null()) json["focal"] = focal;
   json["iterations"] = nlohmann::json::array();
   for (const ReconstructionIteration& it : iterations) {
     json["iterations"].push_back({{"iteration", it.iteration},
@@ -434,6 +460,7 @@ bool AutomaticReconstructionController::ResumeIteration(int k) {
   const nlohmann::json done = ReadJson(done_file);
   std::vector<ImagePose> views;
   for (const auto& view : done.at("views")) views.push_back(ImagePoseFromJson(view));
+  if (k == 0) summary_.focal = FocalReport(views, nullptr);
   const TriangleMesh face = ReadMesh(iteration_dir / "face.ply");
   if (face.vertices.rows() != model_.mean.rows()) return false;
   fitted_landmarks_ = EmbedLandmarks(model_.mediapipe468, face.vertices, model_.faces);
@@ -510,6 +537,7 @@ void AutomaticReconstructionController::EstimatePoses(Iteration* iteration) {
   const PoseEstimationSummary poses =
       EstimateImagePoses(input, *prior, pose_options, &image_matches_);
   LOG(INFO) << poses.Report();
+  if (k == 0) summary_.focal = FocalReport(poses.images, &poses.focal_history);
   iteration->views.clear();
   for (const ImagePose& pose : poses.images) {
     if (!pose.success) {

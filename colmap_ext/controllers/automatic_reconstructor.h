@@ -169,6 +169,11 @@ struct AutomaticReconstructorSummary {
   std::vector<ReconstructionIteration> iterations;
   int result_iteration = 0;  // the iteration WS/face holds (see the header comment)
   double seconds = 0;
+  // report.json's "focal": the initial reconstruction's focal length per view with its source
+  // (user, exif, estimated, default) and relative uncertainty (sigma_f / f, estimated focals
+  // only), and every change of an estimated focal with its reason ("history"; absent when
+  // iteration 0 was reused).
+  nlohmann::json focal;
   nlohmann::json ToJson() const;
 };
 

@@ -134,6 +134,18 @@ void AddPoseEstimationOptions(OptionManager* manager, PoseEstimationOptions* opt
                "golden-section tolerance on log(focal)");
   manager->Add("FocalEstimation.max_iterations", &focal.max_iterations,
                "golden-section iteration cap");
+  manager->Add("FocalEstimation.prior_factor", &focal.prior_factor,
+               "plausible-focal prior: centre, x the larger image side");
+  manager->Add("FocalEstimation.prior_log_sigma", &focal.prior_log_sigma,
+               "plausible-focal prior: standard deviation of log(focal)");
+  manager->Add("FocalEstimation.prior_weight", &focal.prior_weight,
+               "plausible-focal prior: weight in the search and refinements (0: no prior)");
+  manager->Add("FocalEstimation.uncertainty_inflation", &focal.uncertainty_inflation,
+               "factor on the Laplace approximation of the focal's uncertainty (calibrated on "
+               "the dev seeds)");
+  manager->Add("FocalEstimation.max_relative_sigma", &focal.max_relative_sigma,
+               "an estimated focal with a larger relative uncertainty is logged as poorly "
+               "constrained");
 }
 
 void AddSparseModelOptions(OptionManager* manager, colmap::FaceReconstructionOptions* options) {
