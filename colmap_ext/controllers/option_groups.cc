@@ -100,6 +100,11 @@ void AddPoseEstimationOptions(OptionManager* manager, PoseEstimationOptions* opt
                "minimum distance between corners, px");
   manager->Add("FaceMatching.window_size_px", &matching.window_size_px,
                "Lucas-Kanade window side, px (odd)");
+  manager->AddChoice("FaceMatching.normalization", &matching.normalization, {"local", "none"},
+                     "images Lucas-Kanade compares: locally normalised (gain and bias per "
+                     "window, robust to lighting that differs between views) or raw grey");
+  manager->Add("FaceMatching.normalization_sigma_px", &matching.normalization_sigma_px,
+               "Gaussian window of the local normalisation, px");
   manager->Add("FaceMatching.pyramid_levels", &matching.pyramid_levels,
                "Lucas-Kanade pyramid levels");
   manager->Add("FaceMatching.max_forward_backward_px", &matching.max_forward_backward_px,
@@ -129,6 +134,18 @@ void AddPoseEstimationOptions(OptionManager* manager, PoseEstimationOptions* opt
                "golden-section tolerance on log(focal)");
   manager->Add("FocalEstimation.max_iterations", &focal.max_iterations,
                "golden-section iteration cap");
+  manager->Add("FocalEstimation.prior_factor", &focal.prior_factor,
+               "plausible-focal prior: centre, x the larger image side");
+  manager->Add("FocalEstimation.prior_log_sigma", &focal.prior_log_sigma,
+               "plausible-focal prior: standard deviation of log(focal)");
+  manager->Add("FocalEstimation.prior_weight", &focal.prior_weight,
+               "plausible-focal prior: weight in the search and refinements (0: no prior)");
+  manager->Add("FocalEstimation.uncertainty_inflation", &focal.uncertainty_inflation,
+               "factor on the Laplace approximation of the focal's uncertainty (calibrated on "
+               "the dev seeds)");
+  manager->Add("FocalEstimation.max_relative_sigma", &focal.max_relative_sigma,
+               "an estimated focal with a larger relative uncertainty is logged as poorly "
+               "constrained");
 }
 
 void AddSparseModelOptions(OptionManager* manager, colmap::FaceReconstructionOptions* options) {
