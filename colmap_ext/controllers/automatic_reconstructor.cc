@@ -186,6 +186,7 @@ void AutomaticReconstructorOptions::Check() const {
   fit.Check();
   refiner.Check();
   nostrils.Check();
+  report_page.Check();
 }
 
 nlohmann::json AutomaticReconstructorOptions::ToJson() const {
@@ -209,6 +210,7 @@ nlohmann::json IterationStageOptions(const AutomaticReconstructorOptions& option
   const nlohmann::json all = options.ToJson();
   for (const auto& [name, value] : all.items()) {
     if (IsRunWideOption(name) || HasGroup(name, "MeshRefiner") || HasGroup(name, "Nostrils") ||
+        HasGroup(name, "ReportPage") ||
         name == "FacePoseRefinement.num_iterations" ||
         name == "FacePoseRefinement.min_landmark_shift_px" ||
         (k == 0 && HasGroup(name, "FacePoseRefinement"))) {
@@ -308,7 +310,7 @@ AutomaticReconstructorSummary AutomaticReconstructionController::Run() {
     report["failed_stage"] = stage_;
     report["options"] = options_.ToJson();
     try {
-      WriteJson(workspace_.Report(), report);
+      WriteReport(report);
     } catch (const std::exception& also) {
       LOG(WARNING) << "report.json not written: " << also.what();
     }
@@ -317,9 +319,21 @@ AutomaticReconstructorSummary AutomaticReconstructionController::Run() {
   summary_.seconds = total_timer.ElapsedSeconds();
   nlohmann::json report = summary_.ToJson();
   report["options"] = options_.ToJson();
-  WriteJson(workspace_.Report(), report);
+  WriteReport(report);
   LogElapsed(total_timer, "Automatic reconstruction");
   return summary_;
+}
+
+void AutomaticReconstructionController::WriteReport(const nlohmann::json& report) {
+  WriteJson(workspace_.Report(), report);
+  if (!options_.write_report_page) return;
+  try {
+    const ReportPageSummary page = WriteReportPage(workspace_.root(), options_.report_page);
+    for (const std::string& note : page.notes) LOG(WARNING) << "report page: " << note;
+    LOG(INFO) << "Report: " << page.path.string();
+  } catch (const std::exception& error) {
+    LOG(WARNING) << "report.html not written: " << error.what();
+  }
 }
 
 void AutomaticReconstructionController::LoadModels() {

@@ -50,6 +50,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "colmap_ext/controllers/report_page.h"
 #include "colmap_ext/controllers/workspace.h"
 #include "colmap_ext/scene/bundle_adjustment.h"
 #include "colmap_ext/scene/dense_workspace.h"
@@ -134,6 +135,9 @@ struct AutomaticReconstructorOptions {
   // is the built-in default, whose canonical mesh closes the nose bottom (ICT and FLAME model
   // their own); depth_mm 0: none. face_fitted.ply stays the model fit.
   NostrilOptions nostrils;
+  // WS/report.html at the end of the run, a failed one too (controllers/report_page.h).
+  bool write_report_page = true;
+  ReportPageOptions report_page;
 
   // Throws UsageError naming the option (as the command line spells it) and its value.
   void Check() const;
@@ -176,7 +180,7 @@ struct AutomaticReconstructorSummary {
 nlohmann::json LandmarkStageOptions(const AutomaticReconstructorOptions& options);
 // What iteration k's result depends on, beyond the photos and their landmarks: every option except
 // the run-wide ones (workspace_path, overwrite, the thread counts), those of the stages after the
-// iterations (MeshRefiner.*, Nostrils.*), how many iterations run
+// iterations (MeshRefiner.*, Nostrils.*, ReportPage.*), how many iterations run
 // (FacePoseRefinement.num_iterations, min_landmark_shift_px) and, for k = 0, the other
 // FacePoseRefinement.* options.
 nlohmann::json IterationStageOptions(const AutomaticReconstructorOptions& options, int k);
@@ -242,6 +246,8 @@ class AutomaticReconstructionController {
   const AutomaticReconstructorSummary& summary() const { return summary_; }
 
  private:
+  // WS/report.json, then WS/report.html (a page that cannot be written is a warning).
+  void WriteReport(const nlohmann::json& report);
   // Records a failed iteration: throws for iteration 0, else logs that the refinement stops.
   void GiveUp(Iteration* iteration, const std::string& reason);
 

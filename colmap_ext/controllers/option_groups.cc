@@ -384,6 +384,16 @@ void AddNostrilOptions(OptionManager* manager, NostrilOptions* options) {
                "cross-section of the cavity's end: 0.5 round, 1 parabolic");
 }
 
+void AddReportPageOptions(OptionManager* manager, ReportPageOptions* options) {
+  manager->Add("ReportPage.max_image_size", &options->max_image_size,
+               "longest side of the photos and depth maps inlined in report.html, px (32..4096)");
+  manager->Add("ReportPage.max_points", &options->max_points,
+               "most fused points in the page's 3D view (an even sample; 0: none)");
+  manager->Add("ReportPage.three_js_path", &options->three_js_path,
+               "three.js module build inlined for the 3D view (empty: three.module.min.js in the "
+               "models folder, scripts/fetch_web.sh)");
+}
+
 void AddAutomaticReconstructorOptions(OptionManager* manager,
                                       AutomaticReconstructorOptions* options) {
   manager->Add("image_path", &options->image_path, "folder of the photos (2 or more of one face)",
@@ -429,6 +439,9 @@ void AddAutomaticReconstructorOptions(OptionManager* manager,
   manager->Add("MeshRefiner.enabled", &options->refine,
                "deform the fitted face towards the fused points (face_deformed.ply = face.ply)");
   AddNostrilOptions(manager, &options->nostrils);
+  manager->Add("ReportPage.enabled", &options->write_report_page,
+               "write WS/report.html at the end of the run (a failed one too)");
+  AddReportPageOptions(manager, &options->report_page);
 }
 
 void CheckAutomaticReconstructorOptions(const OptionManager& manager,
@@ -444,6 +457,7 @@ void CheckAutomaticReconstructorOptions(const OptionManager& manager,
   manager.Check([&] { options.fit.Check(); }, {"ModelFit"});
   manager.Check([&] { options.refiner.Check(); }, {"MeshRefiner"});
   manager.Check([&] { options.nostrils.Check(); }, {"Nostrils"});
+  manager.Check([&] { options.report_page.Check(); }, {"ReportPage"});
   manager.Check([&] { options.Check(); });
 }
 

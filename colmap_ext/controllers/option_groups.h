@@ -9,7 +9,7 @@
 // Groups: FaceDetection, Camera, PoseEstimation, FaceMatching, FocalEstimation, SparseModel,
 // BundleAdjustment, DenseWorkspace, PatchMatchStereo, Sgbm, StereoFusion, ModelFit, MeshRefiner,
 // Nostrils,
-// FacePoseRefinement, Models. Paths and run-wide settings (image_path, workspace_path, overwrite,
+// FacePoseRefinement, Models, ReportPage. Paths and run-wide settings (image_path, workspace_path, overwrite,
 // num_threads) have no group, as in COLMAP.
 
 #include "colmap_ext/controllers/automatic_reconstructor.h"
@@ -50,9 +50,11 @@ void AddModelFitOptions(OptionManager* manager, FitOptions* options);
 void AddMeshRefinerOptions(OptionManager* manager, MeshRefinerOptions* options);
 // Nostrils.*.
 void AddNostrilOptions(OptionManager* manager, NostrilOptions* options);
+// ReportPage.* (the page's image sizes, points, three.js).
+void AddReportPageOptions(OptionManager* manager, ReportPageOptions* options);
 // Every option of the automatic reconstructor: the groups above plus FacePoseRefinement.*,
 // Models.*, DenseWorkspace.max_stereo_references, ModelFit.use_landmarks, MeshRefiner.enabled and
-// the ungrouped image_path, workspace_path, overwrite, num_threads.
+// ReportPage.enabled and the ungrouped image_path, workspace_path, overwrite, num_threads.
 void AddAutomaticReconstructorOptions(OptionManager* manager,
                                       AutomaticReconstructorOptions* options);
 

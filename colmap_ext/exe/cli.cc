@@ -58,6 +58,8 @@ const std::vector<CliCommand>& CliCommands() {
        "Plain COLMAP SfM + the same dense stereo, for comparison"},
       {"synthesizer", &RunSynthesizer, "Render a synthetic face dataset with ground truth"},
       {"evaluator", &RunEvaluator, "Score a predicted face mesh against ground truth (NoW style)"},
+      {"report_writer", &RunReportWriter,
+       "(Re)write a workspace's report page, WS/report.html"},
   };
   return kCommands;
 }

@@ -17,5 +17,6 @@ int RunAutomaticReconstructor(int argc, char** argv);
 int RunBaselineReconstructor(int argc, char** argv);
 int RunSynthesizer(int argc, char** argv);
 int RunEvaluator(int argc, char** argv);
+int RunReportWriter(int argc, char** argv);
 
 }  // namespace dpface

@@ -1,0 +1,61 @@
+#!/usr/bin/env bash
+# Fetches the report page's browser parts from the npm registry into models/ (git-ignored) and
+# checks their sha256. Idempotent: what is present with the right checksum is left alone.
+#   three@0.170.0          -> three.module.min.js (inlined into WS/report.html for the 3D view)
+#   playwright-core@1.66.0 -> node_modules/playwright-core (drives headless Chromium in the
+#                             report page's browser test, tests/report_page/check_report.mjs)
+# Both come from `npm pack` tarballs (playwright-core has no dependencies).
+set -euo pipefail
+
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+MODELS="${DPFACE_MODELS_DIR:-$ROOT/models}"
+mkdir -p "$MODELS"
+
+THREE_VERSION=0.170.0
+THREE_TARBALL_SHA256=4a608a355dcaba72e0e5383cdc814303f5b6060b43c238cdf6932dceb699238d
+THREE_SHA256=08fd7545d13d2c7fb65ab691530a802dafefd638596501854f267d0fb13c39e7
+PLAYWRIGHT_VERSION=1.66.0
+PLAYWRIGHT_TARBALL_SHA256=48c71e982a7bfa578df2dd534f26aab915d19e85ea7aa931ea550da25ef30890
+PLAYWRIGHT_DIR="$MODELS/node_modules/playwright-core"
+
+fail() { echo "fetch_web: $*" >&2; exit 1; }
+sha() { sha256sum "$1" | cut -d' ' -f1; }
+
+three_present() { [[ -f "$MODELS/three.module.min.js" && "$(sha "$MODELS/three.module.min.js")" == "$THREE_SHA256" ]]; }
+# The unpacked package records the tarball it came from.
+playwright_present() { [[ -f "$PLAYWRIGHT_DIR/.tarball_sha256" && "$(cat "$PLAYWRIGHT_DIR/.tarball_sha256")" == "$PLAYWRIGHT_TARBALL_SHA256" ]]; }
+
+if three_present && playwright_present; then
+  echo "fetch_web: three.js and playwright-core present in $MODELS"
+  exit 0
+fi
+
+command -v npm >/dev/null || fail "npm not found (apt-get install npm)"
+WORK="$(mktemp -d)"
+trap 'rm -rf "$WORK"' EXIT
+
+if ! three_present; then
+  (cd "$WORK" && npm pack --silent "three@$THREE_VERSION" >/dev/null) || fail "npm pack three failed"
+  [[ "$(sha "$WORK/three-$THREE_VERSION.tgz")" == "$THREE_TARBALL_SHA256" ]] ||
+    fail "sha256 mismatch for three-$THREE_VERSION.tgz"
+  tar xzf "$WORK/three-$THREE_VERSION.tgz" -C "$WORK" package/build/three.module.min.js
+  [[ "$(sha "$WORK/package/build/three.module.min.js")" == "$THREE_SHA256" ]] ||
+    fail "sha256 mismatch for three.module.min.js"
+  mv "$WORK/package/build/three.module.min.js" "$MODELS/three.module.min.js.tmp"
+  mv "$MODELS/three.module.min.js.tmp" "$MODELS/three.module.min.js"
+fi
+
+if ! playwright_present; then
+  (cd "$WORK" && npm pack --silent "playwright-core@$PLAYWRIGHT_VERSION" >/dev/null) ||
+    fail "npm pack playwright-core failed"
+  [[ "$(sha "$WORK/playwright-core-$PLAYWRIGHT_VERSION.tgz")" == "$PLAYWRIGHT_TARBALL_SHA256" ]] ||
+    fail "sha256 mismatch for playwright-core-$PLAYWRIGHT_VERSION.tgz"
+  mkdir -p "$WORK/playwright"
+  tar xzf "$WORK/playwright-core-$PLAYWRIGHT_VERSION.tgz" -C "$WORK/playwright"
+  echo "$PLAYWRIGHT_TARBALL_SHA256" >"$WORK/playwright/package/.tarball_sha256"
+  mkdir -p "$MODELS/node_modules"
+  rm -rf "$PLAYWRIGHT_DIR.tmp" "$PLAYWRIGHT_DIR"
+  mv "$WORK/playwright/package" "$PLAYWRIGHT_DIR.tmp"
+  mv "$PLAYWRIGHT_DIR.tmp" "$PLAYWRIGHT_DIR"
+fi
+echo "fetch_web: three.js and playwright-core written to $MODELS"
