@@ -4,7 +4,7 @@ target_include_directories(dpface_testing PUBLIC "${CMAKE_SOURCE_DIR}")
 target_link_libraries(dpface_testing PUBLIC dpface_util GTest::gtest)
 target_compile_definitions(dpface_testing PRIVATE
   DPFACE_SHARED_DIR="${DPFACE_SHARED_DIR}" DPFACE_MODELS_DIR="${DPFACE_MODELS_DIR}"
-  DPFACE_BINARY_DIR="${CMAKE_BINARY_DIR}")
+  DPFACE_BINARY_DIR="${CMAKE_BINARY_DIR}" DPFACE_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 
 # Integration and command-line tests: they run the built `dpface` binary as a subprocess.
 file(GLOB cli_tests CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*_test.cc")

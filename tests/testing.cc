@@ -30,6 +30,8 @@ bool HasModels() { return fs::is_regular_file(ModelsDir() / "face_landmark.tflit
 
 fs::path DpfaceBinary() { return fs::path(DPFACE_BINARY_DIR) / "dpface"; }
 
+fs::path SourceDir() { return fs::path(DPFACE_SOURCE_DIR); }
+
 TemporaryDirectory::TemporaryDirectory() {
   std::random_device device;
   std::mt19937_64 random(device());

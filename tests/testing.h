@@ -19,6 +19,8 @@ fs::path ModelsDir();
 bool HasModels();
 // The built `dpface` binary.
 fs::path DpfaceBinary();
+// The source tree it was built from (test scripts next to the tests).
+fs::path SourceDir();
 
 // A fresh folder under the system temporary folder, removed on destruction.
 class TemporaryDirectory {
