@@ -17,6 +17,7 @@
 namespace dpface {
 namespace {
 
+using testing::ExpectCleanError;
 using testing::Quote;
 using testing::RunDpface;
 
@@ -77,12 +78,17 @@ std::string ReconstructorCommand(const fs::path& images, const fs::path& workspa
          " --PatchMatchStereo.backend sgbm";
 }
 
+// The bundled example's photos (the canonical face at +-20 deg) into `output`.
+void SynthesizeCanonicalTwoViews(const fs::path& output) {
+  const auto synth =
+      RunDpface("synthesizer --subject canonical --preset two20 --output_path " + Quote(output));
+  ASSERT_EQ(synth.exit_code, 0) << synth.output;
+}
+
 TEST(ReportPage, GoodRunLoadsAndDrawsTheFace) {
   DPFACE_REQUIRE_BROWSER();
   testing::TemporaryDirectory dir;
-  const auto synth = RunDpface("synthesizer --subject canonical --preset two20 --output_path " +
-                               Quote(dir / "data"));
-  ASSERT_EQ(synth.exit_code, 0) << synth.output;
+  ASSERT_NO_FATAL_FAILURE(SynthesizeCanonicalTwoViews(dir / "data"));
   const auto run = RunDpface(ReconstructorCommand(dir / "data" / "images", dir / "ws"));
   ASSERT_EQ(run.exit_code, 0) << run.output;
   EXPECT_NE(run.output.find("Report: "), std::string::npos) << run.output;
@@ -122,9 +128,7 @@ TEST(ReportPage, GoodRunLoadsAndDrawsTheFace) {
 TEST(ReportPage, FailedRunSaysWhereAndWhy) {
   DPFACE_REQUIRE_BROWSER();
   testing::TemporaryDirectory dir;
-  const auto synth = RunDpface("synthesizer --subject canonical --preset two20 --output_path " +
-                               Quote(dir / "data"));
-  ASSERT_EQ(synth.exit_code, 0) << synth.output;
+  ASSERT_NO_FATAL_FAILURE(SynthesizeCanonicalTwoViews(dir / "data"));
   CreateDirectories(dir / "images");
   fs::copy_file(dir / "data" / "images" / "view_00.png", dir / "images" / "face.png");
   cv::Mat noise(256, 256, CV_8UC3);
@@ -158,26 +162,18 @@ TEST(ReportPage, FailedRunSaysWhereAndWhy) {
       << found.dump(1);
 }
 
-void ExpectOneErrorLine(const testing::CommandResult& result, int exit_code,
-                        const std::string& fragment) {
-  EXPECT_EQ(result.exit_code, exit_code) << result.output;
-  EXPECT_NE(result.output.find("error: "), std::string::npos) << result.output;
-  EXPECT_NE(result.output.find(fragment), std::string::npos) << result.output;
-  EXPECT_EQ(result.output.find("terminate called"), std::string::npos) << result.output;
-}
-
 TEST(ReportWriter, BadInputs) {
   testing::TemporaryDirectory dir;
-  ExpectOneErrorLine(RunDpface("report_writer"), 2, "--workspace_path");
-  ExpectOneErrorLine(RunDpface("report_writer --workspace_path " + Quote(dir / "nope")), 1,
+  ExpectCleanError(RunDpface("report_writer"), 2, "--workspace_path");
+  ExpectCleanError(RunDpface("report_writer --workspace_path " + Quote(dir / "nope")), 1,
                      "is not a folder");
   CreateDirectories(dir / "ws");
-  ExpectOneErrorLine(RunDpface("report_writer --workspace_path " + Quote(dir / "ws")), 1,
+  ExpectCleanError(RunDpface("report_writer --workspace_path " + Quote(dir / "ws")), 1,
                      "no report.json");
   AtomicWriteFile(dir / "ws" / "report.json", "{\"success\": tru");
-  ExpectOneErrorLine(RunDpface("report_writer --workspace_path " + Quote(dir / "ws")), 1,
+  ExpectCleanError(RunDpface("report_writer --workspace_path " + Quote(dir / "ws")), 1,
                      "not valid JSON");
-  ExpectOneErrorLine(RunDpface("report_writer --workspace_path " + Quote(dir / "ws") +
+  ExpectCleanError(RunDpface("report_writer --workspace_path " + Quote(dir / "ws") +
                                " --ReportPage.max_image_size 8"),
                      2, "--ReportPage.max_image_size");
   EXPECT_FALSE(fs::exists(dir / "ws" / "report.html"));

@@ -52,6 +52,14 @@ TemporaryDirectory::~TemporaryDirectory() {
   fs::remove_all(path_, error);
 }
 
+void ExpectCleanError(const CommandResult& result, int exit_code, const std::string& fragment) {
+  EXPECT_EQ(result.exit_code, exit_code) << result.output;
+  EXPECT_NE(result.output.find("error: "), std::string::npos) << result.output;
+  EXPECT_NE(result.output.find(fragment), std::string::npos) << result.output;
+  EXPECT_EQ(result.output.find("terminate called"), std::string::npos) << result.output;
+  EXPECT_EQ(result.output.find("Check failure"), std::string::npos) << result.output;
+}
+
 std::string Quote(const fs::path& path) {
   std::string quoted = "'";
   for (char c : path.string()) {

@@ -46,6 +46,10 @@ CommandResult RunCommand(const std::string& command_line);
 // Runs `dpface <arguments>`.
 CommandResult RunDpface(const std::string& arguments);
 
+// The command failed as a command should: exit code `exit_code`, one "error: " line containing
+// `fragment`, no abort.
+void ExpectCleanError(const CommandResult& result, int exit_code, const std::string& fragment);
+
 // Quotes a path for the shell.
 std::string Quote(const fs::path& path);
 

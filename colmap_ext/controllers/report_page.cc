@@ -648,6 +648,7 @@ const views = data.views || [];
     const facts = [view.name];
     if (view.width) facts.push(`${view.width} x ${view.height} px`);
     if (view.num_faces === 0) facts.push('no face detected');
+    else if (!view.detected) facts.push('no landmarks');
     else if (view.num_faces > 1) facts.push(view.num_faces + ' faces');
     if (view.final_minus_detected_px !== undefined) facts.push('final - detected: ' + fmt(view.final_minus_detected_px) + ' px mean');
     if (!view.image) facts.push('photo not available');
