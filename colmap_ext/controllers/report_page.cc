@@ -880,6 +880,10 @@ void ReportPageOptions::Check() const {
   if (max_points < 0) {
     throw UsageError(StrCat("--ReportPage.max_points: expected >= 0, got ", max_points));
   }
+  std::error_code error;
+  if (!three_js_path.empty() && !fs::is_regular_file(three_js_path, error)) {
+    throw UsageError(StrCat("--ReportPage.three_js_path: no file at ", three_js_path));
+  }
 }
 
 ReportPageSummary WriteReportPage(const fs::path& workspace_path,

@@ -43,8 +43,8 @@ struct ReportPageOptions {
   int max_image_size = 640;
   // Most fused points drawn in the 3D view (>= 0; an even sample of WS/dense/fused.ply).
   int max_points = 20000;
-  // three.js module build; empty: three.module.min.js in ModelsDir() (scripts/fetch_web.sh).
-  // When missing, the page is written without the 3D view and says why.
+  // three.js module build (must exist when given); empty: three.module.min.js in ModelsDir()
+  // (scripts/fetch_web.sh), and when that is missing the page has no 3D view and says why.
   std::string three_js_path;
 
   // Throws UsageError naming the option (--ReportPage.*) and its value.

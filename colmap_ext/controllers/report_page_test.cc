@@ -4,6 +4,9 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdlib>
+#include <utility>
+
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
@@ -26,14 +29,19 @@ nlohmann::json PageData(const std::string& html) {
 
 TEST(ReportPageOptions, DefaultsAreValid) { EXPECT_NO_THROW(ReportPageOptions().Check()); }
 
-TEST(ReportPageOptions, RangeErrorsNameTheFlag) {
-  ReportPageOptions options;
-  options.max_image_size = 8;
-  EXPECT_THROW(options.Check(), UsageError);
-  try {
-    options.Check();
-  } catch (const UsageError& error) {
-    EXPECT_NE(std::string(error.what()).find("--ReportPage.max_image_size"), std::string::npos);
+TEST(ReportPageOptions, ErrorsNameTheFlag) {
+  ReportPageOptions small;
+  small.max_image_size = 8;
+  ReportPageOptions no_file;
+  no_file.three_js_path = "/nonexistent/three.module.min.js";
+  for (const auto& [options, flag] : {std::pair{small, "--ReportPage.max_image_size"},
+                                      std::pair{no_file, "--ReportPage.three_js_path"}}) {
+    try {
+      options.Check();
+      ADD_FAILURE() << flag << " accepted";
+    } catch (const UsageError& error) {
+      EXPECT_NE(std::string(error.what()).find(flag), std::string::npos) << error.what();
+    }
   }
 }
 
@@ -75,9 +83,17 @@ TEST(ReportPage, ShowsWhatTheWorkspaceHolds) {
       {"texture", {{"unseen_share", 0.12}}},
       {"options", {{"image_path", (dir / "images").string()}, {"ModelFit.huber_mm", 0.7}}}};
   WriteJson(ws / "report.json", report);
-  ReportPageOptions options;
-  options.three_js_path = (dir / "no_three.js").string();
-  const ReportPageSummary summary = WriteReportPage(ws, options);
+  // A models folder without three.js.
+  const char* models = std::getenv("DPFACE_MODELS_DIR");
+  const std::string saved_models = models != nullptr ? models : "";
+  CreateDirectories(dir / "models");
+  setenv("DPFACE_MODELS_DIR", (dir / "models").c_str(), 1);
+  const ReportPageSummary summary = WriteReportPage(ws, ReportPageOptions());
+  if (models != nullptr) {
+    setenv("DPFACE_MODELS_DIR", saved_models.c_str(), 1);
+  } else {
+    unsetenv("DPFACE_MODELS_DIR");
+  }
   EXPECT_EQ(summary.path, ws / "report.html");
   EXPECT_FALSE(summary.has_3d_view);
   const std::string html = ReadFileToString(summary.path);
