@@ -30,6 +30,8 @@ bool HasModels() { return fs::is_regular_file(ModelsDir() / "face_landmark.tflit
 
 fs::path DpfaceBinary() { return fs::path(DPFACE_BINARY_DIR) / "dpface"; }
 
+fs::path SourceDir() { return fs::path(DPFACE_SOURCE_DIR); }
+
 TemporaryDirectory::TemporaryDirectory() {
   std::random_device device;
   std::mt19937_64 random(device());
@@ -48,6 +50,14 @@ TemporaryDirectory::~TemporaryDirectory() {
   std::error_code error;
   fs::permissions(path_, fs::perms::owner_all, fs::perm_options::add, error);
   fs::remove_all(path_, error);
+}
+
+void ExpectCleanError(const CommandResult& result, int exit_code, const std::string& fragment) {
+  EXPECT_EQ(result.exit_code, exit_code) << result.output;
+  EXPECT_NE(result.output.find("error: "), std::string::npos) << result.output;
+  EXPECT_NE(result.output.find(fragment), std::string::npos) << result.output;
+  EXPECT_EQ(result.output.find("terminate called"), std::string::npos) << result.output;
+  EXPECT_EQ(result.output.find("Check failure"), std::string::npos) << result.output;
 }
 
 std::string Quote(const fs::path& path) {

@@ -19,6 +19,8 @@ fs::path ModelsDir();
 bool HasModels();
 // The built `dpface` binary.
 fs::path DpfaceBinary();
+// The source tree it was built from (test scripts next to the tests).
+fs::path SourceDir();
 
 // A fresh folder under the system temporary folder, removed on destruction.
 class TemporaryDirectory {
@@ -43,6 +45,10 @@ struct CommandResult {
 CommandResult RunCommand(const std::string& command_line);
 // Runs `dpface <arguments>`.
 CommandResult RunDpface(const std::string& arguments);
+
+// The command failed as a command should: exit code `exit_code`, one "error: " line containing
+// `fragment`, no abort.
+void ExpectCleanError(const CommandResult& result, int exit_code, const std::string& fragment);
 
 // Quotes a path for the shell.
 std::string Quote(const fs::path& path);
