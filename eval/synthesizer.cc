@@ -724,7 +724,54 @@ RandomConditions DrawRandomConditions(int seed, int num_views) {
   return conditions;
 }
 
+namespace {
+
+// RADIAL distortion factor 1 + k1 r^2 + k2 r^4 of normalised radius^2 r2.
+double RadialFactor(double r2, double k1, double k2) { return 1 + k1 * r2 + k2 * r2 * r2; }
+
+// The pinhole pixel (SfM) that the distorted pixel `pixel` shows: Newton's method on the radius.
+Eigen::Vector2d UndistortRadial(const Eigen::Vector2d& pixel, const Eigen::Matrix3d& K, double k1,
+                                double k2) {
+  const Eigen::Vector2d centre(K(0, 2), K(1, 2));
+  const Eigen::Vector2d distorted = (pixel - centre) / K(0, 0);
+  const double rd = distorted.norm();
+  if (rd == 0) return pixel;
+  double r = rd;
+  for (int iteration = 0; iteration < 50; ++iteration) {
+    const double r2 = r * r;
+    const double f = r * RadialFactor(r2, k1, k2) - rd;
+    const double df = 1 + 3 * k1 * r2 + 5 * k2 * r2 * r2;
+    const double step = f / df;
+    r -= step;
+    if (std::abs(step) < 1e-15) break;
+  }
+  return centre + K(0, 0) * distorted * (r / rd);
+}
+
+// The render (pinhole) resampled as seen through the distortion: pixel index (col, row) of the
+// result shows the pinhole pixel UndistortRadial((col + 0.5, row + 0.5)).
+cv::Mat DistortImage(const cv::Mat& pinhole, const Eigen::Matrix3d& K, double k1, double k2,
+                     int interpolation) {
+  cv::Mat map_x(pinhole.rows, pinhole.cols, CV_32F), map_y(pinhole.rows, pinhole.cols, CV_32F);
+  for (int row = 0; row < pinhole.rows; ++row) {
+    for (int col = 0; col < pinhole.cols; ++col) {
+      const Eigen::Vector2d source = UndistortRadial({col + 0.5, row + 0.5}, K, k1, k2);
+      map_x.at<float>(row, col) = static_cast<float>(source.x() - 0.5);
+      map_y.at<float>(row, col) = static_cast<float>(source.y() - 0.5);
+    }
+  }
+  cv::Mat distorted;
+  cv::remap(pinhole, distorted, map_x, map_y, interpolation, cv::BORDER_REPLICATE);
+  return distorted;
+}
+
+}  // namespace
+
 void SynthesizerOptions::Check() const {
+  if (!std::isfinite(radial_k1) || !std::isfinite(radial_k2)) {
+    throw UsageError(StrCat("SynthesizerOptions.radial_k1 and radial_k2 must be finite, got ",
+                            radial_k1, ", ", radial_k2));
+  }
   if (gt_min_views < 1 || gt_min_views > kNumGtRigViews) {
     throw UsageError(StrCat("SynthesizerOptions.gt_min_views must be in [1, ", kNumGtRigViews,
                             "], got ", gt_min_views));
@@ -894,6 +941,7 @@ void SynthesizeDataset(const SynthesizerOptions& requested, const fs::path& outp
                             {"images", nlohmann::json::array()}};
   RenderOptions render_options = options.render;
   std::vector<double> exif_focals;  // px, what face_prior/exif.h reads from each JPEG (0: none)
+  std::string colmap_cameras;       // the cameras.txt line of the views' camera
   for (size_t i = 0; i < views.size(); ++i) {
     const ViewPose& view = views[i];
     char name_buffer[32];
@@ -912,7 +960,23 @@ void SynthesizeDataset(const SynthesizerOptions& requested, const fs::path& outp
       render_options = RandomRenderOptions(*conditions, i, camera, background, options.render);
     }
     render_options.seed = static_cast<uint64_t>(options.seed) * 1000ULL + i;
-    const RenderResult render = Render(subject.render_mesh, camera, render_options);
+    RenderResult render = Render(subject.render_mesh, camera, render_options);
+    const bool distorted = options.radial_k1 != 0 || options.radial_k2 != 0;
+    if (distorted) {
+      render.image = DistortImage(render.image, camera.K, options.radial_k1, options.radial_k2,
+                                  cv::INTER_LINEAR);
+      render.depth = DistortImage(render.depth, camera.K, options.radial_k1, options.radial_k2,
+                                  cv::INTER_NEAREST);
+    }
+    // A pinhole pixel as the (possibly distorted) camera images it.
+    const auto image_pixel = [&](const Eigen::Vector2d& pinhole) -> Eigen::Vector2d {
+      if (!distorted) return pinhole;
+      const Eigen::Vector2d centre(camera.K(0, 2), camera.K(1, 2));
+      const Eigen::Vector2d normalised = (pinhole - centre) / camera.K(0, 0);
+      return centre + camera.K(0, 0) * normalised *
+                          RadialFactor(normalised.squaredNorm(), options.radial_k1,
+                                       options.radial_k2);
+    };
 
     if (conditions && conditions->format == "jpg") {
       std::vector<uchar> encoded;
@@ -954,7 +1018,7 @@ void SynthesizeDataset(const SynthesizerOptions& requested, const fs::path& outp
     std::vector<Eigen::Vector2d> pixels;
     for (int l = 0; l < subject.landmarks.rows(); ++l) {
       const Eigen::Vector3d point = subject.landmarks.row(l).transpose();
-      const Eigen::Vector2d pixel = camera.Project(point);
+      const Eigen::Vector2d pixel = image_pixel(camera.Project(point));
       pixels.push_back(pixel);
       min_corner = min_corner.cwiseMin(pixel);
       max_corner = max_corner.cwiseMax(pixel);
@@ -983,8 +1047,26 @@ void SynthesizeDataset(const SynthesizerOptions& requested, const fs::path& outp
                                  {"yaw_deg", view.yaw_deg},
                                  {"pitch_deg", view.pitch_deg},
                                  {"roll_deg", view.roll_deg}});
+    if (distorted) {
+      cameras["images"].back()["radial_k1"] = options.radial_k1;
+      cameras["images"].back()["radial_k2"] = options.radial_k2;
+    }
+    if (i == 0) {
+      std::ostringstream line;
+      line.precision(17);
+      line << "1 " << (distorted ? "RADIAL " : "SIMPLE_PINHOLE ") << options.width << " "
+           << options.height << " " << camera.K(0, 0) << " " << camera.K(0, 2) << " "
+           << camera.K(1, 2);
+      if (distorted) line << " " << options.radial_k1 << " " << options.radial_k2;
+      colmap_cameras = line.str();
+    }
   }
   WriteJson(output / "cameras.json", cameras);
+  AtomicWriteFile(output / "cameras.txt",
+                  StrCat("# Camera list with one line of data per camera:\n"
+                         "#   CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS[]\n"
+                         "# Number of cameras: 1 (shared by every view)\n",
+                         colmap_cameras, "\n"));
   // Renders of an earlier dataset in this folder (other views or format) would join this one's.
   std::set<std::string> names;
   for (const auto& image : cameras["images"]) names.insert(image["name"].get<std::string>());

@@ -28,6 +28,10 @@
 //                                 COLMAP's dense-map format (mvs_bridge/dense_map.h)
 //   landmarks_gt/<image>.json     the 468 landmarks projected into the view, in the format of
 //                                 face_prior/landmarks.h (box and keypoints derived from them)
+//   cameras.txt                   the views' camera as a COLMAP cameras file (one camera, shared
+//                                 by the views): SIMPLE_PINHOLE f, cx, cy, or with radial
+//                                 distortion RADIAL f, cx, cy, k1, k2 (also in cameras.json as
+//                                 "radial_k1", "radial_k2"), 17 significant digits
 //   subject.json                  what was rendered: subject, seed, coefficients, cameras, credit
 //   conditions.json               randomised datasets only (SynthesizerOptions::randomize): every
 //                                 draw (RandomConditions::ToJson); images are then view_XX.png or
@@ -141,6 +145,11 @@ struct SynthesizerOptions {
   double distance_mm = 600;
   // Focal length as a multiple of the long image side (1.6 x 512 = 819 px).
   double focal_factor = 1.6;
+  // Radial lens distortion of COLMAP's RADIAL model: a point at normalised (u, v), r^2 = u^2 +
+  // v^2, is imaged at (u, v) * (1 + k1 r^2 + k2 r^4) (images, depth maps and landmarks_gt
+  // alike). 0, 0: a pinhole camera, as before.
+  double radial_k1 = 0;
+  double radial_k2 = 0;
   // Draw distance ~ U[500, 700] mm and focal factor ~ U[1.2, 2.0] from the seed (one camera for
   // all views), and add U[-2, 2] deg to every yaw, pitch and roll.
   bool jitter = false;

@@ -20,6 +20,10 @@ PoseEstimationSummary EstimateImagePoses(const ImagePosesInput& input,
     throw UsageError(StrCat("EstimateImagePoses: ", input.known_focal.size(),
                             " known focal lengths for ", observations.size(), " photos"));
   }
+  if (!input.photos.empty() && input.photos.size() != observations.size()) {
+    throw UsageError(StrCat("EstimateImagePoses: ", input.photos.size(), " photos for ",
+                            observations.size(), " observations"));
+  }
   std::vector<ImageMatches> local_matches;
   std::vector<ImageMatches>& image_matches = matches != nullptr ? *matches : local_matches;
   const bool match = options.image_matches && image_matches.empty();
@@ -35,8 +39,13 @@ PoseEstimationSummary EstimateImagePoses(const ImagePosesInput& input,
     const bool need_exif = read_exif && known_focal[i].focal_length_px <= 0;
     if (!match && !need_exif) continue;
     const fs::path path = input.image_path / observation.image;
-    RequireFile(path, "photo");
-    cv::Mat photo = cv::imread(path.string(), cv::IMREAD_COLOR);
+    cv::Mat photo;
+    if (!input.photos.empty()) {
+      photo = input.photos[i];
+    } else {
+      RequireFile(path, "photo");
+      photo = cv::imread(path.string(), cv::IMREAD_COLOR);
+    }
     if (photo.empty()) {
       throw InputError(StrCat("cannot decode image ", path.string(),
                               " (expected a photo OpenCV reads: PNG, JPEG, ...)"));

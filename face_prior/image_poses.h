@@ -12,6 +12,8 @@
 #include <string>
 #include <vector>
 
+#include <opencv2/core.hpp>
+
 #include "face_prior/face_matching.h"
 #include "face_prior/face_prior_model.h"
 #include "face_prior/landmarks.h"
@@ -28,6 +30,10 @@ struct ImagePosesInput {
   // Known focal lengths of the caller's (one per observation, or empty). Entries with
   // focal_length_px > 0 take precedence over the photos' EXIF.
   std::vector<KnownFocal> known_focal;
+  // The photos as decoded by the caller (one per observation, or empty: read from image_path).
+  // A caller with distorted cameras passes them undistorted to its pinhole camera, with the
+  // observations' landmarks undistorted alike (colmap_ext/scene/known_cameras.h).
+  std::vector<cv::Mat> photos;
 };
 
 // Poses of the photos against `prior`. *matches (may be nullptr) holds image matches between the

@@ -561,6 +561,9 @@ void PoseEstimationOptions::Check() const {
     throw UsageError(StrCat("Camera.focal_length_px must be > 0, or 0 for unknown (got ",
                             focal_length_px, ")"));
   }
+  if (single_camera && single_camera_per_image) {
+    throw UsageError("single_camera and single_camera_per_image exclude each other");
+  }
   if (!(view_outlier_factor > 1)) {
     throw UsageError(StrCat("PoseEstimation.view_outlier_factor must be > 1 (got ",
                             view_outlier_factor, ")"));
@@ -598,6 +601,7 @@ const char* FocalSourceName(FocalSource source) {
     case FocalSource::kPreviousIteration: return "previous iteration";
     case FocalSource::kEstimated: return "estimated";
     case FocalSource::kDefault: return "default";
+    case FocalSource::kCameraFile: return "camera file";
   }
   return "none";
 }
@@ -1032,12 +1036,22 @@ PoseEstimationSummary EstimatePoses(const std::vector<ImageObservations>& observ
     }
   }
 
-  // Camera groups: images that share a focal length.
-  std::map<std::tuple<int, int, double>, std::vector<int>> groups;
+  // Camera groups: images that share a camera (focal length and principal point). Key: the
+  // known camera's id, else (image index with single_camera_per_image, size, focal, principal
+  // point).
+  using GroupKey = std::tuple<int, int, int, int, double, double, double>;
+  std::map<GroupKey, std::vector<int>> groups;
   for (size_t i = 0; i < summary.images.size(); ++i) {
     ImagePose& image = summary.images[i];
     if (!image.reason.empty()) continue;
     double known = 0;
+    int camera_id = 0;
+    if (!known_focal.empty()) {
+      camera_id = known_focal[i].camera_id;
+      if (known_focal[i].principal_point_known) {
+        image.principal_point_px = known_focal[i].principal_point_px;
+      }
+    }
     if (options.focal_length_px > 0) {
       known = options.focal_length_px;
       image.focal_source = FocalSource::kUser;
@@ -1047,9 +1061,14 @@ PoseEstimationSummary EstimatePoses(const std::vector<ImageObservations>& observ
     }
     image.focal_length_px = known;
     if (options.single_camera) {
-      groups[{0, 0, 0.0}].push_back(static_cast<int>(i));
+      groups[{0, 0, 0, 0, 0.0, 0.0, 0.0}].push_back(static_cast<int>(i));
+    } else if (camera_id > 0) {
+      groups[{camera_id, 0, 0, 0, 0.0, 0.0, 0.0}].push_back(static_cast<int>(i));
     } else {
-      groups[{image.width, image.height, known}].push_back(static_cast<int>(i));
+      const int own = options.single_camera_per_image ? static_cast<int>(i) + 1 : 0;
+      groups[{0, own, image.width, image.height, known, image.principal_point_px.x(),
+              image.principal_point_px.y()}]
+          .push_back(static_cast<int>(i));
     }
   }
   int group_id = 0;

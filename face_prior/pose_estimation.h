@@ -164,14 +164,22 @@ enum class FocalSource {
   kPreviousIteration,  // a previous Face Pose Refinement iteration's estimate
   kEstimated,          // estimated from the landmarks (face_prior/focal_estimation.h)
   kDefault,            // the estimation failed: 1.2 x the larger image side
+  kCameraFile,         // a COLMAP cameras file or sparse model of the user's
 };
-// "none", "user", "exif", "previous iteration", "estimated", "default".
+// "none", "user", "exif", "previous iteration", "estimated", "default", "camera file".
 const char* FocalSourceName(FocalSource source);
 
 // A focal length known for one image before its pose is estimated.
+// With a known camera (colmap_ext/scene/known_cameras.h) the principal point is known too, and
+// the images of one camera share one camera group.
 struct KnownFocal {
   double focal_length_px = 0;  // > 0 when known
   FocalSource source = FocalSource::kNone;
+  // The principal point (SfM px) is principal_point_px when set; else the image centre.
+  bool principal_point_known = false;
+  Eigen::Vector2d principal_point_px = Eigen::Vector2d::Zero();
+  // > 0: the images with this id share one camera (and camera group); 0: grouped as usual.
+  int camera_id = 0;
 };
 
 struct PoseEstimationOptions {
@@ -181,6 +189,9 @@ struct PoseEstimationOptions {
   double focal_length_px = 0;
   // All images come from one camera: one shared focal (images must have one size).
   bool single_camera = false;
+  // Every image its own camera (COLMAP's ImageReader.single_camera 0): a focal length per image.
+  // Off, images of one size and one known focal length share a camera (and its focal estimate).
+  bool single_camera_per_image = false;
   // Read the photos' EXIF focal lengths (EstimateImagePoses, face_prior/image_poses.h) and use
   // them as known focal lengths.
   bool use_exif = true;

@@ -420,6 +420,15 @@ void AutomaticReconstructionController::DetectLandmarks() {
     for (const std::string& dropped : summary_.images_dropped) reasons += "; " + dropped;
     throw InputError(StrCat("need at least 2 images with a face, got ", detected_.size(), reasons));
   }
+  known_cameras_ = colmap::ResolveKnownCameras(options_.sparse, detected_,
+                                               options_.pose.single_camera_per_image);
+  if (known_cameras_.Any()) {
+    LOG(INFO) << "Known cameras for " << known_cameras_.by_image.size() << " images ("
+              << FocalSourceName(known_cameras_.source) << ")"
+              << (known_cameras_.AnyDistorted()
+                      ? ": the pose stage uses their undistorted (pinhole) pixels"
+                      : "");
+  }
 }
 
 bool AutomaticReconstructionController::ResumeIteration(int k) {
@@ -481,7 +490,7 @@ void AutomaticReconstructionController::EstimatePoses(Iteration* iteration) {
   const FacePriorModel* prior = &prior_;
   FacePriorModel fitted_prior;
   if (k == 0) {
-    input.observations = detected_;
+    input.observations = colmap::UndistortObservations(detected_, known_cameras_);
   } else {
     // FPR: the focal lengths stay the previous iteration's.
     pose_options.focal_length_px = 0;
@@ -505,6 +514,15 @@ void AutomaticReconstructionController::EstimatePoses(Iteration* iteration) {
           if (observation.image == view.image) input.observations.push_back(observation);
         }
       }
+      input.observations = colmap::UndistortObservations(input.observations, known_cameras_);
+    }
+  }
+  if (known_cameras_.Any()) {
+    // Known cameras stay as given in every iteration (in their pinhole form).
+    input.known_focal = known_cameras_.KnownFocals(input.observations);
+    if (known_cameras_.AnyDistorted() && pose_options.image_matches && image_matches_.empty()) {
+      input.photos = colmap::ReadPinholePhotos(options_.image_path, input.observations,
+                                               known_cameras_);
     }
   }
   const PoseEstimationSummary poses =
@@ -550,7 +568,8 @@ void AutomaticReconstructionController::EstimatePoses(Iteration* iteration) {
   record.num_views = static_cast<int>(iteration->views.size());
   colmap::FaceReconstructionOptions sparse_options = options_.sparse;
   sparse_options.image_path = options_.image_path;
-  iteration->reconstruction = BuildFaceReconstruction(poses, sparse_options);
+  iteration->reconstruction =
+      BuildFaceReconstruction(poses, sparse_options, known_cameras_.by_image);
   record.mean_reprojection_error_px = MeanReprojectionError(iteration->reconstruction);
   LOG(INFO) << "mean landmark reprojection error " << record.mean_reprojection_error_px
             << " px over " << iteration->reconstruction.points3D.size() << " points";
@@ -562,6 +581,8 @@ void AutomaticReconstructionController::EstimatePoses(Iteration* iteration) {
 void AutomaticReconstructionController::AdjustBundle(Iteration* iteration) {
   colmap::FaceBundleAdjustmentOptions options = options_.bundle_adjustment;
   options.num_threads = options_.num_threads;
+  // Known intrinsics are held, as COLMAP's bundle_adjuster with refine_focal_length 0.
+  if (known_cameras_.Any()) options.refine_focal_length = false;
   if (static_cast<int>(iteration->views.size()) < options.min_num_views) {
     LOG(INFO) << "bundle adjustment skipped: " << iteration->views.size()
               << " views, fewer than BundleAdjustment.min_num_views = " << options.min_num_views
@@ -600,8 +621,19 @@ void AutomaticReconstructionController::AdjustBundle(Iteration* iteration) {
       const fs::path path = fs::path(options_.image_path) / name;
       image = cv::imread(path.string(), cv::IMREAD_COLOR);
       if (image.empty()) throw InputError(StrCat("cannot decode image ", path.string()));
+      // In the pose stage's pinhole pixels, as the views' landmarks.
+      if (const colmap::Camera* camera = known_cameras_.Find(name)) {
+        image = colmap::UndistortPhoto(image, *camera);
+      }
     }
     return image;
+  };
+  // Matches back to the photos' pixels, where the model's points2D are.
+  const auto to_image = [&](const std::string& name, std::vector<Eigen::Vector2d> points) {
+    if (const colmap::Camera* camera = known_cameras_.Find(name)) {
+      for (Eigen::Vector2d& point : points) point = colmap::ImageFromPinhole(*camera, point);
+    }
+    return points;
   };
   const std::vector<std::pair<uint32_t, uint32_t>> pairs =
       colmap::ViewingDirectionPairs(model, options.num_neighbours);
@@ -624,8 +656,8 @@ void AutomaticReconstructionController::AdjustBundle(Iteration* iteration) {
     colmap::ImagePairMatches pair;
     pair.image_id1 = id1;
     pair.image_id2 = id2;
-    pair.points1_px = swapped ? found->points_b_px : found->points_a_px;
-    pair.points2_px = swapped ? found->points_a_px : found->points_b_px;
+    pair.points1_px = to_image(name1, swapped ? found->points_b_px : found->points_a_px);
+    pair.points2_px = to_image(name2, swapped ? found->points_a_px : found->points_b_px);
     if (!pair.points1_px.empty()) matches.push_back(std::move(pair));
   }
   LOG(INFO) << pairs.size() << " candidate pairs by viewing direction (" << num_matched_here

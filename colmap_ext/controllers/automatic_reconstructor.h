@@ -54,6 +54,7 @@
 #include "colmap_ext/scene/bundle_adjustment.h"
 #include "colmap_ext/scene/dense_workspace.h"
 #include "colmap_ext/scene/face_reconstruction.h"
+#include "colmap_ext/scene/known_cameras.h"
 #include "colmap_ext/scene/stereo_workspace.h"
 #include "face_prior/face_landmarker.h"
 #include "face_prior/face_matching.h"
@@ -256,6 +257,7 @@ class AutomaticReconstructionController {
   FacePriorModel prior_;
   std::unique_ptr<ModelFitter> fitter_;
   std::vector<ImageObservations> detected_;
+  colmap::KnownCameras known_cameras_;       // ImageReader.camera_params / camera_path
   std::vector<ImagePose> previous_;          // the last finished iteration's views
   std::vector<ImageMatches> image_matches_;  // see EstimatePoses
   std::vector<ImageMatches> pair_matches_;   // the other pairs of AdjustBundle, kept likewise

@@ -36,11 +36,30 @@ void AddFaceDetectionOptions(OptionManager* manager, FaceDetectorOptions* option
                "smallest accepted image side, px");
 }
 
+void AddImageReaderOptions(OptionManager* manager, PoseEstimationOptions* pose,
+                           colmap::FaceReconstructionOptions* sparse) {
+  manager->AddChoice("ImageReader.camera_model", &sparse->camera_model,
+                     colmap::CameraModelNames(),
+                     "COLMAP camera model of the cameras (of camera_params when given; else "
+                     "estimated f, no distortion)");
+  manager->Add("ImageReader.camera_params", &sparse->camera_params,
+               "known intrinsics for every image, COLMAP's comma-separated list in the model's "
+               "order, px (e.g. SIMPLE_PINHOLE: f,cx,cy); empty: estimated");
+  manager->Add("ImageReader.camera_path", &sparse->camera_path,
+               "known intrinsics from a COLMAP cameras.txt / cameras.bin or sparse model folder "
+               "(one camera, or per image by the model's image names)");
+  manager->Add("ImageReader.single_camera", &pose->single_camera,
+               "one camera for all images (one size, one focal length); 0: images of one size "
+               "and one known focal share a camera");
+  manager->Add("ImageReader.single_camera_per_image", &pose->single_camera_per_image,
+               "a camera (and focal length) per image, as COLMAP's single_camera 0");
+}
+
 void AddCameraOptions(OptionManager* manager, PoseEstimationOptions* options) {
   manager->Add("Camera.focal_length_px", &options->focal_length_px,
                "focal length in px for every image (0: EXIF, else estimated)");
   manager->Add("Camera.single_camera", &options->single_camera,
-               "all photos come from one camera (one size, one focal length)");
+               "alias of --ImageReader.single_camera");
   manager->Add("Camera.use_exif", &options->use_exif,
                "use the EXIF focal length of photos that carry one");
 }
@@ -132,8 +151,8 @@ void AddPoseEstimationOptions(OptionManager* manager, PoseEstimationOptions* opt
 }
 
 void AddSparseModelOptions(OptionManager* manager, colmap::FaceReconstructionOptions* options) {
-  manager->AddChoice("Camera.model", &options->camera_model, {"SIMPLE_PINHOLE", "SIMPLE_RADIAL"},
-                     "COLMAP camera model written");
+  manager->AddChoice("Camera.model", &options->camera_model, colmap::CameraModelNames(),
+                     "alias of --ImageReader.camera_model");
   manager->Add("SparseModel.refine_points", &options->refine_points,
                "Gauss-Newton refinement of each triangulated landmark");
 }
@@ -413,6 +432,7 @@ void AddAutomaticReconstructorOptions(OptionManager* manager,
                "outer iterations of an iteration's fit, started from the previous fit (<= 0: a "
                "full fit from scratch)");
   AddFaceDetectionOptions(manager, &options->detection);
+  AddImageReaderOptions(manager, &options->pose, &options->sparse);
   AddCameraOptions(manager, &options->pose);
   AddPoseEstimationOptions(manager, &options->pose);
   AddSparseModelOptions(manager, &options->sparse);
@@ -431,12 +451,24 @@ void AddAutomaticReconstructorOptions(OptionManager* manager,
   AddNostrilOptions(manager, &options->nostrils);
 }
 
+void CheckKnownIntrinsicsOptions(const PoseEstimationOptions& pose,
+                                 const colmap::FaceReconstructionOptions& sparse) {
+  const char* cameras = !sparse.camera_params.empty()  ? "--ImageReader.camera_params"
+                        : !sparse.camera_path.empty() ? "--ImageReader.camera_path"
+                                                      : nullptr;
+  if (cameras != nullptr && pose.focal_length_px > 0) {
+    throw UsageError(StrCat("--Camera.focal_length_px and ", cameras,
+                            " both give the focal length (expected one)"));
+  }
+}
+
 void CheckAutomaticReconstructorOptions(const OptionManager& manager,
                                         const AutomaticReconstructorOptions& options) {
   manager.Check([&] { options.detection.Check(); }, {"FaceDetection"});
   manager.Check([&] { options.pose.Check(); },
-                {"Camera", "PoseEstimation", "FaceMatching", "FocalEstimation"});
-  manager.Check([&] { options.sparse.Check(); }, {"Camera", "SparseModel"});
+                {"ImageReader", "Camera", "PoseEstimation", "FaceMatching", "FocalEstimation"});
+  manager.Check([&] { options.sparse.Check(); }, {"ImageReader", "Camera", "SparseModel"});
+  CheckKnownIntrinsicsOptions(options.pose, options.sparse);
   manager.Check([&] { options.bundle_adjustment.Check(); }, {"BundleAdjustment"});
   manager.Check([&] { options.dense.Check(); }, {"DenseWorkspace"});
   manager.Check([&] { options.stereo.Check(); }, {"PatchMatchStereo", "Sgbm"});

@@ -6,7 +6,7 @@
 // automatic reconstructor also serialises its options through these (AutomaticReconstructorOptions
 // ::ToJson), so what a command line can set is exactly what the resume keys see.
 //
-// Groups: FaceDetection, Camera, PoseEstimation, FaceMatching, FocalEstimation, SparseModel,
+// Groups: FaceDetection, ImageReader, Camera, PoseEstimation, FaceMatching, FocalEstimation, SparseModel,
 // BundleAdjustment, DenseWorkspace, PatchMatchStereo, Sgbm, StereoFusion, ModelFit, MeshRefiner,
 // Nostrils,
 // FacePoseRefinement, Models. Paths and run-wide settings (image_path, workspace_path, overwrite,
@@ -25,12 +25,18 @@ void AddFacePriorOption(OptionManager* manager, std::string* prior);
 void AddMorphableModelOptions(OptionManager* manager, std::string* model, std::string* ict_path);
 // FaceDetection.*: models, thresholds and which face gets landmarks.
 void AddFaceDetectionOptions(OptionManager* manager, FaceDetectorOptions* options);
-// Camera.focal_length_px, Camera.single_camera, Camera.use_exif.
+// ImageReader.camera_model, camera_params, camera_path, single_camera, single_camera_per_image:
+// known intrinsics and cameras as COLMAP's ImageReader names them
+// (colmap_ext/scene/known_cameras.h). Register before AddCameraOptions.
+void AddImageReaderOptions(OptionManager* manager, PoseEstimationOptions* pose,
+                           colmap::FaceReconstructionOptions* sparse);
+// Camera.focal_length_px, Camera.use_exif, and Camera.single_camera (an alias of
+// ImageReader.single_camera).
 void AddCameraOptions(OptionManager* manager, PoseEstimationOptions* options);
 // PoseEstimation.* (PnP, refinement, the joint refinement with image matches), FaceMatching.*,
 // FocalEstimation.*.
 void AddPoseEstimationOptions(OptionManager* manager, PoseEstimationOptions* options);
-// Camera.model and SparseModel.refine_points (the face-prior sparse model).
+// Camera.model (an alias of ImageReader.camera_model) and SparseModel.refine_points.
 void AddSparseModelOptions(OptionManager* manager, colmap::FaceReconstructionOptions* options);
 // BundleAdjustment.* (COLMAP's triangulation and bundle adjustment from the face-prior poses).
 void AddBundleAdjustmentOptions(OptionManager* manager,
@@ -55,6 +61,11 @@ void AddNostrilOptions(OptionManager* manager, NostrilOptions* options);
 // the ungrouped image_path, workspace_path, overwrite, num_threads.
 void AddAutomaticReconstructorOptions(OptionManager* manager,
                                       AutomaticReconstructorOptions* options);
+
+// Known cameras (ImageReader.camera_params / camera_path) and Camera.focal_length_px exclude each
+// other: UsageError naming both.
+void CheckKnownIntrinsicsOptions(const PoseEstimationOptions& pose,
+                                 const colmap::FaceReconstructionOptions& sparse);
 
 // options.Check() with range errors that name the flag (OptionManager::Check per group).
 void CheckAutomaticReconstructorOptions(const OptionManager& manager,

@@ -7,6 +7,7 @@
 #include "colmap_ext/controllers/option_groups.h"
 #include "colmap_ext/exe/commands.h"
 #include "colmap_ext/scene/face_reconstruction.h"
+#include "colmap_ext/scene/known_cameras.h"
 #include "face_prior/face_prior_model.h"
 #include "face_prior/image_poses.h"
 #include "face_prior/landmarks.h"
@@ -36,14 +37,16 @@ int RunPoseEstimator(int argc, char** argv) {
               "Model folder to write (e.g. WS/sparse/0): cameras, images, points3D", true);
   manager.AddChoice("output_type", &output_type, {"BIN", "TXT"}, "Binary or text model files");
   AddFacePriorOption(&manager, &prior_spec);
+  AddImageReaderOptions(&manager, &options, &model_options);
   AddCameraOptions(&manager, &options);
   AddSparseModelOptions(&manager, &model_options);
   AddPoseEstimationOptions(&manager, &options);
   manager.Add("color_points", &color_points, "Colour the points3D from the images");
   if (!manager.ParseOrPrintHelp(argc, argv)) return 0;
   manager.Check([&] { options.Check(); },
-                {"Camera", "PoseEstimation", "FaceMatching", "FocalEstimation"});
-  manager.Check([&] { model_options.Check(); }, {"Camera", "SparseModel"});
+                {"ImageReader", "Camera", "PoseEstimation", "FaceMatching", "FocalEstimation"});
+  manager.Check([&] { model_options.Check(); }, {"ImageReader", "Camera", "SparseModel"});
+  CheckKnownIntrinsicsOptions(options, model_options);
   manager.Log();
 
   LogHeading("Pose estimation");
@@ -85,12 +88,27 @@ int RunPoseEstimator(int argc, char** argv) {
                             input.observations.size(), " landmark file(s) in ", landmarks_path));
   }
 
+  // Known cameras: the pose stage sees their pinhole pixels (colmap_ext/scene/known_cameras.h).
+  const colmap::KnownCameras known = colmap::ResolveKnownCameras(
+      model_options, input.observations, options.single_camera_per_image);
+  if (known.Any()) {
+    LOG(INFO) << "Known cameras for " << known.by_image.size() << " images ("
+              << FocalSourceName(known.source) << ")";
+    input.known_focal = known.KnownFocals(input.observations);
+    if (known.AnyDistorted()) {
+      if (options.image_matches) {
+        input.photos = colmap::ReadPinholePhotos(image_path, input.observations, known);
+      }
+      input.observations = colmap::UndistortObservations(input.observations, known);
+    }
+  }
   const FacePriorModel prior = LoadFacePriorModel(prior_spec);
   LOG(INFO) << "Face prior: " << prior.name;
   const PoseEstimationSummary summary = EstimateImagePoses(input, prior, options);
   LOG(INFO) << "Poses:\n" << summary.Report();
   if (color_points) model_options.image_path = image_path;
-  const colmap::Reconstruction model = colmap::BuildFaceReconstruction(summary, model_options);
+  const colmap::Reconstruction model =
+      colmap::BuildFaceReconstruction(summary, model_options, known.by_image);
   colmap::WriteSparseModel(model, output_path, output_type);
   LOG(INFO) << "Wrote " << output_path << ": " << model.cameras.size() << " camera(s), "
             << model.images.size() << " images, " << model.points3D.size() << " points";

@@ -36,6 +36,9 @@ int RunSynthesizer(int argc, char** argv) {
               "Distance from the camera to the face centre (mm)");
   manager.Add("Camera.focal_factor", &options.focal_factor,
               "Focal length as a multiple of the long image side");
+  manager.Add("Camera.radial_k1", &options.radial_k1,
+              "Radial distortion k1 of COLMAP's RADIAL model (0: pinhole; barrel < 0)");
+  manager.Add("Camera.radial_k2", &options.radial_k2, "Radial distortion k2 (RADIAL model)");
   manager.Add("Camera.jitter", &options.jitter,
               "Draw distance in [500, 700] mm and focal factor in [1.2, 2] from the seed; add "
               "+-2 deg to every yaw, pitch and roll");

@@ -9,6 +9,7 @@
 #include <Eigen/Dense>
 #include <opencv2/imgcodecs.hpp>
 
+#include "colmap_ext/scene/known_cameras.h"
 #include "util/error.h"
 
 namespace dpface::colmap {
@@ -41,9 +42,32 @@ void RefinePoint(const std::vector<Eigen::Matrix<double, 3, 4>>& projections,
 }  // namespace
 
 void FaceReconstructionOptions::Check() const {
-  if (camera_model != "SIMPLE_PINHOLE" && camera_model != "SIMPLE_RADIAL") {
-    throw UsageError(StrCat("camera_model must be SIMPLE_PINHOLE or SIMPLE_RADIAL (got '",
-                            camera_model, "')"));
+  CameraModel model = CameraModel::kSimplePinhole;
+  try {
+    model = CameraModelFromName(camera_model);
+  } catch (const InputError&) {
+    std::string names;
+    for (const std::string& name : CameraModelNames()) names += (names.empty() ? "" : ", ") + name;
+    throw UsageError(StrCat("camera_model '", camera_model,
+                            "' is not a COLMAP camera model dpface reads (expected one of ", names,
+                            ")"));
+  }
+  if (IsFisheyeCameraModel(model) && camera_params.empty() && camera_path.empty()) {
+    throw UsageError(StrCat("camera_model ", camera_model,
+                            " needs camera_params: dpface estimates pinhole intrinsics only"));
+  }
+  if (!camera_params.empty() && !camera_path.empty()) {
+    throw UsageError("camera_params and camera_path both give the cameras (expected one)");
+  }
+  if (!camera_params.empty()) {
+    Camera camera;
+    camera.model = model;
+    camera.params = ParseCameraParams(camera_params);
+    const std::string problem = CameraParamsError(camera);
+    if (!problem.empty()) {
+      throw UsageError(StrCat("camera_params '", camera_params, "' for ", camera_model, ": ",
+                              problem));
+    }
   }
 }
 
@@ -72,13 +96,18 @@ bool TriangulateMultiView(const std::vector<Eigen::Matrix<double, 3, 4>>& projec
 }
 
 Reconstruction BuildFaceReconstruction(const PoseEstimationSummary& poses,
-                                       const FaceReconstructionOptions& options) {
+                                       const FaceReconstructionOptions& options,
+                                       const std::map<std::string, Camera>& known_cameras) {
   options.Check();
   std::vector<const ImagePose*> registered;
+  std::vector<const Camera*> known;  // per registered image, nullptr when estimated
   std::string left_out;
-  for (const ImagePose& image : poses.images) {
+  for (size_t i = 0; i < poses.images.size(); ++i) {
+    const ImagePose& image = poses.images[i];
     if (image.success) {
       registered.push_back(&image);
+      const auto found = known_cameras.find(image.image);
+      known.push_back(found != known_cameras.end() ? &found->second : nullptr);
     } else {
       left_out += StrCat("; ", image.image, ": ", image.reason);
     }
@@ -91,16 +120,15 @@ Reconstruction BuildFaceReconstruction(const PoseEstimationSummary& poses,
   Reconstruction model;
   const CameraModel camera_model = CameraModelFromName(options.camera_model);
   std::map<int, uint32_t> camera_of_group;
-  for (const ImagePose* image : registered) {
+  for (size_t v = 0; v < registered.size(); ++v) {
+    const ImagePose* image = registered[v];
     if (camera_of_group.count(image->camera_group) > 0) continue;
-    Camera camera;
+    Camera camera = known[v] != nullptr
+                        ? *known[v]
+                        : MakePinholeCamera(camera_model, image->focal_length_px,
+                                            image->principal_point_px, image->width,
+                                            image->height);
     camera.camera_id = static_cast<uint32_t>(camera_of_group.size() + 1);
-    camera.model = camera_model;
-    camera.width = static_cast<uint64_t>(image->width);
-    camera.height = static_cast<uint64_t>(image->height);
-    camera.params = {image->focal_length_px, image->principal_point_px.x(),
-                     image->principal_point_px.y()};
-    if (camera_model == CameraModel::kSimpleRadial) camera.params.push_back(0.0);
     model.cameras[camera.camera_id] = camera;
     camera_of_group[image->camera_group] = camera.camera_id;
   }
@@ -113,9 +141,11 @@ Reconstruction BuildFaceReconstruction(const PoseEstimationSummary& poses,
     image.camera_id = camera_of_group.at(pose.camera_group);
     image.name = pose.image;
     image.cam_from_world = pose.cam_from_world;
+    // The pose stage's pinhole pixels back to the photo's (known_cameras.h).
+    const Camera& camera = model.cameras.at(image.camera_id);
     for (const Eigen::Vector2d& landmark : pose.landmarks_px) {
       Point2D point;
-      point.xy = landmark;
+      point.xy = ImageFromPinhole(camera, landmark);
       image.points2D.push_back(point);
     }
     model.images[image.image_id] = std::move(image);
@@ -156,8 +186,9 @@ Reconstruction BuildFaceReconstruction(const PoseEstimationSummary& poses,
       model.images[static_cast<uint32_t>(v + 1)].points2D[i].point3D_id = point3D_id;
       if (v < pictures.size() && !pictures[v].empty()) {
         // SfM pixel (x, y) has its centre at (x - 0.5, y - 0.5) in OpenCV's indices.
-        const int col = static_cast<int>(std::floor(pixels[v].x()));
-        const int row = static_cast<int>(std::floor(pixels[v].y()));
+        const Eigen::Vector2d& xy = model.images.at(static_cast<uint32_t>(v + 1)).points2D[i].xy;
+        const int col = static_cast<int>(std::floor(xy.x()));
+        const int row = static_cast<int>(std::floor(xy.y()));
         if (col >= 0 && row >= 0 && col < pictures[v].cols && row < pictures[v].rows) {
           const cv::Vec3b bgr = pictures[v].at<cv::Vec3b>(row, col);
           colour_sum += Eigen::Vector3d(bgr[2], bgr[1], bgr[0]);

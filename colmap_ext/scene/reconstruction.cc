@@ -18,22 +18,42 @@ struct CameraModelInfo {
   CameraModel model;
   const char* name;
   int num_params;
+  bool two_focals;  // params start fx, fy, cx, cy (else f, cx, cy)
 };
 
 constexpr CameraModelInfo kCameraModels[] = {
-    {CameraModel::kSimplePinhole, "SIMPLE_PINHOLE", 3},
-    {CameraModel::kPinhole, "PINHOLE", 4},
-    {CameraModel::kSimpleRadial, "SIMPLE_RADIAL", 4},
-    {CameraModel::kRadial, "RADIAL", 5},
-    {CameraModel::kOpenCV, "OPENCV", 8},
+    {CameraModel::kSimplePinhole, "SIMPLE_PINHOLE", 3, false},
+    {CameraModel::kPinhole, "PINHOLE", 4, true},
+    {CameraModel::kSimpleRadial, "SIMPLE_RADIAL", 4, false},
+    {CameraModel::kRadial, "RADIAL", 5, false},
+    {CameraModel::kOpenCV, "OPENCV", 8, true},
+    {CameraModel::kOpenCVFisheye, "OPENCV_FISHEYE", 8, true},
+    {CameraModel::kFullOpenCV, "FULL_OPENCV", 12, true},
+    {CameraModel::kSimpleRadialFisheye, "SIMPLE_RADIAL_FISHEYE", 4, false},
+    {CameraModel::kRadialFisheye, "RADIAL_FISHEYE", 5, false},
+    {CameraModel::kThinPrismFisheye, "THIN_PRISM_FISHEYE", 12, true},
 };
+
+// COLMAP's fisheye models distort theta = atan(r) of the normalised radius r: the factor
+// thetad / r (thetad = theta * (1 + k1 theta^2 + ...)) scales (u, v).
+double FisheyeFactor(double r, const std::vector<double>& coefficients) {
+  if (r <= std::numeric_limits<double>::epsilon()) return 1.0;
+  const double theta = std::atan(r);
+  const double theta2 = theta * theta;
+  double power = 1, polynomial = 1;
+  for (double k : coefficients) {
+    power *= theta2;
+    polynomial += k * power;
+  }
+  return theta * polynomial / r;
+}
 
 const CameraModelInfo& InfoOf(CameraModel model) {
   for (const CameraModelInfo& info : kCameraModels) {
     if (info.model == model) return info;
   }
   throw InputError(StrCat("unsupported camera model id ", static_cast<int>(model),
-                          " (expected 0 SIMPLE_PINHOLE .. 4 OPENCV)"));
+                          " (expected 0 SIMPLE_PINHOLE .. 6 FULL_OPENCV, 8 .. 10)"));
 }
 
 // Distortion offset (du, dv) of normalised coordinates (u, v), as COLMAP's camera models.
@@ -59,6 +79,39 @@ Eigen::Vector2d Distortion(const Camera& camera, const Eigen::Vector2d& uv) {
       const double radial = k1 * r2 + k2 * r2 * r2;
       return {u * radial + 2 * p1 * uv_product + p2 * (r2 + 2 * u2),
               v * radial + 2 * p2 * uv_product + p1 * (r2 + 2 * v2)};
+    }
+    case CameraModel::kFullOpenCV: {
+      const double k1 = p[4], k2 = p[5], p1 = p[6], p2 = p[7];
+      const double k3 = p[8], k4 = p[9], k5 = p[10], k6 = p[11];
+      const double r4 = r2 * r2, r6 = r4 * r2;
+      const double radial =
+          (1 + k1 * r2 + k2 * r4 + k3 * r6) / (1 + k4 * r2 + k5 * r4 + k6 * r6);
+      const double uv_product = u * v;
+      return {u * radial + 2 * p1 * uv_product + p2 * (r2 + 2 * u2) - u,
+              v * radial + 2 * p2 * uv_product + p1 * (r2 + 2 * v2) - v};
+    }
+    case CameraModel::kOpenCVFisheye: {
+      const double factor = FisheyeFactor(std::sqrt(r2), {p[4], p[5], p[6], p[7]});
+      return {u * factor - u, v * factor - v};
+    }
+    case CameraModel::kSimpleRadialFisheye: {
+      const double factor = FisheyeFactor(std::sqrt(r2), {p[3]});
+      return {u * factor - u, v * factor - v};
+    }
+    case CameraModel::kRadialFisheye: {
+      const double factor = FisheyeFactor(std::sqrt(r2), {p[3], p[4]});
+      return {u * factor - u, v * factor - v};
+    }
+    case CameraModel::kThinPrismFisheye: {
+      const double k1 = p[4], k2 = p[5], p1 = p[6], p2 = p[7];
+      const double k3 = p[8], k4 = p[9], sx1 = p[10], sy1 = p[11];
+      const double factor = FisheyeFactor(std::sqrt(r2), {});  // theta / r
+      const double ud = u * factor, vd = v * factor;
+      const double ud2 = ud * ud, vd2 = vd * vd, rd2 = ud2 + vd2;
+      const double rd4 = rd2 * rd2, rd6 = rd4 * rd2, rd8 = rd4 * rd4;
+      const double radial = k1 * rd2 + k2 * rd4 + k3 * rd6 + k4 * rd8;
+      return {ud + ud * radial + 2 * p1 * ud * vd + p2 * (rd2 + 2 * ud2) + sx1 * rd2 - u,
+              vd + vd * radial + 2 * p2 * ud * vd + p1 * (rd2 + 2 * vd2) + sy1 * rd2 - v};
     }
   }
   return Eigen::Vector2d::Zero();
@@ -253,6 +306,19 @@ CameraModel CameraModelFromId(int id) { return InfoOf(static_cast<CameraModel>(i
 
 int CameraModelNumParams(CameraModel model) { return InfoOf(model).num_params; }
 
+bool CameraModelHasTwoFocals(CameraModel model) { return InfoOf(model).two_focals; }
+
+bool IsFisheyeCameraModel(CameraModel model) {
+  return model == CameraModel::kOpenCVFisheye || model == CameraModel::kSimpleRadialFisheye ||
+         model == CameraModel::kRadialFisheye || model == CameraModel::kThinPrismFisheye;
+}
+
+std::vector<std::string> CameraModelNames() {
+  std::vector<std::string> names;
+  for (const CameraModelInfo& info : kCameraModels) names.push_back(info.name);
+  return names;
+}
+
 double Camera::FocalLengthX() const {
   CheckParams(*this);
   return params[0];
@@ -260,20 +326,17 @@ double Camera::FocalLengthX() const {
 
 double Camera::FocalLengthY() const {
   CheckParams(*this);
-  return (model == CameraModel::kPinhole || model == CameraModel::kOpenCV) ? params[1]
-                                                                             : params[0];
+  return InfoOf(model).two_focals ? params[1] : params[0];
 }
 
 double Camera::PrincipalPointX() const {
   CheckParams(*this);
-  return (model == CameraModel::kPinhole || model == CameraModel::kOpenCV) ? params[2]
-                                                                             : params[1];
+  return InfoOf(model).two_focals ? params[2] : params[1];
 }
 
 double Camera::PrincipalPointY() const {
   CheckParams(*this);
-  return (model == CameraModel::kPinhole || model == CameraModel::kOpenCV) ? params[3]
-                                                                             : params[2];
+  return InfoOf(model).two_focals ? params[3] : params[2];
 }
 
 Eigen::Matrix3d Camera::CalibrationMatrix() const {
@@ -321,6 +384,68 @@ Eigen::Vector2d Camera::CamFromImg(const Eigen::Vector2d& pixel) const {
 
 // ---- reading ---------------------------------------------------------------------------------
 
+std::map<uint32_t, Camera> ReadCamerasBinary(const fs::path& path) {
+  BinaryReader reader(path);
+  std::map<uint32_t, Camera> cameras;
+  const uint64_t num_cameras = reader.Read<uint64_t>();
+  reader.CheckCount(num_cameras, 4 + 4 + 8 + 8, "cameras");
+  for (uint64_t i = 0; i < num_cameras; ++i) {
+    Camera camera;
+    camera.camera_id = reader.Read<uint32_t>();
+    const int model_id = reader.Read<int32_t>();
+    try {
+      camera.model = CameraModelFromId(model_id);
+    } catch (const InputError& e) {
+      throw InputError(StrCat(reader.path().string(), ": camera ", camera.camera_id, ": ",
+                              e.what()));
+    }
+    camera.width = reader.Read<uint64_t>();
+    camera.height = reader.Read<uint64_t>();
+    CheckCameraSize(camera, reader.path().string());
+    camera.params.resize(CameraModelNumParams(camera.model));
+    for (double& param : camera.params) param = reader.Read<double>();
+    if (!cameras.emplace(camera.camera_id, camera).second) {
+      throw InputError(StrCat(reader.path().string(), ": duplicate camera id ",
+                              camera.camera_id));
+    }
+  }
+  reader.ExpectEnd();
+  return cameras;
+}
+
+std::map<uint32_t, Camera> ReadCamerasText(const fs::path& path) {
+  std::map<uint32_t, Camera> cameras;
+  for (const TextLine& line : ReadLines(path)) {
+    if (!IsDataLine(line)) continue;
+    std::istringstream stream(line.text);
+    Camera camera;
+    camera.camera_id = ParseField<uint32_t>(stream, path, line.number, "CAMERA_ID");
+    const std::string model_name = ParseField<std::string>(stream, path, line.number, "MODEL");
+    try {
+      camera.model = CameraModelFromName(model_name);
+    } catch (const InputError& e) {
+      ThrowParse(path, line.number, e.what());
+    }
+    camera.width = ParseField<uint64_t>(stream, path, line.number, "WIDTH");
+    camera.height = ParseField<uint64_t>(stream, path, line.number, "HEIGHT");
+    CheckCameraSize(camera, StrCat(path.string(), ":", line.number));
+    camera.params.resize(CameraModelNumParams(camera.model));
+    for (double& param : camera.params) {
+      param = ParseField<double>(stream, path, line.number, "PARAMS");
+    }
+    std::string extra;
+    if (stream >> extra) {
+      ThrowParse(path, line.number,
+                 StrCat("too many parameters for ", model_name, " (expected ",
+                        camera.params.size(), ")"));
+    }
+    if (!cameras.emplace(camera.camera_id, camera).second) {
+      ThrowParse(path, line.number, StrCat("duplicate camera id ", camera.camera_id));
+    }
+  }
+  return cameras;
+}
+
 void Reconstruction::Read(const fs::path& folder) {
   RequireDirectory(folder, "sparse model folder");
   std::error_code error;
@@ -338,32 +463,7 @@ void Reconstruction::Read(const fs::path& folder) {
 void Reconstruction::ReadBinary(const fs::path& folder) {
   RequireDirectory(folder, "sparse model folder");
   Reconstruction model;
-  {
-    BinaryReader reader(RequireModelFile(folder, "cameras.bin"));
-    const uint64_t num_cameras = reader.Read<uint64_t>();
-    reader.CheckCount(num_cameras, 4 + 4 + 8 + 8, "cameras");
-    for (uint64_t i = 0; i < num_cameras; ++i) {
-      Camera camera;
-      camera.camera_id = reader.Read<uint32_t>();
-      const int model_id = reader.Read<int32_t>();
-      try {
-        camera.model = CameraModelFromId(model_id);
-      } catch (const InputError& e) {
-        throw InputError(StrCat(reader.path().string(), ": camera ", camera.camera_id, ": ",
-                                e.what()));
-      }
-      camera.width = reader.Read<uint64_t>();
-      camera.height = reader.Read<uint64_t>();
-      CheckCameraSize(camera, reader.path().string());
-      camera.params.resize(CameraModelNumParams(camera.model));
-      for (double& param : camera.params) param = reader.Read<double>();
-      if (!model.cameras.emplace(camera.camera_id, camera).second) {
-        throw InputError(StrCat(reader.path().string(), ": duplicate camera id ",
-                                camera.camera_id));
-      }
-    }
-    reader.ExpectEnd();
-  }
+  model.cameras = ReadCamerasBinary(RequireModelFile(folder, "cameras.bin"));
   {
     BinaryReader reader(RequireModelFile(folder, "images.bin"));
     const uint64_t num_images = reader.Read<uint64_t>();
@@ -426,37 +526,7 @@ void Reconstruction::ReadBinary(const fs::path& folder) {
 void Reconstruction::ReadText(const fs::path& folder) {
   RequireDirectory(folder, "sparse model folder");
   Reconstruction model;
-  {
-    const fs::path path = RequireModelFile(folder, "cameras.txt");
-    for (const TextLine& line : ReadLines(path)) {
-      if (!IsDataLine(line)) continue;
-      std::istringstream stream(line.text);
-      Camera camera;
-      camera.camera_id = ParseField<uint32_t>(stream, path, line.number, "CAMERA_ID");
-      const std::string model_name = ParseField<std::string>(stream, path, line.number, "MODEL");
-      try {
-        camera.model = CameraModelFromName(model_name);
-      } catch (const InputError& e) {
-        ThrowParse(path, line.number, e.what());
-      }
-      camera.width = ParseField<uint64_t>(stream, path, line.number, "WIDTH");
-      camera.height = ParseField<uint64_t>(stream, path, line.number, "HEIGHT");
-      CheckCameraSize(camera, StrCat(path.string(), ":", line.number));
-      camera.params.resize(CameraModelNumParams(camera.model));
-      for (double& param : camera.params) {
-        param = ParseField<double>(stream, path, line.number, "PARAMS");
-      }
-      std::string extra;
-      if (stream >> extra) {
-        ThrowParse(path, line.number,
-                   StrCat("too many parameters for ", model_name, " (expected ",
-                          camera.params.size(), ")"));
-      }
-      if (!model.cameras.emplace(camera.camera_id, camera).second) {
-        ThrowParse(path, line.number, StrCat("duplicate camera id ", camera.camera_id));
-      }
-    }
-  }
+  model.cameras = ReadCamerasText(RequireModelFile(folder, "cameras.txt"));
   {
     const fs::path path = RequireModelFile(folder, "images.txt");
     const std::vector<TextLine> lines = ReadLines(path);

@@ -13,6 +13,12 @@
 //   0 SIMPLE_PINHOLE f, cx, cy          1 PINHOLE fx, fy, cx, cy
 //   2 SIMPLE_RADIAL  f, cx, cy, k       3 RADIAL  f, cx, cy, k1, k2
 //   4 OPENCV fx, fy, cx, cy, k1, k2, p1, p2
+//   5 OPENCV_FISHEYE fx, fy, cx, cy, k1, k2, k3, k4
+//   6 FULL_OPENCV fx, fy, cx, cy, k1, k2, p1, p2, k3, k4, k5, k6
+//   8 SIMPLE_RADIAL_FISHEYE f, cx, cy, k       9 RADIAL_FISHEYE f, cx, cy, k1, k2
+//   10 THIN_PRISM_FISHEYE fx, fy, cx, cy, k1, k2, p1, p2, k3, k4, sx1, sy1
+// (7 FOV is not read.) Distortion as COLMAP's Distortion() functions, undistortion by Newton's
+// method on them (CamFromImg).
 
 #include <cstdint>
 #include <limits>
@@ -35,6 +41,11 @@ enum class CameraModel : int {
   kSimpleRadial = 2,
   kRadial = 3,
   kOpenCV = 4,
+  kOpenCVFisheye = 5,
+  kFullOpenCV = 6,
+  kSimpleRadialFisheye = 8,
+  kRadialFisheye = 9,
+  kThinPrismFisheye = 10,
 };
 
 // "SIMPLE_PINHOLE" etc.; throws InputError for unknown names/ids.
@@ -42,6 +53,12 @@ std::string CameraModelName(CameraModel model);
 CameraModel CameraModelFromName(const std::string& name);
 CameraModel CameraModelFromId(int id);
 int CameraModelNumParams(CameraModel model);
+// Whether the params start fx, fy, cx, cy (else f, cx, cy).
+bool CameraModelHasTwoFocals(CameraModel model);
+// The fisheye models (5, 8, 9, 10): not a pinhole even with zero distortion params.
+bool IsFisheyeCameraModel(CameraModel model);
+// Every model's name, in id order.
+std::vector<std::string> CameraModelNames();
 
 struct Camera {
   uint32_t camera_id = 0;
@@ -105,5 +122,10 @@ struct Reconstruction {
   void Validate() const;
   const Image* FindImageWithName(const std::string& name) const;
 };
+
+// A cameras file alone (cameras.bin / cameras.txt of a sparse model), by camera id. Throws
+// InputError naming the file and line on a missing, corrupt or malformed file.
+std::map<uint32_t, Camera> ReadCamerasBinary(const fs::path& path);
+std::map<uint32_t, Camera> ReadCamerasText(const fs::path& path);
 
 }  // namespace dpface::colmap
