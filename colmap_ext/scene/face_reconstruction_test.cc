@@ -37,7 +37,15 @@ PoseEstimationSummary ExactTwoViewPoses(const FacePriorModel& prior,
 TEST(FaceReconstruction, OptionsDefaultsAreValid) {
   EXPECT_NO_THROW(FaceReconstructionOptions().Check());
   FaceReconstructionOptions options;
-  options.camera_model = "OPENCV";
+  options.camera_model = "OPENCV";  // estimated: fx = fy = f, no distortion
+  EXPECT_NO_THROW(options.Check());
+  options.camera_model = "FOV";  // not read by dpface
+  EXPECT_THROW(options.Check(), UsageError);
+  options.camera_model = "OPENCV_FISHEYE";  // not a pinhole even with zero coefficients
+  EXPECT_THROW(options.Check(), UsageError);
+  options.camera_params = "800,800,170,256,0.1,0,0,0";
+  EXPECT_NO_THROW(options.Check());
+  options.camera_path = "cameras.txt";
   EXPECT_THROW(options.Check(), UsageError);
 }
 

@@ -24,6 +24,13 @@ Reconstruction SyntheticModel(uint32_t seed) {
       {CameraModel::kSimpleRadial, {510.0, 170.0, 256.0, -0.0218531}},
       {CameraModel::kRadial, {520.0, 171.0, 257.0, 0.01, -0.002}},
       {CameraModel::kOpenCV, {530.0, 531.0, 172.0, 258.0, 0.01, -0.002, 0.0003, -0.0004}},
+      {CameraModel::kOpenCVFisheye, {400.0, 401.0, 170.0, 256.0, 0.02, -0.01, 0.003, -0.001}},
+      {CameraModel::kFullOpenCV,
+       {530.0, 531.0, 172.0, 258.0, 0.01, -0.002, 0.0003, -0.0004, 0.001, 0.002, -0.001, 0.0005}},
+      {CameraModel::kSimpleRadialFisheye, {410.0, 170.0, 256.0, 0.03}},
+      {CameraModel::kRadialFisheye, {420.0, 171.0, 257.0, 0.03, -0.01}},
+      {CameraModel::kThinPrismFisheye,
+       {400.0, 402.0, 170.0, 256.0, 0.02, -0.01, 0.0003, -0.0002, 0.001, -0.001, 0.0004, -0.0003}},
   };
   uint32_t camera_id = 3;  // ids need not start at 1 or be contiguous
   for (const auto& [camera_model, params] : cameras) {
@@ -127,7 +134,9 @@ TEST(CameraModel, NamesAndIds) {
   EXPECT_EQ(CameraModelFromId(3), CameraModel::kRadial);
   EXPECT_EQ(CameraModelNumParams(CameraModel::kPinhole), 4);
   EXPECT_THROW(CameraModelFromName("FISHEYE_THING"), InputError);
-  EXPECT_THROW(CameraModelFromId(9), InputError);
+  EXPECT_EQ(CameraModelFromId(9), CameraModel::kRadialFisheye);
+  EXPECT_THROW(CameraModelFromId(7), InputError);  // FOV is not read
+  EXPECT_THROW(CameraModelFromId(11), InputError);
 }
 
 TEST(Camera, ProjectionRoundTripEveryModel) {
@@ -209,8 +218,8 @@ TEST(Reconstruction, ColmapModelAnalyzerAcceptsOurModel) {
   model.WriteBinary(directory.path());
   const ColmapResult result =
       RunColmap("model_analyzer", {{"path", directory.path().string()}});
-  EXPECT_NE(result.output.find("Cameras: 5"), std::string::npos) << result.output;
-  EXPECT_NE(result.output.find("Images: 5"), std::string::npos) << result.output;
+  EXPECT_NE(result.output.find("Cameras: 10"), std::string::npos) << result.output;
+  EXPECT_NE(result.output.find("Images: 10"), std::string::npos) << result.output;
   EXPECT_NE(result.output.find("Points: 15"), std::string::npos) << result.output;
 }
 
