@@ -100,9 +100,17 @@ std::string MakeExifSegment(const ExifFocalTags& tags) {
   std::string tiff = "II";
   Put16(&tiff, 42);
   Put32(&tiff, 8);  // IFD0 right after the header
-  constexpr uint32_t kIfd0Size = 2 + 12 + 4;
-  tiff += WriteIfd({LongEntry(0x8769, 8 + kIfd0Size)}, 8);
-  tiff += WriteIfd(exif, 8 + kIfd0Size);
+  std::vector<Entry> ifd0;
+  if (tags.orientation != 0) {
+    if (tags.orientation < 1 || tags.orientation > 8) {
+      throw InputError(StrCat("EXIF orientation ", tags.orientation, " is not in 1-8"));
+    }
+    ifd0.push_back(ShortEntry(0x0112, tags.orientation));
+  }
+  const uint32_t ifd0_size = 2 + 12 * static_cast<uint32_t>(ifd0.size() + 1) + 4;
+  ifd0.push_back(LongEntry(0x8769, 8 + ifd0_size));
+  tiff += WriteIfd(ifd0, 8);
+  tiff += WriteIfd(exif, 8 + ifd0_size);
 
   const std::string payload = std::string("Exif\0\0", 6) + tiff;
   if (payload.size() + 2 > 0xFFFF) throw InputError("EXIF segment longer than 64 KiB");

@@ -169,4 +169,21 @@ ExifFocal ReadExifFocal(const fs::path& image_path, int width, int height) {
   return ReadExifFocalFromBytes(ReadFileToString(image_path), width, height);
 }
 
+int ReadExifOrientationFromBytes(const std::string& bytes) {
+  const auto payload = FindExifPayload(bytes);
+  if (!payload) return 1;
+  TiffReader tiff(bytes, payload->first, payload->second);
+  if (!tiff.ReadHeader()) return 1;
+  const std::optional<double> orientation = tiff.Number(tiff.FirstIfdOffset(), 0x0112);
+  if (!orientation || !(*orientation >= 1 && *orientation <= 8) ||
+      *orientation != std::floor(*orientation)) {
+    return 1;
+  }
+  return static_cast<int>(*orientation);
+}
+
+int ReadExifOrientation(const fs::path& image_path) {
+  return ReadExifOrientationFromBytes(ReadFileToString(image_path));
+}
+
 }  // namespace dpface

@@ -41,4 +41,10 @@ ExifFocal ReadExifFocalFromBytes(const std::string& bytes, int width, int height
 // From a file; a missing file throws InputError.
 ExifFocal ReadExifFocal(const fs::path& image_path, int width, int height);
 
+// The EXIF Orientation (IFD0 tag 0x0112, TIFF 6.0): 1 (as stored) to 8; 1 when the bytes are not
+// a JPEG, carry no EXIF or no valid tag. OpenCV's imread applies it (cv::IMREAD_COLOR), COLMAP
+// 3.8 does not: 5-8 swap width and height. A missing file throws InputError.
+int ReadExifOrientationFromBytes(const std::string& bytes);
+int ReadExifOrientation(const fs::path& image_path);
+
 }  // namespace dpface

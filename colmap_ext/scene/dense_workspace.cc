@@ -7,11 +7,13 @@
 #include <fstream>
 #include <functional>
 #include <map>
+#include <set>
 
 #include <glog/logging.h>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "face_prior/exif.h"
 #include "mvs_bridge/patch_match_config.h"
 #include "util/error.h"
 #include "util/mesh.h"
@@ -395,15 +397,35 @@ DenseWorkspace CreateDenseWorkspace(const fs::path& sparse_dir, const fs::path& 
     // COLMAP 3.8 copies distortion-free photos with boost's copy_file, which aborts with "Invalid
     // cross-device link" when the photos are on another file system than the workspace: give it
     // copies on the workspace's (std::filesystem copies across devices).
+    // COLMAP 3.8 also reads a photo's stored pixels and ignores its EXIF orientation, which
+    // dpface's readers (OpenCV) apply: a photo with an orientation other than 1 is staged as the
+    // pixels dpface saw (face_prior/exif.h), re-encoded without EXIF (JPEG at quality 100).
     fs::path undistorter_images = image_dir;
     const fs::path staging = dense_dir / ".photos";
     fs::remove_all(staging, error);
-    if (!SameFileSystem(image_dir, dense_dir)) {
+    std::set<std::string> turned;
+    for (const auto& [id, image] : input.images) {
+      if (ReadExifOrientation(image_dir / image.name) != 1) turned.insert(image.name);
+    }
+    if (!SameFileSystem(image_dir, dense_dir) || !turned.empty()) {
       CreateDirectories(staging);
       for (const auto& [id, image] : input.images) {
         CreateDirectories((staging / image.name).parent_path());
-        fs::copy_file(image_dir / image.name, staging / image.name,
-                      fs::copy_options::overwrite_existing);
+        if (turned.count(image.name) > 0) {
+          const cv::Mat pixels = cv::imread((image_dir / image.name).string(), cv::IMREAD_COLOR);
+          if (pixels.empty() || !cv::imwrite((staging / image.name).string(), pixels,
+                                             {cv::IMWRITE_JPEG_QUALITY, 100})) {
+            throw InputError(StrCat("cannot stage ", (image_dir / image.name).string(),
+                                    " with its EXIF orientation applied in ", staging.string()));
+          }
+        } else {
+          fs::copy_file(image_dir / image.name, staging / image.name,
+                        fs::copy_options::overwrite_existing);
+        }
+      }
+      if (!turned.empty()) {
+        LOG(INFO) << turned.size() << " photos with an EXIF orientation staged as turned for "
+                  << "colmap image_undistorter (COLMAP 3.8 ignores the tag)";
       }
       undistorter_images = staging;
     }
