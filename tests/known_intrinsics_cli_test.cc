@@ -141,6 +141,34 @@ TEST_F(KnownIntrinsicsCli, DistortedCamerasAreUndistortedBeforePnp) {
   EXPECT_LT(matched_mm, 0.25 * ignored_mm);
 }
 
+// The whole pipeline with a distorted camera given as a cameras.txt: sparse/0 keeps it bit for
+// bit through a Face Pose Refinement iteration, and colmap image_undistorter makes the dense
+// workspace's pinhole cameras from it.
+TEST_F(KnownIntrinsicsCli, AutomaticReconstructorKeepsTheKnownCameraInSparse0) {
+  DPFACE_REQUIRE_MODELS();
+  Synthesize("--Camera.radial_k1 -0.5");
+  const testing::CommandResult run = RunDpface(
+      "automatic_reconstructor --image_path " + Quote(Data() / "images") + " --workspace_path " +
+      Quote(folder_ / "ws") + " --ImageReader.camera_path " + Quote(Data() / "cameras.txt") +
+      " --FacePoseRefinement.num_iterations 1 --PatchMatchStereo.backend sgbm "
+      "--MeshRefiner.enabled 0");
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  EXPECT_TRUE(fs::is_regular_file(folder_ / "ws" / "face" / "face.ply"));
+  colmap::Reconstruction model;
+  model.Read(folder_ / "ws" / "sparse" / "0");
+  ASSERT_EQ(model.cameras.size(), 1u);
+  const Eigen::Matrix3d K = ReadSyntheticCameras(Data()).front().camera.K;
+  EXPECT_EQ(model.cameras.begin()->second.model, colmap::CameraModel::kRadial);
+  EXPECT_EQ(model.cameras.begin()->second.params,
+            (std::vector<double>{K(0, 0), K(0, 2), K(1, 2), -0.5, 0.0}));
+  EXPECT_LT(MaxCentreErrorMm(model), 5.0);  // detected landmarks, one FPR iteration
+  colmap::Reconstruction dense;
+  dense.Read(folder_ / "ws" / "dense" / "sparse");
+  for (const auto& [id, camera] : dense.cameras) {
+    EXPECT_EQ(camera.model, colmap::CameraModel::kPinhole);
+  }
+}
+
 TEST_F(KnownIntrinsicsCli, BadCamerasFailWithOneLineNamingTheOption) {
   DPFACE_REQUIRE_MODELS();
   Synthesize();

@@ -11,6 +11,7 @@
 
 #include "colmap_ext/scene/database.h"
 #include "colmap_ext/scene/face_reconstruction.h"
+#include "colmap_ext/scene/known_cameras.h"
 #include "util/error.h"
 #include "util/timer.h"
 
@@ -18,10 +19,6 @@ namespace dpface::colmap {
 namespace {
 
 constexpr double kRadToDeg = 180.0 / 3.14159265358979323846;
-
-Eigen::Matrix<double, 3, 4> Projection(const Reconstruction& model, const Image& image) {
-  return model.cameras.at(image.camera_id).CalibrationMatrix() * image.cam_from_world.ToMatrix();
-}
 
 // Mean pixel reprojection error of a point over its track; -1 if it is behind a camera.
 double TrackError(const Reconstruction& model, const Point3D& point) {
@@ -292,9 +289,14 @@ FaceBundleAdjustmentSummary AdjustFaceReconstruction(
     std::vector<Eigen::Matrix<double, 3, 4>> projections;
     std::vector<Eigen::Vector2d> pixels;
     for (const TrackElement& element : point.track) {
+      // In the camera's pinhole pixels (known_cameras.h): the photo's pixels for a camera
+      // without distortion.
       const Image& image = result.images.at(element.image_id);
-      projections.push_back(Projection(result, image));
-      pixels.push_back(image.points2D.at(element.point2D_idx).xy);
+      const Camera& camera = result.cameras.at(image.camera_id);
+      Eigen::Matrix3d calibration = camera.CalibrationMatrix();
+      calibration(1, 1) = calibration(0, 0);
+      projections.push_back(calibration * image.cam_from_world.ToMatrix());
+      pixels.push_back(PinholeFromImage(camera, image.points2D.at(element.point2D_idx).xy));
     }
     Eigen::Vector3d xyz;
     if (projections.size() < 2 || !TriangulateMultiView(projections, pixels, true, &xyz)) {
