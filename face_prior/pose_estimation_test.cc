@@ -446,6 +446,48 @@ TEST(EstimatePoses, FlagsBadViewsAndRejectsMixedSizesForSingleCamera) {
   EXPECT_THROW(EstimatePoses(views, prior, options), InputError);
 }
 
+// A known camera (KnownFocal with its principal point and camera id) is used as given: an
+// off-centre principal point gives exact poses, images with one camera id share a group, and
+// single_camera_per_image gives every image its own.
+TEST(EstimatePoses, KnownCamerasFixFocalAndPrincipalPoint) {
+  DPFACE_REQUIRE_MODELS();
+  const FacePriorModel prior = CanonicalOrSkip();
+  const PinholeCamera camera{1000.0, {240.0, 400.0}};  // 16 px and 16 px off the centre
+  const std::vector<Rigid3d> truth = {OrbitCamera(prior.points, -20, 3, 450),
+                                      OrbitCamera(prior.points, 20, -3, 470, 2),
+                                      OrbitCamera(prior.points, 5, 0, 460)};
+  const std::vector<ImageObservations> views = TwoOrThreeViews(prior, camera, 512, 768, truth);
+  std::vector<KnownFocal> known(3);
+  for (KnownFocal& focal : known) {
+    focal.focal_length_px = 1000;
+    focal.source = FocalSource::kCameraFile;
+    focal.principal_point_known = true;
+    focal.principal_point_px = camera.principal_point_px;
+    focal.camera_id = 7;
+  }
+  known[2].camera_id = 8;
+  PoseEstimationOptions options;
+  options.image_matches = false;
+  PoseEstimationSummary summary = EstimatePoses(views, prior, options, known);
+  ASSERT_EQ(summary.NumRegistered(), 3) << summary.Report();
+  for (size_t v = 0; v < 3; ++v) {
+    EXPECT_EQ(summary.images[v].focal_length_px, 1000);
+    EXPECT_EQ(summary.images[v].focal_source, FocalSource::kCameraFile);
+    EXPECT_EQ(summary.images[v].principal_point_px, camera.principal_point_px);
+    EXPECT_LT((ProjectionCenter(summary.images[v].cam_from_world) -
+               ProjectionCenter(truth[v])).norm(), 1e-6);
+  }
+  EXPECT_EQ(summary.images[0].camera_group, summary.images[1].camera_group);
+  EXPECT_NE(summary.images[0].camera_group, summary.images[2].camera_group);
+  EXPECT_STREQ(FocalSourceName(FocalSource::kCameraFile), "camera file");
+
+  options.single_camera_per_image = true;
+  summary = EstimatePoses(views, prior, options, std::vector<KnownFocal>(3));
+  EXPECT_NE(summary.images[0].camera_group, summary.images[1].camera_group);
+  options.single_camera = true;
+  EXPECT_THROW(options.Check(), UsageError);
+}
+
 TEST(FacePriorModel, IctMeanHasTheCanonicalAxesAndMillimetres) {
   DPFACE_REQUIRE_SHARED_DATA();
   const FacePriorModel ict =
