@@ -56,6 +56,39 @@ TEST(ExifWriter, NoFocalTagsReadAsAbsent) {
   EXPECT_FALSE(ReadExifFocalFromBytes(jpeg, 64, 48).found);
 }
 
+// Orientation 6 (shown turned 90 deg clockwise) and 8 (counter-clockwise) read back, leave the
+// focal readable, and OpenCV's IMREAD_COLOR applies them (width and height swap); no tag reads 1.
+TEST(ExifWriter, OrientationRoundTripsAndOpenCvAppliesIt) {
+  EXPECT_EQ(ReadExifOrientationFromBytes(SmallJpeg()), 1);
+  EXPECT_EQ(ReadExifOrientationFromBytes(
+                InsertJpegSegment(SmallJpeg(), MakeExifSegment(ExifFocalTags()))),
+            1);
+  cv::Mat image(48, 64, CV_8UC3, cv::Scalar(0, 0, 0));
+  image(cv::Rect(0, 0, 16, 12)).setTo(cv::Scalar(255, 255, 255));  // a white top-left corner
+  std::vector<uchar> encoded;
+  ASSERT_TRUE(cv::imencode(".jpg", image, encoded, {cv::IMWRITE_JPEG_QUALITY, 95}));
+  for (const int orientation : {6, 8}) {
+    ExifFocalTags tags;
+    tags.focal_length_35mm = 26;
+    tags.orientation = orientation;
+    const std::string jpeg =
+        InsertJpegSegment(std::string(encoded.begin(), encoded.end()), MakeExifSegment(tags));
+    EXPECT_EQ(ReadExifOrientationFromBytes(jpeg), orientation);
+    EXPECT_TRUE(ReadExifFocalFromBytes(jpeg, 48, 64).found);
+    const std::vector<uchar> buffer(jpeg.begin(), jpeg.end());
+    const cv::Mat decoded = cv::imdecode(buffer, cv::IMREAD_COLOR);
+    ASSERT_EQ(decoded.cols, 48);
+    ASSERT_EQ(decoded.rows, 64);
+    // 6: the stored top-left corner is shown top-right; 8: bottom-left.
+    const cv::Point corner = orientation == 6 ? cv::Point(42, 5) : cv::Point(5, 58);
+    EXPECT_GT(decoded.at<cv::Vec3b>(corner)[0], 200) << orientation;
+    EXPECT_LT(decoded.at<cv::Vec3b>(5, 5)[0], 50) << orientation;
+  }
+  ExifFocalTags bad;
+  bad.orientation = 9;
+  EXPECT_THROW(MakeExifSegment(bad), InputError);
+}
+
 TEST(ExifWriter, BadInputsThrow) {
   EXPECT_THROW(InsertJpegSegment("\x89PNG", "x"), InputError);
   ExifFocalTags tags;
