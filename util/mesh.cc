@@ -1,4 +1,5 @@
 #include "util/mesh.h"
+#include "util/mesh_attributes.h"
 
 #include <algorithm>
 #include <charconv>
@@ -54,6 +55,12 @@ struct PlyElement {
   std::vector<PlyProperty> properties;
 };
 
+// The vertex properties TriangleMesh has fields for; any other is a PlyVertexScalar.
+bool IsPlyVertexCoreProperty(const std::string& name) {
+  return name == "x" || name == "y" || name == "z" || name == "nx" || name == "ny" ||
+         name == "nz" || name == "red" || name == "green" || name == "blue";
+}
+
 }  // namespace
 
 RowMatrixX3d ComputeVertexNormals(const RowMatrixX3d& vertices, const RowMatrixX3i& faces) {
@@ -71,7 +78,10 @@ RowMatrixX3d ComputeVertexNormals(const RowMatrixX3d& vertices, const RowMatrixX
   return normals;
 }
 
-TriangleMesh ReadPly(const fs::path& path) {
+namespace {
+
+// ReadPly, and the extra vertex properties into `scalars` when not null.
+TriangleMesh ReadPlyWithScalars(const fs::path& path, std::vector<PlyVertexScalar>* scalars) {
   const std::string bytes = ReadFileToString(path);
   const std::string what = path.string();
   const size_t header_end = bytes.find("end_header");
@@ -164,8 +174,17 @@ TriangleMesh ReadPly(const fs::path& path) {
       }
       if (has_normals) mesh.normals.setZero(element.count, 3);
       if (has_colors) mesh.colors.setZero(element.count, 3);
+      for (const PlyProperty& p : element.properties) {
+        if (!scalars || p.is_list || IsPlyVertexCoreProperty(p.name)) continue;
+        PlyVertexScalar scalar;
+        scalar.name = p.name;
+        scalar.is_uchar = p.type == "uchar" || p.type == "uint8";
+        scalar.values.setZero(element.count);
+        scalars->push_back(std::move(scalar));
+      }
     }
     for (int64_t i = 0; i < element.count; ++i) {
+      size_t scalar = 0;  // the next of *scalars, in property order
       for (const PlyProperty& p : element.properties) {
         if (p.is_list) {
           const int count = ToInt(next_value(p.count_type), 0, static_cast<double>(bytes.size()),
@@ -193,6 +212,7 @@ TriangleMesh ReadPly(const fs::path& path) {
         if (p.name == "red") mesh.colors(i, 0) = ToColor(value);
         if (p.name == "green") mesh.colors(i, 1) = ToColor(value);
         if (p.name == "blue") mesh.colors(i, 2) = ToColor(value);
+        if (scalars && !IsPlyVertexCoreProperty(p.name)) (*scalars)[scalar++].values(i) = value;
       }
     }
   }
@@ -207,6 +227,16 @@ TriangleMesh ReadPly(const fs::path& path) {
     mesh.faces.row(f) = triangles[f].transpose();
   }
   return mesh;
+}
+
+}  // namespace
+
+TriangleMesh ReadPly(const fs::path& path) { return ReadPlyWithScalars(path, nullptr); }
+
+std::vector<PlyVertexScalar> ReadPlyVertexScalars(const fs::path& path) {
+  std::vector<PlyVertexScalar> scalars;
+  ReadPlyWithScalars(path, &scalars);
+  return scalars;
 }
 
 TriangleMesh ReadObj(const fs::path& path, ObjTextureCoordinates* texture_coordinates) {
@@ -309,7 +339,10 @@ TriangleMesh ReadMesh(const fs::path& path) {
   throw InputError(StrCat(path.string(), ": unknown mesh format (expected .ply or .obj)"));
 }
 
-void WritePly(const fs::path& path, const TriangleMesh& mesh) {
+void WritePly(const fs::path& path, const TriangleMesh& mesh) { WritePly(path, mesh, {}); }
+
+void WritePly(const fs::path& path, const TriangleMesh& mesh,
+              const std::vector<PlyVertexScalar>& scalars) {
   std::ostringstream header;
   header << "ply\nformat binary_little_endian 1.0\ncomment dpface, units mm\n";
   header << "element vertex " << mesh.vertices.rows() << "\n";
@@ -317,6 +350,15 @@ void WritePly(const fs::path& path, const TriangleMesh& mesh) {
   if (mesh.HasNormals()) header << "property float nx\nproperty float ny\nproperty float nz\n";
   if (mesh.HasColors()) {
     header << "property uchar red\nproperty uchar green\nproperty uchar blue\n";
+  }
+  for (const PlyVertexScalar& scalar : scalars) {
+    if (scalar.values.size() != mesh.vertices.rows() || IsPlyVertexCoreProperty(scalar.name) ||
+        scalar.name.empty() || scalar.name.find_first_of(" \t\n") != std::string::npos) {
+      throw InputError(StrCat(path.string(), ": vertex property '", scalar.name, "' has ",
+                              scalar.values.size(), " values (expected ", mesh.vertices.rows(),
+                              ", and a new name without spaces)"));
+    }
+    header << "property " << (scalar.is_uchar ? "uchar " : "float ") << scalar.name << "\n";
   }
   if (mesh.faces.rows() > 0) {
     header << "element face " << mesh.faces.rows() << "\n";
@@ -336,6 +378,15 @@ void WritePly(const fs::path& path, const TriangleMesh& mesh) {
     }
     if (mesh.HasColors()) {
       for (int k = 0; k < 3; ++k) append(mesh.colors(i, k));
+    }
+    for (const PlyVertexScalar& scalar : scalars) {
+      const double value = scalar.values(i);
+      if (scalar.is_uchar) {
+        append(static_cast<uint8_t>(std::isfinite(value) ? std::clamp(std::round(value), 0.0, 255.0)
+                                                         : 0.0));
+      } else {
+        append(static_cast<float>(value));
+      }
     }
   }
   for (int f = 0; f < mesh.faces.rows(); ++f) {
@@ -357,6 +408,42 @@ void WriteObj(const fs::path& path, const TriangleMesh& mesh) {
     out << "f " << mesh.faces(f, 0) + 1 << " " << mesh.faces(f, 1) + 1 << " "
         << mesh.faces(f, 2) + 1 << "\n";
   }
+  AtomicWriteFile(path, out.str());
+}
+
+void WriteTexturedObj(const fs::path& path, const TriangleMesh& mesh, const ObjMaterial& material) {
+  if (material.uvs.rows() != mesh.vertices.rows()) {
+    throw InputError(StrCat(path.string(), ": ", material.uvs.rows(),
+                            " texture coordinates for ", mesh.vertices.rows(), " vertices"));
+  }
+  const RowMatrixX3d normals =
+      mesh.HasNormals() ? mesh.normals : ComputeVertexNormals(mesh.vertices, mesh.faces);
+  std::ostringstream out;
+  out.precision(9);
+  out << "# dpface, units mm\nmtllib " << material.library << "\n";
+  for (int i = 0; i < mesh.vertices.rows(); ++i) {
+    out << "v " << mesh.vertices(i, 0) << " " << mesh.vertices(i, 1) << " " << mesh.vertices(i, 2)
+        << "\n";
+  }
+  for (int i = 0; i < material.uvs.rows(); ++i) {
+    out << "vt " << material.uvs(i, 0) << " " << material.uvs(i, 1) << "\n";
+  }
+  for (int i = 0; i < normals.rows(); ++i) {
+    out << "vn " << normals(i, 0) << " " << normals(i, 1) << " " << normals(i, 2) << "\n";
+  }
+  out << "usemtl " << material.name << "\n";
+  for (int f = 0; f < mesh.faces.rows(); ++f) {
+    out << "f";
+    for (int k = 0; k < 3; ++k) {
+      const int index = mesh.faces(f, k) + 1;
+      out << " " << index << "/" << index << "/" << index;
+    }
+    out << "\n";
+  }
+  std::ostringstream library;
+  library << "# dpface\nnewmtl " << material.name << "\nKa 1 1 1\nKd 1 1 1\nKs 0 0 0\n"
+          << "illum 1\nmap_Kd " << material.diffuse_map << "\n";
+  AtomicWriteFile(path.parent_path() / material.library, library.str());
   AtomicWriteFile(path, out.str());
 }
 

@@ -1,4 +1,9 @@
 #include "util/mesh.h"
+#include "util/mesh_attributes.h"
+
+#include <map>
+#include <regex>
+#include <sstream>
 
 #include <gtest/gtest.h>
 
@@ -31,6 +36,111 @@ TEST(Mesh, PlyAndObjRoundTrip) {
   const TriangleMesh ply = ReadMesh(dir / "t.ply");
   EXPECT_TRUE(ply.normals.isApprox(mesh.normals, 1e-6));
   EXPECT_EQ(ply.colors, mesh.colors);
+}
+
+// Extra vertex properties (face.ply's support_distance_mm and num_views) are written after the
+// colours and read back by name; geometry and colours read as before.
+TEST(Mesh, PlyVertexScalarsRoundTrip) {
+  testing::TemporaryDirectory dir;
+  TriangleMesh mesh = Tetrahedron();
+  mesh.colors = RowMatrixX3u8::Constant(4, 3, 90);
+  Eigen::VectorXd distances(4), views(4);
+  distances << 0.25, 1.5, 3.0, 1e6;
+  views << 0, 1, 2, 300;  // uchar: 300 clamps to 255
+  std::vector<PlyVertexScalar> scalars = {{"support_distance_mm", false, distances},
+                                          {"num_views", true, views}};
+  WritePly(dir / "s.ply", mesh, scalars);
+  const std::string bytes = ReadFileToString(dir / "s.ply");
+  EXPECT_NE(bytes.find("property uchar blue\nproperty float support_distance_mm\n"
+                       "property uchar num_views\n"),
+            std::string::npos);
+  const TriangleMesh read = ReadMesh(dir / "s.ply");
+  EXPECT_TRUE(read.vertices.isApprox(mesh.vertices, 1e-6));
+  EXPECT_EQ(read.faces, mesh.faces);
+  EXPECT_EQ(read.colors, mesh.colors);
+  const std::vector<PlyVertexScalar> read_scalars = ReadPlyVertexScalars(dir / "s.ply");
+  ASSERT_EQ(read_scalars.size(), 2u);
+  EXPECT_EQ(read_scalars[0].name, "support_distance_mm");
+  EXPECT_FALSE(read_scalars[0].is_uchar);
+  EXPECT_TRUE(read_scalars[0].values.isApprox(distances, 1e-6));
+  EXPECT_EQ(read_scalars[1].name, "num_views");
+  EXPECT_TRUE(read_scalars[1].is_uchar);
+  EXPECT_EQ(read_scalars[1].values(2), 2);
+  EXPECT_EQ(read_scalars[1].values(3), 255);
+  // The wrong number of values, or a name PLY cannot hold, is refused.
+  scalars[0].values.resize(3);
+  EXPECT_THROW(WritePly(dir / "bad.ply", mesh, scalars), InputError);
+  scalars[0].values = distances;
+  scalars[0].name = "two words";
+  EXPECT_THROW(WritePly(dir / "bad.ply", mesh, scalars), InputError);
+  EXPECT_FALSE(fs::exists(dir / "bad.ply"));
+}
+
+// A textured OBJ as MeshLab and Blender read it: mtllib, v, vt, vn, usemtl, f v/vt/vn, and an
+// MTL with newmtl, Kd and map_Kd; parsed back line by line and by ReadObj.
+TEST(Mesh, TexturedObjIsStandardWavefront) {
+  testing::TemporaryDirectory dir;
+  const TriangleMesh mesh = Tetrahedron();
+  ObjMaterial material;
+  material.library = "t.mtl";
+  material.name = "t";
+  material.diffuse_map = "t_texture.png";
+  material.uvs.resize(4, 2);
+  material.uvs << 0.1, 0.1, 0.9, 0.1, 0.1, 0.9, 0.5, 0.5;
+  WriteTexturedObj(dir / "t.obj", mesh, material);
+  std::istringstream obj(ReadFileToString(dir / "t.obj"));
+  std::map<std::string, int> counts;
+  std::string line, mtllib, usemtl;
+  while (std::getline(obj, line)) {
+    std::istringstream words(line);
+    std::string keyword;
+    words >> keyword;
+    ++counts[keyword];
+    if (keyword == "mtllib") words >> mtllib;
+    if (keyword == "usemtl") words >> usemtl;
+    if (keyword == "vn") {
+      Eigen::Vector3d n;
+      ASSERT_TRUE(words >> n.x() >> n.y() >> n.z()) << line;
+      EXPECT_NEAR(n.norm(), 1.0, 1e-6) << line;
+    }
+    if (keyword == "f") {
+      std::string corner;
+      int corners = 0;
+      while (words >> corner) {
+        ++corners;
+        EXPECT_TRUE(std::regex_match(corner, std::regex("([1-9][0-9]*)/\\1/\\1"))) << line;
+      }
+      EXPECT_EQ(corners, 3) << line;
+    }
+  }
+  EXPECT_EQ(counts["v"], 4);
+  EXPECT_EQ(counts["vt"], 4);
+  EXPECT_EQ(counts["vn"], 4);
+  EXPECT_EQ(counts["f"], 4);
+  EXPECT_EQ(mtllib, "t.mtl");
+  std::istringstream mtl(ReadFileToString(dir / "t.mtl"));
+  std::string newmtl, map_kd;
+  bool has_kd = false;
+  while (std::getline(mtl, line)) {
+    std::istringstream words(line);
+    std::string keyword;
+    words >> keyword;
+    if (keyword == "newmtl") words >> newmtl;
+    if (keyword == "map_Kd") words >> map_kd;
+    has_kd |= keyword == "Kd";
+  }
+  EXPECT_EQ(newmtl, usemtl);
+  EXPECT_EQ(usemtl, "t");
+  EXPECT_EQ(map_kd, "t_texture.png");
+  EXPECT_TRUE(has_kd);
+  ObjTextureCoordinates texture;
+  const TriangleMesh read = ReadObj(dir / "t.obj", &texture);
+  EXPECT_TRUE(read.vertices.isApprox(mesh.vertices, 1e-6));
+  EXPECT_EQ(read.faces, mesh.faces);
+  EXPECT_TRUE(texture.uvs.isApprox(material.uvs, 1e-6));
+  EXPECT_EQ(texture.face_uvs, mesh.faces);
+  material.uvs.resize(3, 2);
+  EXPECT_THROW(WriteTexturedObj(dir / "u.obj", mesh, material), InputError);
 }
 
 TEST(Mesh, ObjTextureCoordinatesPerCorner) {
