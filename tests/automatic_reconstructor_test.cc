@@ -17,6 +17,7 @@
 #include "tests/testing.h"
 #include "util/file.h"
 #include "util/mesh.h"
+#include "util/mesh_attributes.h"
 
 namespace dpface {
 namespace {
@@ -153,6 +154,37 @@ TEST(AutomaticReconstructor, CanonicalFaceEndToEndAndResume) {
   EXPECT_GT(ReadMesh(dir / "ws/face/face.ply").NumVertices(),
             ReadMesh(dir / "ws/face/face_fitted.ply").NumVertices());
 
+  // Both faces are textured (issue 19): vertex colours and the stereo support in the PLY, OBJ +
+  // MTL + atlas, and in report.json the render-back per view and the supported share.
+  for (const char* stem : {"face", "face_fitted"}) {
+    for (const char* suffix : {".ply", ".obj", ".mtl", "_texture.png"}) {
+      EXPECT_TRUE(fs::exists(dir / "ws/face" / (std::string(stem) + suffix))) << stem << suffix;
+    }
+    const TriangleMesh mesh = ReadMesh(dir / "ws/face" / (std::string(stem) + ".ply"));
+    EXPECT_TRUE(mesh.HasColors()) << stem;
+    const std::vector<PlyVertexScalar> scalars =
+        ReadPlyVertexScalars(dir / "ws/face" / (std::string(stem) + ".ply"));
+    ASSERT_EQ(scalars.size(), 2u) << stem;
+    EXPECT_EQ(scalars[0].name, "support_distance_mm");
+    EXPECT_EQ(scalars[1].name, "num_views");
+    EXPECT_EQ(scalars[1].values.maxCoeff(), 2) << stem;
+    const nlohmann::json& texture = report.at("texture").at(stem);
+    EXPECT_EQ(texture.at("num_folded_faces").get<int>(), 0) << stem;
+    // Measured 0.16-0.17 with 3 FPR iterations: the model's rings beyond the face outline
+    // (forehead, temples, under the chin) that neither view sees.
+    EXPECT_LT(texture.at("unseen_texel_share").get<double>(), 0.3) << stem;
+    ASSERT_EQ(texture.at("render_back").size(), 2u) << stem;
+    for (const auto& view : texture.at("render_back")) {
+      EXPECT_GT(view.at("num_pixels").get<int>(), 20000) << stem;
+      // Measured 2.2-2.6 with 3 FPR iterations (512 px atlas; 1.6-1.9 at 1024 px): the fine
+      // stereo noise of the texture resampled twice, and the surface and poses ~0.5 mm off;
+      // the true surface and cameras give about the same (tests/face_texture_test.cc).
+      EXPECT_LT(view.at("mean_abs_difference").get<double>(), 4.0) << stem << " " << view;
+    }
+    // Measured 0.44 of the area (0.52 is seen by both views).
+    EXPECT_GT(texture.at("support").at("supported_area_share").get<double>(), 0.3) << stem;
+  }
+
   // A second run reuses the landmarks and every finished iteration.
   const auto again = RunDpface(command);
   ASSERT_EQ(again.exit_code, 0) << again.output;
@@ -163,7 +195,8 @@ TEST(AutomaticReconstructor, CanonicalFaceEndToEndAndResume) {
   EXPECT_NE(again.output.find("iteration 1 is finished: reused"), std::string::npos)
       << again.output;
   // An option of the stages after the iterations reuses them all.
-  const auto unrefined = RunDpface(command + " --MeshRefiner.enabled 0");
+  const auto unrefined =
+      RunDpface(command + " --MeshRefiner.enabled 0 --Texture.atlas_size_px 256");
   ASSERT_EQ(unrefined.exit_code, 0) << unrefined.output;
   EXPECT_NE(unrefined.output.find("iteration 1 is finished: reused"), std::string::npos)
       << unrefined.output;
@@ -265,7 +298,8 @@ TEST(AutomaticReconstructor, RepeatedRunsAreBitwiseEqual) {
   for (const char* file : {"landmarks/view_00.png.json", "iterations/0/sparse/images.bin",
                            "iterations/0/fused.ply", "iterations/0/face.ply",
                            "iterations/1/sparse/images.bin", "iterations/1/fused.ply",
-                           "face/face_fitted.ply", "face/face.ply"}) {
+                           "face/face_fitted.ply", "face/face.ply", "face/face.obj",
+                           "face/face_texture.png", "face/face_fitted_texture.png"}) {
     ASSERT_TRUE(fs::exists(dir / "ws1" / file)) << file;
     EXPECT_TRUE(ReadFileToString(dir / "ws1" / file) == ReadFileToString(dir / "ws2" / file))
         << file << " differs between two identical runs";

@@ -10,6 +10,8 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "colmap_ext/controllers/option_groups.h"
+#include "colmap_ext/scene/dense_workspace.h"
+#include "face_prior/face_landmarker.h"
 #include "face_prior/image_poses.h"
 #include "face_prior/landmarks.h"
 #include "mvs_bridge/fused_points.h"
@@ -186,6 +188,7 @@ void AutomaticReconstructorOptions::Check() const {
   fit.Check();
   refiner.Check();
   nostrils.Check();
+  texture.Check();
 }
 
 nlohmann::json AutomaticReconstructorOptions::ToJson() const {
@@ -209,6 +212,7 @@ nlohmann::json IterationStageOptions(const AutomaticReconstructorOptions& option
   const nlohmann::json all = options.ToJson();
   for (const auto& [name, value] : all.items()) {
     if (IsRunWideOption(name) || HasGroup(name, "MeshRefiner") || HasGroup(name, "Nostrils") ||
+        HasGroup(name, "Texture") ||
         name == "FacePoseRefinement.num_iterations" ||
         name == "FacePoseRefinement.min_landmark_shift_px" ||
         (k == 0 && HasGroup(name, "FacePoseRefinement"))) {
@@ -230,6 +234,7 @@ nlohmann::json AutomaticReconstructorSummary::ToJson() const {
   json["images_dropped"] = images_dropped;
   json["seconds"] = seconds;
   json["result_iteration"] = result_iteration;
+  if (!texture.is_null()) json["texture"] = texture;
   json["iterations"] = nlohmann::json::array();
   for (const ReconstructionIteration& it : iterations) {
     json["iterations"].push_back({{"iteration", it.iteration},
@@ -455,6 +460,7 @@ bool AutomaticReconstructionController::ResumeIteration(int k) {
     best_fused_points_ = record.num_fused_points;
     best_vertices_ = face.vertices;
     best_landmarks_ = fitted_landmarks_;
+    best_views_ = views;
   }
   summary_.iterations.push_back(record);
   previous_ = views;
@@ -821,6 +827,7 @@ void AutomaticReconstructionController::SaveIteration(const Iteration& iteration
     best_fused_points_ = iteration.record.num_fused_points;
     best_vertices_ = fit_.vertices;
     best_landmarks_ = fitted_landmarks_;
+    best_views_ = iteration.views;
   }
   nlohmann::json done;
   done["views"] = nlohmann::json::array();
@@ -887,6 +894,7 @@ void AutomaticReconstructionController::WriteResult() {
     }
     LogElapsed(stage, "Mesh refinement");
   }
+  const RowMatrixX3d result_layout = result.vertices;  // the UVs' (the nostrils would fold them)
   // The built-in GP model's canonical mesh closes the nose bottom; ICT and FLAME have nostrils.
   if (model_.name == "default" && options_.nostrils.depth_mm > 0) {
     const NostrilSummary carved =
@@ -896,13 +904,87 @@ void AutomaticReconstructionController::WriteResult() {
               << " vertices moved";
   }
   if (!summary_.deformed_face_path.empty()) WritePly(summary_.deformed_face_path, result);
-  WritePly(face_dir / "face.ply", result);
-  WriteObj(face_dir / "face.obj", result);
+  if (options_.texture.enabled) {
+    TextureFaces(face, result, result_layout);
+  } else {
+    WritePly(face_dir / "face.ply", result);
+    WriteObj(face_dir / "face.obj", result);
+    for (const char* stem : {"face", "face_fitted"}) {  // an earlier run's textures
+      for (const char* suffix : {".mtl", "_texture.png"}) {
+        fs::remove(face_dir / (std::string(stem) + suffix), error);
+      }
+    }
+  }
   summary_.images_used.clear();
   for (const ImagePose& view : previous_) summary_.images_used.push_back(view.image);
   summary_.success = true;
   summary_.message = StrCat("face of ", summary_.images_used.size(), " views after ",
                             summary_.iterations.size() - 1, " FPR iterations");
+}
+
+void AutomaticReconstructionController::TextureFaces(const TriangleMesh& fitted,
+                                                     const TriangleMesh& result,
+                                                     const RowMatrixX3d& result_layout) {
+  stage_ = "texture";
+  Timer stage;
+  LogHeading("Texture and stereo support");
+  FaceTextureOptions options = options_.texture;
+  options.num_threads = options_.num_threads;
+  LOG(INFO) << "Tutte UV layout, incidence below " << options.max_incidence_deg
+            << " deg, support within " << options.support_distance_mm
+            << " mm of a fused point; poses of iteration " << best_iteration_;
+  std::vector<TextureView> views;
+  for (size_t i = 0; i < best_views_.size(); ++i) {
+    const ImagePose& pose = best_views_[i];
+    LOG(INFO) << "image " << i + 1 << " / " << best_views_.size() << ": " << pose.image;
+    TextureView view;
+    view.name = pose.image;
+    // Decoded as the landmark stage decodes it (EXIF orientation applied).
+    view.image = ReadImageForDetection(fs::path(options_.image_path) / pose.image);
+    if (view.image.cols != pose.width || view.image.rows != pose.height) {
+      throw InputError(StrCat("image ", pose.image, " is ", view.image.cols, " x ",
+                              view.image.rows, " px, its camera ", pose.width, " x ",
+                              pose.height, " (was it replaced during the run?)"));
+    }
+    view.K = CalibrationMatrix(pose);
+    view.cam_from_world = pose.cam_from_world;
+    // The face: the hull of the view's landmarks (SfM convention -> pixel index coordinates).
+    std::vector<Eigen::Vector2d> hull_px;
+    for (const Eigen::Vector2d& p : pose.landmarks_px) hull_px.push_back(p.array() - 0.5);
+    view.mask = colmap::FaceMaskFromPoints(hull_px, pose.width, pose.height, 0.0);
+    views.push_back(std::move(view));
+  }
+  const fs::path result_points = workspace_.Iteration(best_iteration_) / "fused.ply";
+  const FusedPoints points = ReadFusedPoints(
+      fs::exists(result_points) ? result_points : workspace_.Dense() / "fused.ply");
+  summary_.texture = nlohmann::json::object();
+  const std::pair<const char*, const TriangleMesh*> faces[] = {{"face_fitted", &fitted},
+                                                              {"face", &result}};
+  for (const auto& [stem, mesh] : faces) {
+    TriangleMesh layout_mesh = *mesh;
+    if (mesh == &result) layout_mesh.vertices = result_layout;
+    const FaceUvLayout layout = ComputeFaceUvLayout(layout_mesh, options);
+    const FaceTexture texture = BakeFaceTexture(*mesh, layout, views, options);
+    const FaceSupport support =
+        ComputeFaceSupport(*mesh, points.points, texture.vertex_num_views, options);
+    WriteTexturedFace(workspace_.Face(), stem, *mesh, texture, support);
+    std::string render_back;
+    for (const RenderBackDifference& view : texture.render_back) {
+      render_back += StrCat(render_back.empty() ? "" : ", ", view.image, " ",
+                            std::lround(100 * view.mean_abs_difference) / 100.0);
+    }
+    const auto percent = [](double share) { return std::lround(1000 * share) / 10.0; };
+    LOG(INFO) << stem << ": atlas " << texture.atlas.cols << " px (" << layout.method
+              << " layout, " << layout.num_folded_faces << " folded triangles); render-back "
+              << "mean |difference| (0-255, inside the face) " << render_back << "; unseen "
+              << percent(texture.UnseenTexelShare()) << "% of texels, "
+              << percent(texture.UnseenVertexShare()) << "% of vertices; stereo supports "
+              << percent(support.supported_area_share) << "% of the area ("
+              << percent(support.seen_twice_area_share) << "% seen by 2+ views)";
+    summary_.texture[stem] = texture.ToJson();
+    summary_.texture[stem]["support"] = support.ToJson(options);
+  }
+  summary_.texture["seconds"] = LogElapsed(stage, "Texture and stereo support");
 }
 
 AutomaticReconstructorSummary RunAutomaticReconstruction(

@@ -21,6 +21,9 @@
 //                  landmark shift falls below fpr_min_landmark_shift_px.
 //   8. refine      non-rigid deformation towards the fused points -> face_deformed.ply = face.ply
 //                  (--refine 0: face.ply is the fitted face, face_fitted.ply)
+//   9. texture     colour from the views and stereo support (mvs_bridge/face_texture.h), for
+//                  face and face_fitted: <stem>.ply with vertex colours, support_distance_mm and
+//                  num_views; <stem>.obj + .mtl + <stem>_texture.png; render-back per view
 //
 // An FPR iteration whose fusion collapses or whose fit fails ends the refinement with a logged
 // warning (the record in report.json says why); the initial reconstruction failing is an error.
@@ -63,6 +66,7 @@
 #include "flame/model_fitter.h"
 #include "flame/morphable_model.h"
 #include "flame/nostrils.h"
+#include "mvs_bridge/face_texture.h"
 #include "mvs_bridge/patch_match_options.h"
 #include "util/file.h"
 #include "util/mesh.h"
@@ -134,6 +138,8 @@ struct AutomaticReconstructorOptions {
   // is the built-in default, whose canonical mesh closes the nose bottom (ICT and FLAME model
   // their own); depth_mm 0: none. face_fitted.ply stays the model fit.
   NostrilOptions nostrils;
+  // The final faces' texture and stereo support (num_threads is the run's).
+  FaceTextureOptions texture;
 
   // Throws UsageError naming the option (as the command line spells it) and its value.
   void Check() const;
@@ -168,6 +174,9 @@ struct AutomaticReconstructorSummary {
   std::vector<std::string> images_dropped;  // "<name>: <reason>"
   std::vector<ReconstructionIteration> iterations;
   int result_iteration = 0;  // the iteration WS/face holds (see the header comment)
+  // Per textured face ("face", "face_fitted"): atlas, unseen shares, render-back per view,
+  // support; and the stage's seconds. Null when Texture.enabled is 0.
+  nlohmann::json texture;
   double seconds = 0;
   nlohmann::json ToJson() const;
 };
@@ -237,6 +246,10 @@ class AutomaticReconstructionController {
   // Stages 7-8: WS/face (the result iteration's fit, its deformation, the nostrils) and
   // WS/report.json.
   void WriteResult();
+  // Stage 9: colour and support of `fitted` and `result` (the final face; its UVs from
+  // `result_layout`, its vertices before the nostrils were carved) -> WS/face (see the header).
+  void TextureFaces(const TriangleMesh& fitted, const TriangleMesh& result,
+                    const RowMatrixX3d& result_layout);
 
   const Workspace& workspace() const { return workspace_; }
   const AutomaticReconstructorSummary& summary() const { return summary_; }
@@ -265,6 +278,7 @@ class AutomaticReconstructionController {
   int best_fused_points_ = -1;
   RowMatrixX3d best_vertices_;
   RowMatrixX3d best_landmarks_;
+  std::vector<ImagePose> best_views_;        // the result iteration's views (its poses)
 };
 
 // AutomaticReconstructionController(options).Run().

@@ -384,6 +384,26 @@ void AddNostrilOptions(OptionManager* manager, NostrilOptions* options) {
                "cross-section of the cavity's end: 0.5 round, 1 parabolic");
 }
 
+void AddTextureOptions(OptionManager* manager, FaceTextureOptions* options) {
+  manager->Add("Texture.enabled", &options->enabled,
+               "colour the final faces from the views (vertex colours, OBJ + MTL + atlas PNG) "
+               "and add each vertex's stereo support to face.ply");
+  manager->Add("Texture.atlas_size_px", &options->atlas_size_px,
+               "side of the square texture atlas, px (0: automatic, from the face's size in the "
+               "photos)");
+  manager->Add("Texture.depth_behind_mm", &options->depth_behind_mm,
+               "the spherical UV projection's centre lies this far behind the face's centroid, mm");
+  manager->Add("Texture.max_incidence_deg", &options->max_incidence_deg,
+               "a view colours (and counts as seeing) a point only below this incidence, deg");
+  manager->Add("Texture.depth_tolerance_mm", &options->depth_tolerance_mm,
+               "visibility depth test slack beyond a pixel's footprint, mm");
+  manager->Add("Texture.border_falloff_px", &options->border_falloff_px,
+               "a view's weight ramps from 0 at its silhouette or image border to 1 here, px");
+  manager->Add("Texture.support_distance_mm", &options->support_distance_mm,
+               "a vertex this close to a fused point (and seen by 2+ views) is supported by "
+               "stereo, mm");
+}
+
 void AddAutomaticReconstructorOptions(OptionManager* manager,
                                       AutomaticReconstructorOptions* options) {
   manager->Add("image_path", &options->image_path, "folder of the photos (2 or more of one face)",
@@ -429,6 +449,7 @@ void AddAutomaticReconstructorOptions(OptionManager* manager,
   manager->Add("MeshRefiner.enabled", &options->refine,
                "deform the fitted face towards the fused points (face_deformed.ply = face.ply)");
   AddNostrilOptions(manager, &options->nostrils);
+  AddTextureOptions(manager, &options->texture);
 }
 
 void CheckAutomaticReconstructorOptions(const OptionManager& manager,
@@ -444,6 +465,7 @@ void CheckAutomaticReconstructorOptions(const OptionManager& manager,
   manager.Check([&] { options.fit.Check(); }, {"ModelFit"});
   manager.Check([&] { options.refiner.Check(); }, {"MeshRefiner"});
   manager.Check([&] { options.nostrils.Check(); }, {"Nostrils"});
+  manager.Check([&] { options.texture.Check(); }, {"Texture"});
   manager.Check([&] { options.Check(); });
 }
 

@@ -8,7 +8,7 @@
 //
 // Groups: FaceDetection, Camera, PoseEstimation, FaceMatching, FocalEstimation, SparseModel,
 // BundleAdjustment, DenseWorkspace, PatchMatchStereo, Sgbm, StereoFusion, ModelFit, MeshRefiner,
-// Nostrils,
+// Nostrils, Texture,
 // FacePoseRefinement, Models. Paths and run-wide settings (image_path, workspace_path, overwrite,
 // num_threads) have no group, as in COLMAP.
 
@@ -50,6 +50,8 @@ void AddModelFitOptions(OptionManager* manager, FitOptions* options);
 void AddMeshRefinerOptions(OptionManager* manager, MeshRefinerOptions* options);
 // Nostrils.*.
 void AddNostrilOptions(OptionManager* manager, NostrilOptions* options);
+// Texture.* (mvs_bridge/face_texture.h).
+void AddTextureOptions(OptionManager* manager, FaceTextureOptions* options);
 // Every option of the automatic reconstructor: the groups above plus FacePoseRefinement.*,
 // Models.*, DenseWorkspace.max_stereo_references, ModelFit.use_landmarks, MeshRefiner.enabled and
 // the ungrouped image_path, workspace_path, overwrite, num_threads.
