@@ -177,8 +177,8 @@ TEST(AutomaticReconstructor, CanonicalFaceEndToEndAndResume) {
     for (const auto& view : texture.at("render_back")) {
       EXPECT_GT(view.at("num_pixels").get<int>(), 20000) << stem;
       // Measured 2.2-2.6 with 3 FPR iterations (512 px atlas; 1.6-1.9 at 1024 px): the fine
-      // stereo noise of the texture resampled twice, and the surface and poses ~0.5 mm off;
-      // the true surface and cameras give about the same (tests/face_texture_test.cc).
+      // stereo noise of the texture resampled twice, and the surface and poses ~0.5 mm off
+      // (the true surface and cameras: tests/face_texture_test.cc).
       EXPECT_LT(view.at("mean_abs_difference").get<double>(), 4.0) << stem << " " << view;
     }
     // Measured 0.44 of the area (0.52 is seen by both views).

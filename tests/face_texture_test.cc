@@ -7,6 +7,7 @@
 
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "eval/renderer.h"
 #include "eval/synthesizer.h"
@@ -71,7 +72,9 @@ TEST(FaceTexture, CanonicalSubjectKnownTextureComesOutRight) {
     compared += 3;
   }
   ASSERT_GT(compared, 3 * 0.8 * mesh.NumVertices());
-  EXPECT_LT(error / compared, 6.0);  // measured 3.3
+  // A wrong view, pose or UV would be off by tens of grey levels; the bound leaves room for the
+  // fine noise that the blur does not match exactly.
+  EXPECT_LT(error / compared, 6.0);
 
   // The render-back equals the synthetic renderer's image of the baked texture (unshaded, one
   // sample per pixel), compared with the photo over the pixels the face covers.
@@ -101,7 +104,7 @@ TEST(FaceTexture, CanonicalSubjectKnownTextureComesOutRight) {
     const RenderBackDifference& ours = texture.render_back[i];
     EXPECT_NEAR(ours.num_pixels, pixels, 0.01 * pixels) << views[i].name;
     EXPECT_NEAR(ours.mean_abs_difference, sum / (3.0 * pixels), 0.2) << views[i].name;
-    // Measured 2.3-2.4: bilinear resampling of fine texture noise, photo to atlas and back.
+    // Bound: bilinear resampling of fine texture noise, photo to atlas and back, stays below it.
     EXPECT_LT(ours.mean_abs_difference, 4.0) << views[i].name;
   }
 }
