@@ -428,6 +428,24 @@ void AddReportPageOptions(OptionManager* manager, ReportPageOptions* options) {
   manager->Add("ReportPage.three_js_path", &options->three_js_path,
                "three.js module build inlined for the 3D view (empty: three.module.min.js in the "
                "models folder, scripts/fetch_web.sh)");
+void AddTextureOptions(OptionManager* manager, FaceTextureOptions* options) {
+  manager->Add("Texture.enabled", &options->enabled,
+               "colour the final faces from the views (vertex colours, OBJ + MTL + atlas PNG) "
+               "and add each vertex's stereo support to face.ply");
+  manager->Add("Texture.atlas_size_px", &options->atlas_size_px,
+               "side of the square texture atlas, px (0: automatic, from the face's size in the "
+               "photos)");
+  manager->Add("Texture.depth_behind_mm", &options->depth_behind_mm,
+               "the spherical UV projection's centre lies this far behind the face's centroid, mm");
+  manager->Add("Texture.max_incidence_deg", &options->max_incidence_deg,
+               "a view colours (and counts as seeing) a point only below this incidence, deg");
+  manager->Add("Texture.depth_tolerance_mm", &options->depth_tolerance_mm,
+               "visibility depth test slack beyond a pixel's footprint, mm");
+  manager->Add("Texture.border_falloff_px", &options->border_falloff_px,
+               "a view's weight ramps from 0 at its silhouette or image border to 1 here, px");
+  manager->Add("Texture.support_distance_mm", &options->support_distance_mm,
+               "a vertex this close to a fused point (and seen by 2+ views) is supported by "
+               "stereo, mm");
 }
 
 void AddAutomaticReconstructorOptions(OptionManager* manager,
@@ -476,6 +494,7 @@ void AddAutomaticReconstructorOptions(OptionManager* manager,
   manager->Add("MeshRefiner.enabled", &options->refine,
                "deform the fitted face towards the fused points (face_deformed.ply = face.ply)");
   AddNostrilOptions(manager, &options->nostrils);
+  AddTextureOptions(manager, &options->texture);
   manager->Add("ReportPage.enabled", &options->write_report_page,
                "write WS/report.html at the end of the run (a failed one too)");
   AddReportPageOptions(manager, &options->report_page);
@@ -507,6 +526,7 @@ void CheckAutomaticReconstructorOptions(const OptionManager& manager,
   manager.Check([&] { options.refiner.Check(); }, {"MeshRefiner"});
   manager.Check([&] { options.nostrils.Check(); }, {"Nostrils"});
   manager.Check([&] { options.report_page.Check(); }, {"ReportPage"});
+  manager.Check([&] { options.texture.Check(); }, {"Texture"});
   manager.Check([&] { options.Check(); });
 }
 

@@ -8,7 +8,7 @@
 //
 // Groups: FaceDetection, ImageReader, Camera, PoseEstimation, FaceMatching, FocalEstimation, SparseModel,
 // BundleAdjustment, DenseWorkspace, PatchMatchStereo, Sgbm, StereoFusion, ModelFit, MeshRefiner,
-// Nostrils,
+// Nostrils, Texture,
 // FacePoseRefinement, Models, ReportPage. Paths and run-wide settings (image_path, workspace_path, overwrite,
 // num_threads) have no group, as in COLMAP.
 
@@ -58,6 +58,8 @@ void AddMeshRefinerOptions(OptionManager* manager, MeshRefinerOptions* options);
 void AddNostrilOptions(OptionManager* manager, NostrilOptions* options);
 // ReportPage.* (the page's image sizes, points, three.js).
 void AddReportPageOptions(OptionManager* manager, ReportPageOptions* options);
+// Texture.* (mvs_bridge/face_texture.h).
+void AddTextureOptions(OptionManager* manager, FaceTextureOptions* options);
 // Every option of the automatic reconstructor: the groups above plus FacePoseRefinement.*,
 // Models.*, DenseWorkspace.max_stereo_references, ModelFit.use_landmarks, MeshRefiner.enabled and
 // ReportPage.enabled and the ungrouped image_path, workspace_path, overwrite, num_threads.
