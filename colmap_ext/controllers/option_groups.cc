@@ -428,6 +428,8 @@ void AddReportPageOptions(OptionManager* manager, ReportPageOptions* options) {
   manager->Add("ReportPage.three_js_path", &options->three_js_path,
                "three.js module build inlined for the 3D view (empty: three.module.min.js in the "
                "models folder, scripts/fetch_web.sh)");
+}
+
 void AddTextureOptions(OptionManager* manager, FaceTextureOptions* options) {
   manager->Add("Texture.enabled", &options->enabled,
                "colour the final faces from the views (vertex colours, OBJ + MTL + atlas PNG) "
