@@ -1,6 +1,7 @@
 #include "face_prior/face_landmarker.h"
 
 #include <algorithm>
+#include <cmath>
 
 #include <glog/logging.h>
 #include <opencv2/imgcodecs.hpp>
@@ -106,7 +107,12 @@ ImageObservations FaceLandmarker::Detect(const cv::Mat& bgr, const std::string& 
   const double width = rgb.cols;
   const double height = rgb.rows;
 
-  const std::vector<FaceDetection> detections = detector_.Detect(rgb);
+  std::vector<FaceDetection> detections = detector_.Detect(rgb);
+  // The largest face first (ties keep the detector's score order).
+  std::stable_sort(detections.begin(), detections.end(),
+                   [](const FaceDetection& a, const FaceDetection& b) {
+                     return a.width * a.height > b.width * b.height;
+                   });
   if (detections.empty()) {
     LOG(INFO) << name << ": no face detected";
     return observations;
@@ -116,12 +122,18 @@ ImageObservations FaceLandmarker::Detect(const cv::Mat& bgr, const std::string& 
                  << options_.face_index << " asks for more";
     return observations;
   }
+  std::string others;
   for (size_t i = 0; i < detections.size(); ++i) {
     if (static_cast<int>(i) == options_.face_index) continue;
     const FaceDetection& other = detections[i];
-    LOG(INFO) << name << ": also face " << i << " (score " << other.score << ") at box ["
-              << other.xmin * width << ", " << other.ymin * height << ", " << other.width * width
-              << ", " << other.height * height << "] px, not used";
+    observations.other_face_boxes.emplace_back(other.xmin * width, other.ymin * height,
+                                               other.width * width, other.height * height);
+    others += (others.empty() ? "" : ", ") + BoxText(observations.other_face_boxes.back());
+  }
+  if (!others.empty()) {
+    LOG(WARNING) << name << ": " << detections.size() << " faces detected; face "
+                 << options_.face_index << " by size is used, not the others at " << others
+                 << " px (x, y, w, h)";
   }
   const FaceDetection& detection = detections[options_.face_index];
   const FaceMeshResult mesh =
@@ -200,7 +212,7 @@ FaceDetectionSummary RunFaceDetection(const FaceDetectorOptions& options,
                                       const std::vector<fs::path>& images,
                                       const fs::path& output_dir) {
   options.Check();
-  LogHeading("Face detection and landmarks");
+  LogHeading("Face detection and landmarks", 1);
   const Timer timer;
   CreateDirectories(output_dir);
   FaceLandmarker landmarker(options.landmarker);
@@ -228,7 +240,7 @@ FaceDetectionSummary RunFaceDetection(const FaceDetectorOptions& options,
       summary.timed_images.push_back(name);
       summary.first_ms.push_back(first_ms);
       summary.median_ms.push_back(repeats_ms.empty() ? 0.0 : repeats_ms[repeats_ms.size() / 2]);
-      LOG(INFO) << name << ": detection + landmarks " << first_ms << " ms"
+      VLOG(1) << name << ": detection + landmarks " << first_ms << " ms"
                 << (repeats_ms.empty() ? std::string()
                                        : StrCat(", median of ", repeats_ms.size(), " repeats ",
                                                 summary.median_ms.back(), " ms"));
@@ -259,7 +271,7 @@ FaceDetectionSummary RunFaceDetection(const FaceDetectorOptions& options,
     }
     WriteJson(output_dir / "timing.json", timing);
   }
-  summary.seconds = LogElapsed(timer, "Face detection");
+  summary.seconds = LogElapsed(timer, "Face detection", 1);
   LOG(INFO) << summary.num_written << " of " << summary.num_images << " images have landmarks";
   return summary;
 }

@@ -7,8 +7,9 @@
 // Results are ImageObservations (face_prior/landmarks.h): pixels, x right, y down, the top-left
 // pixel's centre at (0.5, 0.5) (MediaPipe's normalised coordinates times the image size);
 // landmark z is MediaPipe's z times the image width (pixels, smaller is nearer the camera).
-// Several faces: the detection at `face_index` in decreasing score order gets landmarks (the
-// highest-scoring one by default); the others are logged.
+// Several faces: the detection at `face_index` in decreasing box area gets landmarks (the largest
+// by default: the subject is the face nearest the camera); the others' boxes are kept in
+// ImageObservations::other_face_boxes and a warning names them.
 
 #include <string>
 #include <vector>
@@ -30,7 +31,7 @@ struct FaceLandmarkerOptions {
   BlazeFaceOptions detection;
   // FaceMesh's face-presence threshold (sigmoid), in (0, 1); below it the face is rejected.
   double min_presence = 0.5;
-  // Which detection (0 = highest score) gets landmarks, >= 0.
+  // Which detection (0 = the largest box) gets landmarks, >= 0.
   int face_index = 0;
   // Images smaller than this on either side (pixels, >= 1) are rejected as bad input.
   int min_image_size = 32;

@@ -59,7 +59,7 @@ PoseEstimationSummary EstimateImagePoses(const ImagePosesInput& input,
   if (match) {
     Timer timer;
     image_matches = MatchFaceViews(observations, photos, options.face_index, options.matching);
-    LogElapsed(timer, "Face matching");
+    LogElapsed(timer, "Face matching", 1);
   }
   return EstimatePoses(observations, prior, options, known_focal,
                        options.image_matches ? image_matches : std::vector<ImageMatches>());

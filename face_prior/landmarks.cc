@@ -1,8 +1,15 @@
 #include "face_prior/landmarks.h"
 
+#include <cmath>
+
 #include "util/error.h"
 
 namespace dpface {
+
+std::string BoxText(const Eigen::Vector4d& box) {
+  return StrCat("[", std::lround(box[0]), ", ", std::lround(box[1]), ", ", std::lround(box[2]),
+                ", ", std::lround(box[3]), "]");
+}
 
 void WriteImageObservations(const fs::path& path, const ImageObservations& observations) {
   nlohmann::json json;
@@ -24,6 +31,9 @@ void WriteImageObservations(const fs::path& path, const ImageObservations& obser
       entry["landmarks"].push_back({landmark.x(), landmark.y(), landmark.z()});
     }
     json["faces"].push_back(entry);
+  }
+  for (const Eigen::Vector4d& box : observations.other_face_boxes) {
+    json["other_faces"].push_back({box[0], box[1], box[2], box[3]});
   }
   WriteJson(path, json);
 }
@@ -73,6 +83,10 @@ ImageObservations ReadImageObservations(const fs::path& path) {
                                 " landmarks (expected ", kNumFaceMeshLandmarks, ")"));
       }
       observations.faces.push_back(std::move(face));
+    }
+    for (const nlohmann::json& box : json.value("other_faces", nlohmann::json::array())) {
+      observations.other_face_boxes.emplace_back(box.at(0).get<double>(), box.at(1).get<double>(),
+                                                 box.at(2).get<double>(), box.at(3).get<double>());
     }
   } catch (const nlohmann::json::exception& error) {
     throw InputError(StrCat(path.string(), " is not a landmark file: ", error.what()));

@@ -4,7 +4,8 @@
 //
 //   {"image": "a.png", "width": W, "height": H,
 //    "faces": [{"score": s, "box": [x, y, w, h], "keypoints": [[x, y] x 6], "presence": p,
-//               "landmarks": [[x, y, z] x 468]}]}
+//               "landmarks": [[x, y, z] x 468]}],
+//    "other_faces": [[x, y, w, h], ...]}      (only when other faces were detected and not used)
 //
 // Pixels, x right, y down, the centre of the top-left pixel at (0.5, 0.5) (COLMAP's SfM convention;
 // MediaPipe's normalised coordinates times the image size). Landmark z is MediaPipe's relative
@@ -37,7 +38,12 @@ struct ImageObservations {
   int width = 0;
   int height = 0;
   std::vector<FaceObservation> faces;  // best first
+  // Boxes (x, y, width, height, pixels) of faces the detector found but that got no landmarks.
+  std::vector<Eigen::Vector4d> other_face_boxes;
 };
+
+// "[x, y, w, h]" of a box in whole pixels, for messages.
+std::string BoxText(const Eigen::Vector4d& box);
 
 // Writes atomically; reads with InputError naming the file and what is wrong.
 void WriteImageObservations(const fs::path& path, const ImageObservations& observations);

@@ -633,7 +633,7 @@ void EstimateWithKnownFocal(const RowMatrixX3d& prior, const std::vector<double>
       0, static_cast<int>(members.size()),
       [&](int m) {
         ImagePose& image = (*images)[members[m]];
-        LOG(INFO) << "Pose of " << image.image << " (f " << image.focal_length_px << " px, "
+        VLOG(1) << "Pose of " << image.image << " (f " << image.focal_length_px << " px, "
                   << FocalSourceName(image.focal_source) << ")";
         const AbsolutePose pose =
             EstimateAbsolutePose(image.landmarks_px, prior,
@@ -700,7 +700,7 @@ bool EstimateSharedFocal(const RowMatrixX3d& prior, const std::vector<double>& w
       MinimizeOverFocalLength(cost, options.focal_estimation.min_focal_factor * size_px,
                               options.focal_estimation.max_focal_factor * size_px,
                               options.focal_estimation);
-  LOG(INFO) << "Focal search over " << members.size() << " view(s): f = "
+  VLOG(1) << "Focal search over " << members.size() << " view(s): f = "
             << search.focal_length_px << " px (" << search.focal_length_px / size_px
             << " x the larger side) after " << search.num_evaluations << " evaluations"
             << (search.at_bound ? " (at the end of the search range)" : "");
@@ -708,6 +708,8 @@ bool EstimateSharedFocal(const RowMatrixX3d& prior, const std::vector<double>& w
   for (int index : members) {
     (*images)[index].focal_length_px = search.focal_length_px;
     (*images)[index].focal_source = FocalSource::kEstimated;
+    (*images)[index].focal_search_px = search.focal_length_px;
+    (*images)[index].focal_search_at_bound = search.at_bound;
   }
   EstimateWithKnownFocal(prior, weights, options, members, images);
 
@@ -729,10 +731,11 @@ bool EstimateSharedFocal(const RowMatrixX3d& prior, const std::vector<double>& w
   double focal = search.focal_length_px;
   RefinePoses(prior, weights, views, &focal, true, options.absolute_pose);
   if (!(focal > 0) || !std::isfinite(focal)) focal = search.focal_length_px;
-  LOG(INFO) << "Joint refinement of " << views.size() << " pose(s) and f: f = " << focal << " px";
+  VLOG(1) << "Joint refinement of " << views.size() << " pose(s) and f: f = " << focal << " px";
   for (int index : members) {
     ImagePose& image = (*images)[index];
     image.focal_length_px = focal;
+    image.focal_landmarks_px = focal;
     if (!image.success) continue;
     AbsolutePose scored;
     scored.cam_from_world = image.cam_from_world;
@@ -955,7 +958,7 @@ void RefinePosesAndShape(const RowMatrixX3d& prior, const std::vector<double>& w
         tracks.end());
     if (tracks.size() < before) usable = solve(&solver_summary);
   }
-  LOG(INFO) << "Joint refinement of poses and shape (sigma " << options.shape_sigma_mm
+  VLOG(1) << "Joint refinement of poses and shape (sigma " << options.shape_sigma_mm
             << " mm, " << tracks.size() << " image matches): final cost "
             << solver_summary.final_cost << ", mean point shift "
             << (points - prior).rowwise().norm().mean() << " mm";

@@ -233,6 +233,12 @@ struct ImagePose {
   double focal_length_px = 0;
   Eigen::Vector2d principal_point_px = Eigen::Vector2d::Zero();
   FocalSource focal_source = FocalSource::kNone;
+  // An estimated focal's history (0 when not estimated): the search's minimum (at an end of the
+  // search range when focal_search_at_bound), then the joint landmark refinement's value;
+  // focal_length_px is the final one (after the refinement with the image matches).
+  double focal_search_px = 0;
+  bool focal_search_at_bound = false;
+  double focal_landmarks_px = 0;
   int camera_group = -1;     // images with one group share a focal length (and camera)
   std::vector<Eigen::Vector2d> landmarks_px;  // the 468 landmarks used
   std::vector<char> inliers;

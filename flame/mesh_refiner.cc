@@ -773,7 +773,7 @@ RefineSummary RefineMesh(const TriangleMesh& fitted, const RowMatrixX3d& points,
   const TriangleMesh base = UpsampleMesh(fitted, options, &summary.num_subdivisions);
   summary.num_refined_vertices = base.NumVertices();
   *refined = base;
-  LOG(INFO) << "Upsampled " << fitted.NumVertices() << " -> " << base.NumVertices()
+  VLOG(1) << "Upsampled " << fitted.NumVertices() << " -> " << base.NumVertices()
             << " vertices (" << summary.num_subdivisions << " subdivisions, "
             << options.subdivision << ")";
 
@@ -819,7 +819,7 @@ RefineSummary RefineMesh(const TriangleMesh& fitted, const RowMatrixX3d& points,
       VLOG(1) << "stiffness " << stiffness << " mm, iteration " << iteration + 1 << ": "
               << summary.num_points_used << " points used";
     }
-    LOG(INFO) << "Stiffness " << step + 1 << " / " << num_steps << " (" << stiffness
+    VLOG(1) << "Stiffness " << step + 1 << " / " << num_steps << " (" << stiffness
               << " mm): " << summary.num_points_used << " points used, "
               << std::round(100 * summary.supported_vertex_fraction) << "% vertices supported";
   }
@@ -848,7 +848,7 @@ RefineSummary RefineMesh(const TriangleMesh& fitted, const RowMatrixX3d& points,
       CountFlippedTriangles(base.vertices, refined->vertices, refined->faces);
   summary.success = true;
   summary.seconds = timer.ElapsedSeconds();
-  LOG(INFO) << summary.BriefReport();
+  VLOG(1) << summary.BriefReport();
   return summary;
 }
 

@@ -281,7 +281,7 @@ class PatchMatcher {
     const float coarse_scale =
         search(coarse, 1.0f, 0.001f, static_cast<int>(std::lround(range / 0.001f)));
     const float scale = search(sample(4), coarse_scale, 0.0002f, 5);
-    LOG(INFO) << "warm start: initial depths scaled by " << scale;
+    VLOG(1) << "warm start: initial depths scaled by " << scale;
     return scale;
   }
 

@@ -243,7 +243,7 @@ StereoSummary RunStereo(const DenseStereoProblem& problem, const StereoOptions& 
         continue;
       }
       const int j = view.source_indices.front();
-      LOG(INFO) << "SGBM " << view.name << " + " << problem.views[j].name << " (view " << i + 1
+      VLOG(1) << "SGBM " << view.name << " + " << problem.views[j].name << " (view " << i + 1
                 << " / " << n << ")";
       Timer view_timer;
       SgbmPairResult pair;
@@ -268,12 +268,12 @@ StereoSummary RunStereo(const DenseStereoProblem& problem, const StereoOptions& 
         summary.views[j].status = "computed";
         summary.views[j].num_valid = pair.second.NumValid();
       }
-      LOG(INFO) << "SGBM " << view.name << ": " << pair.first.NumValid() << " depths ("
+      VLOG(1) << "SGBM " << view.name << ": " << pair.first.NumValid() << " depths ("
                 << pair.timing.num_disparities << " disparities; rectify "
                 << pair.timing.rectify_s << " s, StereoSGBM " << pair.timing.sgbm_s
                 << " s, convert " << pair.timing.convert_s << " s)";
     }
-    summary.seconds = LogElapsed(timer, "SGBM stereo");
+    summary.seconds = LogElapsed(timer, "SGBM stereo", 1);
     summary.peak_memory_mb = PeakMemoryMb();
     return summary;
   }
@@ -285,7 +285,7 @@ StereoSummary RunStereo(const DenseStereoProblem& problem, const StereoOptions& 
   if (patch_match.geom_consistency) passes.push_back(StereoPass::kGeometric);
   std::vector<char> has_photometric(n, 0);
   for (StereoPass pass : passes) {
-    LogHeading(StrCat("PatchMatch ", StereoPassName(pass), " pass"));
+    LogHeading(StrCat("PatchMatch ", StereoPassName(pass), " pass"), 1);
     for (int i = 0; i < n; ++i) {
       const StereoView& view = problem.views[i];
       StereoViewReport& report = summary.views[i];
@@ -337,7 +337,7 @@ StereoSummary RunStereo(const DenseStereoProblem& problem, const StereoOptions& 
       } else if (patch_match.warm_start && exists) {
         initial = store.Read(view.name, pass, view.width(), view.height());
       }
-      LOG(INFO) << StereoPassName(pass) << " view " << i + 1 << " / " << n << " (" << view.name
+      VLOG(1) << StereoPassName(pass) << " view " << i + 1 << " / " << n << " (" << view.name
                 << ", " << view.source_indices.size() << " sources"
                 << (initial.empty() ? "" : ", warm start") << ")";
       const DepthNormalMaps maps = RunPatchMatch(problem, i, view_options, pass, source_pointers,
@@ -348,11 +348,11 @@ StereoSummary RunStereo(const DenseStereoProblem& problem, const StereoOptions& 
       report.status = "computed";
       report.num_valid = maps.NumValid();
       report.seconds = view_timer.ElapsedSeconds();
-      LOG(INFO) << StereoPassName(pass) << " " << view.name << ": " << report.num_valid
+      VLOG(1) << StereoPassName(pass) << " " << view.name << ": " << report.num_valid
                 << " depths in " << report.seconds << " s";
     }
   }
-  summary.seconds = LogElapsed(timer, "PatchMatch stereo");
+  summary.seconds = LogElapsed(timer, "PatchMatch stereo", 1);
   summary.peak_memory_mb = PeakMemoryMb();
   return summary;
 }

@@ -38,6 +38,15 @@ std::string StrCat(const Args&... args) {
   return stream.str();
 }
 
+// `value` with `digits` digits after the point (std::fixed), for messages.
+inline std::string FixedDigits(double value, int digits) {
+  std::ostringstream stream;
+  stream.setf(std::ios::fixed);
+  stream.precision(digits);
+  stream << value;
+  return stream.str();
+}
+
 }  // namespace dpface
 
 // Throws dpface::Error when an invariant does not hold. For bad input use InputError explicitly.

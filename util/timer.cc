@@ -6,13 +6,13 @@
 
 namespace dpface {
 
-void LogHeading(const std::string& heading) {
-  LOG(INFO) << "==== " << heading << " ====";
+void LogHeading(const std::string& heading, int verbosity) {
+  VLOG(verbosity) << "==== " << heading << " ====";
 }
 
-double LogElapsed(const Timer& timer, const std::string& what) {
+double LogElapsed(const Timer& timer, const std::string& what, int verbosity) {
   const double seconds = timer.ElapsedSeconds();
-  LOG(INFO) << what << " took " << std::fixed << std::setprecision(3) << seconds << " s";
+  VLOG(verbosity) << what << " took " << std::fixed << std::setprecision(3) << seconds << " s";
   return seconds;
 }
 

@@ -19,10 +19,12 @@ class Timer {
   Clock::time_point start_;
 };
 
-// Logs a stage banner, e.g. "==== Pose estimation ====".
-void LogHeading(const std::string& heading);
+// Logs a stage banner, e.g. "==== Pose estimation ====", when glog's verbosity (--log_level) is at
+// least `verbosity` (0: always; 1 for a stage inside another, whose details the default log
+// leaves out).
+void LogHeading(const std::string& heading, int verbosity = 0);
 
-// Logs "<what> took 1.234 s" and returns the seconds.
-double LogElapsed(const Timer& timer, const std::string& what);
+// Logs "<what> took 1.234 s" (likewise only from `verbosity` on) and returns the seconds.
+double LogElapsed(const Timer& timer, const std::string& what, int verbosity = 0);
 
 }  // namespace dpface

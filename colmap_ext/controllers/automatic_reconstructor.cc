@@ -6,6 +6,7 @@
 #include <cmath>
 #include <map>
 #include <set>
+#include <sstream>
 
 #include <opencv2/imgcodecs.hpp>
 
@@ -91,6 +92,58 @@ std::vector<ImageObservations> ObservationsFromViews(const std::vector<ImagePose
   return observations;
 }
 
+// A view as report.json shows it: intrinsics (SIMPLE_PINHOLE, the focal's source and, when it was
+// estimated, its history), inliers and residuals.
+nlohmann::json ViewReportJson(const ImagePose& view) {
+  nlohmann::json json;
+  json["image"] = view.image;
+  json["width"] = view.width;
+  json["height"] = view.height;
+  json["camera_model"] = "SIMPLE_PINHOLE";
+  json["focal_length_px"] = view.focal_length_px;
+  json["principal_point_px"] = {view.principal_point_px.x(), view.principal_point_px.y()};
+  json["focal_source"] = FocalSourceName(view.focal_source);
+  if (view.focal_search_px > 0) {
+    json["focal_search_px"] = view.focal_search_px;
+    json["focal_search_at_bound"] = view.focal_search_at_bound;
+    json["focal_landmarks_px"] = view.focal_landmarks_px;
+  }
+  json["num_inliers"] = view.num_inliers;
+  json["num_landmarks"] = view.landmarks_px.size();
+  json["mean_error_px"] = view.mean_error_px;
+  json["median_error_px"] = view.median_error_px;
+  return json;
+}
+
+// The focal story of one camera (the views sharing an estimated focal), told once: the landmark
+// search, the joint landmark refinement, the final value with the image matches, and why it moved.
+std::string FocalStory(const std::vector<const ImagePose*>& group, int num_matches) {
+  const ImagePose& first = *group.front();
+  std::string names;
+  for (const ImagePose* view : group) names += (names.empty() ? "" : ", ") + view->image;
+  const double size_px = std::max(first.width, first.height);
+  std::string story = StrCat("focal length ", FixedDigits(first.focal_length_px, 1), " px (",
+                             FixedDigits(first.focal_length_px / size_px, 2), " x the larger side, ",
+                             FocalSourceName(first.focal_source), ") for ", names);
+  if (first.focal_search_px <= 0) return story;
+  story += StrCat(": landmark search ", FixedDigits(first.focal_search_px, 1), " px",
+                  first.focal_search_at_bound ? " (at an end of the search range)" : "");
+  if (first.focal_landmarks_px > 0) {
+    story += StrCat(" -> joint landmark refinement ", FixedDigits(first.focal_landmarks_px, 1), " px");
+  }
+  const double base = first.focal_landmarks_px > 0 ? first.focal_landmarks_px
+                                                    : first.focal_search_px;
+  const double change = first.focal_length_px / base - 1;
+  if (std::abs(change) > 1e-3) {
+    story += StrCat(" -> ", FixedDigits(first.focal_length_px, 1), " px with ", num_matches,
+                    " image matches (their epipolar geometry moved it ",
+                    change > 0 ? "+" : "", FixedDigits(100 * change, 1), "%)");
+  } else {
+    story += " (the image matches left it)";
+  }
+  return story;
+}
+
 double MeanReprojectionError(const colmap::Reconstruction& model) {
   double sum = 0;
   int count = 0;
@@ -104,14 +157,16 @@ double MeanReprojectionError(const colmap::Reconstruction& model) {
 }
 
 
-// Options that do not change any result: where the workspace is, whether to redo, threads.
-bool IsRunWideOption(const std::string& name) {
-  return name == "workspace_path" || name == "overwrite" || name == "num_threads" ||
-         (name.size() > 12 && name.compare(name.size() - 12, 12, ".num_threads") == 0);
-}
-
 bool HasGroup(const std::string& name, const std::string& group) {
   return name.compare(0, group.size() + 1, group + ".") == 0;
+}
+
+// Options that do not change any result: where the workspace is, whether to redo, threads, the
+// log's detail, the input checks (they refuse or warn).
+bool IsRunWideOption(const std::string& name) {
+  return name == "workspace_path" || name == "overwrite" || name == "num_threads" ||
+         name == "log_level" || HasGroup(name, "InputCheck") ||
+         (name.size() > 12 && name.compare(name.size() - 12, 12, ".num_threads") == 0);
 }
 
 // A photo's size and modification time: a replaced photo is detected again.
@@ -165,6 +220,9 @@ void AutomaticReconstructorOptions::Check() const {
     throw UsageError(StrCat("--FacePoseRefinement.num_iterations: expected 0..20, got ",
                             num_fpr_iterations));
   }
+  if (log_level < 0 || log_level > 2) {
+    throw UsageError(StrCat("--log_level: expected 0, 1 or 2, got ", log_level));
+  }
   if (random_seed < -1) {
     throw UsageError(StrCat("--random_seed: expected -1 or >= 0, got ", random_seed));
   }
@@ -176,6 +234,7 @@ void AutomaticReconstructorOptions::Check() const {
     throw UsageError(
         StrCat("--FacePoseRefinement.prior: expected mean or fitted, got '", fpr_prior, "'"));
   }
+  input_check.Check();
   detection.Check();
   pose.Check();
   sparse.Check();
@@ -228,6 +287,9 @@ nlohmann::json AutomaticReconstructorSummary::ToJson() const {
   if (!deformed_face_path.empty()) json["deformed_face_path"] = deformed_face_path.string();
   json["images_used"] = images_used;
   json["images_dropped"] = images_dropped;
+  json["warnings"] = warnings;
+  json["views"] = views;
+  json["input_pairs"] = input_pairs;
   json["seconds"] = seconds;
   json["result_iteration"] = result_iteration;
   json["iterations"] = nlohmann::json::array();
@@ -256,6 +318,13 @@ AutomaticReconstructionController::AutomaticReconstructionController(
 
 AutomaticReconstructorSummary AutomaticReconstructionController::Run() {
   Timer total_timer;
+  // --log_level is glog's verbosity for this run (VLOG(1): stage details, VLOG(2): COLMAP's lines).
+  const int previous_verbosity = FLAGS_v;
+  FLAGS_v = options_.log_level;
+  struct RestoreVerbosity {
+    int level;
+    ~RestoreVerbosity() { FLAGS_v = level; }
+  } restore{previous_verbosity};
   LogHeading("Automatic reconstruction");
   photos_ = ListImages(options_.image_path);
   if (photos_.size() < 2) {
@@ -309,6 +378,7 @@ AutomaticReconstructorSummary AutomaticReconstructionController::Run() {
     report["options"] = options_.ToJson();
     try {
       WriteJson(workspace_.Report(), report);
+      LOG(INFO) << "Report (failed run): " << workspace_.Report().string();
     } catch (const std::exception& also) {
       LOG(WARNING) << "report.json not written: " << also.what();
     }
@@ -411,6 +481,16 @@ void AutomaticReconstructionController::DetectLandmarks() {
       summary_.images_dropped.push_back(photo.filename().string() + ": no face found");
       continue;
     }
+    if (!observation.other_face_boxes.empty()) {
+      std::string others;
+      for (const Eigen::Vector4d& box : observation.other_face_boxes) {
+        others += (others.empty() ? "" : ", ") + BoxText(box);
+      }
+      Warn(StrCat(observation.image, ": ", observation.other_face_boxes.size() + 1,
+                  " faces detected; the one used (the largest unless FaceDetection.face_index) is at ",
+                  BoxText(observation.faces.front().box), " px, not the others at ", others,
+                  " (x, y, w, h)"));
+    }
     detected_.push_back(std::move(observation));
   }
   workspace_.MarkFinished(record_file, landmark_key_, {{"photos", photo_stamps_}});
@@ -469,7 +549,7 @@ void AutomaticReconstructionController::EstimatePoses(Iteration* iteration) {
                                  {"landmarks", landmark_key_.hash},
                                  {"photos", photo_stamps_}});
   Timer stage;
-  LogHeading("Pose estimation (PnP against the face prior)");
+  LogHeading("Pose estimation (PnP against the face prior)", 1);
   // Matches between the views: found in iteration 0 and again in the first FPR iteration, whose
   // refined landmarks seed the matching better; later FPR iterations move the landmarks ~0.1 px
   // and reuse them.
@@ -509,7 +589,20 @@ void AutomaticReconstructionController::EstimatePoses(Iteration* iteration) {
   }
   const PoseEstimationSummary poses =
       EstimateImagePoses(input, *prior, pose_options, &image_matches_);
-  LOG(INFO) << poses.Report();
+  std::istringstream report(poses.Report());
+  for (std::string line; std::getline(report, line);) {
+    if (!line.empty()) LOG(INFO) << line;
+  }
+  if (k == 0) {
+    std::map<int, std::vector<const ImagePose*>> cameras;
+    for (const ImagePose& pose : poses.images) {
+      if (pose.success) cameras[pose.camera_group].push_back(&pose);
+    }
+    for (const auto& [group, members] : cameras) {
+      LOG(INFO) << FocalStory(members, poses.num_matches_used);
+    }
+    CheckInputs(poses);
+  }
   iteration->views.clear();
   for (const ImagePose& pose : poses.images) {
     if (!pose.success) {
@@ -548,11 +641,27 @@ void AutomaticReconstructionController::EstimatePoses(Iteration* iteration) {
               << record.rotation_change_deg << " deg / " << record.center_change_mm << " mm";
   }
   record.num_views = static_cast<int>(iteration->views.size());
+  if (k == 0) {
+    summary_.views = nlohmann::json::array();
+    for (const ImagePose& view : iteration->views) summary_.views.push_back(ViewReportJson(view));
+  } else {
+    // The latest poses' residuals; the focal's source and history stay iteration 0's.
+    for (nlohmann::json& entry : summary_.views) {
+      for (const ImagePose& view : iteration->views) {
+        if (view.image != entry.at("image").get<std::string>()) continue;
+        const nlohmann::json latest = ViewReportJson(view);
+        for (const char* field :
+             {"focal_length_px", "num_inliers", "mean_error_px", "median_error_px"}) {
+          entry[field] = latest.at(field);
+        }
+      }
+    }
+  }
   colmap::FaceReconstructionOptions sparse_options = options_.sparse;
   sparse_options.image_path = options_.image_path;
   iteration->reconstruction = BuildFaceReconstruction(poses, sparse_options);
   record.mean_reprojection_error_px = MeanReprojectionError(iteration->reconstruction);
-  LOG(INFO) << "mean landmark reprojection error " << record.mean_reprojection_error_px
+  VLOG(1) << "mean landmark reprojection error " << record.mean_reprojection_error_px
             << " px over " << iteration->reconstruction.points3D.size() << " points";
   CreateDirectories(workspace_.root() / "sparse");
   colmap::WriteSparseModel(iteration->reconstruction, workspace_.Sparse());
@@ -563,13 +672,13 @@ void AutomaticReconstructionController::AdjustBundle(Iteration* iteration) {
   colmap::FaceBundleAdjustmentOptions options = options_.bundle_adjustment;
   options.num_threads = options_.num_threads;
   if (static_cast<int>(iteration->views.size()) < options.min_num_views) {
-    LOG(INFO) << "bundle adjustment skipped: " << iteration->views.size()
+    VLOG(1) << "bundle adjustment skipped: " << iteration->views.size()
               << " views, fewer than BundleAdjustment.min_num_views = " << options.min_num_views
               << " (the face prior's poses are kept)";
     return;
   }
   Timer stage;
-  LogHeading("Bundle adjustment (COLMAP, from the face-prior poses)");
+  LogHeading("Bundle adjustment (COLMAP, from the face-prior poses)", 1);
   colmap::Reconstruction& model = iteration->reconstruction;
   // Pairs by viewing direction; their matches are the pose stage's where it matched the pair,
   // else matched here once (again in the first FPR iteration, like the pose stage's).
@@ -632,9 +741,11 @@ void AutomaticReconstructionController::AdjustBundle(Iteration* iteration) {
             << " matched here, the others by the pose stage), " << matches.size()
             << " with matches";
   colmap::Reconstruction adjusted;
+  colmap::ColmapRunOptions run_options;
+  run_options.log_path = ColmapLog(iteration->k, "bundle_adjustment");
   const colmap::FaceBundleAdjustmentSummary summary = colmap::AdjustFaceReconstruction(
       model, matches, options, workspace_.root() / "bundle_adjustment", options_.image_path,
-      &adjusted);
+      &adjusted, run_options);
   LOG(INFO) << summary.BriefReport();
   iteration->record.bundle_adjustment = summary.BriefReport();
   iteration->record.stage_seconds["bundle_adjustment"] = stage.ElapsedSeconds();
@@ -677,6 +788,7 @@ void AutomaticReconstructionController::CreateDenseWorkspace(Iteration* iteratio
   }
   colmap::DenseWorkspaceOptions dense_options = options_.dense;
   dense_options.overwrite = options_.overwrite;
+  dense_options.colmap.log_path = ColmapLog(k, "image_undistorter");
   colmap::CreateDenseWorkspace(workspace_.Sparse(), options_.image_path, dense, dense_options);
   colmap::LimitStereoReferences(dense, options_.max_stereo_references);
   iteration->warm_start = false;
@@ -715,6 +827,48 @@ void AutomaticReconstructionController::GiveUp(Iteration* iteration, const std::
   summary_.iterations.push_back(iteration->record);
 }
 
+void AutomaticReconstructionController::Warn(const std::string& warning) {
+  if (std::find(summary_.warnings.begin(), summary_.warnings.end(), warning) !=
+      summary_.warnings.end()) {
+    return;
+  }
+  LOG(WARNING) << warning;
+  summary_.warnings.push_back(warning);
+}
+
+void AutomaticReconstructionController::CheckInputs(const PoseEstimationSummary& poses) {
+  const Eigen::Vector3d face_center = prior_.points.colwise().mean().transpose();
+  const InputCheckSummary checked =
+      CheckPoseInputs(options_.image_path, poses, image_matches_, face_center, options_.input_check);
+  summary_.input_pairs = nlohmann::json::array();
+  for (const InputPairCheck& pair : checked.pairs) {
+    summary_.input_pairs.push_back({{"image_a", pair.image_a},
+                                    {"image_b", pair.image_b},
+                                    {"identical_files", pair.identical_files},
+                                    {"baseline_deg", pair.baseline_deg},
+                                    {"num_matches", pair.num_matches},
+                                    {"num_candidates", pair.num_candidates},
+                                    {"landmark_epipolar", pair.landmark_epipolar},
+                                    {"residual_ratio", pair.residual_ratio},
+                                    {"focal_at_bound", pair.focal_at_bound}});
+    VLOG(1) << "input check " << pair.image_a << " - " << pair.image_b << ": baseline "
+            << pair.baseline_deg << " deg, " << pair.num_matches << " of " << pair.num_candidates
+            << " matches, landmark epipolar " << pair.landmark_epipolar << ", residual ratio "
+            << pair.residual_ratio << (pair.focal_at_bound ? ", focal at bound" : "");
+  }
+  for (const std::string& warning : checked.warnings) Warn(warning);
+  if (!checked.ok()) throw InputError(checked.error);
+}
+
+fs::path AutomaticReconstructionController::ColmapLog(int k, const std::string& subcommand) const {
+  const fs::path folder = workspace_.root() / "logs";
+  CreateDirectories(folder);
+  const fs::path log = folder / StrCat("iteration", k, "_", subcommand, ".log");
+  std::error_code error;
+  fs::remove(log, error);
+  return log;
+}
+
 bool AutomaticReconstructionController::FuseDepthMaps(Iteration* iteration) {
   stage_ = StrCat("iteration ", iteration->k, ": fusion");
   Timer stage;
@@ -723,10 +877,17 @@ bool AutomaticReconstructionController::FuseDepthMaps(Iteration* iteration) {
   // One thread: COLMAP 3.8's fusion threads share the fused-pixel masks, so with several the points
   // (21124 or 21125 on the example) and their order change from run to run. ~0.3 s of the call.
   fusion_options.num_threads = 1;
+  fusion_options.colmap.log_path = ColmapLog(iteration->k, "stereo_fusion");
   iteration->fused = colmap::RunStereoFusion(workspace_.Dense(), fusion_options);
   const size_t num_points = iteration->fused.num_points;
   iteration->record.num_fused_points = static_cast<int>(num_points);
   iteration->record.stage_seconds["fusion"] = stage.ElapsedSeconds();
+  if (iteration->k == 0 && num_points >= 100 &&
+      static_cast<int>(num_points) < options_.input_check.min_fused_points) {
+    Warn(StrCat("stereo fusion gave only ", num_points, " points (InputCheck.min_fused_points ",
+                options_.input_check.min_fused_points,
+                "): the views barely overlap, the face rests on the prior"));
+  }
   if (num_points < 100) {
     GiveUp(iteration, StrCat("stereo fusion gave ", num_points,
                              " points (expected thousands): the views do not overlap enough or "
@@ -749,7 +910,7 @@ bool AutomaticReconstructionController::FitModel(Iteration* iteration) {
   stage_ = StrCat("iteration ", k, ": fit");
   ReconstructionIteration& record = iteration->record;
   Timer stage;
-  LogHeading("Model fit");
+  LogHeading("Model fit", 1);
   const FusedPoints points = ReadFusedPoints(iteration->fused.ply_path);
   FitLandmarks fit_landmarks;
   if (options_.fit_landmarks) {
@@ -783,7 +944,7 @@ bool AutomaticReconstructionController::FitModel(Iteration* iteration) {
     fit_options.num_iterations = options_.fpr_fit_iterations;
     fit_options.num_rigid_iterations = 1;
     fit_options.num_coarse_iterations = 0;
-    LOG(INFO) << "fit starts from iteration " << k - 1 << "'s: " << fit_options.num_iterations
+    VLOG(1) << "fit starts from iteration " << k - 1 << "'s: " << fit_options.num_iterations
               << " outer iterations";
   }
   fit_ = fitter_->Fit(points.points, points.normals, fit_options, fit_landmarks,

@@ -58,6 +58,7 @@
 #include "face_prior/face_landmarker.h"
 #include "face_prior/face_matching.h"
 #include "face_prior/face_prior_model.h"
+#include "face_prior/input_checks.h"
 #include "face_prior/pose_estimation.h"
 #include "flame/mesh_refiner.h"
 #include "flame/model_fitter.h"
@@ -117,6 +118,13 @@ struct AutomaticReconstructorOptions {
   // >= 0: every random seed of the pipeline (RANSAC, PatchMatch, the fit's point subset) is this;
   // -1: each component's own default seed.
   int random_seed = -1;
+  // Log detail (glog's verbosity, as COLMAP's --log_level): 0 a summary, one line per COLMAP call
+  // (its whole output in WS/logs/<call>.log); 1 every stage's details and progress; 2 also
+  // COLMAP's own output, line by line.
+  int log_level = 0;
+  // Whether the photos can be one face with a baseline, checked after the first poses (before
+  // stereo); too few fused points warn that the face rests on the prior.
+  InputCheckOptions input_check;
 
   FaceDetectorOptions detection;
   PoseEstimationOptions pose;
@@ -169,6 +177,13 @@ struct AutomaticReconstructorSummary {
   std::vector<ReconstructionIteration> iterations;
   int result_iteration = 0;  // the iteration WS/face holds (see the header comment)
   double seconds = 0;
+  // Findings that do not stop the run (the face may rest on the prior), one line each; also
+  // logged as warnings and in report.json.
+  std::vector<std::string> warnings;
+  // The last iteration's views: intrinsics (with the focal's source and history), inliers and
+  // residuals; and the input checks' per-pair evidence.
+  nlohmann::json views = nlohmann::json::array();
+  nlohmann::json input_pairs = nlohmann::json::array();
   nlohmann::json ToJson() const;
 };
 
@@ -244,6 +259,13 @@ class AutomaticReconstructionController {
  private:
   // Records a failed iteration: throws for iteration 0, else logs that the refinement stops.
   void GiveUp(Iteration* iteration, const std::string& reason);
+  // A finding that does not stop the run: logged as a warning and kept for report.json (once).
+  void Warn(const std::string& warning);
+  // The input checks after iteration 0's poses: InputError when the photos cannot be one face or
+  // have no baseline; warnings otherwise.
+  void CheckInputs(const PoseEstimationSummary& poses);
+  // A COLMAP call's log file, WS/logs/iteration<k>_<subcommand>.log (emptied).
+  fs::path ColmapLog(int k, const std::string& subcommand) const;
 
   const AutomaticReconstructorOptions options_;
   std::string stage_;                  // the stage running (report.json of a failed run)

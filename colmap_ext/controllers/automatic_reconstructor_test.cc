@@ -76,7 +76,8 @@ TEST(AutomaticReconstructorOptions, ResumeKeysFollowEveryOption) {
     ASSERT_NE(options.ToJson().at(name), default_json.at(name));
 
     const bool run_wide = name == "workspace_path" || name == "overwrite" ||
-                          name == "num_threads" ||
+                          name == "num_threads" || name == "log_level" ||
+                          StartsWith(name, "InputCheck.") ||
                           (name.size() > 12 && name.substr(name.size() - 12) == ".num_threads");
     const bool after_iterations =
         StartsWith(name, "MeshRefiner.") || StartsWith(name, "Nostrils.");

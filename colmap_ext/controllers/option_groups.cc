@@ -31,7 +31,7 @@ void AddFaceDetectionOptions(OptionManager* manager, FaceDetectorOptions* option
   manager->Add("FaceDetection.min_presence", &landmarker.min_presence,
                "FaceMesh face-presence threshold, in (0, 1)");
   manager->Add("FaceDetection.face_index", &landmarker.face_index,
-               "which detected face gets landmarks (0 = highest score)");
+               "which detected face gets landmarks, by decreasing size (0 = the largest)");
   manager->Add("FaceDetection.min_image_size", &landmarker.min_image_size,
                "smallest accepted image side, px");
 }
@@ -384,6 +384,23 @@ void AddNostrilOptions(OptionManager* manager, NostrilOptions* options) {
                "cross-section of the cavity's end: 0.5 round, 1 parabolic");
 }
 
+void AddInputCheckOptions(OptionManager* manager, InputCheckOptions* options) {
+  manager->Add("InputCheck.enabled", &options->enabled,
+               "check after the first poses that the photos can be one face with a baseline "
+               "(error otherwise) and warn when the face rests on the prior");
+  manager->Add("InputCheck.min_baseline_deg", &options->min_baseline_deg,
+               "views closer than this angle at the face have no baseline, deg (>= 0)");
+  manager->Add("InputCheck.max_landmark_epipolar", &options->max_landmark_epipolar,
+               "median landmark distance to their fundamental matrix over the face size above "
+               "which two views' landmarks fit no one rigid face (> 0)");
+  manager->Add("InputCheck.max_residual_ratio", &options->max_residual_ratio,
+               "ratio of two views' median landmark residuals above which one view is far from "
+               "what fits the other (> 1)");
+  manager->Add("InputCheck.min_fused_points", &options->min_fused_points,
+               "fewer fused points in the first reconstruction warn that the face rests on the "
+               "prior (>= 0)");
+}
+
 void AddAutomaticReconstructorOptions(OptionManager* manager,
                                       AutomaticReconstructorOptions* options) {
   manager->Add("image_path", &options->image_path, "folder of the photos (2 or more of one face)",
@@ -398,6 +415,10 @@ void AddAutomaticReconstructorOptions(OptionManager* manager,
   manager->Add("random_seed", &options->random_seed,
                "every seed (PoseEstimation.ransac_seed, PatchMatchStereo.seed, ModelFit.seed) "
                "is this when >= 0 (-1: each its own default)");
+  manager->Add("log_level", &options->log_level,
+               "log detail: 0 a summary (one line per COLMAP call, its output in "
+               "WS/logs/<call>.log), 1 every stage's details, 2 also COLMAP's own output");
+  AddInputCheckOptions(manager, &options->input_check);
   AddFacePriorOption(manager, &options->prior);
   AddMorphableModelOptions(manager, &options->model, &options->ict_path);
   manager->Add("FacePoseRefinement.num_iterations", &options->num_fpr_iterations,
@@ -433,6 +454,7 @@ void AddAutomaticReconstructorOptions(OptionManager* manager,
 
 void CheckAutomaticReconstructorOptions(const OptionManager& manager,
                                         const AutomaticReconstructorOptions& options) {
+  manager.Check([&] { options.input_check.Check(); }, {"InputCheck"});
   manager.Check([&] { options.detection.Check(); }, {"FaceDetection"});
   manager.Check([&] { options.pose.Check(); },
                 {"Camera", "PoseEstimation", "FaceMatching", "FocalEstimation"});

@@ -6,7 +6,7 @@
 // automatic reconstructor also serialises its options through these (AutomaticReconstructorOptions
 // ::ToJson), so what a command line can set is exactly what the resume keys see.
 //
-// Groups: FaceDetection, Camera, PoseEstimation, FaceMatching, FocalEstimation, SparseModel,
+// Groups: InputCheck, FaceDetection, Camera, PoseEstimation, FaceMatching, FocalEstimation, SparseModel,
 // BundleAdjustment, DenseWorkspace, PatchMatchStereo, Sgbm, StereoFusion, ModelFit, MeshRefiner,
 // Nostrils,
 // FacePoseRefinement, Models. Paths and run-wide settings (image_path, workspace_path, overwrite,
@@ -19,6 +19,8 @@
 
 namespace dpface {
 
+// InputCheck.*: whether the photos can be one face with a baseline (face_prior/input_checks.h).
+void AddInputCheckOptions(OptionManager* manager, InputCheckOptions* options);
 // Models.prior: the face prior of PnP (face_prior/face_prior_model.h).
 void AddFacePriorOption(OptionManager* manager, std::string* prior);
 // Models.morphable_model and Models.ict_path (flame/morphable_model.h).

@@ -25,6 +25,13 @@ int RunAutomaticReconstructor(int argc, char** argv) {
   }
   LOG(INFO) << summary.message;
   LOG(INFO) << "Face: " << summary.face_path.string();
+  LOG(INFO) << "Report: " << (fs::path(options.workspace_path) / "report.json").string();
+  if (summary.warnings.empty()) {
+    LOG(INFO) << "Warnings: none";
+  } else {
+    LOG(WARNING) << "Warnings: " << summary.warnings.size() << " (in report.json):";
+    for (const std::string& warning : summary.warnings) LOG(WARNING) << "  " << warning;
+  }
   return 0;
 }
 

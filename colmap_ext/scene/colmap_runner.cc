@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cmath>
 #include <cerrno>
 #include <cstdlib>
 #include <cstring>
@@ -87,6 +88,14 @@ std::vector<std::string> MeaningfulLastLines(const std::string& output, int coun
   return kept;
 }
 
+bool IsInformative(const std::string& line) {
+  for (const char* skipped : {"Elapsed time", "Writing", "Reading", "Loading", "Starting",
+                              "==", "--"}) {
+    if (line.rfind(skipped, 0) == 0) return false;
+  }
+  return line.find_first_not_of(" =-") != std::string::npos;
+}
+
 std::string SignalName(int signal_number) {
   const char* name = strsignal(signal_number);
   return name != nullptr ? name : StrCat("signal ", signal_number);
@@ -100,6 +109,16 @@ void ColmapRunOptions::Check() const {
     throw UsageError(StrCat("ColmapRunOptions.error_tail_lines = ", error_tail_lines,
                             " (expected >= 1)"));
   }
+}
+
+std::string ColmapSummaryLine(const std::string& output) {
+  const std::vector<std::string> lines = MeaningfulLastLines(output, 200);
+  for (auto line = lines.rbegin(); line != lines.rend(); ++line) {
+    std::string text = *line;
+    if (text.rfind("=> ", 0) == 0) text = text.substr(3);
+    if (IsInformative(text)) return text;
+  }
+  return "";
 }
 
 std::vector<std::string> LastLines(const std::string& text, int count) {
@@ -169,7 +188,7 @@ ColmapResult RunColmap(const std::string& subcommand, const ColmapArguments& arg
     }
     log_file << "$ " << result.command_line << "\n";
   }
-  LOG(INFO) << "Running " << result.command_line;
+  VLOG(1) << "Running " << result.command_line;
 
   int pipe_fds[2];
   if (pipe2(pipe_fds, O_CLOEXEC) != 0) {
@@ -196,7 +215,7 @@ ColmapResult RunColmap(const std::string& subcommand, const ColmapArguments& arg
   std::string pending;
   char buffer[4096];
   const auto emit_line = [&](const std::string& line) {
-    if (options.log_output && !line.empty()) LOG(INFO) << "colmap: " << line;
+    if (options.log_output && !line.empty() && VLOG_IS_ON(2)) LOG(INFO) << "colmap: " << line;
   };
   while (true) {
     const ssize_t count = read(pipe_fds[0], buffer, sizeof(buffer));
@@ -228,12 +247,21 @@ ColmapResult RunColmap(const std::string& subcommand, const ColmapArguments& arg
     status_text = StrCat("killed by ", SignalName(WTERMSIG(status)));
   }
   if (log_file) log_file << "# exit: " << status_text << ", " << result.seconds << " s\n";
+  const std::string log_note =
+      options.log_path.empty() ? std::string() : StrCat("; full output: ", options.log_path.string());
+  if (options.log_output) {
+    const std::string summary = ColmapSummaryLine(result.output);
+    LOG(INFO) << "colmap " << subcommand << ": " << status_text << " after "
+              << StrCat(std::lround(result.seconds * 100) / 100.0) << " s"
+              << (summary.empty() ? std::string() : ", " + summary) << log_note;
+  }
 
   if (!result.ok() && options.throw_on_failure) {
     std::vector<std::string> tail = MeaningfulLastLines(result.output, options.error_tail_lines);
     std::string joined;
     for (size_t k = 0; k < tail.size(); ++k) joined += (k ? " | " : "") + tail[k];
-    throw ColmapError(StrCat(executable.filename().string(), " ", subcommand, " failed (", status_text, ")",
+    throw ColmapError(StrCat(executable.filename().string(), " ", subcommand, " failed (", status_text,
+                             log_note, ")",
                              joined.empty() ? std::string(" with no output") : ": " + joined),
                       result.exit_code, std::move(tail));
   }

@@ -2,12 +2,15 @@
 
 // Runs the `colmap` binary (Debian's COLMAP 3.8 CLI; no headers or libraries are used) as a
 // subprocess: `colmap <subcommand> --<option> <value> ...`, headless (QT_QPA_PLATFORM=offscreen),
-// stdin from /dev/null, stdout and stderr merged. Each line of its log is passed on to our log
-// (glog INFO, prefixed "colmap: ") and/or appended to a log file as it arrives.
+// stdin from /dev/null, stdout and stderr merged. Each line of its log is appended to a log file
+// as it arrives (ColmapRunOptions::log_path) and, at glog verbosity 2 (--log_level 2), passed on to
+// our log (INFO, prefixed "colmap: "); at the default verbosity one INFO line per call summarises
+// it: the subcommand, its time, COLMAP's last informative line and the log file.
 //
 // A non-zero exit (or a death by signal, e.g. a failed COLMAP CHECK aborting) throws ColmapError,
 // an InputError whose one-line message names the subcommand, the exit status and COLMAP's last
-// log lines (joined by " | "); the full tail is in ColmapError::tail(). A colmap that is not on
+// log lines (joined by " | ") and the log file when there is one; the full tail is in
+// ColmapError::tail(). A colmap that is not on
 // PATH throws InputError saying so.
 
 #include <string>
@@ -25,7 +28,8 @@ using ColmapArguments = std::vector<std::pair<std::string, std::string>>;
 struct ColmapRunOptions {
   // The colmap executable: a name looked up on PATH, or a path.
   std::string colmap_path = "colmap";
-  // Pass each log line to glog INFO as it arrives.
+  // Pass each log line to glog INFO as it arrives (at verbosity >= 2, --log_level 2) and log the
+  // one-line summary of the call; false: neither.
   bool log_output = true;
   // Add `--log_to_stderr 1` (every COLMAP 3.8 subcommand but help has it), so COLMAP's glog
   // messages come through the pipe instead of going to files in /tmp.
@@ -77,6 +81,10 @@ bool ColmapHasCuda(const std::string& colmap_path = "colmap");
 
 // Parses a `colmap -h` banner; exposed for tests. Throws InputError if it says neither.
 bool ParseColmapHasCuda(const std::string& help_text);
+
+// COLMAP's last informative line of `output`: no separators, timings or reading/writing notices,
+// the glog prefix cut (as in failure messages); empty when there is none. Exposed for tests.
+std::string ColmapSummaryLine(const std::string& output);
 
 // The last `count` non-empty lines of `text`, oldest first.
 std::vector<std::string> LastLines(const std::string& text, int count);

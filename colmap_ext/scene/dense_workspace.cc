@@ -66,7 +66,7 @@ void RemoveStaleDenseResults(const fs::path& dense_dir) {
     removed += fs::remove(dense_dir / name, error);
   }
   if (removed > 0) {
-    LOG(INFO) << "Removed " << removed << " stale dense results from " << dense_dir;
+    VLOG(1) << "Removed " << removed << " stale dense results from " << dense_dir;
   }
 }
 
@@ -161,7 +161,7 @@ void WriteShiftedDenseModel(Reconstruction model, const fs::path& dense_dir) {
     }
   }
   model.WriteBinary(dense_dir / "sparse");
-  LOG(INFO) << "Shifted the principal points of " << model.cameras.size()
+  VLOG(1) << "Shifted the principal points of " << model.cameras.size()
             << " cameras (and the points2D) by " << kDensePrincipalPointShiftPx
             << " px: dense pixel (col, row) back-projects through the pixel's centre";
 }
@@ -320,7 +320,7 @@ fs::path WriteFaceMasks(const fs::path& dense_dir, double margin_px, double scal
         throw InputError(StrCat("cannot write the face mask ", path.string()));
       }
     });
-    LOG(INFO) << "Face mask " << index << " / " << model.images.size() << ": " << image.name
+    VLOG(1) << "Face mask " << index << " / " << model.images.size() << ": " << image.name
               << " (" << cv::countNonZero(mask) << " of " << mask.total() << " px)";
   }
   return mask_dir;
@@ -330,7 +330,7 @@ DenseWorkspace CreateDenseWorkspace(const fs::path& sparse_dir, const fs::path& 
                                     const fs::path& dense_dir,
                                     const DenseWorkspaceOptions& options) {
   options.Check();
-  LogHeading("Dense workspace");
+  LogHeading("Dense workspace", 1);
   const Timer timer;
   RequireDirectory(sparse_dir, "sparse model folder");
   RequireDirectory(image_dir, "image folder");
@@ -361,7 +361,7 @@ DenseWorkspace CreateDenseWorkspace(const fs::path& sparse_dir, const fs::path& 
             previous_marker.value("max_image_size", 0) == options.max_image_size &&
             previous_marker.value("principal_point_shift_px", 0.0) == kDensePrincipalPointShiftPx;
     if (!reuse) {
-      LOG(INFO) << "The dense workspace in " << dense_dir
+      VLOG(1) << "The dense workspace in " << dense_dir
                 << " was made from another model or with other options: redoing it";
     }
   }
@@ -373,7 +373,7 @@ DenseWorkspace CreateDenseWorkspace(const fs::path& sparse_dir, const fs::path& 
              CanUpdateInPlace(input, image_dir, dense_dir, previous_marker, options)) {
     fs::remove(marker_path, error);
     RemoveStaleDenseResults(dense_dir);
-    LOG(INFO) << "Same photos, distortion-free cameras: the new model replaces the old one in "
+    VLOG(1) << "Same photos, distortion-free cameras: the new model replaces the old one in "
               << dense_dir << " (the images are kept; no image_undistorter)";
     fs::remove_all(dense_dir / "sparse", error);
     CreateDirectories(dense_dir / "sparse");
@@ -456,7 +456,7 @@ DenseWorkspace CreateDenseWorkspace(const fs::path& sparse_dir, const fs::path& 
 StereoFusionSummary RunStereoFusion(const fs::path& dense_dir,
                                     const StereoFusionOptions& options) {
   options.Check();
-  LogHeading("Stereo fusion");
+  LogHeading("Stereo fusion", 1);
   const Timer timer;
   RequireDirectory(dense_dir, "dense workspace");
   RequireDirectory(dense_dir / "sparse", "sparse model of the dense workspace");
@@ -535,7 +535,7 @@ StereoFusionSummary RunStereoFusion(const fs::path& dense_dir,
     LOG(WARNING) << "colmap stereo_fusion fused no points: the depth maps disagree, the masks "
                     "exclude everything, or the sparse model has no points shared by two images";
   }
-  LOG(INFO) << "Fused " << summary.num_points << " points from " << summary.num_fused_images
+  VLOG(1) << "Fused " << summary.num_points << " points from " << summary.num_fused_images
             << " images into " << summary.ply_path;
   LogElapsed(timer, "Stereo fusion");
   return summary;

@@ -169,7 +169,7 @@ DenseStereoProblem LoadDenseStereoProblem(const fs::path& dense_dir,
   std::vector<PatchMatchConfigEntry> entries;
   if (options.use_config && fs::exists(config_path)) {
     entries = ReadPatchMatchConfig(config_path);
-    LOG(INFO) << "sources from " << config_path.string() << " (" << entries.size()
+    VLOG(1) << "sources from " << config_path.string() << " (" << entries.size()
               << " reference images)";
   } else {
     for (const StereoView& view : problem.views) {
@@ -215,7 +215,7 @@ DenseStereoProblem LoadDenseStereoProblem(const fs::path& dense_dir,
     }
     std::string names;
     for (int source : sources) names += " " + problem.views[source].name;
-    LOG(INFO) << "reference " << entry.reference << ": sources" << names;
+    VLOG(1) << "reference " << entry.reference << ": sources" << names;
     problem.views[reference].source_indices = sources;
   }
   for (int i = 0; i < n; ++i) {
@@ -230,7 +230,7 @@ StereoSummary RunPatchMatchStereoInWorkspace(const fs::path& dense_dir,
                                              const PatchMatchStereoWorkspaceOptions& options) {
   options.Check();
   Timer timer;
-  LogHeading("Dense stereo (" + options.stereo.backend + ")");
+  LogHeading("Dense stereo (" + options.stereo.backend + ")", 1);
   if (StereoBackendFromName(options.stereo.backend) == StereoBackend::kColmap) {
     RequireDirectory(dense_dir / "sparse", "dense workspace sparse model");
     if (!ColmapHasCuda()) {

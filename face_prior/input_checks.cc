@@ -1,0 +1,193 @@
+#include "face_prior/input_checks.h"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+
+#include <opencv2/calib3d.hpp>
+
+#include "util/error.h"
+#include "util/math.h"
+
+namespace dpface {
+namespace {
+
+// Larger side of the landmarks' bounding box, pixels.
+double FaceSizePx(const std::vector<Eigen::Vector2d>& landmarks_px) {
+  if (landmarks_px.empty()) return 0;
+  Eigen::Vector2d low = landmarks_px.front();
+  Eigen::Vector2d high = low;
+  for (const Eigen::Vector2d& p : landmarks_px) {
+    low = low.cwiseMin(p);
+    high = high.cwiseMax(p);
+  }
+  return (high - low).maxCoeff();
+}
+
+double Median(std::vector<double> values) {
+  if (values.empty()) return 0;
+  const size_t middle = values.size() / 2;
+  std::nth_element(values.begin(), values.begin() + middle, values.end());
+  return values[middle];
+}
+
+// Median Sampson distance (pixels) of the landmark pairs to the LMedS fundamental matrix; a
+// negative value when no matrix was found.
+double LandmarkEpipolarPx(const std::vector<Eigen::Vector2d>& a_px,
+                          const std::vector<Eigen::Vector2d>& b_px) {
+  std::vector<cv::Point2d> a, b;
+  for (size_t i = 0; i < a_px.size() && i < b_px.size(); ++i) {
+    if (!a_px[i].allFinite() || !b_px[i].allFinite()) continue;
+    a.emplace_back(a_px[i].x(), a_px[i].y());
+    b.emplace_back(b_px[i].x(), b_px[i].y());
+  }
+  if (a.size() < 8) return -1;
+  const cv::Mat found = cv::findFundamentalMat(a, b, cv::FM_LMEDS, 3.0, 0.99);
+  if (found.rows != 3 || found.cols != 3) return -1;
+  Eigen::Matrix3d fundamental;
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) fundamental(r, c) = found.at<double>(r, c);
+  }
+  std::vector<double> distances;
+  for (size_t i = 0; i < a.size(); ++i) {
+    const Eigen::Vector3d x1(a[i].x, a[i].y, 1);
+    const Eigen::Vector3d x2(b[i].x, b[i].y, 1);
+    const Eigen::Vector3d line2 = fundamental * x1;
+    const Eigen::Vector3d line1 = fundamental.transpose() * x2;
+    const double denominator = line2.head<2>().squaredNorm() + line1.head<2>().squaredNorm();
+    if (!(denominator > 0)) continue;
+    distances.push_back(std::abs(x2.dot(line2)) / std::sqrt(denominator));
+  }
+  return Median(distances);
+}
+
+
+}  // namespace
+
+void InputCheckOptions::Check() const {
+  if (!(min_baseline_deg >= 0) || !std::isfinite(min_baseline_deg)) {
+    throw UsageError(StrCat("InputCheck.min_baseline_deg must be >= 0 (got ", min_baseline_deg,
+                            ")"));
+  }
+  if (!(max_landmark_epipolar > 0) || !std::isfinite(max_landmark_epipolar)) {
+    throw UsageError(StrCat("InputCheck.max_landmark_epipolar must be > 0 (got ",
+                            max_landmark_epipolar, ")"));
+  }
+  if (!(max_residual_ratio > 1) || !std::isfinite(max_residual_ratio)) {
+    throw UsageError(StrCat("InputCheck.max_residual_ratio must be > 1 (got ", max_residual_ratio,
+                            ")"));
+  }
+  if (min_fused_points < 0) {
+    throw UsageError(StrCat("InputCheck.min_fused_points must be >= 0 (got ", min_fused_points,
+                            ")"));
+  }
+}
+
+InputCheckSummary CheckPoseInputs(const fs::path& image_path, const PoseEstimationSummary& poses,
+                                  const std::vector<ImageMatches>& matches,
+                                  const Eigen::Vector3d& face_center_mm,
+                                  const InputCheckOptions& options) {
+  options.Check();
+  InputCheckSummary summary;
+  if (!options.enabled) return summary;
+  std::vector<const ImagePose*> views;
+  for (const ImagePose& view : poses.images) {
+    if (view.success) views.push_back(&view);
+  }
+  std::map<std::string, std::string> bytes_of;  // read once per photo, only when sizes agree
+  const auto bytes = [&](const std::string& name) -> const std::string& {
+    auto found = bytes_of.find(name);
+    if (found == bytes_of.end()) {
+      found = bytes_of.emplace(name, ReadFileToString(image_path / name)).first;
+    }
+    return found->second;
+  };
+  std::vector<std::string> without_baseline;
+  for (size_t i = 0; i < views.size(); ++i) {
+    for (size_t j = i + 1; j < views.size(); ++j) {
+      const ImagePose& a = *views[i];
+      const ImagePose& b = *views[j];
+      InputPairCheck pair;
+      pair.image_a = a.image;
+      pair.image_b = b.image;
+      std::error_code error;
+      const auto size_a = fs::file_size(image_path / a.image, error);
+      const auto size_b = fs::file_size(image_path / b.image, error);
+      pair.identical_files = !error && size_a == size_b && bytes(a.image) == bytes(b.image);
+      const Eigen::Vector3d ray_a = ProjectionCenter(a.cam_from_world) - face_center_mm;
+      const Eigen::Vector3d ray_b = ProjectionCenter(b.cam_from_world) - face_center_mm;
+      pair.baseline_deg =
+          pair.identical_files
+              ? 0.0
+              : RadToDeg(std::atan2(ray_a.cross(ray_b).norm(), ray_a.dot(ray_b)));
+      for (const ImageMatches& found : matches) {
+        if ((found.image_a == a.image && found.image_b == b.image) ||
+            (found.image_a == b.image && found.image_b == a.image)) {
+          pair.matched = true;
+          pair.num_matches = static_cast<int>(found.points_a_px.size());
+          pair.num_candidates = found.num_candidates;
+        }
+      }
+      const double size_a_px = FaceSizePx(a.landmarks_px);
+      const double size_b_px = FaceSizePx(b.landmarks_px);
+      const double epipolar_px = LandmarkEpipolarPx(a.landmarks_px, b.landmarks_px);
+      pair.landmark_epipolar = epipolar_px >= 0 ? epipolar_px / (0.5 * (size_a_px + size_b_px)) : 0;
+      const double residual_a = a.median_error_px / std::max(size_a_px, 1.0);
+      const double residual_b = b.median_error_px / std::max(size_b_px, 1.0);
+      pair.residual_ratio =
+          std::max(residual_a, residual_b) / std::max(std::min(residual_a, residual_b), 1e-9);
+      pair.focal_at_bound = a.focal_search_at_bound || b.focal_search_at_bound;
+      if (pair.identical_files || pair.baseline_deg < options.min_baseline_deg) {
+        without_baseline.push_back(StrCat(
+            a.image, " and ", b.image,
+            pair.identical_files ? std::string(" are the same file")
+                                 : StrCat(" are ", FixedDigits(pair.baseline_deg, 2),
+                                          " deg apart at the face")));
+      }
+      summary.pairs.push_back(pair);
+    }
+  }
+  if (!summary.pairs.empty() && without_baseline.size() == summary.pairs.size()) {
+    std::string list;
+    for (const std::string& item : without_baseline) list += (list.empty() ? "" : "; ") + item;
+    summary.error = StrCat("no baseline: ", list, " (expected photos of the face from directions ",
+                           "at least ", options.min_baseline_deg,
+                           " deg apart; stereo needs the views to differ)");
+    return summary;
+  }
+  for (const std::string& item : without_baseline) {
+    summary.warnings.push_back(StrCat("no baseline between ", item, ": that pair adds no depth"));
+  }
+  for (const InputPairCheck& pair : summary.pairs) {
+    if (!pair.matched || pair.num_matches > 0 || pair.identical_files) continue;
+    std::vector<std::string> signs;
+    if (pair.landmark_epipolar > options.max_landmark_epipolar) {
+      signs.push_back(StrCat("their landmarks fit no common epipolar geometry (median ",
+                             FixedDigits(pair.landmark_epipolar, 4), " of the face size, limit ",
+                             options.max_landmark_epipolar, ")"));
+    }
+    if (pair.focal_at_bound) {
+      signs.push_back("the focal search ended at an end of its range");
+    }
+    if (pair.residual_ratio > options.max_residual_ratio) {
+      signs.push_back(StrCat("one view's landmark residual is ", FixedDigits(pair.residual_ratio, 1),
+                             " x the other's (limit ", options.max_residual_ratio, ")"));
+    }
+    const std::string matched = StrCat("0 image matches of ", pair.num_candidates,
+                                       " candidates after the fundamental-matrix RANSAC");
+    if (!signs.empty()) {
+      std::string list;
+      for (const std::string& sign : signs) list += ", " + sign;
+      summary.error = StrCat(pair.image_a, " and ", pair.image_b,
+                             " cannot be photos of one face: ", matched, list,
+                             " (expected two or more photos of the same person)");
+      return summary;
+    }
+    summary.warnings.push_back(StrCat("no image matches between ", pair.image_a, " and ",
+                                      pair.image_b, " (", matched,
+                                      "): their relative pose rests on the face prior"));
+  }
+  return summary;
+}
+
+}  // namespace dpface

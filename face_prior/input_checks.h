@@ -1,0 +1,89 @@
+#pragma once
+
+// Input sanity after the first pose estimation, before any stereo: do the photos show one face
+// from views with a baseline? Cheap (no image is decoded except to compare files) and specific:
+// the message names the images and the evidence.
+//
+// For every pair (a, b) of registered views:
+//   - baseline_deg: the angle at the face centre (the prior's centroid, world frame) between the
+//     two projection centres; identical files give 0;
+//   - matches: the image matches after the fundamental-matrix RANSAC (face_prior/face_matching.h)
+//     and the candidates before it;
+//   - landmark_epipolar: the median Sampson distance of the 468 landmark pairs to the
+//     fundamental matrix fitted to them by least median of squares (cv::findFundamentalMat,
+//     FM_LMEDS), as a fraction of the mean face size (larger side of the landmarks' box). One
+//     rigid face seen twice gives the landmark noise (~0.002-0.004); a different face has no F
+//     that fits its landmark shape;
+//   - the ratio of the views' median landmark residuals (PnP against the prior), each as a
+//     fraction of its face size.
+// Per camera group (estimated focal): whether the focal search ended at an end of its range.
+//
+// Verdicts (CheckPoseInputs):
+//   - every pair without baseline (all files identical, or baseline_deg < min_baseline_deg):
+//     error "no baseline";
+//   - a pair with no image matches and at least one more sign that the photos are not of one
+//     face (landmark_epipolar > max_landmark_epipolar, the focal at an end of its search range, a
+//     residual ratio > max_residual_ratio): error naming both images and the signs;
+//   - a pair with no image matches otherwise: a warning that its relative pose rests on the face
+//     prior (the photos may still be one face: another camera, expression or light).
+
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "face_prior/face_matching.h"
+#include "face_prior/pose_estimation.h"
+#include "util/file.h"
+
+namespace dpface {
+
+struct InputCheckOptions {
+  // Run the checks (0: never refuse, never warn).
+  bool enabled = true;
+  // Two views closer than this angle at the face, degrees, have no baseline, >= 0.
+  double min_baseline_deg = 2.0;
+  // Median landmark Sampson distance over the face size above which the landmarks of two views
+  // do not fit one rigid face, > 0.
+  double max_landmark_epipolar = 0.012;
+  // Ratio of two views' median landmark residuals (each over its face size) above which one
+  // view's landmarks are far from what the prior explains in the other, > 1.
+  double max_residual_ratio = 2.0;
+  // Fewer fused points than this in the first reconstruction warn that the face rests on the
+  // prior (the views barely overlap), >= 0. Checked by the pipeline after fusion.
+  int min_fused_points = 2000;
+
+  // Throws UsageError naming the field and value when an option is out of range.
+  void Check() const;
+};
+
+struct InputPairCheck {
+  std::string image_a;
+  std::string image_b;
+  bool identical_files = false;
+  double baseline_deg = 0;
+  bool matched = false;          // the pair was matched (image matches were on)
+  int num_matches = 0;           // after RANSAC
+  int num_candidates = 0;        // before
+  double landmark_epipolar = 0;  // median Sampson distance / face size
+  double residual_ratio = 1;     // larger over smaller normalised median residual
+  bool focal_at_bound = false;   // either view's estimated focal at an end of its search range
+};
+
+struct InputCheckSummary {
+  std::vector<InputPairCheck> pairs;
+  // Empty when the photos may be one face with a baseline; else the one-line reason.
+  std::string error;
+  // Non-fatal findings, one line each.
+  std::vector<std::string> warnings;
+  bool ok() const { return error.empty(); }
+};
+
+// The checks above on the registered views of `poses` (matches as the pose stage used them; the
+// photos in image_path are compared byte for byte). `face_center_mm` is the prior's centroid.
+InputCheckSummary CheckPoseInputs(const fs::path& image_path, const PoseEstimationSummary& poses,
+                                  const std::vector<ImageMatches>& matches,
+                                  const Eigen::Vector3d& face_center_mm,
+                                  const InputCheckOptions& options);
+
+}  // namespace dpface
