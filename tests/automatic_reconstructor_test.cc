@@ -114,7 +114,7 @@ TEST(AutomaticReconstructor, CanonicalFaceEndToEndAndResume) {
   const std::string command = "automatic_reconstructor --image_path " +
                               Quote(dir / "data" / "images") + " --workspace_path " +
                               Quote(dir / "ws") + " --FacePoseRefinement.num_iterations 1";
-  const auto run = RunDpface(command);
+  const auto run = RunDpface(command + " --log_level 1");  // the stages' details too
   ASSERT_EQ(run.exit_code, 0) << run.output;
   EXPECT_NE(run.output.find("Face: "), std::string::npos);
   for (const char* file : {"face/face.ply", "face/face.obj", "sparse/0/cameras.bin",

@@ -127,8 +127,10 @@ TEST(PatchMatchStereoCli, ConfigChoosesReferencesAndSources) {
   MakeWorkspace(dense, {-12.0, 0.0, 12.0});
   CreateDirectories(dense / "stereo");
   AtomicWriteFile(dense / "stereo" / "patch-match.cfg", "view1.png\nview0.png, view2.png\n");
-  const auto result = RunDpface("patch_match_stereo --workspace_path " + Quote(dense) + Fast() +
-                                " --PatchMatchStereo.geom_consistency 0");
+  // GLOG_v=1: the reference/source lines are details (glog verbosity 1).
+  const auto result = testing::RunCommand(
+      "GLOG_v=1 " + Quote(testing::DpfaceBinary()) + " patch_match_stereo --workspace_path " +
+      Quote(dense) + Fast() + " --PatchMatchStereo.geom_consistency 0");
   ASSERT_EQ(result.exit_code, 0) << result.output;
   const StereoMapStore store(dense / "stereo");
   EXPECT_TRUE(store.Has("view1.png", StereoPass::kPhotometric));

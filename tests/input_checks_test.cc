@@ -1,0 +1,166 @@
+// Input sanity of `dpface automatic_reconstructor` on real photos (../shared/reference/images):
+// photos of two people and the same photo twice are refused in the pose stage, before stereo;
+// two unrelated photos of one person run with a warning that the face rests on the prior. And
+// the log of the bundled example: short, one glog line per message.
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <regex>
+#include <sstream>
+
+#include "tests/testing.h"
+#include "util/file.h"
+
+namespace dpface {
+namespace {
+
+using testing::Quote;
+using testing::RunDpface;
+
+fs::path ReferenceImage(const std::string& name) {
+  return testing::SharedDir() / "reference" / "images" / name;
+}
+
+struct TimedRun {
+  testing::CommandResult result;
+  double seconds = 0;
+  nlohmann::json report;
+};
+
+// Runs the reconstructor on copies of `photos` (file names as given) in a fresh workspace, with a
+// fast stereo: the checks come before it.
+TimedRun Reconstruct(const testing::TemporaryDirectory& dir,
+                     const std::vector<std::pair<std::string, std::string>>& photos) {
+  CreateDirectories(dir / "images");
+  for (const auto& [source, name] : photos) {
+    fs::copy_file(ReferenceImage(source), dir / "images" / name);
+  }
+  TimedRun run;
+  const auto start = std::chrono::steady_clock::now();
+  run.result = RunDpface("automatic_reconstructor --image_path " + Quote(dir / "images") +
+                         " --workspace_path " + Quote(dir / "ws") +
+                         " --FacePoseRefinement.num_iterations 0 --PatchMatchStereo.backend sgbm"
+                         " --MeshRefiner.enabled 0");
+  run.seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  if (fs::exists(dir / "ws" / "report.json")) run.report = ReadJson(dir / "ws" / "report.json");
+  return run;
+}
+
+std::string ErrorLine(const std::string& output) {
+  const size_t begin = output.find("error: ");
+  if (begin == std::string::npos) return "";
+  return output.substr(begin, output.find('\n', begin) - begin);
+}
+
+TEST(InputChecks, TwoPeopleAreRefusedBeforeStereoNamingBothImages) {
+  DPFACE_REQUIRE_MODELS();
+  DPFACE_REQUIRE_SHARED_DATA();
+  testing::TemporaryDirectory dir;
+  const TimedRun run =
+      Reconstruct(dir, {{"tom_cruise.png", "tom_cruise.png"}, {"astronaut.png", "astronaut.png"}});
+  EXPECT_NE(run.result.exit_code, 0) << run.result.output;
+  const std::string error = ErrorLine(run.result.output);
+  EXPECT_NE(error.find("cannot be photos of one face"), std::string::npos) << run.result.output;
+  EXPECT_NE(error.find("tom_cruise.png"), std::string::npos) << error;
+  EXPECT_NE(error.find("astronaut.png"), std::string::npos) << error;
+  EXPECT_FALSE(fs::exists(dir / "ws" / "dense" / "fused.ply")) << "stereo ran";
+  ASSERT_FALSE(run.report.is_null()) << "no report.json for the failed run";
+  // The run's own time (report.json; the process's wall time adds start-up under load).
+  EXPECT_LT(run.report.at("seconds").get<double>(), 5.0) << "the refusal must come early";
+  EXPECT_LT(run.seconds, 15.0);
+  EXPECT_FALSE(run.report.at("success").get<bool>());
+  EXPECT_EQ(run.report.at("failed_stage").get<std::string>(), "iteration 0: pose");
+  EXPECT_NE(run.report.at("message").get<std::string>().find("cannot be photos of one face"),
+            std::string::npos);
+  EXPECT_TRUE(run.report.at("warnings").is_array());
+  ASSERT_EQ(run.report.at("input_pairs").size(), 1u);
+  EXPECT_EQ(run.report.at("input_pairs")[0].at("num_matches").get<int>(), 0);
+}
+
+TEST(InputChecks, TheSamePhotoTwiceHasNoBaseline) {
+  DPFACE_REQUIRE_MODELS();
+  DPFACE_REQUIRE_SHARED_DATA();
+  testing::TemporaryDirectory dir;
+  const TimedRun run =
+      Reconstruct(dir, {{"tom_cruise.png", "a.png"}, {"tom_cruise.png", "b.png"}});
+  EXPECT_NE(run.result.exit_code, 0) << run.result.output;
+  const std::string error = ErrorLine(run.result.output);
+  EXPECT_NE(error.find("no baseline"), std::string::npos) << run.result.output;
+  EXPECT_NE(error.find("a.png and b.png are the same file"), std::string::npos) << error;
+  ASSERT_FALSE(run.report.is_null());
+  EXPECT_LT(run.report.at("seconds").get<double>(), 5.0) << "the refusal must come early";
+  EXPECT_FALSE(run.report.at("success").get<bool>());
+  EXPECT_NE(run.report.at("message").get<std::string>().find("no baseline"), std::string::npos);
+}
+
+// The two Willis photos (other camera, expression and light): no image matches, a few hundred
+// fused points; the face is the prior's, and the run says so.
+TEST(InputChecks, UnrelatedPhotosOfOnePersonWarnThatTheFaceRestsOnThePrior) {
+  DPFACE_REQUIRE_MODELS();
+  DPFACE_REQUIRE_SHARED_DATA();
+  testing::TemporaryDirectory dir;
+  const TimedRun run = Reconstruct(dir, {{"bald_guys_willis_phone.png", "willis_phone.png"},
+                                         {"bald_guys_willis_smile.png", "willis_smile.png"}});
+  ASSERT_FALSE(run.report.is_null()) << run.result.output;
+  ASSERT_GE(run.report.at("warnings").size(), 1u) << run.result.output;
+  const std::string warnings = run.report.at("warnings").dump();
+  EXPECT_NE(warnings.find("rests on the"), std::string::npos) << warnings;
+  EXPECT_NE(warnings.find("willis_phone.png"), std::string::npos) << warnings;
+  if (run.result.exit_code == 0) {
+    EXPECT_NE(run.result.output.find("Warnings: "), std::string::npos) << run.result.output;
+  }
+  EXPECT_EQ(run.result.output.find("Check failure"), std::string::npos) << run.result.output;
+}
+
+// The bundled example (README), at the default log level: under 80 lines, each with glog's
+// prefix; COLMAP's output in WS/logs; the last lines name the face, the report and the warnings.
+TEST(ReadableLog, TheExampleLogIsShortAndEveryLineIsPrefixed) {
+  DPFACE_REQUIRE_MODELS();
+  testing::TemporaryDirectory dir;
+  const auto synthesized =
+      RunDpface("synthesizer --subject canonical --preset two20 --output_path " +
+                Quote(dir / "example"));
+  ASSERT_EQ(synthesized.exit_code, 0) << synthesized.output;
+  const fs::path ws = dir / "example" / "ws";
+  const auto run = RunDpface("automatic_reconstructor --image_path " +
+                             Quote(dir / "example" / "images") + " --workspace_path " + Quote(ws));
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  std::istringstream stream(run.output);
+  const std::regex prefix(R"(^[IWEF]\d{8} \d\d:\d\d:\d\d\.\d{6} +\d+ [\w.]+:\d+\] .*)");
+  std::vector<std::string> lines;
+  for (std::string line; std::getline(stream, line);) {
+    lines.push_back(line);
+    EXPECT_TRUE(std::regex_match(line, prefix)) << "line " << lines.size() << ": " << line;
+  }
+  EXPECT_LT(lines.size(), 80u) << run.output;
+  ASSERT_GE(lines.size(), 3u);
+  EXPECT_NE(lines[lines.size() - 3].find("Face: "), std::string::npos) << run.output;
+  EXPECT_NE(lines[lines.size() - 2].find("Report: "), std::string::npos) << run.output;
+  EXPECT_NE(lines.back().find("Warnings: none"), std::string::npos) << run.output;
+  // The options once, the focal story once, COLMAP one line per call with its log file.
+  EXPECT_EQ(std::count_if(lines.begin(), lines.end(),
+                          [](const std::string& l) { return l.find("options (") != l.npos; }),
+            1);
+  EXPECT_EQ(std::count_if(lines.begin(), lines.end(),
+                          [](const std::string& l) { return l.find("focal length ") != l.npos; }),
+            1);
+  EXPECT_EQ(run.output.find("colmap: "), std::string::npos) << "COLMAP's own lines at level 0";
+  EXPECT_NE(run.output.find("full output: " + (ws / "logs" / "iteration0_stereo_fusion.log").string()),
+            std::string::npos);
+  EXPECT_NE(ReadFileToString(ws / "logs" / "iteration0_stereo_fusion.log")
+                .find("Number of fused points"),
+            std::string::npos);
+  const nlohmann::json report = ReadJson(ws / "report.json");
+  EXPECT_TRUE(report.at("warnings").empty());
+  ASSERT_EQ(report.at("views").size(), 2u);
+  for (const auto& view : report.at("views")) {
+    EXPECT_GT(view.at("focal_length_px").get<double>(), 0);
+    EXPECT_GT(view.at("num_inliers").get<int>(), 400);
+    EXPECT_GT(view.at("median_error_px").get<double>(), 0);
+    EXPECT_EQ(view.at("focal_source").get<std::string>(), "estimated");
+  }
+}
+
+}  // namespace
+}  // namespace dpface
