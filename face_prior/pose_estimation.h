@@ -256,6 +256,12 @@ struct ImagePose {
   // at its minimum times FocalEstimationOptions::uncertainty_inflation); 0 when the focal was
   // given (user, EXIF, previous iteration) or the covariance could not be computed.
   double focal_relative_sigma = 0;
+  // An estimated focal's history (0 when not estimated): the search's minimum (at an end of the
+  // search range when focal_search_at_bound), then the joint landmark refinement's value;
+  // focal_length_px is the final one (after the refinement with the image matches).
+  double focal_search_px = 0;
+  bool focal_search_at_bound = false;
+  double focal_landmarks_px = 0;
   int camera_group = -1;     // images with one group share a focal length (and camera)
   std::vector<Eigen::Vector2d> landmarks_px;  // the 468 landmarks used
   std::vector<char> inliers;
