@@ -74,7 +74,9 @@ TEST_F(PoseEstimatorCli, HelpListsTheOptions) {
 }
 
 TEST_F(PoseEstimatorCli, WritesABinaryOrTextModel) {
-  testing::CommandResult result = RunDpface(Arguments("--Camera.single_camera 1"));
+  // Exact landmarks: the focal from them alone (the plausible-focal prior pulls it ~0.75 %).
+  testing::CommandResult result =
+      RunDpface(Arguments("--Camera.single_camera 1 --FocalEstimation.prior_weight 0"));
   ASSERT_EQ(result.exit_code, 0) << result.output;
   colmap::Reconstruction model;
   model.ReadBinary(Sparse());

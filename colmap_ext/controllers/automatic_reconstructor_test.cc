@@ -81,7 +81,7 @@ TEST(AutomaticReconstructorOptions, ResumeKeysFollowEveryOption) {
                           (name.size() > 12 && name.substr(name.size() - 12) == ".num_threads");
     const bool after_iterations =
         StartsWith(name, "MeshRefiner.") || StartsWith(name, "Nostrils.") ||
-        StartsWith(name, "ReportPage.");
+        StartsWith(name, "ReportPage.") || StartsWith(name, "Texture.");
     const bool iteration_count = name == "FacePoseRefinement.num_iterations" ||
                                  name == "FacePoseRefinement.min_landmark_shift_px";
     const bool refinement_only = StartsWith(name, "FacePoseRefinement.") && !iteration_count;

@@ -18,7 +18,7 @@ namespace {
 
 
 // Exact projections of the canonical prior into `yaws_deg` views of 341 x 512, f = 600, and their
-// estimated poses (focal estimated).
+// estimated poses (focal estimated by the landmarks alone: no plausible-focal prior on exact data).
 PoseEstimationSummary ExactTwoViewPoses(const FacePriorModel& prior,
                                         const std::vector<double>& yaws_deg) {
   const PinholeCamera camera{600.0, {170.5, 256.0}};
@@ -31,7 +31,9 @@ PoseEstimationSummary ExactTwoViewPoses(const FacePriorModel& prior,
     views.push_back(MakeImageObservations(StrCat("view", v, ".png"), 341, 512,
                                           ProjectPoints(prior.points, camera, pose)));
   }
-  return EstimatePoses(views, prior, PoseEstimationOptions());
+  PoseEstimationOptions options;
+  options.focal_estimation.prior_weight = 0;
+  return EstimatePoses(views, prior, options);
 }
 
 TEST(FaceReconstruction, OptionsDefaultsAreValid) {

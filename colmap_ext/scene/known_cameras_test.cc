@@ -78,7 +78,7 @@ TEST(KnownCameras, PinholeAndImagePixelsRoundTripEveryModel) {
     EXPECT_EQ(CameraParamsError(camera), "");
     EXPECT_FALSE(IsPlainPinhole(camera));
     double largest_shift = 0;
-    for (const Eigen::Vector2d pixel : {Eigen::Vector2d(10.5, 20.25), Eigen::Vector2d(170, 256),
+    for (const Eigen::Vector2d& pixel : {Eigen::Vector2d(10.5, 20.25), Eigen::Vector2d(170, 256),
                                         Eigen::Vector2d(330, 500), Eigen::Vector2d(60, 400)}) {
       const Eigen::Vector2d pinhole = PinholeFromImage(camera, pixel);
       EXPECT_LT((ImageFromPinhole(camera, pinhole) - pixel).norm(), 1e-8);
