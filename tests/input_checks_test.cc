@@ -4,7 +4,6 @@
 // the log of the bundled example: short, one glog line per message.
 #include <gtest/gtest.h>
 
-#include <chrono>
 #include <regex>
 #include <sstream>
 
@@ -21,28 +20,24 @@ fs::path ReferenceImage(const std::string& name) {
   return testing::SharedDir() / "reference" / "images" / name;
 }
 
-struct TimedRun {
+struct ReconstructorRun {
   testing::CommandResult result;
-  double seconds = 0;
   nlohmann::json report;
 };
 
 // Runs the reconstructor on copies of `photos` (file names as given) in a fresh workspace, with a
 // fast stereo: the checks come before it.
-TimedRun Reconstruct(const testing::TemporaryDirectory& dir,
-                     const std::vector<std::pair<std::string, std::string>>& photos) {
+ReconstructorRun Reconstruct(const testing::TemporaryDirectory& dir,
+                             const std::vector<std::pair<std::string, std::string>>& photos) {
   CreateDirectories(dir / "images");
   for (const auto& [source, name] : photos) {
     fs::copy_file(ReferenceImage(source), dir / "images" / name);
   }
-  TimedRun run;
-  const auto start = std::chrono::steady_clock::now();
+  ReconstructorRun run;
   run.result = RunDpface("automatic_reconstructor --image_path " + Quote(dir / "images") +
                          " --workspace_path " + Quote(dir / "ws") +
                          " --FacePoseRefinement.num_iterations 0 --PatchMatchStereo.backend sgbm"
                          " --MeshRefiner.enabled 0");
-  run.seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   if (fs::exists(dir / "ws" / "report.json")) run.report = ReadJson(dir / "ws" / "report.json");
   return run;
 }
@@ -53,6 +48,16 @@ std::string ErrorLine(const std::string& output) {
   return output.substr(begin, output.find('\n', begin) - begin);
 }
 
+// "Early" is where, not how long (a time bound fails under a sanitizer's 10x): the run fails in
+// the first pose stage, before any sparse model or stereo is written.
+void ExpectRefusedInThePoseStage(const fs::path& ws, const nlohmann::json& report) {
+  EXPECT_FALSE(report.at("success").get<bool>());
+  EXPECT_EQ(report.at("failed_stage").get<std::string>(), "iteration 0: pose");
+  EXPECT_TRUE(fs::exists(ws / "landmarks"));
+  EXPECT_FALSE(fs::exists(ws / "sparse")) << "a sparse model was written";
+  EXPECT_FALSE(fs::exists(ws / "dense")) << "stereo ran";
+}
+
 // DISABLED since the merge of the plausible-focal prior and the illumination-normalised matching
 // (issue 16): the refusal rested on two signs, 0 image matches and the focal search ending at an
 // end of its range, and the prior now keeps the focal inside the range, so two people run on to
@@ -61,20 +66,15 @@ TEST(InputChecks, DISABLED_TwoPeopleAreRefusedBeforeStereoNamingBothImages) {
   DPFACE_REQUIRE_MODELS();
   DPFACE_REQUIRE_SHARED_DATA();
   testing::TemporaryDirectory dir;
-  const TimedRun run =
+  const ReconstructorRun run =
       Reconstruct(dir, {{"tom_cruise.png", "tom_cruise.png"}, {"astronaut.png", "astronaut.png"}});
   EXPECT_NE(run.result.exit_code, 0) << run.result.output;
   const std::string error = ErrorLine(run.result.output);
   EXPECT_NE(error.find("cannot be photos of one face"), std::string::npos) << run.result.output;
   EXPECT_NE(error.find("tom_cruise.png"), std::string::npos) << error;
   EXPECT_NE(error.find("astronaut.png"), std::string::npos) << error;
-  EXPECT_FALSE(fs::exists(dir / "ws" / "dense" / "fused.ply")) << "stereo ran";
   ASSERT_FALSE(run.report.is_null()) << "no report.json for the failed run";
-  // The run's own time (report.json; the process's wall time adds start-up under load).
-  EXPECT_LT(run.report.at("seconds").get<double>(), 5.0) << "the refusal must come early";
-  EXPECT_LT(run.seconds, 15.0);
-  EXPECT_FALSE(run.report.at("success").get<bool>());
-  EXPECT_EQ(run.report.at("failed_stage").get<std::string>(), "iteration 0: pose");
+  ExpectRefusedInThePoseStage(dir / "ws", run.report);
   EXPECT_NE(run.report.at("message").get<std::string>().find("cannot be photos of one face"),
             std::string::npos);
   EXPECT_TRUE(run.report.at("warnings").is_array());
@@ -86,15 +86,14 @@ TEST(InputChecks, TheSamePhotoTwiceHasNoBaseline) {
   DPFACE_REQUIRE_MODELS();
   DPFACE_REQUIRE_SHARED_DATA();
   testing::TemporaryDirectory dir;
-  const TimedRun run =
+  const ReconstructorRun run =
       Reconstruct(dir, {{"tom_cruise.png", "a.png"}, {"tom_cruise.png", "b.png"}});
   EXPECT_NE(run.result.exit_code, 0) << run.result.output;
   const std::string error = ErrorLine(run.result.output);
   EXPECT_NE(error.find("no baseline"), std::string::npos) << run.result.output;
   EXPECT_NE(error.find("a.png and b.png are the same file"), std::string::npos) << error;
   ASSERT_FALSE(run.report.is_null());
-  EXPECT_LT(run.report.at("seconds").get<double>(), 5.0) << "the refusal must come early";
-  EXPECT_FALSE(run.report.at("success").get<bool>());
+  ExpectRefusedInThePoseStage(dir / "ws", run.report);
   EXPECT_NE(run.report.at("message").get<std::string>().find("no baseline"), std::string::npos);
 }
 
@@ -106,7 +105,7 @@ TEST(InputChecks, DISABLED_UnrelatedPhotosOfOnePersonWarnThatTheFaceRestsOnThePr
   DPFACE_REQUIRE_MODELS();
   DPFACE_REQUIRE_SHARED_DATA();
   testing::TemporaryDirectory dir;
-  const TimedRun run = Reconstruct(dir, {{"bald_guys_willis_phone.png", "willis_phone.png"},
+  const ReconstructorRun run = Reconstruct(dir, {{"bald_guys_willis_phone.png", "willis_phone.png"},
                                          {"bald_guys_willis_smile.png", "willis_smile.png"}});
   ASSERT_FALSE(run.report.is_null()) << run.result.output;
   ASSERT_GE(run.report.at("warnings").size(), 1u) << run.result.output;
