@@ -130,8 +130,13 @@ InputCheckSummary CheckPoseInputs(const fs::path& image_path, const PoseEstimati
       }
       const double size_a_px = FaceSizePx(a.landmarks_px);
       const double size_b_px = FaceSizePx(b.landmarks_px);
-      const double epipolar_px = LandmarkEpipolarPx(a.landmarks_px, b.landmarks_px);
-      pair.landmark_epipolar = epipolar_px >= 0 ? epipolar_px / (0.5 * (size_a_px + size_b_px)) : 0;
+      // Only a matched pair without image matches needs it (an LMedS fit, ~8 ms: 10 s over the
+      // 1225 pairs of 50 views).
+      if (pair.matched && pair.num_matches == 0 && !pair.identical_files) {
+        const double epipolar_px = LandmarkEpipolarPx(a.landmarks_px, b.landmarks_px);
+        pair.landmark_epipolar =
+            epipolar_px >= 0 ? epipolar_px / (0.5 * (size_a_px + size_b_px)) : 0;
+      }
       const double residual_a = a.median_error_px / std::max(size_a_px, 1.0);
       const double residual_b = b.median_error_px / std::max(size_b_px, 1.0);
       pair.residual_ratio =
@@ -188,6 +193,38 @@ InputCheckSummary CheckPoseInputs(const fs::path& image_path, const PoseEstimati
                                       "): their relative pose rests on the face prior"));
   }
   return summary;
+}
+
+std::string FusionError(const std::vector<InputPairCheck>& pairs, size_t num_fused_points,
+                        const InputCheckOptions& options) {
+  constexpr size_t kMinFittable = 100;
+  std::string unmatched;
+  std::string all;
+  for (const InputPairCheck& pair : pairs) {
+    const std::string name = StrCat(pair.image_a, " and ", pair.image_b);
+    all += (all.empty() ? "" : "; ") + name;
+    if (pair.matched && pair.num_matches == 0 && !pair.identical_files) {
+      unmatched += StrCat(unmatched.empty() ? "" : "; ", name, " (0 image matches of ",
+                          pair.num_candidates, " candidates)");
+    }
+  }
+  const bool too_few = num_fused_points < kMinFittable;
+  const bool unsupported = options.enabled && !unmatched.empty() &&
+                           num_fused_points < static_cast<size_t>(options.min_fused_points);
+  if (!too_few && !unsupported) return "";
+  if (!unmatched.empty()) {
+    return StrCat(unmatched, ": not photos of one face, or photos without overlap (stereo fused ",
+                  num_fused_points, " points, InputCheck.min_fused_points ",
+                  options.min_fused_points,
+                  "; expected two or more photos of the same person from nearby directions",
+                  too_few ? std::string()
+                          : std::string("; --InputCheck.enabled 0 accepts a face that rests on "
+                                        "the prior"),
+                  ")");
+  }
+  return StrCat("stereo fused ", num_fused_points, " points from ",
+                all.empty() ? std::string("the views") : all,
+                " (expected thousands): the views do not overlap enough or their poses disagree");
 }
 
 }  // namespace dpface

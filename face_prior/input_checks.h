@@ -9,9 +9,9 @@
 //     two projection centres; identical files give 0;
 //   - matches: the image matches after the fundamental-matrix RANSAC (face_prior/face_matching.h)
 //     and the candidates before it;
-//   - landmark_epipolar: the median Sampson distance of the 468 landmark pairs to the
-//     fundamental matrix fitted to them by least median of squares (cv::findFundamentalMat,
-//     FM_LMEDS), as a fraction of the mean face size (larger side of the landmarks' box). One
+//   - landmark_epipolar (matched pairs without image matches): the median Sampson distance of
+//     the 468 landmark pairs to the fundamental matrix fitted to them by least median of squares
+//     (cv::findFundamentalMat, FM_LMEDS), as a fraction of the mean face size (larger side of the landmarks' box). One
 //     rigid face seen twice gives the landmark noise (~0.002-0.004); a different face has no F
 //     that fits its landmark shape;
 //   - the ratio of the views' median landmark residuals (PnP against the prior), each as a
@@ -25,7 +25,8 @@
 //     face (landmark_epipolar > max_landmark_epipolar, the focal at an end of its search range, a
 //     residual ratio > max_residual_ratio): error naming both images and the signs;
 //   - a pair with no image matches otherwise: a warning that its relative pose rests on the face
-//     prior (the photos may still be one face: another camera, expression or light).
+//     prior (the photos may still be one face: another camera, expression or light); the stereo
+//     decides (FusionError: such a pair and too few fused points are refused).
 
 #include <string>
 #include <vector>
@@ -50,7 +51,8 @@ struct InputCheckOptions {
   // view's landmarks are far from what the prior explains in the other, > 1.
   double max_residual_ratio = 2.0;
   // Fewer fused points than this in the first reconstruction warn that the face rests on the
-  // prior (the views barely overlap), >= 0. Checked by the pipeline after fusion.
+  // prior (the views barely overlap), and refuse the photos when a pair of them also has no
+  // image matches (FusionError), >= 0. Checked by the pipeline after fusion.
   int min_fused_points = 2000;
 
   // Throws UsageError naming the field and value when an option is out of range.
@@ -65,7 +67,8 @@ struct InputPairCheck {
   bool matched = false;          // the pair was matched (image matches were on)
   int num_matches = 0;           // after RANSAC
   int num_candidates = 0;        // before
-  double landmark_epipolar = 0;  // median Sampson distance / face size
+  double landmark_epipolar = -1;  // median Sampson distance / face size; -1: not needed (the
+                                  // pair has image matches or was not matched)
   double residual_ratio = 1;     // larger over smaller normalised median residual
   bool focal_at_bound = false;   // either view's estimated focal at an end of its search range
 };
@@ -85,5 +88,15 @@ InputCheckSummary CheckPoseInputs(const fs::path& image_path, const PoseEstimati
                                   const std::vector<ImageMatches>& matches,
                                   const Eigen::Vector3d& face_center_mm,
                                   const InputCheckOptions& options);
+
+// The verdict on the first reconstruction's fusion, given the pose stage's pairs: the error, or
+// "" to go on. Refused:
+//   - fewer than 100 fused points (nothing to fit), whatever the checks;
+//   - fewer than options.min_fused_points while a matched pair has no image matches (checks on):
+//     neither the images nor the stereo support one face, so the face would be the prior's; with
+//     no face recognition model this is also the only sign of two people.
+// The images are named: the pairs without image matches when there are any, else every pair.
+std::string FusionError(const std::vector<InputPairCheck>& pairs, size_t num_fused_points,
+                        const InputCheckOptions& options);
 
 }  // namespace dpface

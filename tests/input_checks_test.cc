@@ -1,7 +1,8 @@
 // Input sanity of `dpface automatic_reconstructor` on real photos (../shared/reference/images):
-// photos of two people and the same photo twice are refused in the pose stage, before stereo;
-// two unrelated photos of one person run with a warning that the face rests on the prior. And
-// the log of the bundled example: short, one glog line per message.
+// the same photo twice is refused in the pose stage, before stereo; photos of two people are
+// refused after the stereo, naming both; two unrelated photos of one person run with a warning
+// that the face rests on the prior, or are refused as not overlapping. And the log of the bundled
+// example: short, one glog line per message.
 #include <gtest/gtest.h>
 
 #include <regex>
@@ -26,7 +27,7 @@ struct ReconstructorRun {
 };
 
 // Runs the reconstructor on copies of `photos` (file names as given) in a fresh workspace, with a
-// fast stereo: the checks come before it.
+// fast stereo (CPU PatchMatch at 320 px: SGBM needs views of one size).
 ReconstructorRun Reconstruct(const testing::TemporaryDirectory& dir,
                              const std::vector<std::pair<std::string, std::string>>& photos) {
   CreateDirectories(dir / "images");
@@ -36,8 +37,8 @@ ReconstructorRun Reconstruct(const testing::TemporaryDirectory& dir,
   ReconstructorRun run;
   run.result = RunDpface("automatic_reconstructor --image_path " + Quote(dir / "images") +
                          " --workspace_path " + Quote(dir / "ws") +
-                         " --FacePoseRefinement.num_iterations 0 --PatchMatchStereo.backend sgbm"
-                         " --MeshRefiner.enabled 0");
+                         " --FacePoseRefinement.num_iterations 0 --DenseWorkspace.max_image_size"
+                         " 320 --PatchMatchStereo.num_iterations 3 --MeshRefiner.enabled 0");
   if (fs::exists(dir / "ws" / "report.json")) run.report = ReadJson(dir / "ws" / "report.json");
   return run;
 }
@@ -58,28 +59,35 @@ void ExpectRefusedInThePoseStage(const fs::path& ws, const nlohmann::json& repor
   EXPECT_FALSE(fs::exists(ws / "dense")) << "stereo ran";
 }
 
-// DISABLED since the merge of the plausible-focal prior and the illumination-normalised matching
-// (issue 16): the refusal rested on two signs, 0 image matches and the focal search ending at an
-// end of its range, and the prior now keeps the focal inside the range, so two people run on to
-// stereo and fail there. The refusal needs a sign that does not depend on the focal (issue 19).
-TEST(InputChecks, DISABLED_TwoPeopleAreRefusedBeforeStereoNamingBothImages) {
+// Two people: with no face recognition model, the sign is that all image evidence fails. Since
+// the plausible-focal prior (issue 16) the focal no longer runs to an end of its search range for
+// them, so the pose stage cannot tell them from one person whose photos do not match (a test-range
+// render of one face also has 0 image matches); the stereo can: it fuses almost nothing, and the
+// run stops there, before any fit, naming both images.
+TEST(InputChecks, TwoPeopleAreRefusedAtStereoNamingBothImages) {
   DPFACE_REQUIRE_MODELS();
   DPFACE_REQUIRE_SHARED_DATA();
-  testing::TemporaryDirectory dir;
-  const ReconstructorRun run =
-      Reconstruct(dir, {{"tom_cruise.png", "tom_cruise.png"}, {"astronaut.png", "astronaut.png"}});
-  EXPECT_NE(run.result.exit_code, 0) << run.result.output;
-  const std::string error = ErrorLine(run.result.output);
-  EXPECT_NE(error.find("cannot be photos of one face"), std::string::npos) << run.result.output;
-  EXPECT_NE(error.find("tom_cruise.png"), std::string::npos) << error;
-  EXPECT_NE(error.find("astronaut.png"), std::string::npos) << error;
-  ASSERT_FALSE(run.report.is_null()) << "no report.json for the failed run";
-  ExpectRefusedInThePoseStage(dir / "ws", run.report);
-  EXPECT_NE(run.report.at("message").get<std::string>().find("cannot be photos of one face"),
-            std::string::npos);
-  EXPECT_TRUE(run.report.at("warnings").is_array());
-  ASSERT_EQ(run.report.at("input_pairs").size(), 1u);
-  EXPECT_EQ(run.report.at("input_pairs")[0].at("num_matches").get<int>(), 0);
+  const std::vector<std::pair<std::string, std::string>> people[] = {
+      {{"tom_cruise.png", "tom_cruise.png"}, {"astronaut.png", "astronaut.png"}},
+      {{"voc2008_001322_left.png", "left.png"}, {"voc2008_001322_right.png", "right.png"}}};
+  for (const auto& photos : people) {
+    testing::TemporaryDirectory dir;
+    const ReconstructorRun run = Reconstruct(dir, photos);
+    EXPECT_NE(run.result.exit_code, 0) << run.result.output;
+    const std::string error = ErrorLine(run.result.output);
+    EXPECT_NE(error.find("not photos of one face"), std::string::npos) << run.result.output;
+    EXPECT_NE(error.find(photos[0].second), std::string::npos) << error;
+    EXPECT_NE(error.find(photos[1].second), std::string::npos) << error;
+    EXPECT_NE(error.find("0 image matches"), std::string::npos) << error;
+    EXPECT_FALSE(fs::exists(dir / "ws" / "face.ply"));
+    ASSERT_FALSE(run.report.is_null()) << "no report.json for the failed run";
+    EXPECT_FALSE(run.report.at("success").get<bool>());
+    EXPECT_EQ(run.report.at("failed_stage").get<std::string>(), "iteration 0: fusion");
+    EXPECT_NE(run.report.at("message").get<std::string>().find("not photos of one face"),
+              std::string::npos);
+    ASSERT_EQ(run.report.at("input_pairs").size(), 1u);
+    EXPECT_EQ(run.report.at("input_pairs")[0].at("num_matches").get<int>(), 0);
+  }
 }
 
 TEST(InputChecks, TheSamePhotoTwiceHasNoBaseline) {
@@ -97,25 +105,28 @@ TEST(InputChecks, TheSamePhotoTwiceHasNoBaseline) {
   EXPECT_NE(run.report.at("message").get<std::string>().find("no baseline"), std::string::npos);
 }
 
-// The two Willis photos (other camera, expression and light): no image matches, a few hundred
-// fused points; the face is the prior's, and the run says so.
-// DISABLED since the same merge: the two Willis photos now get image matches, so no "rests on
-// the prior" warning is given, and the run fails in stereo (issue 19).
-TEST(InputChecks, DISABLED_UnrelatedPhotosOfOnePersonWarnThatTheFaceRestsOnThePrior) {
+// The two Willis photos (other camera, expression and light): a few dozen image matches, and
+// the stereo fuses little or nothing. Either the face rests on the prior and the run says so, or
+// the run is refused with one line saying that the views do not overlap; never a crash.
+TEST(InputChecks, UnrelatedPhotosOfOnePersonWarnOrAreRefused) {
   DPFACE_REQUIRE_MODELS();
   DPFACE_REQUIRE_SHARED_DATA();
   testing::TemporaryDirectory dir;
   const ReconstructorRun run = Reconstruct(dir, {{"bald_guys_willis_phone.png", "willis_phone.png"},
-                                         {"bald_guys_willis_smile.png", "willis_smile.png"}});
+                                                 {"bald_guys_willis_smile.png", "willis_smile.png"}});
   ASSERT_FALSE(run.report.is_null()) << run.result.output;
-  ASSERT_GE(run.report.at("warnings").size(), 1u) << run.result.output;
-  const std::string warnings = run.report.at("warnings").dump();
-  EXPECT_NE(warnings.find("rests on the"), std::string::npos) << warnings;
-  EXPECT_NE(warnings.find("willis_phone.png"), std::string::npos) << warnings;
-  if (run.result.exit_code == 0) {
-    EXPECT_NE(run.result.output.find("Warnings: "), std::string::npos) << run.result.output;
-  }
   EXPECT_EQ(run.result.output.find("Check failure"), std::string::npos) << run.result.output;
+  if (run.result.exit_code == 0) {
+    const std::string warnings = run.report.at("warnings").dump();
+    EXPECT_NE(warnings.find("rests on the"), std::string::npos) << warnings;
+    EXPECT_NE(run.result.output.find("Warnings: "), std::string::npos) << run.result.output;
+  } else {
+    const std::string error = ErrorLine(run.result.output);
+    EXPECT_NE(error.find("do not overlap"), std::string::npos) << run.result.output;
+    EXPECT_NE(error.find("willis_phone.png"), std::string::npos) << error;
+    EXPECT_NE(error.find("willis_smile.png"), std::string::npos) << error;
+    EXPECT_FALSE(fs::exists(dir / "ws" / "face.ply"));
+  }
 }
 
 // The bundled example (README), at the default log level: under 80 lines, each with glog's

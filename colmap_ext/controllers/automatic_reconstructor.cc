@@ -920,6 +920,7 @@ void AutomaticReconstructionController::CheckInputs(const PoseEstimationSummary&
   const Eigen::Vector3d face_center = prior_.points.colwise().mean().transpose();
   const InputCheckSummary checked =
       CheckPoseInputs(options_.image_path, poses, image_matches_, face_center, options_.input_check);
+  input_pairs_ = checked.pairs;
   summary_.input_pairs = nlohmann::json::array();
   for (const InputPairCheck& pair : checked.pairs) {
     summary_.input_pairs.push_back({{"image_a", pair.image_a},
@@ -962,13 +963,18 @@ bool AutomaticReconstructionController::FuseDepthMaps(Iteration* iteration) {
   const size_t num_points = iteration->fused.num_points;
   iteration->record.num_fused_points = static_cast<int>(num_points);
   iteration->record.stage_seconds["fusion"] = stage.ElapsedSeconds();
-  if (iteration->k == 0 && num_points >= 100 &&
-      static_cast<int>(num_points) < options_.input_check.min_fused_points) {
-    Warn(StrCat("stereo fusion gave only ", num_points, " points (InputCheck.min_fused_points ",
-                options_.input_check.min_fused_points,
-                "): the views barely overlap, the face rests on the prior"));
-  }
-  if (num_points < 100) {
+  if (iteration->k == 0) {
+    const std::string error = FusionError(input_pairs_, num_points, options_.input_check);
+    if (!error.empty()) {
+      GiveUp(iteration, error);
+      return false;
+    }
+    if (static_cast<int>(num_points) < options_.input_check.min_fused_points) {
+      Warn(StrCat("stereo fusion gave only ", num_points, " points (InputCheck.min_fused_points ",
+                  options_.input_check.min_fused_points,
+                  "): the views barely overlap, the face rests on the prior"));
+    }
+  } else if (num_points < 100) {
     GiveUp(iteration, StrCat("stereo fusion gave ", num_points,
                              " points (expected thousands): the views do not overlap enough or "
                              "their poses disagree"));

@@ -307,6 +307,7 @@ class AutomaticReconstructionController {
   std::vector<ImagePose> previous_;          // the last finished iteration's views
   std::vector<ImageMatches> image_matches_;  // see EstimatePoses
   std::vector<ImageMatches> pair_matches_;   // the other pairs of AdjustBundle, kept likewise
+  std::vector<InputPairCheck> input_pairs_;  // the first pose stage's checks (CheckInputs)
   FitSummary fit_;                           // the last fit
   RowMatrixX3d fitted_landmarks_;            // its 468 landmarks, world frame
   int best_iteration_ = -1;                  // the result so far: the most fused points

@@ -464,7 +464,7 @@ void AddInputCheckOptions(OptionManager* manager, InputCheckOptions* options) {
                "what fits the other (> 1)");
   manager->Add("InputCheck.min_fused_points", &options->min_fused_points,
                "fewer fused points in the first reconstruction warn that the face rests on the "
-               "prior (>= 0)");
+               "prior, and refuse the photos when a pair of them also has no image matches (>= 0)");
 }
 
 void AddAutomaticReconstructorOptions(OptionManager* manager,

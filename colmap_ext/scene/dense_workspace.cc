@@ -53,6 +53,48 @@ void ShiftPrincipalPoint(Camera* camera, double shift_px) {
   }
 }
 
+// COLMAP 3.8's image_undistorter with max_image_size downscales the images of cameras that are
+// already distortion-free pinholes but writes their cameras unchanged (colmap/colmap#4508, fixed
+// after 3.8): each such camera is rescaled here to its images' size, per axis (a SIMPLE_PINHOLE
+// whose two scales differ becomes the PINHOLE that is exact for the resampled pixels), with the
+// points2D of its images.
+void MatchCamerasToImageSizes(Reconstruction* dense, const fs::path& image_dir) {
+  for (auto& [camera_id, camera] : dense->cameras) {
+    const auto image =
+        std::find_if(dense->images.begin(), dense->images.end(),
+                     [&](const auto& item) { return item.second.camera_id == camera_id; });
+    if (image == dense->images.end()) continue;
+    const fs::path path = image_dir / image->second.name;
+    const cv::Mat pixels = cv::imread(path.string(), cv::IMREAD_UNCHANGED);
+    if (pixels.empty()) throw InputError(StrCat("cannot decode image ", path.string()));
+    const auto width = static_cast<uint64_t>(pixels.cols);
+    const auto height = static_cast<uint64_t>(pixels.rows);
+    if (width == camera.width && height == camera.height) continue;
+    const double scale_x = static_cast<double>(width) / static_cast<double>(camera.width);
+    const double scale_y = static_cast<double>(height) / static_cast<double>(camera.height);
+    if (camera.model == CameraModel::kSimplePinhole) {
+      const std::vector<double> p = camera.params;
+      camera.model = CameraModel::kPinhole;
+      camera.params = {p[0] * scale_x, p[0] * scale_y, p[1] * scale_x, p[2] * scale_y};
+    } else if (camera.model == CameraModel::kPinhole) {
+      camera.params = {camera.params[0] * scale_x, camera.params[1] * scale_y,
+                       camera.params[2] * scale_x, camera.params[3] * scale_y};
+    } else {
+      continue;  // ShiftPrincipalPoint names it
+    }
+    VLOG(1) << "camera " << camera_id << ": " << camera.width << "x" << camera.height << " -> "
+            << width << "x" << height << " as its undistorted images (COLMAP 3.8 left it)";
+    camera.width = width;
+    camera.height = height;
+    for (auto& [image_id, member] : dense->images) {
+      if (member.camera_id != camera_id) continue;
+      for (Point2D& point : member.points2D) {
+        point.xy = point.xy.cwiseProduct(Eigen::Vector2d(scale_x, scale_y));
+      }
+    }
+  }
+}
+
 // Removes depth/normal maps, consistency graphs and fused points made from an older model.
 void RemoveStaleDenseResults(const fs::path& dense_dir) {
   std::error_code error;
@@ -442,6 +484,7 @@ DenseWorkspace CreateDenseWorkspace(const fs::path& sparse_dir, const fs::path& 
       throw InputError(StrCat("colmap image_undistorter wrote ", dense.images.size(),
                               " images of ", input.images.size(), " into ", dense_dir.string()));
     }
+    if (options.max_image_size > 0) MatchCamerasToImageSizes(&dense, dense_dir / "images");
     WriteShiftedDenseModel(std::move(dense), dense_dir);
   }
 

@@ -152,6 +152,34 @@ TEST(DenseWorkspace, UndistorterOutputWithShiftedPrincipalPoint) {
       << "shifted once, not twice";
 }
 
+// max_image_size: the cameras are rescaled with the images (COLMAP 3.8 downscales the images of
+// distortion-free cameras but keeps their cameras), and the model stays consistent.
+TEST(DenseWorkspace, MaxImageSizeRescalesTheCamerasWithTheImages) {
+  testing::TemporaryDirectory directory;
+  const SphereScene scene = WriteSphereScene(directory.path(), 40);
+  DenseWorkspaceOptions options;
+  options.max_image_size = 130;
+  CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, directory / "dense", options);
+  Reconstruction dense;
+  dense.Read(directory / "dense" / "sparse");
+  ASSERT_EQ(dense.cameras.size(), 1u);
+  const Camera& camera = dense.cameras.begin()->second;
+  const cv::Mat image = cv::imread((directory / "dense" / "images" / "left.png").string());
+  ASSERT_EQ(image.cols, 130);
+  EXPECT_EQ(camera.width, static_cast<uint64_t>(image.cols));
+  EXPECT_EQ(camera.height, static_cast<uint64_t>(image.rows));
+  EXPECT_NEAR(camera.FocalLengthX(), 500.0 * 0.65, 1e-9);
+  EXPECT_NEAR(camera.FocalLengthY(), 500.0 * 0.65, 1e-9);
+  EXPECT_NEAR(camera.PrincipalPointX(), kSize / 2.0 * 0.65 - 0.5, 1e-9);
+  for (const auto& [id, view] : dense.images) {
+    for (const Point2D& observation : view.points2D) {
+      const Eigen::Vector2d projected =
+          camera.ImgFromCam(view.cam_from_world * dense.points3D.at(observation.point3D_id).xyz);
+      EXPECT_NEAR((projected - observation.xy).norm(), 0, 1e-6);
+    }
+  }
+}
+
 // A re-posed model of the same photos (FPR) replaces the old one in place: the result equals a
 // fresh workspace made by image_undistorter, and the copied images stay untouched. A changed
 // photo makes the undistorter copy it again.
