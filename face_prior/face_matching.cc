@@ -10,9 +10,10 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
 
-#include "util/error.h"
 #include "face_prior/image_filter.h"
+#include "util/error.h"
 #include "util/mesh.h"
+#include "util/parallel.h"
 
 namespace dpface {
 namespace {
@@ -319,7 +320,7 @@ ImageMatches MatchFaceImages(const cv::Mat& image_a, const cv::Mat& image_b,
 
 std::vector<ImageMatches> MatchFaceViews(const std::vector<ImageObservations>& observations,
                                          const std::vector<cv::Mat>& images, int face_index,
-                                         const FaceMatchingOptions& options) {
+                                         const FaceMatchingOptions& options, int num_threads) {
   options.Check();
   DPFACE_CHECK(images.size() == observations.size());
   auto landmarks = [&](size_t i) {
@@ -331,23 +332,29 @@ std::vector<ImageMatches> MatchFaceViews(const std::vector<ImageObservations>& o
     if (points.size() != kNumFaceMeshLandmarks) points.clear();
     return points;
   };
-  std::vector<ImageMatches> all;
+  std::vector<std::vector<Eigen::Vector2d>> points(observations.size());
+  for (size_t i = 0; i < observations.size(); ++i) points[i] = landmarks(i);
+  std::vector<std::pair<size_t, size_t>> pairs;
   for (size_t a = 0; a < observations.size(); ++a) {
-    const std::vector<Eigen::Vector2d> landmarks_a = landmarks(a);
-    if (landmarks_a.empty() || images[a].empty()) continue;
+    if (points[a].empty() || images[a].empty()) continue;
     const size_t last = std::min(observations.size(), a + 1 + options.num_neighbours);
     for (size_t b = a + 1; b < last; ++b) {
-      const std::vector<Eigen::Vector2d> landmarks_b = landmarks(b);
-      if (landmarks_b.empty() || images[b].empty()) continue;
-      ImageMatches matches =
-          MatchFaceImages(images[a], images[b], landmarks_a, landmarks_b, options);
-      matches.image_a = observations[a].image;
-      matches.image_b = observations[b].image;
-      LOG(INFO) << "Face matches " << matches.image_a << " - " << matches.image_b << ": "
-                << matches.points_a_px.size() << " of " << matches.num_candidates
-                << " candidates after the fundamental-matrix RANSAC";
-      all.push_back(std::move(matches));
+      if (!points[b].empty() && !images[b].empty()) pairs.emplace_back(a, b);
     }
+  }
+  // Each pair on its own (OpenCV's RANSAC seeds itself per call): the result does not depend on
+  // the threads.
+  std::vector<ImageMatches> all(pairs.size());
+  ParallelFor(0, static_cast<int>(pairs.size()), [&](int i) {
+    const auto [a, b] = pairs[i];
+    all[i] = MatchFaceImages(images[a], images[b], points[a], points[b], options);
+    all[i].image_a = observations[a].image;
+    all[i].image_b = observations[b].image;
+  }, num_threads);
+  for (const ImageMatches& matches : all) {
+    LOG(INFO) << "Face matches " << matches.image_a << " - " << matches.image_b << ": "
+              << matches.points_a_px.size() << " of " << matches.num_candidates
+              << " candidates after the fundamental-matrix RANSAC";
   }
   return all;
 }

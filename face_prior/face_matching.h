@@ -105,10 +105,11 @@ ImageMatches MatchFaceImages(const cv::Mat& image_a, const cv::Mat& image_b,
                              const FaceMatchingOptions& options);
 
 // Matches between each view of `observations` and its next options.num_neighbours views (face
-// `face_index` of each; images[i] is observations[i]'s picture); pairs without usable landmarks
-// or images are skipped.
+// `face_index` of each; images[i] is observations[i]'s picture), the pairs on `num_threads`
+// threads (<= 0: all; the result does not depend on it); pairs without usable landmarks or
+// images are skipped.
 std::vector<ImageMatches> MatchFaceViews(const std::vector<ImageObservations>& observations,
                                          const std::vector<cv::Mat>& images, int face_index,
-                                         const FaceMatchingOptions& options);
+                                         const FaceMatchingOptions& options, int num_threads = -1);
 
 }  // namespace dpface

@@ -67,7 +67,8 @@ PoseEstimationSummary EstimateImagePoses(const ImagePosesInput& input,
   }
   if (match) {
     Timer timer;
-    image_matches = MatchFaceViews(observations, photos, options.face_index, options.matching);
+    image_matches = MatchFaceViews(observations, photos, options.face_index, options.matching,
+                                   options.num_threads);
     LogElapsed(timer, "Face matching", 1);
   }
   return EstimatePoses(observations, prior, options, known_focal,

@@ -18,6 +18,7 @@
 #include "mvs_bridge/fused_points.h"
 #include "util/error.h"
 #include "util/option_manager.h"
+#include "util/parallel.h"
 #include "util/timer.h"
 
 namespace dpface {
@@ -794,22 +795,35 @@ void AutomaticReconstructionController::AdjustBundle(Iteration* iteration) {
   };
   const std::vector<std::pair<uint32_t, uint32_t>> pairs =
       colmap::ViewingDirectionPairs(model, options.num_neighbours);
+  // The pairs the pose stage did not match, matched here in parallel (photos decoded first).
+  std::vector<std::pair<std::string, std::string>> unmatched;
+  for (const auto& [id1, id2] : pairs) {
+    const std::string& name1 = model.images.at(id1).name;
+    const std::string& name2 = model.images.at(id2).name;
+    bool swapped = false;
+    if (find_matches(name1, name2, &swapped) != nullptr) continue;
+    unmatched.emplace_back(name1, name2);
+    photo(name1);
+    photo(name2);
+  }
+  std::vector<ImageMatches> matched_here(unmatched.size());
+  ParallelFor(0, static_cast<int>(unmatched.size()), [&](int i) {
+    const auto& [name1, name2] = unmatched[i];
+    matched_here[i] = MatchFaceImages(photos.at(name1), photos.at(name2),
+                                      view_of(name1)->landmarks_px, view_of(name2)->landmarks_px,
+                                      options_.pose.matching);
+    matched_here[i].image_a = name1;
+    matched_here[i].image_b = name2;
+  }, options_.pose.num_threads);
+  const int num_matched_here = static_cast<int>(matched_here.size());
+  for (ImageMatches& found : matched_here) pair_matches_.push_back(std::move(found));
   std::vector<colmap::ImagePairMatches> matches;
-  int num_matched_here = 0;
   for (const auto& [id1, id2] : pairs) {
     const std::string& name1 = model.images.at(id1).name;
     const std::string& name2 = model.images.at(id2).name;
     bool swapped = false;
     const ImageMatches* found = find_matches(name1, name2, &swapped);
-    if (found == nullptr) {
-      pair_matches_.push_back(MatchFaceImages(photo(name1), photo(name2),
-                                              view_of(name1)->landmarks_px,
-                                              view_of(name2)->landmarks_px, options_.pose.matching));
-      pair_matches_.back().image_a = name1;
-      pair_matches_.back().image_b = name2;
-      found = &pair_matches_.back();
-      ++num_matched_here;
-    }
+    DPFACE_CHECK(found != nullptr);
     colmap::ImagePairMatches pair;
     pair.image_id1 = id1;
     pair.image_id2 = id2;

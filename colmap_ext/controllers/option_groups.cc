@@ -199,6 +199,9 @@ void AddBundleAdjustmentOptions(OptionManager* manager,
                "COLMAP's minimum triangulation angle of a track, deg");
   manager->Add("BundleAdjustment.max_num_iterations", &options->max_num_iterations,
                "Ceres iterations of each bundle adjustment");
+  manager->Add("BundleAdjustment.function_tolerance", &options->function_tolerance,
+               "each bundle adjustment stops when an iteration changes the cost by less than this "
+               "fraction (COLMAP's default 0 runs to max_num_iterations)");
   manager->Add("BundleAdjustment.min_num_points", &options->min_num_points,
                "fewer adjusted points: the prior's poses are kept");
 }

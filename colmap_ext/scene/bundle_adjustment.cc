@@ -103,6 +103,9 @@ void FaceBundleAdjustmentOptions::Check() const {
     fail("filter_min_tri_angle_deg", filter_min_tri_angle_deg, ">= 0");
   }
   if (max_num_iterations < 1) fail("max_num_iterations", max_num_iterations, ">= 1");
+  if (!(function_tolerance >= 0) || !std::isfinite(function_tolerance)) {
+    fail("function_tolerance", function_tolerance, ">= 0");
+  }
   if (min_num_points < 0) fail("min_num_points", min_num_points, ">= 0");
 }
 
@@ -257,6 +260,7 @@ FaceBundleAdjustmentSummary AdjustFaceReconstruction(
         {{"input_path", triangulated.string()},
          {"output_path", bundled.string()},
          {"BundleAdjustment.max_num_iterations", std::to_string(options.max_num_iterations)},
+         {"BundleAdjustment.function_tolerance", StrCat(options.function_tolerance)},
          {"BundleAdjustment.refine_focal_length", options.refine_focal_length ? "1" : "0"},
          {"BundleAdjustment.refine_principal_point", "0"},
          {"BundleAdjustment.refine_extra_params", "0"},

@@ -71,6 +71,12 @@ struct FaceBundleAdjustmentOptions {
   double filter_min_tri_angle_deg = 1.5;
   // Ceres iterations of each bundle adjustment, >= 1.
   int max_num_iterations = 100;
+  // Each adjustment stops when an iteration changes the cost by less than this fraction
+  // (COLMAP's BundleAdjustment.function_tolerance; its default 0 runs to max_num_iterations or
+  // to a vanishing step), >= 0. Measured at 50 views (30k points): 1e-6 stops after 5 of
+  // COLMAP's 39 iterations, 1.9 s instead of 6.7 s, with the same pairwise relative rotation
+  // (median 0.542 deg, p90 1.034 against the ground truth) and focal (788.7 vs 788.8 px).
+  double function_tolerance = 1e-6;
   // Fewer adjusted match points than this: the adjustment is not trusted (the face-prior poses
   // are kept), >= 0.
   int min_num_points = 100;
