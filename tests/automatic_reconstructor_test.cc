@@ -416,7 +416,8 @@ TEST(AutomaticReconstructor, AVanishedModelFailsCleanlyAndTheRerunResumes) {
 
 // BundleAdjustment.min_num_views 2: COLMAP's triangulation and bundle adjustment refine the
 // face-prior poses, and WS/sparse/0 is a normal COLMAP model that keeps the landmarks as points3D
-// with tracks, plus COLMAP's match points; two runs give the same files.
+// with tracks, plus COLMAP's match points; two runs give the same files. The adjusted poses are
+// not refined further by FPR (FacePoseRefinement.with_bundle_adjustment 0).
 TEST(AutomaticReconstructor, BundleAdjustmentFromFacePriorPoses) {
   DPFACE_REQUIRE_MODELS();
   testing::TemporaryDirectory dir;
@@ -425,11 +426,16 @@ TEST(AutomaticReconstructor, BundleAdjustmentFromFacePriorPoses) {
     const auto run = RunDpface("automatic_reconstructor --image_path " +
                                Quote(dir / "data" / "images") + " --workspace_path " +
                                Quote(dir / ws) +
-                               " --FacePoseRefinement.num_iterations 0 --MeshRefiner.enabled 0"
+                               " --FacePoseRefinement.num_iterations 2 --MeshRefiner.enabled 0"
                                " --BundleAdjustment.min_num_views 2");
     ASSERT_EQ(run.exit_code, 0) << run.output;
+    EXPECT_NE(run.output.find("No Face Pose Refinement: the bundle adjustment refined the poses"),
+              std::string::npos)
+        << run.output;
   }
   const nlohmann::json report = ReadJson(dir / "ws1" / "report.json");
+  ASSERT_EQ(report.at("iterations").size(), 1u) << "FPR ran after the bundle adjustment";
+  EXPECT_TRUE(report.at("iterations")[0].at("bundle_adjusted").get<bool>());
   const std::string adjusted = report.at("iterations")[0].at("bundle_adjustment");
   EXPECT_EQ(adjusted.rfind("bundle adjustment: 1 pairs", 0), 0u) << adjusted;
   EXPECT_GT(report.at("iterations")[0].at("num_fused_points").get<int>(), 5000);

@@ -302,6 +302,7 @@ nlohmann::json IterationStageOptions(const AutomaticReconstructorOptions& option
         HasGroup(name, "Texture") ||
         name == "FacePoseRefinement.num_iterations" ||
         name == "FacePoseRefinement.min_landmark_shift_px" ||
+        name == "FacePoseRefinement.with_bundle_adjustment" ||
         (k == 0 && HasGroup(name, "FacePoseRefinement"))) {
       continue;
     }
@@ -335,6 +336,7 @@ nlohmann::json AutomaticReconstructorSummary::ToJson() const {
                                   {"center_change_mm", it.center_change_mm},
                                   {"mean_reprojection_error_px", it.mean_reprojection_error_px},
                                   {"bundle_adjustment", it.bundle_adjustment},
+                                  {"bundle_adjusted", it.bundle_adjusted},
                                   {"num_fused_points", it.num_fused_points},
                                   {"fit_median_residual_mm", it.fit_median_residual_mm},
                                   {"fit_success", it.fit_success},
@@ -383,7 +385,10 @@ AutomaticReconstructorSummary AutomaticReconstructionController::Run() {
     for (int k = 0; k <= options_.num_fpr_iterations; ++k) {
       LogHeading(StrCat("Iteration ", k, " / ", options_.num_fpr_iterations,
                         k == 0 ? " (initial reconstruction)" : " (Face Pose Refinement)"));
-      if (ResumeIteration(k)) continue;
+      if (ResumeIteration(k)) {
+        if (StopsAfterBundleAdjustment(k)) break;
+        continue;
+      }
       Iteration iteration;
       iteration.k = k;
       iteration.record.iteration = k;
@@ -398,6 +403,7 @@ AutomaticReconstructorSummary AutomaticReconstructionController::Run() {
                   << options_.fpr_min_landmark_shift_px << " px: refinement converged";
         break;
       }
+      if (StopsAfterBundleAdjustment(k)) break;
     }
     stage_ = "result";
     WriteResult();
@@ -557,6 +563,16 @@ void AutomaticReconstructionController::DetectLandmarks() {
   }
 }
 
+bool AutomaticReconstructionController::StopsAfterBundleAdjustment(int k) const {
+  if (k != 0 || options_.num_fpr_iterations == 0 || options_.fpr_with_bundle_adjustment ||
+      summary_.iterations.empty() || !summary_.iterations.back().bundle_adjusted) {
+    return false;
+  }
+  LOG(INFO) << "No Face Pose Refinement: the bundle adjustment refined the poses "
+            << "(FacePoseRefinement.with_bundle_adjustment 1 refines them further)";
+  return true;
+}
+
 bool AutomaticReconstructionController::ResumeIteration(int k) {
   const fs::path iteration_dir = workspace_.Iteration(k);
   const fs::path done_file = iteration_dir / "done.json";
@@ -584,6 +600,7 @@ bool AutomaticReconstructionController::ResumeIteration(int k) {
   record.num_views = static_cast<int>(views.size());
   record.landmark_shift_px = done.value("landmark_shift_px", 0.0);
   record.num_fused_points = done.value("num_fused_points", 0);
+  record.bundle_adjusted = done.value("bundle_adjusted", false);
   record.fit_success = true;
   LOG(INFO) << "iteration " << k << " is finished: reused " << iteration_dir;
   if (record.num_fused_points > best_fused_points_) {
@@ -848,6 +865,7 @@ void AutomaticReconstructionController::AdjustBundle(Iteration* iteration) {
     return;
   }
   model = std::move(adjusted);
+  iteration->record.bundle_adjusted = true;
   for (ImagePose& view : iteration->views) {
     const colmap::Image* image = model.FindImageWithName(view.image);
     DPFACE_CHECK(image != nullptr, view.image);
@@ -1090,6 +1108,7 @@ void AutomaticReconstructionController::SaveIteration(const Iteration& iteration
   done["landmark_shift_px"] = iteration.record.landmark_shift_px;
   done["num_fused_points"] = iteration.record.num_fused_points;
   done["mean_reprojection_error_px"] = iteration.record.mean_reprojection_error_px;
+  done["bundle_adjusted"] = iteration.record.bundle_adjusted;
   workspace_.MarkFinished(iteration_dir / "done.json", iteration.key, done);  // last
   summary_.iterations.push_back(iteration.record);
   previous_ = iteration.views;

@@ -89,6 +89,12 @@ struct AutomaticReconstructorOptions {
   int num_fpr_iterations = 3;
   // Stop refining when the mean landmark shift of an iteration is below this (px, >= 0).
   double fpr_min_landmark_shift_px = 0.05;
+  // Refine also when the bundle adjustment replaced the first poses (from
+  // BundleAdjustment.min_num_views views on). Off: the multi-view tracks already correct the
+  // poses that FPR's landmarks would; measured on randomised renders at 3, 10 and 50 views, the
+  // result (most fused points) was iteration 0 every time, and the later fits were within 0.05 mm
+  // of it (one 3-view case collapsed to 0 fused points in iteration 1), at 2-4x the time.
+  bool fpr_with_bundle_adjustment = false;
   // What PnP is solved against in FPR: "mean" (projected fitted landmarks vs the mean prior, the
   // paper) or "fitted" (the detected landmarks vs the fitted face's 468 points).
   std::string fpr_prior = "mean";
@@ -168,8 +174,10 @@ struct ReconstructionIteration {
   double rotation_change_deg = 0;   // mean over views vs the previous iteration
   double center_change_mm = 0;
   double mean_reprojection_error_px = 0;
-  // COLMAP's bundle adjustment (empty when not run): its brief report.
+  // COLMAP's bundle adjustment (empty when not run): its brief report; whether its poses
+  // replaced the face prior's.
   std::string bundle_adjustment;
+  bool bundle_adjusted = false;
   int num_fused_points = 0;
   double fit_median_residual_mm = 0;
   bool fit_success = false;
@@ -249,6 +257,9 @@ class AutomaticReconstructionController {
   // Iteration k as it was saved, when it finished with the same key: true and the controller's
   // state moves past it.
   bool ResumeIteration(int k);
+  // After iteration k: whether FPR is skipped because the bundle adjustment replaced iteration
+  // 0's poses (fpr_with_bundle_adjustment off).
+  bool StopsAfterBundleAdjustment(int k) const;
   // Stage 2: the poses (PnP against the prior; in FPR from the last fit) -> WS/sparse/0.
   void EstimatePoses(Iteration* iteration);
   // Stage 2b: with BundleAdjustment.min_num_views views or more, COLMAP's triangulation and

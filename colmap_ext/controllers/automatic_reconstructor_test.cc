@@ -83,7 +83,8 @@ TEST(AutomaticReconstructorOptions, ResumeKeysFollowEveryOption) {
         StartsWith(name, "MeshRefiner.") || StartsWith(name, "Nostrils.") ||
         StartsWith(name, "ReportPage.") || StartsWith(name, "Texture.");
     const bool iteration_count = name == "FacePoseRefinement.num_iterations" ||
-                                 name == "FacePoseRefinement.min_landmark_shift_px";
+                                 name == "FacePoseRefinement.min_landmark_shift_px" ||
+                                 name == "FacePoseRefinement.with_bundle_adjustment";
     const bool refinement_only = StartsWith(name, "FacePoseRefinement.") && !iteration_count;
     const bool affects_iterations = !run_wide && !after_iterations && !iteration_count;
 

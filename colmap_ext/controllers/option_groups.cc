@@ -492,6 +492,9 @@ void AddAutomaticReconstructorOptions(OptionManager* manager,
   AddMorphableModelOptions(manager, &options->model, &options->ict_path);
   manager->Add("FacePoseRefinement.num_iterations", &options->num_fpr_iterations,
                "Face Pose Refinement iterations after the first reconstruction (0..20)");
+  manager->Add("FacePoseRefinement.with_bundle_adjustment", &options->fpr_with_bundle_adjustment,
+               "refine also when the bundle adjustment replaced the first poses (from "
+               "BundleAdjustment.min_num_views views; off: measured, no gain at 3, 10, 50 views)");
   manager->Add("FacePoseRefinement.min_landmark_shift_px", &options->fpr_min_landmark_shift_px,
                "stop refining when the mean landmark shift is below this, px");
   manager->AddChoice("FacePoseRefinement.prior", &options->fpr_prior, {"mean", "fitted"},
