@@ -160,37 +160,70 @@ InputCheckSummary CheckPoseInputs(const fs::path& image_path, const PoseEstimati
                            " deg apart; stereo needs the views to differ)");
     return summary;
   }
-  for (const std::string& item : without_baseline) {
-    summary.warnings.push_back(StrCat("no baseline between ", item, ": that pair adds no depth"));
+  // With more views, two that look from nearly one direction are normal; only a duplicate file
+  // is worth a warning.
+  const bool two_views = views.size() == 2;
+  for (size_t i = 0; i < without_baseline.size(); ++i) {
+    if (two_views || without_baseline[i].find(" are the same file") != std::string::npos) {
+      summary.warnings.push_back(
+          StrCat("no baseline between ", without_baseline[i], ": that pair adds no depth"));
+    }
   }
-  for (const InputPairCheck& pair : summary.pairs) {
-    if (!pair.matched || pair.num_matches > 0 || pair.identical_files) continue;
-    std::vector<std::string> signs;
-    if (pair.landmark_epipolar > options.max_landmark_epipolar) {
-      signs.push_back(StrCat("their landmarks fit no common epipolar geometry (median ",
-                             FixedDigits(pair.landmark_epipolar, 4), " of the face size, limit ",
-                             options.max_landmark_epipolar, ")"));
+  // A view without image matches to any view it was matched with: its pose rests on the prior
+  // (one pair without matches among many is normal: their views may barely overlap).
+  for (const ImagePose* view : views) {
+    std::vector<const InputPairCheck*> links;
+    bool linked = false;
+    for (const InputPairCheck& pair : summary.pairs) {
+      if (!pair.matched || pair.identical_files) continue;
+      if (pair.image_a != view->image && pair.image_b != view->image) continue;
+      links.push_back(&pair);
+      linked = linked || pair.num_matches > 0;
     }
-    if (pair.focal_at_bound) {
-      signs.push_back("the focal search ended at an end of its range");
-    }
-    if (pair.residual_ratio > options.max_residual_ratio) {
-      signs.push_back(StrCat("one view's landmark residual is ", FixedDigits(pair.residual_ratio, 1),
-                             " x the other's (limit ", options.max_residual_ratio, ")"));
-    }
-    const std::string matched = StrCat("0 image matches of ", pair.num_candidates,
-                                       " candidates after the fundamental-matrix RANSAC");
-    if (!signs.empty()) {
+    if (linked || links.empty()) continue;
+    for (const InputPairCheck* pair : links) {
+      std::vector<std::string> signs;
+      if (pair->landmark_epipolar > options.max_landmark_epipolar) {
+        signs.push_back(StrCat("their landmarks fit no common epipolar geometry (median ",
+                               FixedDigits(pair->landmark_epipolar, 4), " of the face size, limit ",
+                               options.max_landmark_epipolar, ")"));
+      }
+      if (pair->focal_at_bound) {
+        signs.push_back("the focal search ended at an end of its range");
+      }
+      if (pair->residual_ratio > options.max_residual_ratio) {
+        signs.push_back(StrCat("one view's landmark residual is ",
+                               FixedDigits(pair->residual_ratio, 1), " x the other's (limit ",
+                               options.max_residual_ratio, ")"));
+      }
+      if (signs.empty()) continue;
       std::string list;
       for (const std::string& sign : signs) list += ", " + sign;
-      summary.error = StrCat(pair.image_a, " and ", pair.image_b,
-                             " cannot be photos of one face: ", matched, list,
+      summary.error = StrCat(pair->image_a, " and ", pair->image_b,
+                             " cannot be photos of one face: 0 image matches of ",
+                             pair->num_candidates,
+                             " candidates after the fundamental-matrix RANSAC", list,
                              " (expected two or more photos of the same person)");
       return summary;
     }
-    summary.warnings.push_back(StrCat("no image matches between ", pair.image_a, " and ",
-                                      pair.image_b, " (", matched,
-                                      "): their relative pose rests on the face prior"));
+    if (two_views) {
+      const InputPairCheck& pair = *links.front();
+      summary.warnings.push_back(StrCat(
+          "no image matches between ", pair.image_a, " and ", pair.image_b, " (0 image matches of ",
+          pair.num_candidates,
+          " candidates after the fundamental-matrix RANSAC): their relative pose rests on the "
+          "face prior"));
+      break;  // the one pair, not once per view
+    } else {
+      std::string others;
+      for (const InputPairCheck* pair : links) {
+        others += StrCat(others.empty() ? "" : ", ",
+                         pair->image_a == view->image ? pair->image_b : pair->image_a);
+      }
+      summary.warnings.push_back(StrCat("no image matches between ", view->image,
+                                        " and the views it was matched with (", others,
+                                        "): its pose rests on the face prior"));
+    }
   }
   return summary;
 }

@@ -21,12 +21,15 @@
 // Verdicts (CheckPoseInputs):
 //   - every pair without baseline (all files identical, or baseline_deg < min_baseline_deg):
 //     error "no baseline";
-//   - a pair with no image matches and at least one more sign that the photos are not of one
-//     face (landmark_epipolar > max_landmark_epipolar, the focal at an end of its search range, a
-//     residual ratio > max_residual_ratio): error naming both images and the signs;
-//   - a pair with no image matches otherwise: a warning that its relative pose rests on the face
-//     prior (the photos may still be one face: another camera, expression or light); the stereo
-//     decides (FusionError: such a pair and too few fused points are refused).
+//   - a view without image matches to every view it was matched with (for two views: the pair
+//     has none), and one of those pairs with at least one more sign that the photos are not of
+//     one face (landmark_epipolar > max_landmark_epipolar, the focal at an end of its search
+//     range, a residual ratio > max_residual_ratio): error naming both images and the signs;
+//   - such a view otherwise: a warning that its pose rests on the face prior (the photos may
+//     still be one face: another camera, expression or light); the stereo decides (FusionError:
+//     a pair without image matches and too few fused points are refused). One pair without
+//     matches among many views is normal and not reported;
+//   - a pair without baseline among others: a warning for two views or identical files.
 
 #include <string>
 #include <vector>
