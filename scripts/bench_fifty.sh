@@ -84,43 +84,35 @@ for seed in $SEEDS; do
       >> "$c/log.txt" 2>&1 || true
     t3=$(now)
     echo "$t0 $t1 $t2 $t3" > "$c/time"
-    # The largest model COLMAP made, as text.
-    best=$(for m in "$c"/sparse/*/; do [[ -f "$m/images.bin" ]] && echo "$(stat -c %s "$m/images.bin") $m"; done | sort -n | tail -1 | cut -d' ' -f2)
-    if [[ -n "$best" ]]; then
-      mkdir -p "$c/best"
-      colmap model_converter --input_path "$best" --output_path "$c/best" --output_type TXT > /dev/null 2>&1 || true
-    fi
   done
-  mkdir -p "$case_dir/ours_txt"
-  colmap model_converter --input_path "$ws/sparse/0" --output_path "$case_dir/ours_txt" --output_type TXT \
-    > /dev/null 2>&1 || true
 done
 
-"$PYTHON" - "$OUT" $SEEDS <<'PY'
-import json, os, re, sys
+"$PYTHON" - "$ROOT/scripts" "$OUT" $SEEDS <<'PY'
+import glob, json, os, re, sys
 import numpy as np
-out, seeds = sys.argv[1], sys.argv[2:]
-def q2r(w, x, y, z):
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+sys.path.insert(0, sys.argv[1])
+from benchmark_report import read_colmap_binary, rotation_angle_deg
+out, seeds = sys.argv[2], sys.argv[3:]
 def read_model(folder):
-    if not os.path.exists(folder + "/images.txt"): return None, None
-    rotations = {}
-    lines = [l for l in open(folder + "/images.txt") if not l.startswith("#")]
-    for header in lines[0::2]:
-        f = header.split()
-        if len(f) >= 10: rotations[f[9]] = q2r(*map(float, f[1:5]))
-    cameras = [l.split() for l in open(folder + "/cameras.txt") if not l.startswith("#") and l.strip()]
-    return rotations, float(cameras[0][4]) if cameras else None
+    """{name: R_cam_from_world} and the first focal of a binary model; the largest of
+    folder/*/ when folder holds numbered models (COLMAP's mapper)."""
+    candidates = [folder] if os.path.exists(folder + "/images.bin") else sorted(
+        glob.glob(folder + "/*/"))
+    best = None
+    for candidate in candidates:
+        try:
+            views = read_colmap_binary(candidate)
+        except (OSError, KeyError):
+            continue
+        if best is None or len(views) > len(best):
+            best = views
+    if not best:
+        return None, None
+    return {name: r for name, (f, r) in best.items()}, next(iter(best.values()))[0]
 def pairwise(gt, est):
     names = sorted(n for n in gt if n in est)
-    errors = []
-    for i in range(len(names)):
-        for j in range(i + 1, len(names)):
-            a, b = names[i], names[j]
-            d = (est[b] @ est[a].T).T @ (gt[b] @ gt[a].T)
-            errors.append(np.degrees(np.arccos(np.clip((np.trace(d) - 1) / 2, -1, 1))))
+    errors = [rotation_angle_deg((est[b] @ est[a].T).T @ (gt[b] @ gt[a].T))
+              for i, a in enumerate(names) for b in names[i + 1:]]
     return len(names), np.array(errors)
 results = []
 for seed in seeds:
@@ -154,8 +146,8 @@ for seed in seeds:
     result["stage_seconds"] = stages
     ev = re.search(r"similarity mean ([\d.]+) median ([\d.]+) M90 ([\d.]+)", open(case + "/eval.log").read())
     result["face_similarity_mean_mm"] = float(ev.group(1)) if ev else None
-    for label, folder in (("dpface", case + "/ours_txt"), ("colmap_raw", case + "/colmap_raw/best"),
-                          ("colmap_masked", case + "/colmap_masked/best")):
+    for label, folder in (("dpface", case + "/ws/sparse/0"), ("colmap_raw", case + "/colmap_raw/sparse"),
+                          ("colmap_masked", case + "/colmap_masked/sparse")):
         rotations, focal = read_model(folder)
         entry = {}
         if rotations:

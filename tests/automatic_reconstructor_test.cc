@@ -27,15 +27,7 @@ namespace {
 
 using testing::Quote;
 using testing::RunDpface;
-
-void ExpectOneErrorLine(const testing::CommandResult& result, int exit_code,
-                        const std::string& fragment) {
-  EXPECT_EQ(result.exit_code, exit_code) << result.output;
-  EXPECT_NE(result.output.find("error: "), std::string::npos) << result.output;
-  EXPECT_NE(result.output.find(fragment), std::string::npos) << result.output;
-  EXPECT_EQ(result.output.find("terminate called"), std::string::npos) << result.output;
-  EXPECT_EQ(result.output.find("Check failure"), std::string::npos) << result.output;
-}
+using testing::SynthesizeCanonicalTwoViews;
 
 void WriteNoise(const fs::path& path, int seed) {
   cv::Mat image(256, 256, CV_8UC3);
@@ -46,7 +38,7 @@ void WriteNoise(const fs::path& path, int seed) {
 
 TEST(AutomaticReconstructor, MissingImageFolder) {
   testing::TemporaryDirectory dir;
-  ExpectOneErrorLine(RunDpface("automatic_reconstructor --image_path " + Quote(dir / "nope") +
+  testing::ExpectCleanError(RunDpface("automatic_reconstructor --image_path " + Quote(dir / "nope") +
                                " --workspace_path " + Quote(dir / "ws")),
                      1, "does not exist");
 }
@@ -55,7 +47,7 @@ TEST(AutomaticReconstructor, OneImage) {
   testing::TemporaryDirectory dir;
   CreateDirectories(dir / "images");
   WriteNoise(dir / "images" / "a.png", 1);
-  ExpectOneErrorLine(RunDpface("automatic_reconstructor --image_path " + Quote(dir / "images") +
+  testing::ExpectCleanError(RunDpface("automatic_reconstructor --image_path " + Quote(dir / "images") +
                                " --workspace_path " + Quote(dir / "ws")),
                      1, "at least 2 images");
 }
@@ -66,7 +58,7 @@ TEST(AutomaticReconstructor, WorkspaceIsAFile) {
   WriteNoise(dir / "images" / "a.png", 1);
   WriteNoise(dir / "images" / "b.png", 2);
   AtomicWriteFile(dir / "ws", "a file");
-  ExpectOneErrorLine(RunDpface("automatic_reconstructor --image_path " + Quote(dir / "images") +
+  testing::ExpectCleanError(RunDpface("automatic_reconstructor --image_path " + Quote(dir / "images") +
                                " --workspace_path " + Quote(dir / "ws")),
                      1, "not a folder");
   EXPECT_EQ(ReadFileToString(dir / "ws"), "a file");
@@ -74,15 +66,15 @@ TEST(AutomaticReconstructor, WorkspaceIsAFile) {
 
 TEST(AutomaticReconstructor, BadFlagValue) {
   testing::TemporaryDirectory dir;
-  ExpectOneErrorLine(RunDpface("automatic_reconstructor --image_path x --workspace_path y "
+  testing::ExpectCleanError(RunDpface("automatic_reconstructor --image_path x --workspace_path y "
                                "--FacePoseRefinement.num_iterations many"),
                      2, "--FacePoseRefinement.num_iterations");
   // A range error names the flag and comes before any options are logged.
   const auto range = RunDpface("automatic_reconstructor --image_path x --workspace_path y "
                                "--FacePoseRefinement.num_iterations 99");
-  ExpectOneErrorLine(range, 2, "--FacePoseRefinement.num_iterations");
+  testing::ExpectCleanError(range, 2, "--FacePoseRefinement.num_iterations");
   EXPECT_EQ(range.output.find("options"), std::string::npos) << range.output;
-  ExpectOneErrorLine(RunDpface("automatic_reconstructor --image_path x --workspace_path y "
+  testing::ExpectCleanError(RunDpface("automatic_reconstructor --image_path x --workspace_path y "
                                "--PatchMatchStereo.backend gpu"),
                      2, "--PatchMatchStereo.backend");
 }
@@ -93,7 +85,7 @@ TEST(AutomaticReconstructor, NoFaces) {
   CreateDirectories(dir / "images");
   WriteNoise(dir / "images" / "a.png", 1);
   WriteNoise(dir / "images" / "b.png", 2);
-  ExpectOneErrorLine(RunDpface("automatic_reconstructor --image_path " + Quote(dir / "images") +
+  testing::ExpectCleanError(RunDpface("automatic_reconstructor --image_path " + Quote(dir / "images") +
                                " --workspace_path " + Quote(dir / "ws")),
                      1, "need at least 2 images with a face");
   // A failed run writes report.json too: where and why.
@@ -101,13 +93,6 @@ TEST(AutomaticReconstructor, NoFaces) {
   EXPECT_FALSE(report.at("success").get<bool>());
   EXPECT_EQ(report.at("failed_stage").get<std::string>(), "landmarks");
   EXPECT_NE(report.at("message").get<std::string>().find("with a face"), std::string::npos);
-}
-
-// The bundled example's photos and ground truth into `output`.
-void SynthesizeCanonicalTwoViews(const fs::path& output) {
-  const auto synth =
-      RunDpface("synthesizer --subject canonical --preset two20 --output_path " + Quote(output));
-  ASSERT_EQ(synth.exit_code, 0) << synth.output;
 }
 
 // The bundled example: the canonical face (needs nothing outside the registries), two views.
@@ -251,7 +236,7 @@ TEST(AutomaticReconstructor, ASecondWriterIsRefused) {
     refused = RunDpface("automatic_reconstructor --image_path " + Quote(dir / "images") +
                         " --workspace_path " + Quote(dir / "ws"));
   });
-  ExpectOneErrorLine(refused, 1, "in use by process " + std::to_string(::getpid()));
+  testing::ExpectCleanError(refused, 1, "in use by process " + std::to_string(::getpid()));
   EXPECT_FALSE(fs::exists(dir / "ws/landmarks"));
 }
 
@@ -283,7 +268,7 @@ TEST(AutomaticReconstructor, AFullOrReadOnlyDiskFailsCleanlyAndTheRerunResumes) 
                               Quote(dir / "data" / "images") + " --workspace_path " + Quote(ws) +
                               " --FacePoseRefinement.num_iterations 0 --MeshRefiner.enabled 0";
   const auto full = RunDpface(command);
-  ExpectOneErrorLine(full, 1, "error: ");
+  testing::ExpectCleanError(full, 1, "error: ");
   EXPECT_EQ(CountLines(full.output, "error: "), 1) << full.output;
   if (fs::exists(ws / "report.json")) {
     EXPECT_NO_THROW(ReadJson(ws / "report.json"));
@@ -302,7 +287,7 @@ TEST(AutomaticReconstructor, AFullOrReadOnlyDiskFailsCleanlyAndTheRerunResumes) 
 
   ASSERT_EQ(testing::RunCommand("mount -o remount,ro " + Quote(disk)).exit_code, 0);
   const auto read_only = RunDpface(command + " --ModelFit.huber_mm 0.7");
-  ExpectOneErrorLine(read_only, 1, "Read-only file system");
+  testing::ExpectCleanError(read_only, 1, "Read-only file system");
   EXPECT_EQ(CountLines(read_only.output, "error: "), 1) << read_only.output;
   EXPECT_EQ(ReadFileToString(ws / "face/face.ply"), face);
   ASSERT_EQ(testing::RunCommand("mount -o remount,rw " + Quote(disk)).exit_code, 0);
@@ -330,7 +315,7 @@ TEST(AutomaticReconstructor, RepeatedRunsAreBitwiseEqual) {
   ASSERT_TRUE(fs::exists(ws1.LockFile()));
   testing::CommandResult second;
   ExpectWithinASecondOfItsStart([&] { second = RunDpface(command("ws1")); });
-  ExpectOneErrorLine(second, 1, "is in use by process ");
+  testing::ExpectCleanError(second, 1, "is in use by process ");
   const testing::CommandResult alone_first = first.get();
   ASSERT_EQ(alone_first.exit_code, 0) << alone_first.output;
   const auto run = RunDpface(command("ws2"));
@@ -387,7 +372,7 @@ TEST(AutomaticReconstructor, AVanishedModelFailsCleanlyAndTheRerunResumes) {
   fs::remove(model);
   const testing::CommandResult vanished = during.get();
   if (vanished.exit_code != 0) {
-    ExpectOneErrorLine(vanished, 1, "default_model.npz");
+    testing::ExpectCleanError(vanished, 1, "default_model.npz");
     EXPECT_EQ(CountLines(vanished.output, "error: "), 1) << vanished.output;
     fs::copy_file(backup, model);  // a finished workspace for what follows
     ASSERT_EQ(run("").exit_code, 0);
@@ -400,7 +385,7 @@ TEST(AutomaticReconstructor, AVanishedModelFailsCleanlyAndTheRerunResumes) {
   const std::string landmarks = ReadFileToString(dir / "ws/landmarks/view_00.png.json");
   const std::string face = ReadFileToString(dir / "ws/face/face.ply");
   const auto missing = run(" --ModelFit.huber_mm 0.7");
-  ExpectOneErrorLine(missing, 1, "default_model.npz");
+  testing::ExpectCleanError(missing, 1, "default_model.npz");
   EXPECT_EQ(CountLines(missing.output, "error: "), 1) << missing.output;
   EXPECT_EQ(ReadFileToString(dir / "ws/landmarks/view_00.png.json"), landmarks);
   EXPECT_EQ(ReadFileToString(dir / "ws/face/face.ply"), face);

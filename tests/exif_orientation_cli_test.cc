@@ -43,10 +43,8 @@ double MeanLandmarkDistance(const ImageObservations& a, const ImageObservations&
 TEST(ExifOrientation, TurnedPhotosGiveUprightLandmarksAndDenseImages) {
   DPFACE_REQUIRE_MODELS();
   testing::TemporaryDirectory folder;
-  ASSERT_EQ(RunDpface("synthesizer --subject canonical --preset two20 --Subject.gt_visible_only 0 "
-                      "--Render.supersampling 1 --output_path " + Quote(folder / "data"))
-                .exit_code,
-            0);
+  ASSERT_NO_FATAL_FAILURE(testing::SynthesizeCanonicalTwoViews(
+      folder / "data", "--Subject.gt_visible_only 0 --Render.supersampling 1"));
   // The views as phone photos: view_00 stored turned with orientation 6, view_01 with 8.
   CreateDirectories(folder / "photos");
   std::vector<cv::Mat> upright;

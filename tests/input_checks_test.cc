@@ -15,6 +15,7 @@ namespace dpface {
 namespace {
 
 using testing::Quote;
+using testing::ErrorLine;
 using testing::RunDpface;
 
 fs::path ReferenceImage(const std::string& name) {
@@ -41,12 +42,6 @@ ReconstructorRun Reconstruct(const testing::TemporaryDirectory& dir,
                          " 320 --PatchMatchStereo.num_iterations 3 --MeshRefiner.enabled 0");
   if (fs::exists(dir / "ws" / "report.json")) run.report = ReadJson(dir / "ws" / "report.json");
   return run;
-}
-
-std::string ErrorLine(const std::string& output) {
-  const size_t begin = output.find("error: ");
-  if (begin == std::string::npos) return "";
-  return output.substr(begin, output.find('\n', begin) - begin);
 }
 
 // "Early" is where, not how long (a time bound fails under a sanitizer's 10x): the run fails in
@@ -134,10 +129,7 @@ TEST(InputChecks, UnrelatedPhotosOfOnePersonWarnOrAreRefused) {
 TEST(ReadableLog, TheExampleLogIsShortAndEveryLineIsPrefixed) {
   DPFACE_REQUIRE_MODELS();
   testing::TemporaryDirectory dir;
-  const auto synthesized =
-      RunDpface("synthesizer --subject canonical --preset two20 --output_path " +
-                Quote(dir / "example"));
-  ASSERT_EQ(synthesized.exit_code, 0) << synthesized.output;
+  ASSERT_NO_FATAL_FAILURE(testing::SynthesizeCanonicalTwoViews(dir / "example"));
   const fs::path ws = dir / "example" / "ws";
   const auto run = RunDpface("automatic_reconstructor --image_path " +
                              Quote(dir / "example" / "images") + " --workspace_path " + Quote(ws));

@@ -21,10 +21,8 @@ using testing::RunDpface;
 class KnownIntrinsicsCli : public ::testing::Test {
  protected:
   void Synthesize(const std::string& extra = "") {
-    const testing::CommandResult result =
-        RunDpface("synthesizer --subject canonical --preset two20 --Subject.gt_visible_only 0 "
-                  "--Render.supersampling 1 --output_path " + Quote(Data()) + " " + extra);
-    ASSERT_EQ(result.exit_code, 0) << result.output;
+    testing::SynthesizeCanonicalTwoViews(
+        Data(), "--Subject.gt_visible_only 0 --Render.supersampling 1 " + extra);
   }
 
   testing::CommandResult EstimatePoses(const std::string& extra) {

@@ -20,6 +20,7 @@ namespace {
 using testing::ExpectCleanError;
 using testing::Quote;
 using testing::RunDpface;
+using testing::SynthesizeCanonicalTwoViews;
 
 // What the browser check needs: node, Chromium and the npm modules (scripts/fetch_web.sh); ""
 // when all are there, else what is missing.
@@ -76,13 +77,6 @@ std::string ReconstructorCommand(const fs::path& images, const fs::path& workspa
          Quote(workspace) +
          " --FacePoseRefinement.num_iterations 0 --MeshRefiner.enabled 0"
          " --PatchMatchStereo.backend sgbm";
-}
-
-// The bundled example's photos (the canonical face at +-20 deg) into `output`.
-void SynthesizeCanonicalTwoViews(const fs::path& output) {
-  const auto synth =
-      RunDpface("synthesizer --subject canonical --preset two20 --output_path " + Quote(output));
-  ASSERT_EQ(synth.exit_code, 0) << synth.output;
 }
 
 TEST(ReportPage, GoodRunLoadsAndDrawsTheFace) {

@@ -60,6 +60,18 @@ void ExpectCleanError(const CommandResult& result, int exit_code, const std::str
   EXPECT_EQ(result.output.find("Check failure"), std::string::npos) << result.output;
 }
 
+std::string ErrorLine(const std::string& output) {
+  const size_t begin = output.find("error: ");
+  if (begin == std::string::npos) return "";
+  return output.substr(begin, output.find('\n', begin) - begin);
+}
+
+void SynthesizeCanonicalTwoViews(const fs::path& output, const std::string& extra) {
+  const CommandResult synth = RunDpface("synthesizer --subject canonical --preset two20 " + extra +
+                                        " --output_path " + Quote(output));
+  ASSERT_EQ(synth.exit_code, 0) << synth.output;
+}
+
 std::string Quote(const fs::path& path) {
   std::string quoted = "'";
   for (char c : path.string()) {

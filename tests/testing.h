@@ -50,6 +50,14 @@ CommandResult RunDpface(const std::string& arguments);
 // `fragment`, no abort.
 void ExpectCleanError(const CommandResult& result, int exit_code, const std::string& fragment);
 
+// The first "error: ..." line of a command's output ("" when there is none).
+std::string ErrorLine(const std::string& output);
+
+// The bundled example's photos and ground truth (`dpface synthesizer --subject canonical --preset
+// two20`: the canonical face at +-20 deg) into `output`, plus `extra` synthesizer flags; a fatal
+// test failure when the synthesizer fails (call under ASSERT_NO_FATAL_FAILURE).
+void SynthesizeCanonicalTwoViews(const fs::path& output, const std::string& extra = "");
+
 // Quotes a path for the shell.
 std::string Quote(const fs::path& path);
 
