@@ -421,6 +421,12 @@ TEST(AutomaticReconstructor, BundleAdjustmentFromFacePriorPoses) {
   const nlohmann::json report = ReadJson(dir / "ws1" / "report.json");
   ASSERT_EQ(report.at("iterations").size(), 1u) << "FPR ran after the bundle adjustment";
   EXPECT_TRUE(report.at("iterations")[0].at("bundle_adjusted").get<bool>());
+  // The focal's history ends with the adjustment's, and the reported focal is the adjusted one.
+  const nlohmann::json& focal = report.at("focal");
+  ASSERT_FALSE(focal.at("history").empty());
+  EXPECT_NE(focal.at("history").back().get<std::string>().find("by the bundle adjustment"),
+            std::string::npos)
+      << focal.dump();
   const std::string adjusted = report.at("iterations")[0].at("bundle_adjustment");
   EXPECT_EQ(adjusted.rfind("bundle adjustment: 1 pairs", 0), 0u) << adjusted;
   EXPECT_GT(report.at("iterations")[0].at("num_fused_points").get<int>(), 5000);

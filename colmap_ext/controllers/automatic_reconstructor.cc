@@ -866,13 +866,30 @@ void AutomaticReconstructionController::AdjustBundle(Iteration* iteration) {
   }
   model = std::move(adjusted);
   iteration->record.bundle_adjusted = true;
+  std::map<uint32_t, std::pair<double, double>> focal_change;  // camera: before, after
   for (ImagePose& view : iteration->views) {
     const colmap::Image* image = model.FindImageWithName(view.image);
     DPFACE_CHECK(image != nullptr, view.image);
     const colmap::Camera& camera = model.cameras.at(image->camera_id);
+    focal_change.emplace(image->camera_id,
+                         std::make_pair(view.focal_length_px, camera.FocalLengthX()));
     view.cam_from_world = image->cam_from_world;
     view.focal_length_px = camera.FocalLengthX();
     view.principal_point_px = {camera.PrincipalPointX(), camera.PrincipalPointY()};
+  }
+  // The focal's history goes on: the adjusted focal is the one the stereo and the result use.
+  if (iteration->k == 0 && options.refine_focal_length) {
+    nlohmann::json history = summary_.focal.value("history", nlohmann::json::array());
+    for (const auto& [camera_id, change] : focal_change) {
+      const std::string line =
+          StrCat("camera ", camera_id, ": ", FixedDigits(change.first, 1), " -> ",
+                 FixedDigits(change.second, 1), " px by the bundle adjustment (",
+                 FixedDigits(100 * (change.second / change.first - 1), 1), "%)");
+      LOG(INFO) << "focal length " << line;
+      history.push_back(line);
+    }
+    summary_.focal = FocalReport(iteration->views, nullptr);
+    summary_.focal["history"] = history;
   }
   iteration->record.mean_reprojection_error_px = MeanReprojectionError(model);
   colmap::WriteSparseModel(model, workspace_.Sparse());
