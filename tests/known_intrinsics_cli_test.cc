@@ -2,6 +2,9 @@
 // colmap_ext/scene/known_cameras.h): the synthesizer's true cameras passed to `dpface
 // pose_estimator` come out exactly in the sparse model, distortion is undone before PnP, and bad
 // values end in one error line naming the option.
+#include <iterator>
+#include <sstream>
+
 #include <gtest/gtest.h>
 
 #include "colmap_ext/scene/reconstruction.h"
@@ -167,6 +170,33 @@ TEST_F(KnownIntrinsicsCli, AutomaticReconstructorKeepsTheKnownCameraInSparse0) {
   for (const auto& [id, camera] : dense.cameras) {
     EXPECT_EQ(camera.model, colmap::CameraModel::kPinhole);
   }
+
+  // The same path with other contents is other input: the rerun redoes the iterations.
+  const fs::path cameras = Data() / "cameras.txt";
+  std::istringstream lines(ReadFileToString(cameras));
+  std::string edited;
+  for (std::string line; std::getline(lines, line);) {
+    if (!line.empty() && line[0] != '#') {
+      std::istringstream fields(line);
+      std::vector<std::string> values{std::istream_iterator<std::string>(fields), {}};
+      ASSERT_EQ(values.size(), 9u) << line;  // id RADIAL w h f cx cy k1 k2
+      values[7] = "-0.4";
+      line.clear();
+      for (const std::string& value : values) line += (line.empty() ? "" : " ") + value;
+    }
+    edited += line + "\n";
+  }
+  AtomicWriteFile(cameras, edited);
+  const testing::CommandResult rerun = RunDpface(
+      "automatic_reconstructor --image_path " + Quote(Data() / "images") + " --workspace_path " +
+      Quote(folder_ / "ws") + " --ImageReader.camera_path " + Quote(cameras) +
+      " --FacePoseRefinement.num_iterations 1 --PatchMatchStereo.backend sgbm "
+      "--MeshRefiner.enabled 0");
+  ASSERT_EQ(rerun.exit_code, 0) << rerun.output;
+  EXPECT_EQ(rerun.output.find("iteration 0 is finished: reused"), std::string::npos)
+      << rerun.output;
+  model.Read(folder_ / "ws" / "sparse" / "0");
+  EXPECT_EQ(model.cameras.begin()->second.params[3], -0.4);
 }
 
 TEST_F(KnownIntrinsicsCli, BadCamerasFailWithOneLineNamingTheOption) {

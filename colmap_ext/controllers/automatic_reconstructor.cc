@@ -198,6 +198,18 @@ bool IsRunWideOption(const std::string& name) {
 }
 
 // A photo's size and modification time: a replaced photo is detected again.
+// The known cameras as resolved (ImageReader.camera_params or the contents of camera_path): a
+// changed cameras file under the same path is a changed input.
+nlohmann::json KnownCamerasStamp(const colmap::KnownCameras& known) {
+  nlohmann::json stamp = nlohmann::json::object();
+  for (const auto& [image, camera] : known.by_image) {
+    stamp[image] = {{"model", colmap::CameraModelName(camera.model)},
+                    {"size", {camera.width, camera.height}},
+                    {"params", camera.params}};
+  }
+  return stamp;
+}
+
 nlohmann::json PhotoStamp(const fs::path& photo) {
   std::error_code error;
   const auto bytes = fs::file_size(photo, error);
@@ -578,7 +590,8 @@ bool AutomaticReconstructionController::ResumeIteration(int k) {
   const fs::path done_file = iteration_dir / "done.json";
   const StageKey key = MakeStageKey({{"options", IterationStageOptions(options_, k)},
                                      {"landmarks", landmark_key_.hash},
-                                     {"photos", photo_stamps_}});
+                                     {"photos", photo_stamps_},
+                                     {"cameras", KnownCamerasStamp(known_cameras_)}});
   if (options_.overwrite || !workspace_.IsFinished(done_file, key, StrCat("iteration ", k))) {
     return false;
   }
@@ -621,7 +634,8 @@ void AutomaticReconstructionController::EstimatePoses(Iteration* iteration) {
   ReconstructionIteration& record = iteration->record;
   iteration->key = MakeStageKey({{"options", IterationStageOptions(options_, k)},
                                  {"landmarks", landmark_key_.hash},
-                                 {"photos", photo_stamps_}});
+                                 {"photos", photo_stamps_},
+                                 {"cameras", KnownCamerasStamp(known_cameras_)}});
   Timer stage;
   LogHeading("Pose estimation (PnP against the face prior)", 1);
   // Matches between the views: found in iteration 0 and again in the first FPR iteration, whose
