@@ -911,6 +911,37 @@ void AutomaticReconstructionController::AdjustBundle(Iteration* iteration) {
       LogElapsed(stage, "Bundle adjustment");
 }
 
+int AutomaticReconstructionController::DenseImageSize(const std::vector<ImagePose>& views) {
+  const int given = options_.dense.max_image_size;
+  if (options_.max_face_size_px <= 0 || views.empty()) return given;
+  // Per view, the long side at which its face would be max_face_size_px; the median of those.
+  std::vector<double> sizes;
+  int longest = 0;
+  for (const ImagePose& view : views) {
+    const int long_side = std::max(view.width, view.height);
+    longest = std::max(longest, long_side);
+    if (view.landmarks_px.empty()) continue;
+    Eigen::Vector2d low = view.landmarks_px.front(), high = low;
+    for (const Eigen::Vector2d& p : view.landmarks_px) {
+      low = low.cwiseMin(p);
+      high = high.cwiseMax(p);
+    }
+    const double face_px = (high - low).maxCoeff();
+    if (face_px > 0) sizes.push_back(long_side * options_.max_face_size_px / face_px);
+  }
+  if (sizes.empty()) return given;
+  std::nth_element(sizes.begin(), sizes.begin() + sizes.size() / 2, sizes.end());
+  const int by_face = static_cast<int>(std::lround(sizes[sizes.size() / 2]));
+  if (by_face >= longest) return given;
+  const int size = given > 0 ? std::min(given, by_face) : by_face;
+  if (logged_dense_image_size_ != size) {
+    LOG(INFO) << "dense images at most " << size << " px (faces of about "
+              << options_.max_face_size_px << " px: DenseWorkspace.max_face_size_px)";
+    logged_dense_image_size_ = size;
+  }
+  return size;
+}
+
 void AutomaticReconstructionController::CreateDenseWorkspace(Iteration* iteration) {
   // A changed model makes CreateDenseWorkspace drop the old maps; in FPR they are kept aside and
   // put back to warm-start the stereo of the new poses.
@@ -930,6 +961,7 @@ void AutomaticReconstructionController::CreateDenseWorkspace(Iteration* iteratio
     }
   }
   colmap::DenseWorkspaceOptions dense_options = options_.dense;
+  dense_options.max_image_size = DenseImageSize(iteration->views);
   dense_options.overwrite = options_.overwrite;
   dense_options.colmap.log_path = ColmapLog(k, "image_undistorter");
   colmap::CreateDenseWorkspace(workspace_.Sparse(), options_.image_path, dense, dense_options);

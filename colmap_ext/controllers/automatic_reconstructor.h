@@ -116,6 +116,12 @@ struct AutomaticReconstructorOptions {
   // viewing directions (colmap::LimitStereoReferences); <= 0: every view. 20 covers the face's
   // sides at 50 views (README: 50 views).
   int max_stereo_references = 20;
+  // Stereo resolution by the face, not the photo: when the faces (larger side of the landmarks'
+  // box, median over the views) are larger than this, the dense workspace's images are
+  // downscaled so that they are about this size (DenseWorkspace.max_image_size, the smaller of
+  // the two when both are given); <= 0: the photos' resolution. The stereo's time grows with the
+  // pixels; its depth precision on the face with the pixels per millimetre of the face.
+  int max_face_size_px = 0;
   // Tie the fit to the landmarks too (2-D reprojection into every registered view).
   bool fit_landmarks = true;
   // Also deform the fitted face towards the result iteration's fused points
@@ -260,6 +266,8 @@ class AutomaticReconstructionController {
   // After iteration k: whether FPR is skipped because the bundle adjustment replaced iteration
   // 0's poses (fpr_with_bundle_adjustment off).
   bool StopsAfterBundleAdjustment(int k) const;
+  // DenseWorkspace.max_image_size for `views`, with max_face_size_px applied.
+  int DenseImageSize(const std::vector<ImagePose>& views);
   // Stage 2: the poses (PnP against the prior; in FPR from the last fit) -> WS/sparse/0.
   void EstimatePoses(Iteration* iteration);
   // Stage 2b: with BundleAdjustment.min_num_views views or more, COLMAP's triangulation and
@@ -322,6 +330,7 @@ class AutomaticReconstructionController {
   FitSummary fit_;                           // the last fit
   RowMatrixX3d fitted_landmarks_;            // its 468 landmarks, world frame
   int best_iteration_ = -1;                  // the result so far: the most fused points
+  int logged_dense_image_size_ = 0;          // DenseImageSize logs a new size once
   int best_fused_points_ = -1;
   RowMatrixX3d best_vertices_;
   RowMatrixX3d best_landmarks_;

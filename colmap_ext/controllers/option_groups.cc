@@ -514,6 +514,9 @@ void AddAutomaticReconstructorOptions(OptionManager* manager,
   AddDenseWorkspaceOptions(manager, &options->dense);
   manager->Add("DenseWorkspace.max_stereo_references", &options->max_stereo_references,
                "most views that get depth maps, spread over the viewing directions (<= 0: all)");
+  manager->Add("DenseWorkspace.max_face_size_px", &options->max_face_size_px,
+               "downscale the dense images so that the faces (median landmark box side) are "
+               "about this size, px, when larger (<= 0: the photos' resolution)");
   AddPatchMatchStereoOptions(manager, &options->stereo);
   AddStereoFusionOptions(manager, &options->fusion);
   AddModelFitOptions(manager, &options->fit);
