@@ -67,7 +67,10 @@ for seed in $SEEDS; do
   /usr/bin/time -v "$BIN" automatic_reconstructor --image_path "$data/images" --workspace_path "$ws" \
     "${EXTRA[@]}" > "$case_dir/dpface.log" 2>&1 || echo "bench_fifty: dpface failed on $seed" >&2
   echo "$(now) $start" > "$case_dir/dpface.time"
-  "$BIN" evaluator --prediction "$ws/face/face.ply" --ground_truth "$data/gt_mesh.ply" \
+  # As scripts/benchmark_random.sh scores: the dataset's GT and landmarks (NoW-style crop); the
+  # head scan's GT includes neck and shoulders.
+  "$BIN" evaluator --prediction "$ws/face/face.ply" --ground_truth "$data" \
+    --prediction_landmarks "$ws/face/landmarks3d.json" --Evaluator.max_face_width_mm 600 \
     > "$case_dir/eval.log" 2>&1 || true
   for variant in raw masked; do
     c="$case_dir/colmap_$variant"; rm -rf "$c"; mkdir -p "$c/sparse"
