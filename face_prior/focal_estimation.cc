@@ -18,6 +18,10 @@ void FocalEstimationOptions::Check() const {
     throw UsageError(StrCat("FocalEstimation.max_focal_factor must be > min_focal_factor (got ",
                             max_focal_factor, " <= ", min_focal_factor, ")"));
   }
+  if (max_search_views < 1) {
+    throw UsageError(StrCat("FocalEstimation.max_search_views must be >= 1 (got ",
+                            max_search_views, ")"));
+  }
   if (num_grid_samples < 3) {
     throw UsageError(StrCat("FocalEstimation.num_grid_samples must be >= 3 (got ",
                             num_grid_samples, ")"));

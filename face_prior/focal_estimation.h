@@ -43,6 +43,11 @@ struct FocalEstimationOptions {
   double log_tolerance = 1e-3;
   // Cap on golden-section iterations.
   int max_iterations = 40;
+  // Views of one camera that the search's cost evaluates, spread evenly over the input order; the
+  // sum is scaled to all views, so the prior keeps its weight (>= 1). The joint refinement that
+  // follows uses every view: at 50 views the search over 12 is ~4x cheaper (each of its ~30
+  // evaluations refines every view's pose).
+  int max_search_views = 12;
   // The plausible-focal prior (see the header comment): centre as a multiple of the larger image
   // side (> 0; 1.2 is COLMAP's default guess and the log-centre of phones' 0.7-2.2 range), its
   // standard deviation in log f (> 0; 0.35 puts 0.7 and 2.2 at -1.5 and +1.7 sigma) and its weight

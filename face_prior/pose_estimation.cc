@@ -773,23 +773,39 @@ bool EstimateSharedFocal(const RowMatrixX3d& prior, const std::vector<double>& w
   if (std::count(usable.begin(), usable.end(), 1) == 0) return false;
 
   // C(f): the refined robust PnP cost of every view at focal f, started from the initial pose
-  // moved along the optical axis so the face keeps its image size.
+  // moved along the optical axis so the face keeps its image size; over at most max_search_views
+  // usable views spread over the input, scaled to all of them.
+  std::vector<int> searched;
+  for (size_t m = 0; m < members.size(); ++m) {
+    if (usable[m]) searched.push_back(static_cast<int>(m));
+  }
+  const size_t num_usable = searched.size();
+  const size_t num_searched =
+      std::min(num_usable, static_cast<size_t>(options.focal_estimation.max_search_views));
+  if (num_searched < num_usable) {
+    std::vector<int> spread;
+    for (size_t i = 0; i < num_searched; ++i) {
+      spread.push_back(searched[i * num_usable / num_searched]);
+    }
+    searched = spread;
+  }
+  const double scale = static_cast<double>(num_usable) / static_cast<double>(searched.size());
   auto cost = [&](double focal) {
-    std::vector<double> costs(members.size(), 0.0);
+    std::vector<double> costs(searched.size(), 0.0);
     ParallelFor(
-        0, static_cast<int>(members.size()),
-        [&](int m) {
-          if (!usable[m]) return;
+        0, static_cast<int>(searched.size()),
+        [&](int s) {
+          const int m = searched[s];
           const ImagePose& image = (*images)[members[m]];
           Rigid3d pose = initial[m];
           pose.translation.z() *= focal / initial_focal;
           double f = focal;
-          costs[m] = RefinePoses(prior, weights, {{&image.landmarks_px, image.principal_point_px,
+          costs[s] = RefinePoses(prior, weights, {{&image.landmarks_px, image.principal_point_px,
                                                    &pose}},
                                  &f, false, options.absolute_pose);
         },
         options.num_threads);
-    return std::accumulate(costs.begin(), costs.end(), 0.0) + focal_prior.Cost(focal);
+    return scale * std::accumulate(costs.begin(), costs.end(), 0.0) + focal_prior.Cost(focal);
   };
   const FocalSearchResult search =
       MinimizeOverFocalLength(cost, options.focal_estimation.min_focal_factor * size_px,

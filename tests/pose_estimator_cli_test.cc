@@ -74,6 +74,8 @@ TEST_F(PoseEstimatorCli, HelpListsTheOptions) {
 }
 
 TEST_F(PoseEstimatorCli, WritesABinaryOrTextModel) {
+  // automatic_reconstructor's WS/landmarks also holds its stage record: not a landmark file.
+  WriteJson(folder_ / "landmarks" / "stage.json", {{"key", "x"}});
   // Exact landmarks: the focal from them alone (the plausible-focal prior pulls it ~0.75 %).
   testing::CommandResult result =
       RunDpface(Arguments("--Camera.single_camera 1 --FocalEstimation.prior_weight 0"));

@@ -147,6 +147,9 @@ void AddPoseEstimationOptions(OptionManager* manager, PoseEstimationOptions* opt
                "focal search range start, x the larger image side");
   manager->Add("FocalEstimation.max_focal_factor", &focal.max_focal_factor,
                "focal search range end, x the larger image side");
+  manager->Add("FocalEstimation.max_search_views", &focal.max_search_views,
+               "views of a camera that the focal search evaluates (spread over the input; the "
+               "joint refinement uses all)");
   manager->Add("FocalEstimation.num_grid_samples", &focal.num_grid_samples,
                "log-spaced samples of the coarse search");
   manager->Add("FocalEstimation.log_tolerance", &focal.log_tolerance,

@@ -56,10 +56,13 @@ int RunPoseEstimator(int argc, char** argv) {
   std::set<std::string> image_names;
   for (const fs::path& image : ListImages(image_path)) image_names.insert(image.filename().string());
 
-  // Landmark files, sorted by image name; each must name an image of --image_path.
+  // Landmark files ("<image name>.json"; a JSON file whose stem has no extension, such as the
+  // stage record WS/landmarks/stage.json of automatic_reconstructor, is not one), sorted by image
+  // name; each must name an image of --image_path.
   std::vector<fs::path> landmark_files;
   for (const fs::directory_entry& entry : fs::directory_iterator(landmarks_path)) {
-    if (entry.is_regular_file() && entry.path().extension() == ".json") {
+    if (entry.is_regular_file() && entry.path().extension() == ".json" &&
+        entry.path().stem().has_extension()) {
       landmark_files.push_back(entry.path());
     }
   }
