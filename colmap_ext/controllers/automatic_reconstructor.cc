@@ -197,7 +197,6 @@ bool IsRunWideOption(const std::string& name) {
          (name.size() > 12 && name.compare(name.size() - 12, 12, ".num_threads") == 0);
 }
 
-// A photo's size and modification time: a replaced photo is detected again.
 // The known cameras as resolved (ImageReader.camera_params or the contents of camera_path): a
 // changed cameras file under the same path is a changed input.
 nlohmann::json KnownCamerasStamp(const colmap::KnownCameras& known) {
@@ -210,6 +209,7 @@ nlohmann::json KnownCamerasStamp(const colmap::KnownCameras& known) {
   return stamp;
 }
 
+// A photo's size and modification time: a replaced photo is detected again.
 nlohmann::json PhotoStamp(const fs::path& photo) {
   std::error_code error;
   const auto bytes = fs::file_size(photo, error);
