@@ -31,7 +31,7 @@ endif()
 
 # Where the runtime finds the models fetched by scripts/setup.sh and where tests find ../shared.
 set(DPFACE_MODELS_DIR "${CMAKE_SOURCE_DIR}/models" CACHE PATH "Folder of the fetched models")
-set(DPFACE_SHARED_DIR "${CMAKE_SOURCE_DIR}/../shared" CACHE PATH "The shared data folder (tests only)")
+set(DPFACE_SHARED_DIR "${CMAKE_SOURCE_DIR}/../shared" CACHE PATH "The shared data folder (tests; the runtime default of util/models.h SharedDataDir)")
 
 if(DPFACE_BUILD_TESTS)
   enable_testing()
@@ -54,8 +54,6 @@ function(dpface_library)
   add_library(dpface_${ARG_NAME} STATIC ${srcs})
   target_include_directories(dpface_${ARG_NAME} PUBLIC "${CMAKE_SOURCE_DIR}")
   target_link_libraries(dpface_${ARG_NAME} PUBLIC ${ARG_DEPS} PRIVATE ${ARG_PRIVATE_DEPS})
-  target_compile_definitions(dpface_${ARG_NAME} PRIVATE
-    DPFACE_MODELS_DIR="${DPFACE_MODELS_DIR}")
   if(DPFACE_BUILD_TESTS AND tests)
     add_executable(dpface_${ARG_NAME}_test ${tests})
     target_link_libraries(dpface_${ARG_NAME}_test PRIVATE dpface_${ARG_NAME} dpface_testing

@@ -26,11 +26,9 @@
 #include "mvs_bridge/dense_map.h"
 #include "util/error.h"
 #include "util/math.h"
+#include "util/models.h"
 #include "util/timer.h"
 
-#ifndef DPFACE_MODELS_DIR
-#define DPFACE_MODELS_DIR "models"
-#endif
 
 namespace dpface {
 namespace {
@@ -816,12 +814,7 @@ bool SynthesizerOptions::IsRandomized() const {
   return randomize || UsesRandomPreset(*this);
 }
 
-fs::path DefaultSharedDataPath() {
-  if (const char* shared = std::getenv("DPFACE_SHARED_DIR"); shared && *shared) {
-    return fs::path(shared) / "data";
-  }
-  return fs::path(DPFACE_MODELS_DIR).parent_path().parent_path() / "shared" / "data";
-}
+fs::path DefaultSharedDataPath() { return SharedDataDir(); }
 
 std::vector<ViewPose> SynthesizerViews(const SynthesizerOptions& options) {
   std::vector<ViewPose> views;

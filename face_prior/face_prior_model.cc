@@ -35,11 +35,7 @@ FacePriorModel MakeFacePriorModel(const std::string& name, const RowMatrixX3d& p
 fs::path DefaultIctFolder() {
   const char* value = std::getenv("DPFACE_ICT_DIR");
   if (value != nullptr && *value != '\0') return fs::path(value);
-  const char* shared = std::getenv("DPFACE_SHARED_DIR");
-  if (shared != nullptr && *shared != '\0') return fs::path(shared) / "data" / "ict_facekit";
-  // models/ sits in the checkout; ../shared sits beside the checkout.
-  return fs::path(DPFACE_MODELS_DIR).parent_path().parent_path() / "shared" / "data" /
-         "ict_facekit";
+  return SharedDataDir() / "ict_facekit";
 }
 
 FacePriorModel LoadIctMeanPrior(const fs::path& ict_folder) {

@@ -12,6 +12,12 @@ fs::path ModelsDir() {
   return fs::path(DPFACE_MODELS_DIR);
 }
 
+fs::path SharedDataDir() {
+  const char* value = std::getenv("DPFACE_SHARED_DIR");
+  if (value != nullptr && *value != '\0') return fs::path(value) / "data";
+  return fs::path(DPFACE_SHARED_DIR) / "data";
+}
+
 fs::path RequireModelFile(const std::string& name) {
   const fs::path path = ModelsDir() / name;
   std::error_code error;

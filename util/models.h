@@ -15,6 +15,10 @@
 namespace dpface {
 
 fs::path ModelsDir();
+// The shared data folder's data/ (ICT-FaceKit, the head scan; used by the ICT prior and model and
+// the synthesizer, never required): $DPFACE_SHARED_DIR/data if set, else the DPFACE_SHARED_DIR
+// this binary was configured with (../shared beside the source tree by default) /data.
+fs::path SharedDataDir();
 // ModelsDir() / name, after checking that it exists; InputError naming the file and how to get it.
 fs::path RequireModelFile(const std::string& name);
 
