@@ -230,7 +230,6 @@ InputCheckSummary CheckPoseInputs(const fs::path& image_path, const PoseEstimati
 
 std::string FusionError(const std::vector<InputPairCheck>& pairs, size_t num_fused_points,
                         const InputCheckOptions& options) {
-  constexpr size_t kMinFittable = 100;
   std::string unmatched;
   std::string all;
   for (const InputPairCheck& pair : pairs) {
@@ -241,7 +240,7 @@ std::string FusionError(const std::vector<InputPairCheck>& pairs, size_t num_fus
                           pair.num_candidates, " candidates)");
     }
   }
-  const bool too_few = num_fused_points < kMinFittable;
+  const bool too_few = num_fused_points < kMinFittablePoints;
   const bool unsupported = options.enabled && !unmatched.empty() &&
                            num_fused_points < static_cast<size_t>(options.min_fused_points);
   if (!too_few && !unsupported) return "";

@@ -42,6 +42,9 @@
 
 namespace dpface {
 
+// Fewer fused points than this leave nothing to fit: always refused (FusionError).
+constexpr size_t kMinFittablePoints = 100;
+
 struct InputCheckOptions {
   // Run the checks (0: never refuse, never warn).
   bool enabled = true;
@@ -57,6 +60,11 @@ struct InputCheckOptions {
   // prior (the views barely overlap), and refuse the photos when a pair of them also has no
   // image matches (FusionError), >= 0. Checked by the pipeline after fusion.
   int min_fused_points = 2000;
+  // When a pair has no image matches, a quick stereo of the first poses with the images
+  // downscaled so that the faces are about this size, px, before the full stereo; fewer than
+  // kMinFittablePoints fused points refuse at once (two people: ~2 s instead of the full
+  // stereo's ~7 s). <= 0: no probe.
+  int probe_face_size_px = 160;
 
   // Throws UsageError naming the field and value when an option is out of range.
   void Check() const;

@@ -56,9 +56,9 @@ void ExpectRefusedInThePoseStage(const fs::path& ws, const nlohmann::json& repor
 
 // Two people: with no face recognition model, the sign is that all image evidence fails. Since
 // the plausible-focal prior (issue 16) the focal no longer runs to an end of its search range for
-// them, so the pose stage cannot tell them from one person whose photos do not match (a test-range
-// render of one face also has 0 image matches); the stereo can: it fuses almost nothing, and the
-// run stops there, before any fit, naming both images.
+// them, so the pose stage alone cannot tell them from one person whose photos do not match; the
+// stereo can: it fuses almost nothing, and the run stops there, before any fit, naming both
+// images (a quick low-resolution probe first, InputCheck.probe_face_size_px).
 TEST(InputChecks, TwoPeopleAreRefusedAtStereoNamingBothImages) {
   DPFACE_REQUIRE_MODELS();
   DPFACE_REQUIRE_SHARED_DATA();
@@ -77,7 +77,11 @@ TEST(InputChecks, TwoPeopleAreRefusedAtStereoNamingBothImages) {
     EXPECT_FALSE(fs::exists(dir / "ws" / "face.ply"));
     ASSERT_FALSE(run.report.is_null()) << "no report.json for the failed run";
     EXPECT_FALSE(run.report.at("success").get<bool>());
-    EXPECT_EQ(run.report.at("failed_stage").get<std::string>(), "iteration 0: fusion");
+    // Refused by the quick probe when it fuses nothing (Tom Cruise + the astronaut), else by the
+    // first full fusion (the two people of one VOC photo: 243 points).
+    const std::string stage = run.report.at("failed_stage").get<std::string>();
+    EXPECT_TRUE(stage == "iteration 0: overlap probe" || stage == "iteration 0: fusion") << stage;
+    EXPECT_FALSE(fs::exists(dir / "ws" / "probe")) << "the probe's workspace is left behind";
     EXPECT_NE(run.report.at("message").get<std::string>().find("not photos of one face"),
               std::string::npos);
     ASSERT_EQ(run.report.at("input_pairs").size(), 1u);

@@ -197,6 +197,33 @@ bool IsRunWideOption(const std::string& name) {
          (name.size() > 12 && name.compare(name.size() - 12, 12, ".num_threads") == 0);
 }
 
+// The long side at which the views' faces (larger side of the landmarks' box; the median face
+// over the views, or the largest with `largest`) are about face_size_px; -1 when they are not
+// larger already or face_size_px <= 0.
+int FaceScaledImageSize(const std::vector<ImagePose>& views, int face_size_px,
+                        bool largest = false) {
+  if (face_size_px <= 0 || views.empty()) return -1;
+  std::vector<double> sizes;
+  int longest = 0;
+  for (const ImagePose& view : views) {
+    const int long_side = std::max(view.width, view.height);
+    longest = std::max(longest, long_side);
+    if (view.landmarks_px.empty()) continue;
+    Eigen::Vector2d low = view.landmarks_px.front(), high = low;
+    for (const Eigen::Vector2d& p : view.landmarks_px) {
+      low = low.cwiseMin(p);
+      high = high.cwiseMax(p);
+    }
+    const double face_px = (high - low).maxCoeff();
+    if (face_px > 0) sizes.push_back(long_side * face_size_px / face_px);
+  }
+  if (sizes.empty()) return -1;
+  const size_t pick = largest ? 0 : sizes.size() / 2;
+  std::nth_element(sizes.begin(), sizes.begin() + pick, sizes.end());
+  const int size = static_cast<int>(std::lround(sizes[pick]));
+  return size < longest ? size : -1;
+}
+
 // The known cameras as resolved (ImageReader.camera_params or the contents of camera_path): a
 // changed cameras file under the same path is a changed input.
 nlohmann::json KnownCamerasStamp(const colmap::KnownCameras& known) {
@@ -406,6 +433,7 @@ AutomaticReconstructorSummary AutomaticReconstructionController::Run() {
       iteration.record.iteration = k;
       EstimatePoses(&iteration);
       AdjustBundle(&iteration);
+      if (k == 0) ProbeOverlap(iteration);
       CreateDenseWorkspace(&iteration);
       ComputeStereo(&iteration);
       if (!FuseDepthMaps(&iteration) || !FitModel(&iteration)) break;
@@ -913,26 +941,8 @@ void AutomaticReconstructionController::AdjustBundle(Iteration* iteration) {
 
 int AutomaticReconstructionController::DenseImageSize(const std::vector<ImagePose>& views) {
   const int given = options_.dense.max_image_size;
-  if (options_.max_face_size_px <= 0 || views.empty()) return given;
-  // Per view, the long side at which its face would be max_face_size_px; the median of those.
-  std::vector<double> sizes;
-  int longest = 0;
-  for (const ImagePose& view : views) {
-    const int long_side = std::max(view.width, view.height);
-    longest = std::max(longest, long_side);
-    if (view.landmarks_px.empty()) continue;
-    Eigen::Vector2d low = view.landmarks_px.front(), high = low;
-    for (const Eigen::Vector2d& p : view.landmarks_px) {
-      low = low.cwiseMin(p);
-      high = high.cwiseMax(p);
-    }
-    const double face_px = (high - low).maxCoeff();
-    if (face_px > 0) sizes.push_back(long_side * options_.max_face_size_px / face_px);
-  }
-  if (sizes.empty()) return given;
-  std::nth_element(sizes.begin(), sizes.begin() + sizes.size() / 2, sizes.end());
-  const int by_face = static_cast<int>(std::lround(sizes[sizes.size() / 2]));
-  if (by_face >= longest) return given;
+  const int by_face = FaceScaledImageSize(views, options_.max_face_size_px);
+  if (by_face <= 0) return given;
   const int size = given > 0 ? std::min(given, by_face) : by_face;
   if (logged_dense_image_size_ != size) {
     LOG(INFO) << "dense images at most " << size << " px (faces of about "
@@ -940,6 +950,46 @@ int AutomaticReconstructionController::DenseImageSize(const std::vector<ImagePos
     logged_dense_image_size_ = size;
   }
   return size;
+}
+
+void AutomaticReconstructionController::ProbeOverlap(const Iteration& iteration) {
+  const bool unmatched =
+      std::any_of(input_pairs_.begin(), input_pairs_.end(), [](const InputPairCheck& pair) {
+        return pair.matched && pair.num_matches == 0 && !pair.identical_files;
+      });
+  if (!options_.input_check.enabled || options_.input_check.probe_face_size_px <= 0 ||
+      !unmatched) {
+    return;
+  }
+  stage_ = "iteration 0: overlap probe";
+  Timer timer;
+  const fs::path probe = workspace_.root() / "probe";
+  std::error_code error;
+  fs::remove_all(probe, error);
+  colmap::DenseWorkspaceOptions dense_options = options_.dense;
+  dense_options.max_image_size =
+      FaceScaledImageSize(iteration.views, options_.input_check.probe_face_size_px, true);
+  dense_options.overwrite = true;
+  dense_options.colmap.log_path = ColmapLog(0, "probe_image_undistorter");
+  colmap::CreateDenseWorkspace(workspace_.Sparse(), options_.image_path, probe, dense_options);
+  colmap::PatchMatchStereoWorkspaceOptions stereo_options = options_.stereo;
+  stereo_options.stereo.patch_match.num_threads = options_.num_threads;
+  stereo_options.stereo.overwrite = true;
+  const StereoSummary stereo = colmap::RunPatchMatchStereoInWorkspace(probe, stereo_options);
+  colmap::StereoFusionOptions fusion_options = options_.fusion;
+  fusion_options.input_type = stereo.input_type;
+  fusion_options.num_threads = 1;  // as FuseDepthMaps: the points do not depend on threads
+  fusion_options.colmap.log_path = ColmapLog(0, "probe_stereo_fusion");
+  const size_t num_points = colmap::RunStereoFusion(probe, fusion_options).num_points;
+  fs::remove_all(probe, error);
+  LOG(INFO) << "overlap probe (a pair has no image matches; faces of about "
+            << options_.input_check.probe_face_size_px << " px): " << num_points
+            << " fused points in " << FixedDigits(timer.ElapsedSeconds(), 1) << " s";
+  // Only an empty probe refuses (nothing to fit even at full resolution); the rest is the full
+  // stereo's to decide (FusionError after the first fusion).
+  if (num_points < kMinFittablePoints) {
+    throw InputError(FusionError(input_pairs_, num_points, options_.input_check));
+  }
 }
 
 void AutomaticReconstructionController::CreateDenseWorkspace(Iteration* iteration) {

@@ -268,6 +268,9 @@ class AutomaticReconstructionController {
   bool StopsAfterBundleAdjustment(int k) const;
   // DenseWorkspace.max_image_size for `views`, with max_face_size_px applied.
   int DenseImageSize(const std::vector<ImagePose>& views);
+  // When a pair of the first poses has no image matches (InputCheck.probe_face_size_px > 0): a
+  // quick stereo in WS/probe (removed after) whose empty fusion refuses the photos early.
+  void ProbeOverlap(const Iteration& iteration);
   // Stage 2: the poses (PnP against the prior; in FPR from the last fit) -> WS/sparse/0.
   void EstimatePoses(Iteration* iteration);
   // Stage 2b: with BundleAdjustment.min_num_views views or more, COLMAP's triangulation and

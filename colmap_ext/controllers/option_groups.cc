@@ -468,6 +468,9 @@ void AddInputCheckOptions(OptionManager* manager, InputCheckOptions* options) {
   manager->Add("InputCheck.max_residual_ratio", &options->max_residual_ratio,
                "ratio of two views' median landmark residuals above which one view is far from "
                "what fits the other (> 1)");
+  manager->Add("InputCheck.probe_face_size_px", &options->probe_face_size_px,
+               "when a pair has no image matches, first a quick stereo with faces of about this "
+               "size, px, that refuses the photos when it fuses nothing (<= 0: no probe)");
   manager->Add("InputCheck.min_fused_points", &options->min_fused_points,
                "fewer fused points in the first reconstruction warn that the face rests on the "
                "prior, and refuse the photos when a pair of them also has no image matches (>= 0)");
