@@ -14,6 +14,7 @@
 #include "util/error.h"
 #include "util/mesh.h"
 #include "util/parallel.h"
+#include "util/statistics.h"
 
 namespace dpface {
 namespace {
@@ -87,15 +88,6 @@ class LandmarkPredictor {
   const std::vector<Eigen::Vector2d>& from_;
   const std::vector<Eigen::Vector2d>& to_;
 };
-
-double FaceSize(const std::vector<Eigen::Vector2d>& landmarks_px) {
-  Eigen::Vector2d low = landmarks_px.front(), high = landmarks_px.front();
-  for (const Eigen::Vector2d& point : landmarks_px) {
-    low = low.cwiseMin(point);
-    high = high.cwiseMax(point);
-  }
-  return (high - low).maxCoeff();
-}
 
 bool InMask(const cv::Mat& mask, const Eigen::Vector2d& point_px) {
   const int col = static_cast<int>(std::floor(point_px.x()));
@@ -291,7 +283,7 @@ ImageMatches MatchFaceImages(const cv::Mat& image_a, const cv::Mat& image_b,
   } else {
     MatchSift(grey_a, grey_b, mask_a, mask_b, options, &candidates_a, &candidates_b);
   }
-  const double max_offset_px = options.max_prediction_error * FaceSize(landmarks_a_px);
+  const double max_offset_px = options.max_prediction_error * BoundingBoxSize(landmarks_a_px);
   std::vector<cv::Point2f> kept_a, kept_b;
   for (size_t i = 0; i < candidates_a.size(); ++i) {
     if (!InMask(mask_b, candidates_b[i])) continue;

@@ -8,28 +8,11 @@
 
 #include "util/error.h"
 #include "util/math.h"
+#include "util/statistics.h"
 
 namespace dpface {
 namespace {
 
-// Larger side of the landmarks' bounding box, pixels.
-double FaceSizePx(const std::vector<Eigen::Vector2d>& landmarks_px) {
-  if (landmarks_px.empty()) return 0;
-  Eigen::Vector2d low = landmarks_px.front();
-  Eigen::Vector2d high = low;
-  for (const Eigen::Vector2d& p : landmarks_px) {
-    low = low.cwiseMin(p);
-    high = high.cwiseMax(p);
-  }
-  return (high - low).maxCoeff();
-}
-
-double Median(std::vector<double> values) {
-  if (values.empty()) return 0;
-  const size_t middle = values.size() / 2;
-  std::nth_element(values.begin(), values.begin() + middle, values.end());
-  return values[middle];
-}
 
 // Median Sampson distance (pixels) of the landmark pairs to the LMedS fundamental matrix; a
 // negative value when no matrix was found.
@@ -128,8 +111,8 @@ InputCheckSummary CheckPoseInputs(const fs::path& image_path, const PoseEstimati
           pair.num_candidates = found.num_candidates;
         }
       }
-      const double size_a_px = FaceSizePx(a.landmarks_px);
-      const double size_b_px = FaceSizePx(b.landmarks_px);
+      const double size_a_px = BoundingBoxSize(a.landmarks_px);
+      const double size_b_px = BoundingBoxSize(b.landmarks_px);
       // Only a matched pair without image matches needs it (an LMedS fit, ~8 ms: 10 s over the
       // 1225 pairs of 50 views).
       if (pair.matched && pair.num_matches == 0 && !pair.identical_files) {

@@ -26,6 +26,7 @@
 #include "util/error.h"
 #include "util/math.h"
 #include "util/parallel.h"
+#include "util/statistics.h"
 
 namespace dpface {
 namespace {
@@ -217,23 +218,11 @@ double SumSquaredError(const std::vector<Eigen::Vector2d>& points2D, const RowMa
   return sum;
 }
 
-double Median(std::vector<double> values) {
-  if (values.empty()) return 0;
-  const size_t middle = values.size() / 2;
-  std::nth_element(values.begin(), values.begin() + middle, values.end());
-  return values[middle];
-}
-
 // Factor (>= 1) by which the pixel thresholds grow for a face larger than the reference size.
 double FaceSizeScale(const AbsolutePoseOptions& options,
                      const std::vector<Eigen::Vector2d>& points2D) {
   if (options.reference_face_size_px <= 0 || points2D.empty()) return 1.0;
-  Eigen::Vector2d low = points2D.front(), high = points2D.front();
-  for (const Eigen::Vector2d& point : points2D) {
-    low = low.cwiseMin(point);
-    high = high.cwiseMax(point);
-  }
-  return std::max(1.0, (high - low).maxCoeff() / options.reference_face_size_px);
+  return std::max(1.0, BoundingBoxSize(points2D) / options.reference_face_size_px);
 }
 
 // The options with the pixel thresholds scaled to the face's size in the image.

@@ -15,6 +15,7 @@
 #include "flame/mesh_topology.h"
 #include "util/error.h"
 #include "util/parallel.h"
+#include "util/statistics.h"
 #include "util/timer.h"
 
 namespace dpface {
@@ -148,13 +149,6 @@ Eigen::Matrix3d Skew(const Eigen::Vector3d& v) {
 double Huber(double r, double h) {
   const double a = std::abs(r);
   return a <= h ? r * r : 2 * h * a - h * h;
-}
-
-double Median(std::vector<double> values) {
-  if (values.empty()) return 0;
-  const size_t mid = values.size() / 2;
-  std::nth_element(values.begin(), values.begin() + mid, values.end());
-  return values[mid];
 }
 
 // Everything the Gauss-Newton steps need, fixed within one outer iteration.

@@ -19,6 +19,7 @@
 #include "util/error.h"
 #include "util/option_manager.h"
 #include "util/parallel.h"
+#include "util/statistics.h"
 #include "util/timer.h"
 
 namespace dpface {
@@ -208,13 +209,7 @@ int FaceScaledImageSize(const std::vector<ImagePose>& views, int face_size_px,
   for (const ImagePose& view : views) {
     const int long_side = std::max(view.width, view.height);
     longest = std::max(longest, long_side);
-    if (view.landmarks_px.empty()) continue;
-    Eigen::Vector2d low = view.landmarks_px.front(), high = low;
-    for (const Eigen::Vector2d& p : view.landmarks_px) {
-      low = low.cwiseMin(p);
-      high = high.cwiseMax(p);
-    }
-    const double face_px = (high - low).maxCoeff();
+    const double face_px = BoundingBoxSize(view.landmarks_px);
     if (face_px > 0) sizes.push_back(long_side * face_size_px / face_px);
   }
   if (sizes.empty()) return -1;
@@ -976,11 +971,9 @@ void AutomaticReconstructionController::ProbeOverlap(const Iteration& iteration)
   stereo_options.stereo.patch_match.num_threads = options_.num_threads;
   stereo_options.stereo.overwrite = true;
   const StereoSummary stereo = colmap::RunPatchMatchStereoInWorkspace(probe, stereo_options);
-  colmap::StereoFusionOptions fusion_options = options_.fusion;
-  fusion_options.input_type = stereo.input_type;
-  fusion_options.num_threads = 1;  // as FuseDepthMaps: the points do not depend on threads
-  fusion_options.colmap.log_path = ColmapLog(0, "probe_stereo_fusion");
-  const size_t num_points = colmap::RunStereoFusion(probe, fusion_options).num_points;
+  const size_t num_points =
+      colmap::RunStereoFusion(probe, FusionOptions(stereo.input_type, 0, "probe_stereo_fusion"))
+          .num_points;
   fs::remove_all(probe, error);
   LOG(INFO) << "overlap probe (a pair has no image matches; faces of about "
             << options_.input_check.probe_face_size_px << " px): " << num_points
@@ -1095,16 +1088,22 @@ fs::path AutomaticReconstructionController::ColmapLog(int k, const std::string& 
   return log;
 }
 
-bool AutomaticReconstructionController::FuseDepthMaps(Iteration* iteration) {
-  stage_ = StrCat("iteration ", iteration->k, ": fusion");
-  Timer stage;
+colmap::StereoFusionOptions AutomaticReconstructionController::FusionOptions(
+    const std::string& input_type, int k, const std::string& log_name) const {
   colmap::StereoFusionOptions fusion_options = options_.fusion;
-  fusion_options.input_type = iteration->stereo_input_type;
+  fusion_options.input_type = input_type;
   // One thread: COLMAP 3.8's fusion threads share the fused-pixel masks, so with several the points
   // (21124 or 21125 on the example) and their order change from run to run. ~0.3 s of the call.
   fusion_options.num_threads = 1;
-  fusion_options.colmap.log_path = ColmapLog(iteration->k, "stereo_fusion");
-  iteration->fused = colmap::RunStereoFusion(workspace_.Dense(), fusion_options);
+  fusion_options.colmap.log_path = ColmapLog(k, log_name);
+  return fusion_options;
+}
+
+bool AutomaticReconstructionController::FuseDepthMaps(Iteration* iteration) {
+  stage_ = StrCat("iteration ", iteration->k, ": fusion");
+  Timer stage;
+  iteration->fused = colmap::RunStereoFusion(
+      workspace_.Dense(), FusionOptions(iteration->stereo_input_type, iteration->k, "stereo_fusion"));
   const size_t num_points = iteration->fused.num_points;
   iteration->record.num_fused_points = static_cast<int>(num_points);
   iteration->record.stage_seconds["fusion"] = stage.ElapsedSeconds();
@@ -1119,7 +1118,7 @@ bool AutomaticReconstructionController::FuseDepthMaps(Iteration* iteration) {
                   options_.input_check.min_fused_points,
                   "): the views barely overlap, the face rests on the prior"));
     }
-  } else if (num_points < 100) {
+  } else if (num_points < kMinFittablePoints) {
     GiveUp(iteration, StrCat("stereo fusion gave ", num_points,
                              " points (expected thousands): the views do not overlap enough or "
                              "their poses disagree"));

@@ -271,6 +271,9 @@ class AutomaticReconstructionController {
   // When a pair of the first poses has no image matches (InputCheck.probe_face_size_px > 0): a
   // quick stereo in WS/probe (removed after) whose empty fusion refuses the photos early.
   void ProbeOverlap(const Iteration& iteration);
+  // The fusion's options for maps of `input_type`, logging to WS/logs/iteration<k>_<log_name>.log.
+  colmap::StereoFusionOptions FusionOptions(const std::string& input_type, int k,
+                                            const std::string& log_name) const;
   // Stage 2: the poses (PnP against the prior; in FPR from the last fit) -> WS/sparse/0.
   void EstimatePoses(Iteration* iteration);
   // Stage 2b: with BundleAdjustment.min_num_views views or more, COLMAP's triangulation and
