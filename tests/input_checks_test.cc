@@ -80,7 +80,8 @@ TEST(InputChecks, TwoPeopleAreRefusedAtStereoNamingBothImages) {
     // Refused by the quick probe when it fuses nothing (Tom Cruise + the astronaut), else by the
     // first full fusion (the two people of one VOC photo: 243 points).
     const std::string stage = run.report.at("failed_stage").get<std::string>();
-    EXPECT_TRUE(stage == "iteration 0: overlap probe" || stage == "iteration 0: fusion") << stage;
+    EXPECT_EQ(stage, photos[0].second == "tom_cruise.png" ? "iteration 0: overlap probe"
+                                                          : "iteration 0: fusion");
     EXPECT_FALSE(fs::exists(dir / "ws" / "probe")) << "the probe's workspace is left behind";
     EXPECT_NE(run.report.at("message").get<std::string>().find("not photos of one face"),
               std::string::npos);
