@@ -297,7 +297,7 @@ ImageMatches MatchFaceImages(const cv::Mat& image_a, const cv::Mat& image_b,
   if (static_cast<int>(kept_a.size()) < options.min_matches) return matches;
   std::vector<unsigned char> inliers;
   const cv::Mat fundamental =
-      cv::findFundamentalMat(kept_a, kept_b, cv::FM_RANSAC, options.ransac_max_error_px,
+      cv::findFundamentalMat(kept_a, kept_b, cv::USAC_ACCURATE, options.ransac_max_error_px,
                              options.ransac_confidence, inliers);
   if (fundamental.empty()) return matches;
   const int count = static_cast<int>(std::count(inliers.begin(), inliers.end(), 1));

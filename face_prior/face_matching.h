@@ -30,8 +30,15 @@
 //   3. both: a candidate in b farther than max_prediction_error of the face size from the
 //      position the landmarks predict (inverse-distance weighted displacement of the nearest
 //      landmarks) is dropped (a loose guard; the final position is the image's);
-//   4. RANSAC on the fundamental matrix (cv::findFundamentalMat, FM_RANSAC) with
-//      ransac_max_error_px; the inliers are returned.
+//   4. RANSAC on the fundamental matrix with ransac_max_error_px; the inliers are returned. The
+//      RANSAC is OpenCV's USAC_ACCURATE (Barath et al.'s graph-cut RANSAC with local
+//      optimisation, cv::findFundamentalMat): plain FM_RANSAC's minimal-sample consensus is
+//      unstable on a face (two runs whose landmarks differed by 1e-4 px kept 1368 and 1494 of the
+//      same 1641 candidates, and the focal that the matches then pulled to differed by 30 %).
+//      Measured by the poses of `dpface pose_estimator` (relative rotation error, median / mean
+//      over the cases): randomised dev seeds 1000-1039 2.34 / 3.55 deg -> 1.65 / 2.52 (with the
+//      true focal 1.19 / 1.92 -> 0.80 / 1.35), ../shared/data/dev_cases 1.57 / 1.88 -> 1.58 /
+//      1.78.
 // The landmarks only guide the search: the correspondences' positions come from the images, so
 // they constrain the epipolar geometry (relative rotation, vertical disparity) independently of
 // the prior's shape.

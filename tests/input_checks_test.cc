@@ -107,7 +107,9 @@ TEST(InputChecks, TheSamePhotoTwiceHasNoBaseline) {
 
 // The two Willis photos (other camera, expression and light): a few dozen image matches, and
 // the stereo fuses little or nothing. Either the face rests on the prior and the run says so, or
-// the run is refused with one line saying that the views do not overlap; never a crash.
+// the run is refused with one line naming both photos: the views do not overlap, or (their
+// matches, of two expressions, pull the relative pose to nothing) they have no baseline; never a
+// crash.
 TEST(InputChecks, UnrelatedPhotosOfOnePersonWarnOrAreRefused) {
   DPFACE_REQUIRE_MODELS();
   DPFACE_REQUIRE_SHARED_DATA();
@@ -122,7 +124,9 @@ TEST(InputChecks, UnrelatedPhotosOfOnePersonWarnOrAreRefused) {
     EXPECT_NE(run.result.output.find("Warnings: "), std::string::npos) << run.result.output;
   } else {
     const std::string error = ErrorLine(run.result.output);
-    EXPECT_NE(error.find("do not overlap"), std::string::npos) << run.result.output;
+    EXPECT_TRUE(error.find("do not overlap") != std::string::npos ||
+                error.find("no baseline") != std::string::npos)
+        << run.result.output;
     EXPECT_NE(error.find("willis_phone.png"), std::string::npos) << error;
     EXPECT_NE(error.find("willis_smile.png"), std::string::npos) << error;
     EXPECT_FALSE(fs::exists(dir / "ws" / "face.ply"));
