@@ -85,8 +85,14 @@ struct AbsolutePoseOptions {
   int ransac_seed = 12345;
   // Levenberg-Marquardt refinement after the solver.
   bool refine = true;
-  // Scale of the Cauchy loss of the refinement, pixels (<= 0: plain least squares).
-  double loss_scale_px = 2.0;
+  // Scale of the Cauchy loss of the refinement, pixels (<= 0: plain least squares). The
+  // detector's landmarks are 3-5 px off at the reference face size, with correlated errors; at 2 px
+  // the loss treated most of them as outliers and the poses followed the few that fitted the
+  // prior. Measured with `dpface pose_estimator` (relative rotation median / mean, focal error
+  // median): dev seeds 1000-1039 1.66 / 2.52 deg, 6.3 % at 2 px -> 1.48 / 2.16 deg, 3.5 % at 4 px
+  // (8 and 16 px and least squares about the same as 4, 1 px worse); ../shared/data/dev_cases
+  // 1.58 / 1.77 deg, 6.8 % -> 1.67 / 1.59 deg, 4.4 %.
+  double loss_scale_px = 4.0;
   // Cap on refinement iterations.
   int refine_max_iterations = 100;
   // Weight of the 36 face-contour (jaw line and forehead edge) landmarks in the refinement, >= 0.

@@ -298,11 +298,13 @@ TEST(EstimatePoses, ImageMatchesFixTheRelativeRotation) {
   ASSERT_EQ(with_matches.NumRegistered(), 2) << with_matches.Report();
   EXPECT_GT(with_matches.num_matches_used, 290);
   const Eigen::Vector3d after = relative_error(with_matches);
-  // Roll and pitch (vertical disparity) are fixed; yaw keeps part of the bas-relief error, which
-  // two views only constrain through perspective.
+  // Roll and pitch (vertical disparity) are fixed; yaw keeps part of the bas-relief error (the
+  // face here is 15 % deeper than the prior), which two views only constrain through
+  // perspective: 1.09 deg with the landmarks' Cauchy scale at 4 px (which counts more of their
+  // residuals than 2 px did).
   EXPECT_LT(std::abs(after.x()), 0.1);
   EXPECT_LT(std::abs(after.z()), 0.1);
-  EXPECT_LT(after.norm(), 1.0);
+  EXPECT_LT(after.norm(), 1.5);
 
   // Also with the prior's shape free in the refinement.
   options.shape_sigma_mm = 3.0;
