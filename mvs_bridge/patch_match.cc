@@ -49,6 +49,16 @@ cv::Mat ToGreyFloat(const cv::Mat& image) {
   return result;
 }
 
+// The image the NCC compares (PatchMatchOptions::highpass_sigma_px): grey minus its Gaussian
+// blur, offset by 0.5; grey itself when sigma <= 0.
+cv::Mat MatchingImage(const cv::Mat& grey, double sigma_px) {
+  if (sigma_px <= 0) return grey;
+  cv::Mat blurred;
+  cv::GaussianBlur(grey, blurred, cv::Size(0, 0), sigma_px, sigma_px, cv::BORDER_REFLECT);
+  cv::Mat result = grey - blurred + 0.5f;
+  return result;
+}
+
 struct SourceData {
   int view_index = -1;
   cv::Mat grey;  // CV_32FC1
@@ -80,7 +90,8 @@ class PatchMatcher {
     const StereoView& ref = problem.views[reference];
     width_ = ref.width();
     height_ = ref.height();
-    grey_ = ToGreyFloat(ref.image);
+    weight_grey_ = ToGreyFloat(ref.image);
+    grey_ = MatchingImage(weight_grey_, options.highpass_sigma_px);
     K_ = ref.K.cast<float>();
     K_inv_ = ref.K.inverse().cast<float>();
     depth_min_ = static_cast<float>(ref.depth_min);
@@ -100,7 +111,7 @@ class PatchMatcher {
       const StereoView& src = problem.views[ref.source_indices[k]];
       SourceData data;
       data.view_index = ref.source_indices[k];
-      data.grey = ToGreyFloat(src.image);
+      data.grey = MatchingImage(ToGreyFloat(src.image), options.highpass_sigma_px);
       data.width = src.width();
       data.height = src.height();
       data.K = src.K.cast<float>();
@@ -391,7 +402,7 @@ class PatchMatcher {
     const size_t n = offsets_.size();
     window->weight.resize(n);
     window->centered.resize(n);
-    const float center = grey_.at<float>(r, c);
+    const float center = weight_grey_.at<float>(r, c);
     float sum_w = 0, sum_wi = 0, sum_wii = 0;
     for (size_t k = 0; k < n; ++k) {
       const int x = c + offsets_[k].first, y = r + offsets_[k].second;
@@ -401,7 +412,8 @@ class PatchMatcher {
         continue;
       }
       const float value = grey_.at<float>(y, x);
-      const int bin = std::min(1024, static_cast<int>(std::abs(value - center) * 1024.0f + 0.5f));
+      const float shade = weight_grey_.at<float>(y, x);
+      const int bin = std::min(1024, static_cast<int>(std::abs(shade - center) * 1024.0f + 0.5f));
       const float w = spatial_weight_[k] * color_weight_[bin];
       window->weight[k] = w;
       window->centered[k] = value;
@@ -642,7 +654,8 @@ class PatchMatcher {
   const PatchMatchOptions& options_;
   StereoPass pass_;
   int width_ = 0, height_ = 0;
-  cv::Mat grey_;
+  cv::Mat grey_;         // what the NCC compares (MatchingImage)
+  cv::Mat weight_grey_;  // the grey image, for the bilateral weights
   Mat3f K_, K_inv_;
   float depth_min_ = 0, depth_max_ = 0;
   std::vector<uint8_t> mask_;

@@ -1,5 +1,7 @@
 #include "mvs_bridge/patch_match_options.h"
 
+#include <cmath>
+
 #include "util/error.h"
 
 namespace dpface {
@@ -25,6 +27,8 @@ void PatchMatchOptions::Check() const {
   Require(window_step >= 1 && window_step <= window_radius, "window_step", window_step,
           "an integer in [1, window_radius]");
   Require(sigma_color > 0, "sigma_color", sigma_color, "> 0");
+  Require(highpass_sigma_px >= 0 && std::isfinite(highpass_sigma_px), "highpass_sigma_px",
+          highpass_sigma_px, ">= 0 px");
   Require(ncc_sigma > 0, "ncc_sigma", ncc_sigma, "> 0");
   Require(min_triangulation_angle >= 0 && min_triangulation_angle < 90, "min_triangulation_angle",
           min_triangulation_angle, "degrees in [0, 90)");
@@ -57,6 +61,7 @@ nlohmann::json PatchMatchOptions::ToJson() const {
           {"window_step", window_step},
           {"sigma_spatial", EffectiveSigmaSpatial()},
           {"sigma_color", sigma_color},
+          {"highpass_sigma_px", highpass_sigma_px},
           {"ncc_sigma", ncc_sigma},
           {"min_triangulation_angle", min_triangulation_angle},
           {"num_iterations", num_iterations},

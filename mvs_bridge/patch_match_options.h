@@ -25,6 +25,11 @@ struct PatchMatchOptions {
   // Colour sigma of the bilateral NCC weights, on grey values in [0, 1].
   double sigma_color = 0.2;
 
+  // > 0: the NCC compares each image minus its Gaussian blur of this sigma in px (a high-pass
+  // that removes the shading, which changes between views when the light moves with the camera
+  // or the head, and keeps the albedo's detail); the bilateral weights still come from the
+  // image. 0: the images as they are (COLMAP).
+  double highpass_sigma_px = 0.0;
   // Sigma of the NCC cost (1 - NCC, in [0, 2]) in the per-pixel view-selection weights
   // w_s = exp(-cost_s^2 / (2 ncc_sigma^2)); the aggregated cost is sum_s w_s cost_s / sum_s w_s.
   double ncc_sigma = 0.6;

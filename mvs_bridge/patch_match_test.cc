@@ -3,7 +3,10 @@
 #include <glog/logging.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <random>
+
+#include <opencv2/imgproc.hpp>
 
 #include "mvs_bridge/patch_match_synthetic.h"
 #include "util/error.h"
@@ -37,6 +40,9 @@ TEST(PatchMatchOptions, CheckNamesTheField) {
   options = PatchMatchOptions();
   options.depth_min = 10;
   options.depth_max = 5;
+  EXPECT_THROW(options.Check(), UsageError);
+  options = PatchMatchOptions();
+  options.highpass_sigma_px = -1;
   EXPECT_THROW(options.Check(), UsageError);
 }
 
@@ -132,6 +138,40 @@ TEST_F(PatchMatchSphere, TwoViewPhotometricAndGeometric) {
   ASSERT_GE(geometric.consistency_graph.size(), 4u);
   EXPECT_EQ(geometric.consistency_graph[2], 1);
   EXPECT_EQ(geometric.consistency_graph[3], 1);
+}
+
+// The high-pass path (PatchMatchOptions::highpass_sigma_px): view 1 lit by a gain that falls from
+// 1.5 to 0.5 across the image, plus a bias, and the two-view photometric maps are as accurate as
+// the plain ones on the unchanged pair (measured 0.82 / 0.34 / 1.37 mm completeness / median /
+// p90). A gain this smooth is affine within a window, which the plain NCC cancels too (0.85 /
+// 0.34 / 1.17); what the high-pass is for, shading that differs within a window (a light that
+// moves with the camera over a curved face), scripts/bench_stereo.sh measures.
+TEST_F(PatchMatchSphere, HighPassMatchesUnderChangedShading) {
+  DenseStereoProblem problem = scene_->problem;
+  problem.views.resize(2);
+  problem.views[0].source_indices = {1};
+  problem.views[1].source_indices = {0};
+  cv::Mat shaded;
+  problem.views[1].image.convertTo(shaded, CV_32F, 1.0 / 255.0);
+  if (shaded.channels() == 3) cv::cvtColor(shaded, shaded, cv::COLOR_BGR2GRAY);
+  for (int r = 0; r < shaded.rows; ++r) {
+    for (int c = 0; c < shaded.cols; ++c) {
+      const double x = static_cast<double>(c) / shaded.cols;
+      shaded.at<float>(r, c) = static_cast<float>(
+          std::clamp((1.5 - x) * shaded.at<float>(r, c) + 0.1 * x * x, 0.0, 1.0));
+    }
+  }
+  problem.views[1].image = shaded;
+  PatchMatchOptions options = TestOptions();
+  options.highpass_sigma_px = 2.0;
+  const DepthNormalMaps maps = RunPatchMatch(problem, 0, options, StereoPass::kPhotometric);
+  const DepthErrorStats stats =
+      CompareDepth(maps.depth, scene_->true_depth[0], problem.views[0].mask);
+  LOG(INFO) << "high-pass, changed shading: completeness " << stats.completeness << " median "
+            << stats.median_mm << " p90 " << stats.p90_mm;
+  EXPECT_GT(stats.completeness, 0.7);
+  EXPECT_LT(stats.median_mm, 0.45);
+  EXPECT_LT(stats.p90_mm, 1.5);
 }
 
 TEST_F(PatchMatchSphere, ThreeViewsAndWarmStart) {

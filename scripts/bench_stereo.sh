@@ -12,7 +12,8 @@
 #              (sgbm runs on two-view cases only); THREADS=2 the threads; MAX_REFS=5: with more
 #              than 3 views only this many evenly spaced reference views are computed (each with
 #              its "__auto__, 4" sources from all views, photometric pass only), to keep the run
-#              short on 2 cores; MAX_REFS=0 computes all of them with both passes.
+#              short on 2 cores; MAX_REFS=0 computes all of them with both passes;
+#              STEREO_FLAGS="--PatchMatchStereo.window_radius 7 ..." passes options to every run.
 #
 # Depth metrics, per reference view, over the face pixels (face mask of the dense workspace AND
 # rendered GT depth > 0): completeness = share of them with a depth after filtering; median and
@@ -208,10 +209,10 @@ for case in $CASES; do
   "$DPFACE" image_undistorter --image_path "$dataset/images" --input_path "$ws/sparse/0" \
     --output_path "$ws/dense" > "$OUT_DIR/$name.undistort.log" 2>&1
   nviews=$(ls "$dataset/images" | wc -l)
-  extra=""
+  extra="${STEREO_FLAGS:-}"
   if [ "$nviews" -gt 3 ] && [ "$MAX_REFS" -gt 0 ]; then
     # The geometric pass needs every source's photometric map: photometric only for a subset.
-    extra="--PatchMatchStereo.geom_consistency 0"
+    extra="$extra --PatchMatchStereo.geom_consistency 0"
     ls "$dataset/images" | sort | awk -v n="$nviews" -v k="$MAX_REFS" \
       'BEGIN { step = (n - 1) / (k - 1) } { name[NR - 1] = $0 }
        END { for (i = 0; i < k; ++i) { print name[int(i * step + 0.5)]; print "__auto__, 4" } }' \

@@ -249,6 +249,9 @@ void AddPatchMatchStereoOptions(OptionManager* manager,
                "bilateral spatial sigma, px (-1: window_radius)");
   manager->Add("PatchMatchStereo.sigma_color", &pm.sigma_color,
                "bilateral colour sigma (grey 0-1)");
+  manager->Add("PatchMatchStereo.highpass_sigma_px", &pm.highpass_sigma_px,
+               "NCC on the images minus their Gaussian blur of this sigma, px (removes the "
+               "shading; 0: the images)");
   manager->Add("PatchMatchStereo.ncc_sigma", &pm.ncc_sigma, "view-selection sigma of 1 - NCC");
   manager->Add("PatchMatchStereo.min_triangulation_angle", &pm.min_triangulation_angle,
                "sources below this triangulation angle are ignored, deg");
