@@ -154,6 +154,33 @@ bool SampleMap(const cv::Mat& map_x, const cv::Mat& map_y, const cv::Point2f& po
   return true;
 }
 
+// ImageMatches::shading_change of `matches` between the grey images a and b.
+double ShadingChange(const cv::Mat& grey_a, const cv::Mat& grey_b, const ImageMatches& matches) {
+  if (matches.points_a_px.empty()) return 0;
+  cv::Mat blurred_a, blurred_b;
+  grey_a.convertTo(blurred_a, CV_32F);
+  grey_b.convertTo(blurred_b, CV_32F);
+  cv::GaussianBlur(blurred_a, blurred_a, cv::Size(0, 0), 2.0);
+  cv::GaussianBlur(blurred_b, blurred_b, cv::Size(0, 0), 2.0);
+  // Bilinear brightness at an SfM pixel (centre of the top-left pixel at (0.5, 0.5)).
+  auto sample = [](const cv::Mat& image, const Eigen::Vector2d& point) {
+    cv::Mat patch;
+    cv::getRectSubPix(image, cv::Size(1, 1),
+                      cv::Point2f(static_cast<float>(point.x() - 0.5),
+                                  static_cast<float>(point.y() - 0.5)),
+                      patch);
+    return static_cast<double>(patch.at<float>(0, 0));
+  };
+  std::vector<double> log_ratios;
+  for (size_t i = 0; i < matches.points_a_px.size(); ++i) {
+    log_ratios.push_back(std::log((sample(blurred_b, matches.points_b_px[i]) + 1.0) /
+                                  (sample(blurred_a, matches.points_a_px[i]) + 1.0)));
+  }
+  const double median = Median(log_ratios);
+  for (double& value : log_ratios) value = std::abs(value - median);
+  return 1.4826 * Median(log_ratios);
+}
+
 // Lucas-Kanade candidates (SfM pixels) between a and b warped onto a by the landmarks' piecewise
 // affine map, which undoes most of the foreshortening between the views so the windows match.
 void TrackCornersWarped(const cv::Mat& grey_a, const cv::Mat& grey_b, const cv::Mat& mask_a,
@@ -307,6 +334,7 @@ ImageMatches MatchFaceImages(const cv::Mat& image_a, const cv::Mat& image_b,
     matches.points_a_px.emplace_back(kept_a[i].x, kept_a[i].y);
     matches.points_b_px.emplace_back(kept_b[i].x, kept_b[i].y);
   }
+  matches.shading_change = ShadingChange(grey_a, grey_b, matches);
   return matches;
 }
 
@@ -346,7 +374,8 @@ std::vector<ImageMatches> MatchFaceViews(const std::vector<ImageObservations>& o
   for (const ImageMatches& matches : all) {
     LOG(INFO) << "Face matches " << matches.image_a << " - " << matches.image_b << ": "
               << matches.points_a_px.size() << " of " << matches.num_candidates
-              << " candidates after the fundamental-matrix RANSAC";
+              << " candidates after the fundamental-matrix RANSAC, shading change "
+              << FixedDigits(matches.shading_change, 3);
   }
   return all;
 }

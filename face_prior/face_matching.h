@@ -102,6 +102,12 @@ struct ImageMatches {
   std::vector<Eigen::Vector2d> points_a_px;
   std::vector<Eigen::Vector2d> points_b_px;  // same order
   int num_candidates = 0;                    // before the fundamental-matrix RANSAC
+  // How much the shading differs between the views at the matches: the robust spread (1.4826 x
+  // the median absolute deviation) of log(b / a) of the images' brightness (grey, Gaussian blur
+  // of 2 px) at the matched points. A gain between the photos (exposure, white balance) shifts
+  // every log ratio alike and leaves it at 0; a light that moves with the camera or the head
+  // changes the ratio with the surface normal. 0 without matches.
+  double shading_change = 0;
 };
 
 // Matches of one face between two images (8-bit grey or BGR) given each view's 468 landmarks

@@ -131,6 +131,31 @@ TEST(MatchFaceImages, LocalNormalizationSurvivesAGainBiasAndShadingChange) {
   EXPECT_TRUE(raw.size() < 0.8 * normalized.size() || raw_p90 > 1.5 * normalized_p90);
 }
 
+// ImageMatches::shading_change: a gain between the photos (exposure) leaves it near 0; a light
+// that changes the shading across the face (Relight) raises it above the pipeline's 0.06
+// (AutomaticReconstructorOptions::highpass_min_shading_change).
+TEST(MatchFaceImages, ShadingChangeSeesRelightingNotExposure) {
+  WarpedPair pair = MakeWarpedPair();
+  const FaceMatchingOptions options;
+  const ImageMatches same =
+      MatchFaceImages(pair.a, pair.b, pair.landmarks_a, pair.landmarks_b, options);
+  ASSERT_GT(same.points_a_px.size(), 100u);
+  EXPECT_LT(same.shading_change, 0.02);
+  cv::Mat darker;
+  pair.b.convertTo(darker, CV_8U, 0.7);  // 30 % darker, everywhere alike
+  const ImageMatches exposed =
+      MatchFaceImages(pair.a, darker, pair.landmarks_a, pair.landmarks_b, options);
+  ASSERT_GT(exposed.points_a_px.size(), 100u);
+  EXPECT_LT(exposed.shading_change, 0.03);
+  Relight(&pair.b);
+  const ImageMatches relit =
+      MatchFaceImages(pair.a, pair.b, pair.landmarks_a, pair.landmarks_b, options);
+  ASSERT_GT(relit.points_a_px.size(), 100u);
+  EXPECT_GT(relit.shading_change, 0.06);
+  std::cout << "shading change: same " << same.shading_change << ", exposure "
+            << exposed.shading_change << ", relit " << relit.shading_change << "\n";
+}
+
 INSTANTIATE_TEST_SUITE_P(Methods, FaceMatchingTest, ::testing::Values("warped_lk", "sift"));
 
 TEST(MatchFaceImages, LandmarksOutsideTheImagesGiveNoMatchesAndNoThrow) {

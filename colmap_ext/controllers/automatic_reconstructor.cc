@@ -296,6 +296,14 @@ void AutomaticReconstructorOptions::Check() const {
     throw UsageError(
         StrCat("--FacePoseRefinement.prior: expected mean or fitted, got '", fpr_prior, "'"));
   }
+  if (!(highpass_sigma_px_auto > 0) || !std::isfinite(highpass_sigma_px_auto)) {
+    throw UsageError(StrCat("--PatchMatchStereo.highpass_sigma_px_auto: expected > 0, got ",
+                            highpass_sigma_px_auto));
+  }
+  if (!std::isfinite(highpass_min_shading_change)) {
+    throw UsageError(StrCat("--PatchMatchStereo.highpass_min_shading_change: expected a number, ",
+                            "got ", highpass_min_shading_change));
+  }
   input_check.Check();
   detection.Check();
   pose.Check();
@@ -598,6 +606,28 @@ void AutomaticReconstructionController::DetectLandmarks() {
   }
 }
 
+void AutomaticReconstructionController::ChooseStereoHighPass() {
+  stereo_highpass_sigma_px_ = 0;
+  if (options_.stereo.stereo.patch_match.highpass_sigma_px > 0 ||
+      options_.highpass_min_shading_change <= 0) {
+    return;
+  }
+  std::vector<double> changes;
+  for (const ImageMatches& pair : image_matches_) {
+    if (!pair.points_a_px.empty()) changes.push_back(pair.shading_change);
+  }
+  if (changes.empty()) return;
+  const double change = Median(changes);
+  if (change > options_.highpass_min_shading_change) {
+    stereo_highpass_sigma_px_ = options_.highpass_sigma_px_auto;
+    LOG(INFO) << "stereo with the high-pass (sigma " << stereo_highpass_sigma_px_
+              << " px): the shading changes between the views (median " << FixedDigits(change, 3)
+              << " over " << changes.size() << " pair(s), above "
+              << options_.highpass_min_shading_change << ": a light that moves with the camera "
+              << "or the head)";
+  }
+}
+
 bool AutomaticReconstructionController::StopsAfterBundleAdjustment(int k) const {
   if (k != 0 || options_.num_fpr_iterations == 0 || options_.fpr_with_bundle_adjustment ||
       summary_.iterations.empty() || !summary_.iterations.back().bundle_adjusted) {
@@ -637,6 +667,7 @@ bool AutomaticReconstructionController::ResumeIteration(int k) {
   record.landmark_shift_px = done.value("landmark_shift_px", 0.0);
   record.num_fused_points = done.value("num_fused_points", 0);
   record.bundle_adjusted = done.value("bundle_adjusted", false);
+  stereo_highpass_sigma_px_ = done.value("stereo_highpass_sigma_px", 0.0);
   record.fit_success = true;
   LOG(INFO) << "iteration " << k << " is finished: reused " << iteration_dir;
   if (record.num_fused_points > best_fused_points_) {
@@ -723,6 +754,7 @@ void AutomaticReconstructionController::EstimatePoses(Iteration* iteration) {
     }
     summary_.focal = FocalReport(poses.images, &poses.focal_history);
     CheckInputs(poses);
+    ChooseStereoHighPass();
   }
   iteration->views.clear();
   for (const ImagePose& pose : poses.images) {
@@ -1030,6 +1062,9 @@ void AutomaticReconstructionController::ComputeStereo(Iteration* iteration) {
   stereo_options.stereo.patch_match.num_threads = options_.num_threads;
   stereo_options.stereo.overwrite = options_.overwrite || iteration->k > 0;
   stereo_options.stereo.patch_match.warm_start = iteration->warm_start;
+  if (stereo_highpass_sigma_px_ > 0) {
+    stereo_options.stereo.patch_match.highpass_sigma_px = stereo_highpass_sigma_px_;
+  }
   const StereoSummary stereo =
       colmap::RunPatchMatchStereoInWorkspace(workspace_.Dense(), stereo_options);
   iteration->stereo_input_type = stereo.input_type;
@@ -1221,6 +1256,7 @@ void AutomaticReconstructionController::SaveIteration(const Iteration& iteration
   done["num_fused_points"] = iteration.record.num_fused_points;
   done["mean_reprojection_error_px"] = iteration.record.mean_reprojection_error_px;
   done["bundle_adjusted"] = iteration.record.bundle_adjusted;
+  done["stereo_highpass_sigma_px"] = stereo_highpass_sigma_px_;
   workspace_.MarkFinished(iteration_dir / "done.json", iteration.key, done);  // last
   summary_.iterations.push_back(iteration.record);
   previous_ = iteration.views;

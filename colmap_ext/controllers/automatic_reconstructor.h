@@ -122,6 +122,17 @@ struct AutomaticReconstructorOptions {
   // the two when both are given); <= 0: the photos' resolution. The stereo's time grows with the
   // pixels; its depth precision on the face with the pixels per millimetre of the face.
   int max_face_size_px = 0;
+  // The stereo's high-pass (PatchMatchStereo.highpass_sigma_px) by the shading: when the median
+  // over the first pose stage's view pairs of ImageMatches::shading_change exceeds
+  // highpass_min_shading_change, every iteration's stereo uses highpass_sigma_px_auto (a user's
+  // PatchMatchStereo.highpass_sigma_px > 0 is used as given). <= 0: never. Measured on the
+  // randomised dev seeds 1000-1039 and ../shared/data/dev_cases: 0.006-0.037 with a light fixed
+  // in the world (one or two lights, with or without per-view exposure), 0.094-0.293 with a light
+  // that moves with the camera or the head; 0.06 lies in the gap. With the true cameras
+  // (scripts/bench_stereo.sh), the high-pass is the better stereo under a moving light and the
+  // worse one under a fixed light (it costs completeness there).
+  double highpass_min_shading_change = 0.06;
+  double highpass_sigma_px_auto = 2.0;
   // Tie the fit to the landmarks too (2-D reprojection into every registered view).
   bool fit_landmarks = true;
   // Also deform the fitted face towards the result iteration's fused points
@@ -266,6 +277,9 @@ class AutomaticReconstructionController {
   // After iteration k: whether FPR is skipped because the bundle adjustment replaced iteration
   // 0's poses (fpr_with_bundle_adjustment off).
   bool StopsAfterBundleAdjustment(int k) const;
+  // After iteration 0's pose stage: the stereo's high-pass by the shading change of the image
+  // matches (highpass_min_shading_change).
+  void ChooseStereoHighPass();
   // DenseWorkspace.max_image_size for `views`, with max_face_size_px applied.
   int DenseImageSize(const std::vector<ImagePose>& views);
   // When a pair of the first poses has no image matches (InputCheck.probe_face_size_px > 0): a
@@ -331,6 +345,7 @@ class AutomaticReconstructionController {
   colmap::KnownCameras known_cameras_;       // ImageReader.camera_params / camera_path
   std::vector<ImagePose> previous_;          // the last finished iteration's views
   std::vector<ImageMatches> image_matches_;  // see EstimatePoses
+  double stereo_highpass_sigma_px_ = 0;      // highpass_min_shading_change's choice (iteration 0)
   std::vector<ImageMatches> pair_matches_;   // the other pairs of AdjustBundle, kept likewise
   std::vector<InputPairCheck> input_pairs_;  // the first pose stage's checks (CheckInputs)
   FitSummary fit_;                           // the last fit

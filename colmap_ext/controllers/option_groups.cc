@@ -527,6 +527,13 @@ void AddAutomaticReconstructorOptions(OptionManager* manager,
                "downscale the dense images so that the faces (median landmark box side) are "
                "about this size, px, when larger (<= 0: the photos' resolution)");
   AddPatchMatchStereoOptions(manager, &options->stereo);
+  manager->Add("PatchMatchStereo.highpass_min_shading_change",
+               &options->highpass_min_shading_change,
+               "use the high-pass (highpass_sigma_px_auto) when the median shading change "
+               "between the matched views exceeds this (a light moving with the camera or the "
+               "head; <= 0: never)");
+  manager->Add("PatchMatchStereo.highpass_sigma_px_auto", &options->highpass_sigma_px_auto,
+               "the high-pass sigma the shading change turns on, px (> 0)");
   AddStereoFusionOptions(manager, &options->fusion);
   AddModelFitOptions(manager, &options->fit);
   manager->Add("ModelFit.use_landmarks", &options->fit_landmarks,
