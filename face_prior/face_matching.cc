@@ -154,28 +154,44 @@ bool SampleMap(const cv::Mat& map_x, const cv::Mat& map_y, const cv::Point2f& po
   return true;
 }
 
+// Brightness of `grey` (Gaussian blur of 2 px) at SfM pixels `points` (centre of the top-left
+// pixel at (0.5, 0.5)), bilinear: the blur covers only the points' box and its margin, and one
+// cv::remap samples them all.
+std::vector<double> BlurredBrightness(const cv::Mat& grey,
+                                      const std::vector<Eigen::Vector2d>& points) {
+  constexpr double kSigmaPx = 2.0;
+  constexpr int kMarginPx = 8;  // 4 sigma
+  Eigen::Vector2d low = points.front(), high = low;
+  for (const Eigen::Vector2d& p : points) {
+    low = low.cwiseMin(p);
+    high = high.cwiseMax(p);
+  }
+  const cv::Rect box = cv::Rect(cv::Point(static_cast<int>(std::floor(low.x())) - kMarginPx,
+                                          static_cast<int>(std::floor(low.y())) - kMarginPx),
+                                cv::Point(static_cast<int>(std::ceil(high.x())) + kMarginPx,
+                                          static_cast<int>(std::ceil(high.y())) + kMarginPx)) &
+                       cv::Rect(0, 0, grey.cols, grey.rows);
+  cv::Mat blurred;
+  grey(box).convertTo(blurred, CV_32F);
+  cv::GaussianBlur(blurred, blurred, cv::Size(0, 0), kSigmaPx);
+  cv::Mat map_x(1, static_cast<int>(points.size()), CV_32F);
+  cv::Mat map_y(1, static_cast<int>(points.size()), CV_32F);
+  for (size_t i = 0; i < points.size(); ++i) {
+    map_x.at<float>(0, static_cast<int>(i)) = static_cast<float>(points[i].x() - 0.5 - box.x);
+    map_y.at<float>(0, static_cast<int>(i)) = static_cast<float>(points[i].y() - 0.5 - box.y);
+  }
+  cv::Mat sampled;
+  cv::remap(blurred, sampled, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  return std::vector<double>(sampled.begin<float>(), sampled.end<float>());
+}
+
 // ImageMatches::shading_change of `matches` between the grey images a and b.
 double ShadingChange(const cv::Mat& grey_a, const cv::Mat& grey_b, const ImageMatches& matches) {
   if (matches.points_a_px.empty()) return 0;
-  cv::Mat blurred_a, blurred_b;
-  grey_a.convertTo(blurred_a, CV_32F);
-  grey_b.convertTo(blurred_b, CV_32F);
-  cv::GaussianBlur(blurred_a, blurred_a, cv::Size(0, 0), 2.0);
-  cv::GaussianBlur(blurred_b, blurred_b, cv::Size(0, 0), 2.0);
-  // Bilinear brightness at an SfM pixel (centre of the top-left pixel at (0.5, 0.5)).
-  auto sample = [](const cv::Mat& image, const Eigen::Vector2d& point) {
-    cv::Mat patch;
-    cv::getRectSubPix(image, cv::Size(1, 1),
-                      cv::Point2f(static_cast<float>(point.x() - 0.5),
-                                  static_cast<float>(point.y() - 0.5)),
-                      patch);
-    return static_cast<double>(patch.at<float>(0, 0));
-  };
+  const std::vector<double> a = BlurredBrightness(grey_a, matches.points_a_px);
+  const std::vector<double> b = BlurredBrightness(grey_b, matches.points_b_px);
   std::vector<double> log_ratios;
-  for (size_t i = 0; i < matches.points_a_px.size(); ++i) {
-    log_ratios.push_back(std::log((sample(blurred_b, matches.points_b_px[i]) + 1.0) /
-                                  (sample(blurred_a, matches.points_a_px[i]) + 1.0)));
-  }
+  for (size_t i = 0; i < a.size(); ++i) log_ratios.push_back(std::log((b[i] + 1.0) / (a[i] + 1.0)));
   const double median = Median(log_ratios);
   for (double& value : log_ratios) value = std::abs(value - median);
   return 1.4826 * Median(log_ratios);
