@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Many views (issue 17): dpface automatic_reconstructor against COLMAP 3.8's own SfM (CPU: SIFT
+# Many views: dpface automatic_reconstructor against COLMAP 3.8's own SfM (CPU: SIFT
 # feature_extractor + exhaustive_matcher + mapper) on the same randomised 50-view renders
 # (`dpface synthesizer --preset fifty --Synthesizer.randomize 1`: 10 yaws in +-45 deg x 5 pitches,
 # with the seed's lighting, camera, image and subject draws), in the same run.

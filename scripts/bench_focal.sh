@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Focal length, relative rotation and image matches of the pose stage alone (issue 16, items 2
-# and 4) on randomised two-view datasets: `dpface synthesizer --preset random2` per seed, the
+# Focal length, relative rotation and image matches of the pose stage alone
+# on randomised two-view datasets: `dpface synthesizer --preset random2` per seed, the
 # detector's landmarks, then `dpface pose_estimator` (the pipeline's iteration-0 poses and focal;
 # later FPR iterations keep the focal). Seconds per case instead of minutes for the whole
 # pipeline (scripts/benchmark_random.sh), so the focal estimator can be tuned on the dev seeds.

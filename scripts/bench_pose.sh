@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Pose-estimation benchmark (issue 5): synthetic renders with exact cameras (dpface synthesizer),
+# Pose-estimation benchmark: synthetic renders with exact cameras (dpface synthesizer),
 # landmarks from dpface face_detector (MediaPipe FaceMesh in C++) or the exact projections plus
 # noise, then dpface pose_estimator with each solver, prior and focal mode, scored against the
 # ground-truth cameras. Optionally, COLMAP's own SfM on a 50-view case for time and accuracy.

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Measures the mesh refiner (flame/mesh_refiner.h, issue 10).
+# Measures the mesh refiner (flame/mesh_refiner.h).
 #
 #   scripts/bench_refine.sh [BUILD_DIR] [WORKSPACE ...]
 #

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Dense stereo benchmark (issue 6): synthetic faces with their GT cameras written as the sparse
+# Dense stereo benchmark: synthetic faces with their GT cameras written as the sparse
 # model, the real `colmap image_undistorter` (via `dpface image_undistorter`), `dpface
 # patch_match_stereo` with each backend, the real `colmap stereo_fusion`, and the errors against
 # the rendered ground truth.

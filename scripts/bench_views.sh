@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# More views, better faces? (issue 17) Per seed of the randomised benchmark's test range (every
+# More views, better faces? Per seed of the randomised benchmark's test range (every
 # condition drawn from the seed, `--Synthesizer.randomize 1`), dpface automatic_reconstructor on
 #   - three views at yaw -25, 0, 25 deg, and each of their three two-view pairs (the same photos);
 #   - ten views at yaw -45 .. 45 deg in steps of 10;

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The paper's experiments on synthetic data with ground truth (issue 9):
+# The paper's experiments on synthetic data with ground truth:
 #   Table 1  two views: ours vs plain COLMAP SfM/MVS vs the mean face alone
 #   Table 2  ablations: GT landmarks, GT face as prior, both, no FPR, ICT prior, focal given,
 #            FPR against the fitted face, the sgbm backend

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The randomised benchmark (issue 16): dpface on datasets whose conditions are drawn from the
+# The randomised benchmark: dpface on datasets whose conditions are drawn from the
 # seed (`dpface synthesizer --preset random2|random3`, eval/synthesizer.h: lighting, focal,
 # distance, image size, principal point, pitch, roll, noise, defocus, background, JPEG/EXIF,
 # subject), in two disjoint seed ranges, plus the 12 cases of ../shared/data/dev_cases (another
