@@ -22,13 +22,20 @@ std::vector<std::string> SeedInputs() {
 
 int TestOneInput(const std::string& input) {
   const fs::path path = WriteScratchFile("input.bin", input);
-  ParsesOrThrowsInputError([&] { ReadDenseMap(path); });
-  const bool map_parsed = Last().parsed;
+  ParsesOrThrowsInputError([&] {
+    const DenseMap map = ReadDenseMap(path);
+    const std::vector<float>& values = map.data();
+    return StrCat(map.width(), "x", map.height(), "x", map.channels(), ", values ",
+                  values.empty() ? 0.0f : values.front(), " .. ",
+                  values.empty() ? 0.0f : values.back());
+  });
+  const LastOutcome map = Last();
   ParsesOrThrowsInputError([&] {
     int width = 0, height = 0;
-    ReadConsistencyGraph(path, &width, &height);
+    const std::vector<int> records = ReadConsistencyGraph(path, &width, &height);
+    return StrCat(width, "x", height, ", ", records.size(), " ints");
   });
-  Last().parsed |= map_parsed;
+  CombineOutcomes({{"map", map}, {"graph", Last()}});
   return 0;
 }
 

@@ -22,15 +22,23 @@ std::vector<std::string> SeedInputs() {
 int TestOneInput(const std::string& input) {
   bool found = false;
   ParsesOrThrowsInputError([&] {
+    std::string content;
     for (const auto& [width, height] : {std::pair(4032, 3024), std::pair(0, -7)}) {
       const ExifFocal focal = ReadExifFocalFromBytes(input, width, height);
       DPFACE_CHECK(
           !focal.found || (std::isfinite(focal.focal_length_px) && focal.focal_length_px > 0),
           "EXIF focal ", focal.focal_length_px, " px from ", focal.source);
       found |= focal.found;
+      content += StrCat(content.empty() ? "" : "; ", width, "x", height, ": ",
+                        focal.found ? StrCat(focal.focal_length_px, " px from ", focal.source)
+                                    : std::string("no focal"));
     }
+    return content;
   });
-  Last().parsed &= found;
+  if (!found && Last().parsed) {
+    Last().parsed = false;
+    Last().error = "no EXIF focal";
+  }
   return 0;
 }
 

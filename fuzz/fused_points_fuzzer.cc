@@ -30,7 +30,17 @@ int TestOneInput(const std::string& input) {
   } else {
     fs::remove(vis);
   }
-  return ParsesOrThrowsInputError([&] { ReadFusedPoints(ply); });
+  return ParsesOrThrowsInputError([&] {
+    const FusedPoints fused = ReadFusedPoints(ply);
+    std::string content = StrCat(fused.size(), " points");
+    if (fused.size() > 0) content += StrCat(", first (", fused.points.row(0), ")");
+    if (fused.normals.rows() > 0) content += ", normals";
+    if (fused.colors.rows() > 0) content += ", colours";
+    size_t num_entries = 0;
+    for (const std::vector<uint32_t>& images : fused.visibility) num_entries += images.size();
+    if (!fused.visibility.empty()) content += StrCat(", ", num_entries, " visibility entries");
+    return content;
+  });
 }
 
 }  // namespace dpface::fuzz

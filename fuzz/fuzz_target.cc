@@ -32,6 +32,29 @@ LastOutcome& Last() {
   return outcome;
 }
 
+std::string OutcomeLine(const LastOutcome& outcome) {
+  std::string line = outcome.parsed ? "parsed: " + outcome.content : "refused: " + outcome.error;
+  // The scratch folder's name differs between runs.
+  const std::string scratch = ScratchDirectory().string();
+  for (size_t at; (at = line.find(scratch)) != std::string::npos;) {
+    line.replace(at, scratch.size(), "<scratch>");
+  }
+  return line;
+}
+
+void CombineOutcomes(const std::vector<std::pair<std::string, LastOutcome>>& outcomes) {
+  LastOutcome combined;
+  for (const auto& [label, outcome] : outcomes) combined.parsed |= outcome.parsed;
+  // Parsed: what each reader made of it (or that it refused it); refused: each reader's error.
+  std::string& text = combined.parsed ? combined.content : combined.error;
+  for (const auto& [label, outcome] : outcomes) {
+    const std::string part =
+        outcome.parsed ? outcome.content : (combined.parsed ? "refused" : outcome.error);
+    text += StrCat(text.empty() ? "" : "; ", label, ": ", part);
+  }
+  Last() = combined;
+}
+
 const fs::path& ScratchDirectory() {
   static const Scratch scratch;
   return scratch.path();

@@ -17,6 +17,7 @@
 #include <cstdint>
 #include <functional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "util/error.h"
@@ -29,25 +30,37 @@ namespace dpface::fuzz {
 std::vector<std::string> SeedInputs();
 int TestOneInput(const std::string& input);
 
-// Whether the last ParsesOrThrowsInputError call parsed (false: it threw InputError), and the
-// message of the last InputError. The replay test checks that seeds parse.
+// The outcome of the last ParsesOrThrowsInputError call: whether it parsed (false: it threw
+// InputError), what it parsed in a few words (sizes and a few values, as the target's Describe
+// functions write them), or the message of the InputError. The replay test checks seeds and
+// committed regression inputs against it.
 struct LastOutcome {
   bool parsed = false;
+  std::string content;
   std::string error;
 };
 LastOutcome& Last();
+// "parsed: <content>" or "refused: <error>", with ScratchDirectory() written as "<scratch>": what
+// a regression input's .expected file holds.
+std::string OutcomeLine(const LastOutcome& outcome);
 
+// Runs `parse`, which returns the content it parsed as a string, and records the outcome in
+// Last(). Only InputError is caught.
 template <typename Parse>
 int ParsesOrThrowsInputError(Parse&& parse) {
   Last() = LastOutcome();
   try {
-    parse();
+    Last().content = parse();
     Last().parsed = true;
   } catch (const InputError& error) {
     Last().error = error.what();
   }
   return 0;
 }
+
+// For a target whose input goes to several readers: each reader's outcome, labelled, joined into
+// one Last() that parsed if any reader did ("ply: <content>; obj: refused (<error>)").
+void CombineOutcomes(const std::vector<std::pair<std::string, LastOutcome>>& outcomes);
 
 // A per-process scratch folder under the system temporary folder, removed at exit. Parsers that
 // take a path read the fuzz input from a file written here.

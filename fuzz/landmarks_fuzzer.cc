@@ -29,7 +29,15 @@ std::vector<std::string> SeedInputs() {
 
 int TestOneInput(const std::string& input) {
   const fs::path path = WriteScratchFile("input.png.json", input);
-  return ParsesOrThrowsInputError([&] { ReadImageObservations(path); });
+  return ParsesOrThrowsInputError([&] {
+    const ImageObservations observations = ReadImageObservations(path);
+    std::string content = StrCat(observations.image, " ", observations.width, "x",
+                                 observations.height, ", ", observations.faces.size(), " faces");
+    for (const FaceObservation& face : observations.faces) {
+      content += StrCat(", score ", face.score, " with ", face.landmarks.size(), " landmarks");
+    }
+    return content;
+  });
 }
 
 }  // namespace dpface::fuzz

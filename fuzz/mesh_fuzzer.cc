@@ -20,10 +20,14 @@ TriangleMesh SmallMesh(bool with_attributes) {
   return mesh;
 }
 
-void CheckMesh(const TriangleMesh& mesh) {
+// Checks that faces index vertices and says what the mesh holds.
+std::string CheckAndDescribe(const TriangleMesh& mesh) {
   DPFACE_CHECK(mesh.faces.size() == 0 ||
                    (mesh.faces.minCoeff() >= 0 && mesh.faces.maxCoeff() < mesh.NumVertices()),
                "a face indexes a missing vertex");
+  return StrCat(mesh.NumVertices(), " vertices, ", mesh.NumFaces(), " faces",
+                mesh.normals.rows() > 0 ? ", normals" : "",
+                mesh.colors.rows() > 0 ? ", colours" : "");
 }
 
 }  // namespace
@@ -43,10 +47,12 @@ std::vector<std::string> SeedInputs() {
 }
 
 int TestOneInput(const std::string& input) {
-  ParsesOrThrowsInputError([&] { CheckMesh(ReadPly(WriteScratchFile("input.ply", input))); });
-  const bool ply_parsed = Last().parsed;
-  ParsesOrThrowsInputError([&] { CheckMesh(ReadObj(WriteScratchFile("input.obj", input))); });
-  Last().parsed |= ply_parsed;
+  ParsesOrThrowsInputError(
+      [&] { return CheckAndDescribe(ReadPly(WriteScratchFile("input.ply", input))); });
+  const LastOutcome ply = Last();
+  ParsesOrThrowsInputError(
+      [&] { return CheckAndDescribe(ReadObj(WriteScratchFile("input.obj", input))); });
+  CombineOutcomes({{"ply", ply}, {"obj", Last()}});
   return 0;
 }
 

@@ -37,6 +37,15 @@ std::string DeflateFirstEntry(const std::string& npz) {
   return header + compressed + npz.substr(data_start + size);
 }
 
+// Shape, dtype and the sum of the values: "[2,3] <f8 sum 3".
+std::string Describe(const NpyArray& array) {
+  std::string shape;
+  for (const int64_t size : array.shape) shape += StrCat(shape.empty() ? "" : ",", size);
+  double sum = 0;
+  for (const double value : array.data) sum += value;
+  return StrCat("[", shape, "] ", array.dtype, " sum ", sum);
+}
+
 }  // namespace
 
 std::vector<std::string> SeedInputs() {
@@ -55,14 +64,18 @@ std::vector<std::string> SeedInputs() {
 
 int TestOneInput(const std::string& input) {
   return ParsesOrThrowsInputError([&] {
+    std::string content;
     if (input.compare(0, 2, "PK") == 0) {
       for (const auto& [name, array] : ReadNpz(WriteScratchFile("input.npz", input))) {
         if (array.shape.size() <= 2) array.ToMatrix(name);
+        content += StrCat(content.empty() ? "" : "; ", name, " ", Describe(array));
       }
     } else {
       const NpyArray array = ParseNpy(input, "input.npy");
       if (array.shape.size() <= 2) array.ToMatrix("input.npy");
+      content = Describe(array);
     }
+    return content;
   });
 }
 

@@ -21,9 +21,11 @@ std::vector<std::string> SeedInputs() {
 
 int TestOneInput(const std::string& input) {
   return ParsesOrThrowsInputError([&] {
+    std::string content;
     for (const PatchMatchConfigEntry& entry : ParsePatchMatchConfig(input, "patch-match.cfg")) {
-      entry.SourceLine();
+      content += StrCat(content.empty() ? "" : "; ", entry.reference, " <- ", entry.SourceLine());
     }
+    return content;
   });
 }
 

@@ -1,7 +1,8 @@
 // COLMAP sparse models, binary and text (colmap_ext/scene/reconstruction.h). The input's first
-// byte picks the form ('B' binary, anything else text); the rest holds cameras, images and points3D, separated by
-// kFileSeparator. A model that reads must have int-sized cameras, and is validated as its callers
-// do (Validate may throw Error for inconsistent ids: that is its contract, so it is caught here).
+// byte picks the form ('B' binary, anything else text); the rest holds cameras, images and
+// points3D, separated by kFileSeparator. A model that reads must have int-sized cameras, and is
+// validated as its callers do (Validate may throw Error for inconsistent ids: that is its contract,
+// so it is caught here).
 
 #include "colmap_ext/scene/reconstruction.h"
 #include "fuzz/fuzz_target.h"
@@ -85,12 +86,25 @@ int TestOneInput(const std::string& input) {
       DPFACE_CHECK(camera.width <= INT32_MAX && camera.height <= INT32_MAX, "camera ", id, " is ",
                    camera.width, "x", camera.height);
     }
+    std::string validated = "consistent";
     try {
       model.Validate();
     } catch (const InputError&) {
       throw;
     } catch (const Error&) {
+      validated = "inconsistent ids";
     }
+    std::string content = StrCat(model.cameras.size(), " cameras, ", model.images.size(),
+                                 " images, ", model.points3D.size(), " points3D (", validated, ")");
+    for (const auto& [id, camera] : model.cameras) {
+      content += StrCat("; camera ", id, " ", CameraModelName(camera.model), " ", camera.width, "x",
+                        camera.height);
+    }
+    for (const auto& [id, image] : model.images) {
+      content +=
+          StrCat("; image ", id, " ", image.name, " with ", image.points2D.size(), " points2D");
+    }
+    return content;
   });
 }
 

@@ -1,6 +1,7 @@
 // TFLite flatbuffers (face_prior/tflite/tflite_model.h) and their import onto OpenCV DNN
-// (face_prior/tflite/tflite_importer.h): a model that parses is imported. Seeds are small models written
-// by SerializeTfliteModel; the fetched MediaPipe models are not used (large, and not ours to copy).
+// (face_prior/tflite/tflite_importer.h): a model that parses is imported. Seeds are small models
+// written by SerializeTfliteModel; the fetched MediaPipe models are not used (large, and not ours
+// to copy).
 
 #include "face_prior/tflite/tflite_importer.h"
 #include "face_prior/tflite/tflite_test_util.h"
@@ -24,7 +25,18 @@ std::vector<std::string> SeedInputs() {
 }
 
 int TestOneInput(const std::string& input) {
-  return ParsesOrThrowsInputError([&] { TfliteNet net(ParseTfliteModel(input, "input.tflite")); });
+  return ParsesOrThrowsInputError([&] {
+    const TfliteModel model = ParseTfliteModel(input, "input.tflite");
+    const TfliteNet net(model);
+    std::string content =
+        StrCat(model.tensors.size(), " tensors, ", model.operators.size(), " operators; input");
+    for (const int size : net.input_shape()) content += StrCat(" ", size);
+    for (size_t k = 0; k < net.output_shapes().size(); ++k) {
+      content += StrCat("; output ", net.output_names()[k]);
+      for (const int size : net.output_shapes()[k]) content += StrCat(" ", size);
+    }
+    return content;
+  });
 }
 
 }  // namespace dpface::fuzz
