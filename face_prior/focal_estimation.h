@@ -11,20 +11,20 @@
 // (the refined, robust PnP cost of every view of one camera at focal f, principal point at the
 // image centre) is minimised over log f: a log-spaced grid brackets the minimum, golden-section
 // search narrows it, and a joint Levenberg-Marquardt over all poses and f of the camera polishes it
-// (pose_estimation.h does the last step). The search range is [min_factor, max_factor] x the
-// image's larger side in pixels.
+// (face_prior/focal_search.h builds C(f) and does the last step). The search range is
+// [min_factor, max_factor] x the image's larger side in pixels.
 //
-// Accuracy (measured, see scripts/bench_pose.sh): exact projections of the prior give the true f
-// to < 0.01%; with the prior differing from the face (another identity) and landmark noise, the
-// minimum is shallow and the error grows to tens of per cent with two views — so prefer EXIF or a
-// user value when one exists, and share f over the views of one camera (single_camera).
+// Accuracy: exact projections of the prior give the true f; with the prior differing from the
+// face (another identity) and landmark noise, the minimum is shallow and the error grows to tens
+// of per cent with two views (measured: docs/benchmarks.md) — so prefer EXIF or a user value when
+// one exists, and share f over the views of one camera (single_camera).
 //
 // The plausible-focal prior (FocalPrior): log f ~ N(log(prior_factor x the larger side),
 // prior_log_sigma^2), added to every cost that moves f (the search, the joint refinements) as
 //   P(f) = 0.5 prior_weight ((log f - log f0) / prior_log_sigma)^2,
 // in the costs' units (0.5 px^2 of weighted landmark residual). Landmarks alone constrain f weakly
-// and with a bias (measured on the randomised dev seeds: the landmark-only minimum lies at 0.4-0.7 x
-// the true focal); where the image matches between the views constrain it, their weight
+// and with a bias (the landmark-only minimum lies well below the true focal; measured:
+// docs/benchmarks.md); where the image matches between the views constrain it, their weight
 // (PoseEstimationOptions::match_weight, 1000 per match) dwarfs the prior, and where nothing does
 // (a flat direction) the prior keeps f from drifting. The joint refinements also keep f inside the
 // search range [min_focal_factor, max_focal_factor] x the larger side.
@@ -58,8 +58,8 @@ struct FocalEstimationOptions {
   // The reported uncertainty: the Laplace approximation at the refinement's minimum (sigma_f / f
   // from the curvature of the cost, the residuals taken as independent) times this factor (>= 1).
   // The landmarks' errors are correlated (the prior's shape differs from the face), so the plain
-  // approximation is overconfident: on the 17 dev seeds 1000-1023 without EXIF its sigma was
-  // 1.3-4.5% against errors of 1.8-35%; 7 puts 12 of the 17 errors (68%) within one sigma.
+  // approximation is overconfident; the factor puts about 68% of the focal errors within one
+  // sigma (measured: docs/benchmarks.md).
   double uncertainty_inflation = 7.0;
   // A focal estimate whose (inflated) relative standard deviation exceeds this is logged as
   // poorly constrained (> 0).
