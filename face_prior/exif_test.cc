@@ -57,8 +57,8 @@ TEST(ReadExifFocal, NoExifIsNotAnError) {
   EXPECT_THROW(ReadExifFocal(folder / "missing.jpg", 40, 30), InputError);
 }
 
-// Fuzz contract (fuzz/exif_fuzzer.cc): an Exif IFD pointer stored as a negative SRATIONAL was
-// converted to uint32 (undefined behaviour; UBSan reports it). It now counts as no EXIF.
+// Fuzz contract (fuzz/exif_fuzzer.cc): an Exif IFD pointer stored as a negative SRATIONAL counts
+// as no EXIF (converting it to uint32 would be undefined behaviour, which UBSan reports).
 TEST(ReadExifFocal, NonIntegerIfdPointerIsIgnored) {
   // The Exif IFD (TIFF offset 26) has two LONG entries: the first's value (offset 36) is -1e9 as
   // int32, the second's tag and type (offset 40) read as 262145.

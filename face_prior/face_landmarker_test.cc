@@ -187,7 +187,7 @@ TEST(FaceLandmarker, MatchesMediaPipeOnReferenceImages) {
                   "%.2e)\n",
                   image.filename().c_str(), accuracy.iou, accuracy.mean_px, accuracy.max_px,
                   accuracy.mean_px / accuracy.inter_ocular_px);
-      // The acceptance ...
+      // What a usable port of MediaPipe needs ...
       EXPECT_GE(accuracy.iou, 0.9) << image;
       EXPECT_LE(accuracy.mean_px, 1.0) << image;
       EXPECT_LE(accuracy.max_px, 3.0) << image;

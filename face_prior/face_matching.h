@@ -1,7 +1,7 @@
 #pragma once
 
-// Point correspondences between two photos of one face, inside the face (issue 5: image evidence
-// for the relative pose that does not depend on the mean-face prior).
+// Point correspondences between two photos of one face, inside the face: image evidence for the
+// relative pose that does not depend on the mean-face prior.
 //
 // Pixels use COLMAP's SfM convention (centre of the top-left pixel at (0.5, 0.5)), like the
 // landmarks (face_prior/landmarks.h); OpenCV's coordinates (pixel centres at integers) are shifted
@@ -22,9 +22,8 @@
 //            warped pixels only), which cancels a gain and bias per window, so a light that moved
 //            with the camera or the head, or exposure and white balance that differ, do not break
 //            the brightness constancy Lucas-Kanade assumes; "none" tracks the raw grey images
-//            (on the benchmark's renders, 341 x 512: 0.25-0.35 px median error against the true
-//            depth, 0.6-1.0 px at the 90th percentile; unwarped Lucas-Kanade with 21 px windows
-//            0.8-1.3 px median, SIFT under 10 candidates);
+//            (the warp and the normalisation are what make the matches accurate on renders;
+//            measured against the true depth: docs/benchmarks.md);
 //      sift: SIFT (Lowe, IJCV 2004; cv::SIFT) in both masks, nearest neighbours with Lowe's ratio
 //            test and a mutual check;
 //   3. both: a candidate in b farther than max_prediction_error of the face size from the
@@ -33,12 +32,8 @@
 //   4. RANSAC on the fundamental matrix with ransac_max_error_px; the inliers are returned. The
 //      RANSAC is OpenCV's USAC_ACCURATE (Barath et al.'s graph-cut RANSAC with local
 //      optimisation, cv::findFundamentalMat): plain FM_RANSAC's minimal-sample consensus is
-//      unstable on a face (two runs whose landmarks differed by 1e-4 px kept 1368 and 1494 of the
-//      same 1641 candidates, and the focal that the matches then pulled to differed by 30 %).
-//      Measured by the poses of `dpface pose_estimator` (relative rotation error, median / mean
-//      over the cases): randomised dev seeds 1000-1039 2.34 / 3.55 deg -> 1.65 / 2.52 (with the
-//      true focal 1.19 / 1.92 -> 0.80 / 1.35), ../shared/data/dev_cases 1.57 / 1.88 -> 1.58 /
-//      1.78.
+//      unstable on a face (landmarks that differ by 1e-4 px change which candidates it keeps,
+//      and the focal that the matches pull to with them; measured: docs/benchmarks.md).
 // The landmarks only guide the search: the correspondences' positions come from the images, so
 // they constrain the epipolar geometry (relative rotation, vertical disparity) independently of
 // the prior's shape.
