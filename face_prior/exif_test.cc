@@ -7,8 +7,8 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 
-#include "face_prior/exif_test_util.h"
 #include "tests/testing.h"
+#include "tests/testing/exif_test_util.h"
 #include "util/error.h"
 
 namespace dpface {

@@ -5,8 +5,8 @@
 #include <cmath>
 
 #include "face_prior/exif.h"
-#include "face_prior/exif_test_util.h"
 #include "fuzz/fuzz_target.h"
+#include "tests/testing/exif_test_util.h"
 
 namespace dpface::fuzz {
 

@@ -4,8 +4,8 @@
 // to copy).
 
 #include "face_prior/tflite/tflite_importer.h"
-#include "face_prior/tflite/tflite_test_util.h"
 #include "fuzz/fuzz_target.h"
+#include "tests/testing/tflite_test_util.h"
 
 namespace dpface::fuzz {
 

@@ -8,8 +8,8 @@
 
 #include <gtest/gtest.h>
 
-#include "face_prior/tflite/tflite_test_util.h"
 #include "tests/testing.h"
+#include "tests/testing/tflite_test_util.h"
 #include "util/error.h"
 
 namespace dpface {

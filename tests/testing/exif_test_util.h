@@ -1,6 +1,6 @@
 #pragma once
 
-// Test helpers (header only, for face_prior's tests and fuzz/exif_fuzzer.cc): a minimal EXIF
+// Test helpers (header only, for face_prior/exif_test.cc and fuzz/exif_fuzzer.cc): a minimal EXIF
 // block and a small JPEG that carries it.
 
 #include <cmath>

@@ -1,7 +1,8 @@
 #pragma once
 
-// Test helpers (header only, for face_prior's tests and fuzz/tflite_importer_fuzzer.cc): small
-// TFLite models built tensor by tensor, and seeded random inputs.
+// Test helpers (header only, for face_prior/tflite/tflite_importer_test.cc and
+// fuzz/tflite_importer_fuzzer.cc): small TFLite models built tensor by tensor, and seeded random
+// inputs.
 
 #include <cstdint>
 #include <random>
