@@ -172,24 +172,12 @@ void RenderOptions::Check() const {
   }
 }
 
-RenderResult Render(const RenderMesh& mesh, const RenderCamera& camera,
-                    const RenderOptions& options) {
-  options.Check();
-  camera.Check();
-  CheckMesh(mesh);
-  if (!options.background_image.empty() && (options.background_image.cols != camera.width ||
-                                            options.background_image.rows != camera.height)) {
-    throw UsageError(StrCat("RenderOptions.background_image is ", options.background_image.cols,
-                            " x ", options.background_image.rows, ", the camera ", camera.width,
-                            " x ", camera.height));
-  }
-  const int ss = options.supersampling;
-  const int sample_width = camera.width * ss;
-  const int sample_height = camera.height * ss;
-  const int num_vertices = static_cast<int>(mesh.vertices.rows());
-  const int num_faces = static_cast<int>(mesh.faces.rows());
+namespace {
 
-  // Vertices in camera coordinates and in sample coordinates (sample (i, j) centred at (i, j)).
+// The vertices in sample coordinates (sample (i, j) centred at (i, j)), with their camera z.
+std::vector<Eigen::Vector3d> ProjectToSamples(const RenderMesh& mesh, const RenderCamera& camera,
+                                              int ss) {
+  const int num_vertices = static_cast<int>(mesh.vertices.rows());
   const Eigen::Matrix3d rotation = camera.cam_from_world.RotationMatrix();
   std::vector<Eigen::Vector3d> screen(num_vertices);  // (x, y, camera z)
   for (int v = 0; v < num_vertices; ++v) {
@@ -199,15 +187,22 @@ RenderResult Render(const RenderMesh& mesh, const RenderCamera& camera,
     screen[v] = Eigen::Vector3d(projected.x() / projected.z() * ss - 0.5,
                                 projected.y() / projected.z() * ss - 0.5, x_cam.z());
   }
+  return screen;
+}
 
-  // Bin triangles into bands of sample rows.
+// The triangles in front of the near plane that touch the samples, binned into bands of
+// kBandRows sample rows (the parallel work units).
+std::vector<std::vector<int>> BinTriangles(const RenderMesh& mesh,
+                                           const std::vector<Eigen::Vector3d>& screen,
+                                           int sample_width, int sample_height, double near_mm) {
+  const int num_faces = static_cast<int>(mesh.faces.rows());
   const int num_bands = (sample_height + kBandRows - 1) / kBandRows;
   std::vector<std::vector<int>> bands(num_bands);
   for (int f = 0; f < num_faces; ++f) {
     const Eigen::Vector3d& a = screen[mesh.faces(f, 0)];
     const Eigen::Vector3d& b = screen[mesh.faces(f, 1)];
     const Eigen::Vector3d& c = screen[mesh.faces(f, 2)];
-    if (a.z() < options.near_mm || b.z() < options.near_mm || c.z() < options.near_mm) continue;
+    if (a.z() < near_mm || b.z() < near_mm || c.z() < near_mm) continue;
     const double min_y = std::min({a.y(), b.y(), c.y()});
     const double max_y = std::max({a.y(), b.y(), c.y()});
     const double min_x = std::min({a.x(), b.x(), c.x()});
@@ -217,7 +212,14 @@ RenderResult Render(const RenderMesh& mesh, const RenderCamera& camera,
     const int last = std::min(num_bands - 1, static_cast<int>(std::floor(max_y)) / kBandRows);
     for (int band = first; band <= last; ++band) bands[band].push_back(f);
   }
+  return bands;
+}
 
+// The z-buffer: per sample the nearest triangle and its perspective-correct barycentric weights.
+std::vector<Sample> Rasterize(const RenderMesh& mesh, const std::vector<Eigen::Vector3d>& screen,
+                              const std::vector<std::vector<int>>& bands, int sample_width,
+                              int sample_height, int num_threads) {
+  const int num_bands = static_cast<int>(bands.size());
   std::vector<Sample> samples(static_cast<size_t>(sample_width) * sample_height);
   ParallelFor(
       0, num_bands,
@@ -267,16 +269,33 @@ RenderResult Render(const RenderMesh& mesh, const RenderCamera& camera,
           }
         }
       },
-      options.num_threads);
+      num_threads);
+  return samples;
+}
 
-  // Shading inputs: smooth vertex normals, face normals for the flat faces.
-  const RowMatrixX3d vertex_normals = ComputeVertexNormals(mesh.vertices, mesh.faces);
-  const Eigen::Vector3d light = options.light_direction_world.normalized();
-  const Eigen::Vector3d camera_center = ProjectionCenter(camera.cam_from_world);
-  const bool textured = !mesh.texture.empty();
-  const bool coloured = !textured && mesh.vertex_colors.rows() == num_vertices && num_vertices > 0;
+// The colour of a covered sample: the albedo (texture, vertex colours or grey) under the ambient
+// term, the Lambert terms of the key light and the extra lights, and their Blinn-Phong
+// highlights. Normals: smooth vertex normals, face normals for the flat faces, facing the camera.
+class SampleShader {
+ public:
+  SampleShader(const RenderMesh& mesh, const RenderCamera& camera, const RenderOptions& options)
+      : mesh_(mesh),
+        options_(options),
+        vertex_normals_(ComputeVertexNormals(mesh.vertices, mesh.faces)),
+        light_(options.light_direction_world.normalized()),
+        camera_center_(ProjectionCenter(camera.cam_from_world)),
+        textured_(!mesh.texture.empty()),
+        coloured_(!textured_ && mesh.vertex_colors.rows() == mesh.vertices.rows() &&
+                  mesh.vertices.rows() > 0) {}
 
-  auto shade = [&](const Sample& sample) -> Eigen::Vector3d {
+  Eigen::Vector3d Shade(const Sample& sample) const {
+    const RenderMesh& mesh = mesh_;
+    const RenderOptions& options = options_;
+    const RowMatrixX3d& vertex_normals = vertex_normals_;
+    const Eigen::Vector3d& light = light_;
+    const Eigen::Vector3d& camera_center = camera_center_;
+    const bool textured = textured_;
+    const bool coloured = coloured_;
     const int f = sample.face;
     const double b1 = sample.b1;
     const double b2 = sample.b2;
@@ -334,19 +353,38 @@ RenderResult Render(const RenderMesh& mesh, const RenderCamera& camera,
     Eigen::Vector3d colour = albedo * lambert;
     if (highlight > 0) colour += Eigen::Vector3d::Constant(options.specular * highlight);
     return colour;
-  };
-  auto background = [&](int row, int col) -> Eigen::Vector3d {
-    if (options.background_image.empty()) return options.background_rgb;
-    const cv::Vec3b& bgr = options.background_image.at<cv::Vec3b>(row, col);
-    return Eigen::Vector3d(bgr[2], bgr[1], bgr[0]) / 255.0;
-  };
+  }
 
-  RenderResult result;
+ private:
+  const RenderMesh& mesh_;
+  const RenderOptions& options_;
+  const RowMatrixX3d vertex_normals_;
+  const Eigen::Vector3d light_;
+  const Eigen::Vector3d camera_center_;
+  const bool textured_;
+  const bool coloured_;
+};
+
+// The background colour behind pixel (row, col), RGB in [0, 1].
+Eigen::Vector3d BackgroundColour(const RenderOptions& options, int row, int col) {
+  if (options.background_image.empty()) return options.background_rgb;
+  const cv::Vec3b& bgr = options.background_image.at<cv::Vec3b>(row, col);
+  return Eigen::Vector3d(bgr[2], bgr[1], bgr[0]) / 255.0;
+}
+
+// The pixels from the samples: the exposed image (8-bit scale, RGB, gain applied, before blur
+// and noise) into `exposed`, and the centre sample's depth and face into `result`.
+void ResolvePixels(const std::vector<Sample>& samples, const SampleShader& shader,
+                   const RenderCamera& camera, const RenderOptions& options, cv::Mat* exposed_out,
+                   RenderResult* result_out) {
+  const int ss = options.supersampling;
+  const int sample_width = camera.width * ss;
+  RenderResult& result = *result_out;
+  cv::Mat& exposed = *exposed_out;
   result.image.create(camera.height, camera.width, CV_8UC3);
   result.depth.create(camera.height, camera.width, CV_32F);
   result.face_index.create(camera.height, camera.width, CV_32S);
-  // The exposed image (8-bit scale, RGB) before blur and noise.
-  cv::Mat exposed(camera.height, camera.width, CV_64FC3);
+  exposed.create(camera.height, camera.width, CV_64FC3);
   const int centre = ss / 2;
   ParallelFor(
       0, camera.height,
@@ -357,7 +395,7 @@ RenderResult Render(const RenderMesh& mesh, const RenderCamera& camera,
             for (int i = 0; i < ss; ++i) {
               const Sample& sample =
                   samples[static_cast<size_t>(row * ss + j) * sample_width + col * ss + i];
-              sum += sample.face >= 0 ? shade(sample) : background(row, col);
+              sum += sample.face >= 0 ? shader.Shade(sample) : BackgroundColour(options, row, col);
             }
           }
           const Eigen::Vector3d rgb = (sum * (255.0 / (ss * ss))).cwiseProduct(options.gain_rgb);
@@ -369,9 +407,13 @@ RenderResult Render(const RenderMesh& mesh, const RenderCamera& camera,
         }
       },
       options.num_threads, 8);
-  if (options.blur_sigma_px > 0) {
-    cv::GaussianBlur(exposed, exposed, cv::Size(0, 0), options.blur_sigma_px);
-  }
+}
+
+// The 8-bit BGR image: `exposed` plus the sensor noise (one seeded stream per row), rounded and
+// clamped.
+void AddNoiseAndQuantize(const cv::Mat& exposed, const RenderCamera& camera,
+                         const RenderOptions& options, cv::Mat* image) {
+  cv::Mat& result_image = *image;
   ParallelFor(
       0, camera.height,
       [&](int row) {
@@ -379,7 +421,7 @@ RenderResult Render(const RenderMesh& mesh, const RenderCamera& camera,
         std::normal_distribution<double> noise(0.0, 1.0);
         for (int col = 0; col < camera.width; ++col) {
           const cv::Vec3d& rgb = exposed.at<cv::Vec3d>(row, col);
-          cv::Vec3b& pixel = result.image.at<cv::Vec3b>(row, col);
+          cv::Vec3b& pixel = result_image.at<cv::Vec3b>(row, col);
           for (int k = 0; k < 3; ++k) {
             const double value =
                 rgb[2 - k] + (options.noise_sigma > 0 ? options.noise_sigma * noise(random) : 0.0);
@@ -388,6 +430,37 @@ RenderResult Render(const RenderMesh& mesh, const RenderCamera& camera,
         }
       },
       options.num_threads, 8);
+}
+
+}  // namespace
+
+RenderResult Render(const RenderMesh& mesh, const RenderCamera& camera,
+                    const RenderOptions& options) {
+  options.Check();
+  camera.Check();
+  CheckMesh(mesh);
+  if (!options.background_image.empty() && (options.background_image.cols != camera.width ||
+                                            options.background_image.rows != camera.height)) {
+    throw UsageError(StrCat("RenderOptions.background_image is ", options.background_image.cols,
+                            " x ", options.background_image.rows, ", the camera ", camera.width,
+                            " x ", camera.height));
+  }
+  const int ss = options.supersampling;
+  const int sample_width = camera.width * ss;
+  const int sample_height = camera.height * ss;
+  const std::vector<Eigen::Vector3d> screen = ProjectToSamples(mesh, camera, ss);
+  const std::vector<std::vector<int>> bands =
+      BinTriangles(mesh, screen, sample_width, sample_height, options.near_mm);
+  const std::vector<Sample> samples =
+      Rasterize(mesh, screen, bands, sample_width, sample_height, options.num_threads);
+  const SampleShader shader(mesh, camera, options);
+  RenderResult result;
+  cv::Mat exposed;
+  ResolvePixels(samples, shader, camera, options, &exposed, &result);
+  if (options.blur_sigma_px > 0) {
+    cv::GaussianBlur(exposed, exposed, cv::Size(0, 0), options.blur_sigma_px);
+  }
+  AddNoiseAndQuantize(exposed, camera, options, &result.image);
   return result;
 }
 
