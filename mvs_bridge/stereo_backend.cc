@@ -203,81 +203,71 @@ std::vector<int> SelectSourceViews(std::vector<SourceCandidate> candidates, int 
   return sources;
 }
 
-StereoSummary RunStereo(const DenseStereoProblem& problem, const StereoOptions& options,
-                        const StereoMapStore& store) {
-  options.Check();
-  problem.Check();
-  const StereoBackend backend = StereoBackendFromName(options.backend);
-  if (backend == StereoBackend::kColmap) {
-    throw UsageError("the colmap backend runs `colmap patch_match_stereo` on a workspace "
-                     "(RunPatchMatchStereoInWorkspace in colmap_ext), not RunStereo");
-  }
-  Timer timer;
-  StereoSummary summary;
-  summary.backend = options.backend;
+namespace {
+
+// The sgbm backend: each reference with its first source as one rectified pair; the pair's
+// second map is kept for the source too when that has none yet.
+void RunSgbmStereo(const DenseStereoProblem& problem, const StereoOptions& options,
+                   const StereoMapStore& store, StereoSummary* summary_out) {
+  StereoSummary& summary = *summary_out;
   const int n = static_cast<int>(problem.views.size());
-  summary.num_views = n;
-  summary.views.resize(n);
+  summary.input_type = StereoPassName(StereoPass::kPhotometric);
+  std::vector<char> done(n, 0);
   for (int i = 0; i < n; ++i) {
-    summary.views[i].name = problem.views[i].name;
-    summary.views[i].num_sources = static_cast<int>(problem.views[i].source_indices.size());
-  }
-
-  if (backend == StereoBackend::kSgbm) {
-    summary.input_type = StereoPassName(StereoPass::kPhotometric);
-    std::vector<char> done(n, 0);
-    for (int i = 0; i < n; ++i) {
-      if (!options.overwrite && HasUsable(store, problem.views[i], StereoPass::kPhotometric)) {
-        done[i] = 1;
-        ++summary.num_kept;
-        summary.views[i].status = "kept";
-      }
-    }
-    for (int i = 0; i < n; ++i) {
-      if (done[i]) continue;
-      const StereoView& view = problem.views[i];
-      if (view.source_indices.empty()) {
-        VLOG(1) << "view " << view.name << " is not a reference or has no source view: skipped";
-        summary.views[i].status = "skipped: no source view";
-        ++summary.num_skipped;
-        continue;
-      }
-      const int j = view.source_indices.front();
-      VLOG(1) << "SGBM " << view.name << " + " << problem.views[j].name << " (view " << i + 1
-                << " / " << n << ")";
-      Timer view_timer;
-      SgbmPairResult pair;
-      try {
-        pair = RunSgbmPair(problem, i, j, options.sgbm);
-      } catch (const InputError& error) {
-        LOG(WARNING) << "view " << view.name << ": " << error.what() << ": skipped";
-        summary.views[i].status = StrCat("skipped: ", error.what());
-        ++summary.num_skipped;
-        continue;
-      }
-      store.Write(view.name, StereoPass::kPhotometric, pair.first);
+    if (!options.overwrite && HasUsable(store, problem.views[i], StereoPass::kPhotometric)) {
       done[i] = 1;
-      ++summary.num_computed;
-      summary.views[i].status = "computed";
-      summary.views[i].num_valid = pair.first.NumValid();
-      summary.views[i].seconds = view_timer.ElapsedSeconds();
-      if (!done[j]) {
-        store.Write(problem.views[j].name, StereoPass::kPhotometric, pair.second);
-        done[j] = 1;
-        ++summary.num_computed;
-        summary.views[j].status = "computed";
-        summary.views[j].num_valid = pair.second.NumValid();
-      }
-      VLOG(1) << "SGBM " << view.name << ": " << pair.first.NumValid() << " depths ("
-                << pair.timing.num_disparities << " disparities; rectify "
-                << pair.timing.rectify_s << " s, StereoSGBM " << pair.timing.sgbm_s
-                << " s, convert " << pair.timing.convert_s << " s)";
+      ++summary.num_kept;
+      summary.views[i].status = "kept";
     }
-    summary.seconds = LogElapsed(timer, "SGBM stereo", 1);
-    summary.peak_memory_mb = PeakMemoryMb();
-    return summary;
   }
+  for (int i = 0; i < n; ++i) {
+    if (done[i]) continue;
+    const StereoView& view = problem.views[i];
+    if (view.source_indices.empty()) {
+      VLOG(1) << "view " << view.name << " is not a reference or has no source view: skipped";
+      summary.views[i].status = "skipped: no source view";
+      ++summary.num_skipped;
+      continue;
+    }
+    const int j = view.source_indices.front();
+    VLOG(1) << "SGBM " << view.name << " + " << problem.views[j].name << " (view " << i + 1
+              << " / " << n << ")";
+    Timer view_timer;
+    SgbmPairResult pair;
+    try {
+      pair = RunSgbmPair(problem, i, j, options.sgbm);
+    } catch (const InputError& error) {
+      LOG(WARNING) << "view " << view.name << ": " << error.what() << ": skipped";
+      summary.views[i].status = StrCat("skipped: ", error.what());
+      ++summary.num_skipped;
+      continue;
+    }
+    store.Write(view.name, StereoPass::kPhotometric, pair.first);
+    done[i] = 1;
+    ++summary.num_computed;
+    summary.views[i].status = "computed";
+    summary.views[i].num_valid = pair.first.NumValid();
+    summary.views[i].seconds = view_timer.ElapsedSeconds();
+    if (!done[j]) {
+      store.Write(problem.views[j].name, StereoPass::kPhotometric, pair.second);
+      done[j] = 1;
+      ++summary.num_computed;
+      summary.views[j].status = "computed";
+      summary.views[j].num_valid = pair.second.NumValid();
+    }
+    VLOG(1) << "SGBM " << view.name << ": " << pair.first.NumValid() << " depths ("
+              << pair.timing.num_disparities << " disparities; rectify "
+              << pair.timing.rectify_s << " s, StereoSGBM " << pair.timing.sgbm_s
+              << " s, convert " << pair.timing.convert_s << " s)";
+  }
+}
 
+// The cpu backend: PatchMatch's photometric pass over every view, then, with geom_consistency,
+// the geometric pass warm-started from it.
+void RunPatchMatchStereo(const DenseStereoProblem& problem, const StereoOptions& options,
+                         const StereoMapStore& store, StereoSummary* summary_out) {
+  StereoSummary& summary = *summary_out;
+  const int n = static_cast<int>(problem.views.size());
   const PatchMatchOptions& patch_match = options.patch_match;
   summary.input_type =
       StereoPassName(patch_match.geom_consistency ? StereoPass::kGeometric : StereoPass::kPhotometric);
@@ -352,6 +342,37 @@ StereoSummary RunStereo(const DenseStereoProblem& problem, const StereoOptions& 
                 << " depths in " << report.seconds << " s";
     }
   }
+}
+
+}  // namespace
+
+StereoSummary RunStereo(const DenseStereoProblem& problem, const StereoOptions& options,
+                        const StereoMapStore& store) {
+  options.Check();
+  problem.Check();
+  const StereoBackend backend = StereoBackendFromName(options.backend);
+  if (backend == StereoBackend::kColmap) {
+    throw UsageError("the colmap backend runs `colmap patch_match_stereo` on a workspace "
+                     "(RunPatchMatchStereoInWorkspace in colmap_ext), not RunStereo");
+  }
+  Timer timer;
+  StereoSummary summary;
+  summary.backend = options.backend;
+  const int n = static_cast<int>(problem.views.size());
+  summary.num_views = n;
+  summary.views.resize(n);
+  for (int i = 0; i < n; ++i) {
+    summary.views[i].name = problem.views[i].name;
+    summary.views[i].num_sources = static_cast<int>(problem.views[i].source_indices.size());
+  }
+
+  if (backend == StereoBackend::kSgbm) {
+    RunSgbmStereo(problem, options, store, &summary);
+    summary.seconds = LogElapsed(timer, "SGBM stereo", 1);
+    summary.peak_memory_mb = PeakMemoryMb();
+    return summary;
+  }
+  RunPatchMatchStereo(problem, options, store, &summary);
   summary.seconds = LogElapsed(timer, "PatchMatch stereo", 1);
   summary.peak_memory_mb = PeakMemoryMb();
   return summary;
