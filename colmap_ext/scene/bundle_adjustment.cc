@@ -144,14 +144,10 @@ std::vector<std::pair<uint32_t, uint32_t>> ViewingDirectionPairs(const Reconstru
   return {pairs.begin(), pairs.end()};
 }
 
-FaceBundleAdjustmentSummary AdjustFaceReconstruction(
-    const Reconstruction& face_prior, const std::vector<ImagePairMatches>& matches,
-    const FaceBundleAdjustmentOptions& options, const fs::path& work_dir,
-    const fs::path& image_path, Reconstruction* adjusted, const ColmapRunOptions& run_options) {
-  options.Check();
-  Timer timer;
-  FaceBundleAdjustmentSummary summary;
-  face_prior.Validate();
+namespace {
+
+// Every image must hold the same L landmarks as points2D 0..L-1; returns L.
+size_t CheckLandmarkCount(const Reconstruction& face_prior) {
   DPFACE_CHECK(!face_prior.images.empty());
   const size_t num_landmarks = face_prior.images.begin()->second.points2D.size();
   for (const auto& [id, image] : face_prior.images) {
@@ -161,8 +157,16 @@ FaceBundleAdjustmentSummary AdjustFaceReconstruction(
                          " (every image holds the same landmarks)"));
     }
   }
+  return num_landmarks;
+}
 
-  // 1. The database.
+// Step 1 of the header comment: the database of the model's cameras and images with the
+// landmarks and match points as keypoints and the matches as verified pairs, and `input`, the
+// model without points whose points2D are those keypoints (as COLMAP reads them back).
+Database MakeDatabase(const Reconstruction& face_prior, const std::vector<ImagePairMatches>& matches,
+                      const FaceBundleAdjustmentOptions& options, size_t num_landmarks,
+                      Reconstruction* input_out, FaceBundleAdjustmentSummary* summary_out) {
+  FaceBundleAdjustmentSummary& summary = *summary_out;
   std::map<uint32_t, KeypointIndex> keypoints;
   for (const auto& [id, image] : face_prior.images) keypoints.emplace(id, KeypointIndex(image));
   Database database;
@@ -191,7 +195,8 @@ FaceBundleAdjustmentSummary AdjustFaceReconstruction(
     database.pairs.push_back(std::move(stored));
   }
   summary.num_pairs = static_cast<int>(database.pairs.size());
-  Reconstruction input = face_prior;
+  Reconstruction& input = *input_out;
+  input = face_prior;
   input.points3D.clear();
   for (auto& [id, image] : input.images) {
     DatabaseImage stored;
@@ -207,17 +212,19 @@ FaceBundleAdjustmentSummary AdjustFaceReconstruction(
     }
     database.images.push_back(std::move(stored));
   }
-  CreateDirectories(work_dir);
-  const fs::path database_path = work_dir / "database.db";
-  WriteDatabase(database, database_path);
-  WriteSparseModel(input, work_dir / "input", "TXT");
-  LOG(INFO) << "bundle adjustment: " << summary.num_pairs << " pairs, " << summary.num_matches
-            << " matches" << (options.landmark_tracks ? " (and the landmarks)" : "");
+  return database;
+}
 
-  // 2. Triangulate and adjust.
+// Step 2: num_rounds of `colmap point_triangulator` and `colmap bundle_adjuster` from
+// work_dir/input; *model_path_out is the last adjusted model. Returns why a run failed, or "".
+std::string TriangulateAndAdjust(const FaceBundleAdjustmentOptions& options,
+                                 const fs::path& work_dir, const fs::path& database_path,
+                                 const fs::path& image_path, const ColmapRunOptions& run_options,
+                                 fs::path* model_path_out) {
   ColmapRunOptions run = run_options;
   run.throw_on_failure = false;
-  fs::path model_path = work_dir / "input";
+  fs::path& model_path = *model_path_out;
+  model_path = work_dir / "input";
   for (int round = 0; round < options.num_rounds; ++round) {
     const fs::path triangulated = work_dir / StrCat("triangulated_", round);
     const fs::path bundled = work_dir / StrCat("adjusted_", round);
@@ -252,8 +259,7 @@ FaceBundleAdjustmentSummary AdjustFaceReconstruction(
          {"Mapper.filter_min_tri_angle", std::to_string(options.filter_min_tri_angle_deg)}},
         run);
     if (!result.ok()) {
-      summary.message = Failure("point_triangulator", result);
-      return summary;
+      return Failure("point_triangulator", result);
     }
     result = RunColmap(
         "bundle_adjuster",
@@ -267,27 +273,26 @@ FaceBundleAdjustmentSummary AdjustFaceReconstruction(
          {"BundleAdjustment.refine_extrinsics", "1"}},
         run);
     if (!result.ok()) {
-      summary.message = Failure("bundle_adjuster", result);
-      return summary;
+      return Failure("bundle_adjuster", result);
     }
     model_path = bundled;
   }
-  Reconstruction colmap_model;
-  colmap_model.Read(model_path);
-  if (colmap_model.images.size() != face_prior.images.size()) {
-    summary.message = StrCat("COLMAP's model has ", colmap_model.images.size(), " of ",
-                             face_prior.images.size(), " images");
-    return summary;
-  }
+  return "";
+}
 
-  // 3. The prior's frame and scale: the landmarks triangulated with the adjusted cameras, aligned
-  // to the face-prior ones.
-  Reconstruction result = face_prior;
+// Step 3's input: `result` takes COLMAP's cameras and poses, and its landmarks are triangulated
+// with them (in the cameras' pinhole pixels, known_cameras.h); those that do not triangulate are
+// removed. *source and *target receive the new and the face-prior positions of the others.
+void RetriangulateLandmarks(const Reconstruction& colmap_model, Reconstruction* result_out,
+                            std::vector<Eigen::Vector3d>* source_out,
+                            std::vector<Eigen::Vector3d>* target_out) {
+  Reconstruction& result = *result_out;
+  std::vector<Eigen::Vector3d>& source = *source_out;
+  std::vector<Eigen::Vector3d>& target = *target_out;
   for (auto& [id, camera] : result.cameras) camera = colmap_model.cameras.at(id);
   for (auto& [id, image] : result.images) {
     image.cam_from_world = colmap_model.images.at(id).cam_from_world;
   }
-  std::vector<Eigen::Vector3d> source, target;
   std::vector<uint64_t> lost;
   for (auto& [point_id, point] : result.points3D) {
     std::vector<Eigen::Matrix<double, 3, 4>> projections;
@@ -318,24 +323,13 @@ FaceBundleAdjustmentSummary AdjustFaceReconstruction(
     }
     result.points3D.erase(point_id);
   }
-  if (source.size() < 4) {
-    summary.message = StrCat(source.size(), " landmarks triangulate with the adjusted cameras");
-    return summary;
-  }
-  Eigen::Matrix3Xd source_matrix(3, source.size()), target_matrix(3, target.size());
-  for (size_t i = 0; i < source.size(); ++i) {
-    source_matrix.col(i) = source[i];
-    target_matrix.col(i) = target[i];
-  }
-  const Eigen::Matrix4d similarity = Eigen::umeyama(source_matrix, target_matrix, true);
-  summary.similarity_scale = similarity.block<3, 1>(0, 0).norm();
-  if (!std::isfinite(summary.similarity_scale) || summary.similarity_scale <= 0) {
-    summary.message = "the similarity to the prior's landmarks is degenerate";
-    return summary;
-  }
+}
 
-  // COLMAP's points beyond the landmarks: points2D L.. of each image, ids above the landmarks'.
-  const uint64_t id_offset = face_prior.points3D.empty() ? 0 : face_prior.points3D.rbegin()->first;
+// COLMAP's points beyond the landmarks into `result`: points2D L.. of each image, ids above the
+// landmarks' (id_offset + COLMAP's id); their observations are counted in the summary.
+void AddMatchPoints(const Reconstruction& colmap_model, size_t num_landmarks, uint64_t id_offset,
+                    Reconstruction* result_out, FaceBundleAdjustmentSummary* summary) {
+  Reconstruction& result = *result_out;
   for (auto& [id, image] : result.images) {
     const Image& colmap_image = colmap_model.images.at(id);
     for (size_t idx = num_landmarks; idx < colmap_image.points2D.size(); ++idx) {
@@ -352,9 +346,17 @@ FaceBundleAdjustmentSummary AdjustFaceReconstruction(
     for (const TrackElement& element : point.track) {
       result.images.at(element.image_id).points2D.at(element.point2D_idx).point3D_id = point_id;
     }
-    summary.num_observations += static_cast<int>(point.track.size());
+    summary->num_observations += static_cast<int>(point.track.size());
   }
-  ApplySimilarity(similarity, &result);
+}
+
+// Each point's mean reprojection error; the mean over the match points (ids above id_offset)
+// and the mean change of the cameras against the face-prior model go into the summary.
+void SummariseAdjustment(const Reconstruction& face_prior, uint64_t id_offset,
+                         Reconstruction* result_out, FaceBundleAdjustmentSummary* summary_out,
+                         size_t num_landmark_points) {
+  Reconstruction& result = *result_out;
+  FaceBundleAdjustmentSummary& summary = *summary_out;
   double error_sum = 0;
   int error_count = 0;
   for (auto& [point_id, point] : result.points3D) {
@@ -364,7 +366,7 @@ FaceBundleAdjustmentSummary AdjustFaceReconstruction(
       ++error_count;
     }
   }
-  summary.num_points3D = static_cast<int>(result.points3D.size() - source.size());
+  summary.num_points3D = static_cast<int>(result.points3D.size() - num_landmark_points);
   summary.mean_reprojection_error_px = error_count > 0 ? error_sum / error_count : 0;
   for (const auto& [id, image] : result.images) {
     const Rigid3d& before = face_prior.images.at(id).cam_from_world;
@@ -375,6 +377,69 @@ FaceBundleAdjustmentSummary AdjustFaceReconstruction(
         (ProjectionCenter(before) - ProjectionCenter(image.cam_from_world)).norm() /
         result.images.size();
   }
+}
+
+}  // namespace
+
+FaceBundleAdjustmentSummary AdjustFaceReconstruction(
+    const Reconstruction& face_prior, const std::vector<ImagePairMatches>& matches,
+    const FaceBundleAdjustmentOptions& options, const fs::path& work_dir,
+    const fs::path& image_path, Reconstruction* adjusted, const ColmapRunOptions& run_options) {
+  options.Check();
+  Timer timer;
+  FaceBundleAdjustmentSummary summary;
+  face_prior.Validate();
+  const size_t num_landmarks = CheckLandmarkCount(face_prior);
+
+  // 1. The database.
+  Reconstruction input;
+  const Database database =
+      MakeDatabase(face_prior, matches, options, num_landmarks, &input, &summary);
+  CreateDirectories(work_dir);
+  const fs::path database_path = work_dir / "database.db";
+  WriteDatabase(database, database_path);
+  WriteSparseModel(input, work_dir / "input", "TXT");
+  LOG(INFO) << "bundle adjustment: " << summary.num_pairs << " pairs, " << summary.num_matches
+            << " matches" << (options.landmark_tracks ? " (and the landmarks)" : "");
+
+  // 2. Triangulate and adjust.
+  fs::path model_path;
+  summary.message =
+      TriangulateAndAdjust(options, work_dir, database_path, image_path, run_options, &model_path);
+  if (!summary.message.empty()) return summary;
+  Reconstruction colmap_model;
+  colmap_model.Read(model_path);
+  if (colmap_model.images.size() != face_prior.images.size()) {
+    summary.message = StrCat("COLMAP's model has ", colmap_model.images.size(), " of ",
+                             face_prior.images.size(), " images");
+    return summary;
+  }
+
+  // 3. The prior's frame and scale: the landmarks triangulated with the adjusted cameras, aligned
+  // to the face-prior ones.
+  Reconstruction result = face_prior;
+  std::vector<Eigen::Vector3d> source, target;
+  RetriangulateLandmarks(colmap_model, &result, &source, &target);
+  if (source.size() < 4) {
+    summary.message = StrCat(source.size(), " landmarks triangulate with the adjusted cameras");
+    return summary;
+  }
+  Eigen::Matrix3Xd source_matrix(3, source.size()), target_matrix(3, target.size());
+  for (size_t i = 0; i < source.size(); ++i) {
+    source_matrix.col(i) = source[i];
+    target_matrix.col(i) = target[i];
+  }
+  const Eigen::Matrix4d similarity = Eigen::umeyama(source_matrix, target_matrix, true);
+  summary.similarity_scale = similarity.block<3, 1>(0, 0).norm();
+  if (!std::isfinite(summary.similarity_scale) || summary.similarity_scale <= 0) {
+    summary.message = "the similarity to the prior's landmarks is degenerate";
+    return summary;
+  }
+
+  const uint64_t id_offset = face_prior.points3D.empty() ? 0 : face_prior.points3D.rbegin()->first;
+  AddMatchPoints(colmap_model, num_landmarks, id_offset, &result, &summary);
+  ApplySimilarity(similarity, &result);
+  SummariseAdjustment(face_prior, id_offset, &result, &summary, source.size());
   summary.seconds = timer.ElapsedSeconds();
   if (summary.num_points3D < options.min_num_points) {
     summary.message =
