@@ -46,46 +46,156 @@ TEST(KnownCameras, ParamsErrorsNameWhatIsWrong) {
   EXPECT_NE(CameraParamsError(MakeCamera(CameraModel::kPinhole, {800, 170.5, 256}))
                 .find("takes 4 params, got 3"),
             std::string::npos);
-  EXPECT_NE(CameraParamsError(MakeCamera(CameraModel::kSimplePinhole, {nan, 170.5, 256}))
-                .find("finite"),
-            std::string::npos);
-  EXPECT_NE(CameraParamsError(MakeCamera(CameraModel::kSimplePinhole, {-800, 170.5, 256}))
-                .find("> 0"),
-            std::string::npos);
-  EXPECT_NE(CameraParamsError(MakeCamera(CameraModel::kSimplePinhole, {800, 500, 256}))
-                .find("outside"),
-            std::string::npos);
+  EXPECT_NE(
+      CameraParamsError(MakeCamera(CameraModel::kSimplePinhole, {nan, 170.5, 256})).find("finite"),
+      std::string::npos);
+  EXPECT_NE(
+      CameraParamsError(MakeCamera(CameraModel::kSimplePinhole, {-800, 170.5, 256})).find("> 0"),
+      std::string::npos);
+  EXPECT_NE(
+      CameraParamsError(MakeCamera(CameraModel::kSimplePinhole, {800, 500, 256})).find("outside"),
+      std::string::npos);
 }
 
-// Pinhole pixels and photo pixels map into each other exactly, for every model; plain pinholes
-// are the identity; the estimated-camera helper writes fx = fy = f and zero distortion.
-TEST(KnownCameras, PinholeAndImagePixelsRoundTripEveryModel) {
-  const std::vector<Camera> cameras = {
+// COLMAP 3.8's projection of the normalised point (u, v) = (x/z, y/z) to a pixel, written out
+// per model from the equations of src/base/camera_models.h (WorldToImage and Distortion), apart
+// from Camera::ImgFromCam, so that a wrong term or a swapped coefficient there shows here. The
+// fisheye models bend theta = atan(r) of the radius r = |(u, v)|.
+Eigen::Vector2d ColmapImageFromNormalised(const Camera& camera, double u, double v) {
+  const std::vector<double>& p = camera.params;
+  const double r2 = u * u + v * v, r = std::sqrt(r2), theta = std::atan(r);
+  const double t2 = theta * theta;
+  double x = u, y = v;  // distorted normalised coordinates
+  double fx = p[0], fy = p[0], cx = p[1], cy = p[2];
+  switch (camera.model) {
+    case CameraModel::kSimplePinhole:
+      break;
+    case CameraModel::kPinhole:
+      fy = p[1], cx = p[2], cy = p[3];
+      break;
+    case CameraModel::kSimpleRadial:
+      x = u * (1 + p[3] * r2), y = v * (1 + p[3] * r2);
+      break;
+    case CameraModel::kRadial:
+      x = u * (1 + p[3] * r2 + p[4] * r2 * r2), y = v * (1 + p[3] * r2 + p[4] * r2 * r2);
+      break;
+    case CameraModel::kOpenCV:
+    case CameraModel::kFullOpenCV: {
+      fy = p[1], cx = p[2], cy = p[3];
+      const double k1 = p[4], k2 = p[5], p1 = p[6], p2 = p[7];
+      double radial = 1 + k1 * r2 + k2 * r2 * r2;
+      if (camera.model == CameraModel::kFullOpenCV) {
+        const double k3 = p[8], k4 = p[9], k5 = p[10], k6 = p[11];
+        radial =
+            (radial + k3 * std::pow(r2, 3)) / (1 + k4 * r2 + k5 * r2 * r2 + k6 * std::pow(r2, 3));
+      }
+      x = u * radial + 2 * p1 * u * v + p2 * (r2 + 2 * u * u);
+      y = v * radial + p1 * (r2 + 2 * v * v) + 2 * p2 * u * v;
+      break;
+    }
+    case CameraModel::kOpenCVFisheye: {
+      fy = p[1], cx = p[2], cy = p[3];
+      const double thetad = theta * (1 + p[4] * t2 + p[5] * t2 * t2 + p[6] * std::pow(t2, 3) +
+                                     p[7] * std::pow(t2, 4));
+      x = u * thetad / r, y = v * thetad / r;
+      break;
+    }
+    case CameraModel::kSimpleRadialFisheye:
+      x = u * theta * (1 + p[3] * t2) / r, y = v * theta * (1 + p[3] * t2) / r;
+      break;
+    case CameraModel::kRadialFisheye: {
+      const double thetad = theta * (1 + p[3] * t2 + p[4] * t2 * t2);
+      x = u * thetad / r, y = v * thetad / r;
+      break;
+    }
+    case CameraModel::kThinPrismFisheye: {
+      fy = p[1], cx = p[2], cy = p[3];
+      const double k1 = p[4], k2 = p[5], p1 = p[6], p2 = p[7];
+      const double k3 = p[8], k4 = p[9], sx1 = p[10], sy1 = p[11];
+      const double a = theta * u / r, b = theta * v / r, q2 = a * a + b * b;
+      const double radial =
+          1 + k1 * q2 + k2 * q2 * q2 + k3 * std::pow(q2, 3) + k4 * std::pow(q2, 4);
+      x = a * radial + 2 * p1 * a * b + p2 * (q2 + 2 * a * a) + sx1 * q2;
+      y = b * radial + p1 * (q2 + 2 * b * b) + 2 * p2 * a * b + sy1 * q2;
+      break;
+    }
+  }
+  return {fx * x + cx, fy * y + cy};
+}
+
+// Every model with every parameter distinct and non-zero (a swapped pair or a dropped term moves
+// the pixels).
+std::vector<Camera> DistortedCameras() {
+  return {
       MakeCamera(CameraModel::kSimpleRadial, {500, 170, 256, -0.2}),
       MakeCamera(CameraModel::kRadial, {500, 171, 257, -0.3, 0.1}),
       MakeCamera(CameraModel::kOpenCV, {500, 510, 172, 258, -0.1, 0.02, 0.001, -0.002}),
       MakeCamera(CameraModel::kPinhole, {500, 520, 170.5, 256}),
       MakeCamera(CameraModel::kFullOpenCV,
-                 {500, 505, 170, 256, -0.1, 0.01, 0.001, 0.001, 0.001, 0.01, 0.001, 0.0001}),
+                 {500, 505, 170, 256, -0.1, 0.01, 0.002, 0.001, 0.003, 0.01, 0.004, 0.0005}),
       MakeCamera(CameraModel::kOpenCVFisheye, {300, 301, 170, 256, 0.02, -0.01, 0.003, -0.001}),
       MakeCamera(CameraModel::kSimpleRadialFisheye, {300, 170, 256, 0.03}),
       MakeCamera(CameraModel::kRadialFisheye, {300, 171, 257, 0.03, -0.01}),
       MakeCamera(CameraModel::kThinPrismFisheye,
-                 {300, 302, 170, 256, 0.02, -0.01, 0.0003, -0.0002, 0.001, -0.001, 0.0004, 0}),
+                 {300, 302, 170, 256, 0.02, -0.01, 0.0003, -0.0002, 0.001, -0.001, 0.0004, 0.0006}),
   };
+}
+
+// Points in front of the camera that image across the photo, corners included (a few pixels
+// beyond its edges for the longer focal lengths).
+std::vector<Eigen::Vector3d> PointsAcrossThePhoto() {
+  std::vector<Eigen::Vector3d> points;
+  for (const double u : {-0.35, -0.1, 0.0, 0.2, 0.33}) {
+    for (const double v : {-0.5, -0.2, 0.05, 0.3, 0.5}) points.emplace_back(u * 400, v * 400, 400);
+  }
+  return points;
+}
+
+// Camera::ImgFromCam is COLMAP's projection, model by model, and each of its parameters matters.
+TEST(KnownCameras, ProjectionIsColmapsEquationForEveryModel) {
+  std::vector<Camera> cameras = DistortedCameras();
+  cameras.push_back(MakeCamera(CameraModel::kSimplePinhole, {500, 170.5, 256}));
   for (const Camera& camera : cameras) {
+    SCOPED_TRACE(CameraModelName(camera.model));
+    for (const Eigen::Vector3d& point : PointsAcrossThePhoto()) {
+      const Eigen::Vector2d expected =
+          ColmapImageFromNormalised(camera, point.x() / point.z(), point.y() / point.z());
+      EXPECT_LT((camera.ImgFromCam(point) - expected).norm(), 1e-9) << point.transpose();
+    }
+    // The points see every parameter: changing any one by 10 % moves some pixel by far more than
+    // the tolerance above.
+    for (size_t k = 0; k < camera.params.size(); ++k) {
+      Camera changed = camera;
+      changed.params[k] *= 1.1;
+      double largest_move = 0;
+      for (const Eigen::Vector3d& point : PointsAcrossThePhoto()) {
+        largest_move =
+            std::max(largest_move, (changed.ImgFromCam(point) - camera.ImgFromCam(point)).norm());
+      }
+      EXPECT_GT(largest_move, 1e-5) << "parameter " << k;
+    }
+  }
+}
+
+// The pinhole pixel of a photo pixel is where the pinhole camera (f = fx, the same principal
+// point) images the point that COLMAP's equation put at that photo pixel; the two maps invert
+// each other; plain pinholes are the identity; the estimated-camera helper writes fx = fy = f and
+// zero distortion.
+TEST(KnownCameras, PinholePixelIsThePinholeImageOfThePhotoPixelsPoint) {
+  for (const Camera& camera : DistortedCameras()) {
     SCOPED_TRACE(CameraModelName(camera.model));
     EXPECT_EQ(CameraParamsError(camera), "");
     EXPECT_FALSE(IsPlainPinhole(camera));
     double largest_shift = 0;
-    for (const Eigen::Vector2d& pixel : {Eigen::Vector2d(10.5, 20.25), Eigen::Vector2d(170, 256),
-                                        Eigen::Vector2d(330, 500), Eigen::Vector2d(60, 400)}) {
-      const Eigen::Vector2d pinhole = PinholeFromImage(camera, pixel);
-      EXPECT_LT((ImageFromPinhole(camera, pinhole) - pixel).norm(), 1e-8);
-      largest_shift = std::max(largest_shift, (pinhole - pixel).norm());
-      // The pinhole pixel is the camera's ray through the photo pixel, imaged with f = fx.
-      const Eigen::Vector2d ray = camera.CamFromImg(pixel);
-      EXPECT_LT((camera.ImgFromCam(ray.homogeneous()) - pixel).norm(), 1e-8);
+    for (const Eigen::Vector3d& point : PointsAcrossThePhoto()) {
+      const double u = point.x() / point.z(), v = point.y() / point.z();
+      const Eigen::Vector2d photo_pixel = ColmapImageFromNormalised(camera, u, v);
+      const Eigen::Vector2d pinhole_pixel(camera.FocalLengthX() * u + camera.PrincipalPointX(),
+                                          camera.FocalLengthX() * v + camera.PrincipalPointY());
+      EXPECT_LT((PinholeFromImage(camera, photo_pixel) - pinhole_pixel).norm(), 1e-6)
+          << point.transpose();
+      EXPECT_LT((ImageFromPinhole(camera, pinhole_pixel) - photo_pixel).norm(), 1e-8);
+      largest_shift = std::max(largest_shift, (pinhole_pixel - photo_pixel).norm());
     }
     EXPECT_GT(largest_shift, 0.5);
   }
@@ -108,8 +218,8 @@ TEST(KnownCameras, UndistortedPhotoShowsThePinholeCamera) {
   const Eigen::Vector2d centroid(moments.m10 / moments.m00 + 0.5, moments.m01 / moments.m00 + 0.5);
   const Eigen::Vector2d expected = PinholeFromImage(camera, photo_pixel);
   EXPECT_GT((expected - photo_pixel).norm(), 3.0);
-  EXPECT_LT((centroid - expected).norm(), 0.5) << centroid.transpose() << " / "
-                                              << expected.transpose();
+  EXPECT_LT((centroid - expected).norm(), 0.5)
+      << centroid.transpose() << " / " << expected.transpose();
 }
 
 TEST(KnownCameras, ResolvedFromParamsOrCamerasFile) {
