@@ -4,28 +4,19 @@
 
 #include <cmath>
 #include <random>
-#include <set>
 
 #include <gtest/gtest.h>
 
 #include "face_prior/face_prior_model.h"
 #include "tests/testing.h"
+#include "tests/testing/orbit_camera.h"
 #include "util/error.h"
 #include "util/math.h"
 
 namespace dpface {
 namespace {
 
-
-// A camera at `distance_mm` from the prior's centroid, yaw about y and pitch about x (degrees).
-Rigid3d OrbitCamera(const RowMatrixX3d& prior, double yaw_deg, double pitch_deg,
-                    double distance_mm, double roll_deg = 0) {
-  const Eigen::Vector3d target = prior.colwise().mean().transpose();
-  const double yaw = DegToRad(yaw_deg), pitch = DegToRad(pitch_deg);
-  const Eigen::Vector3d direction(std::sin(yaw) * std::cos(pitch), std::sin(pitch),
-                                  std::cos(yaw) * std::cos(pitch));
-  return LookAtCamFromWorld(target + distance_mm * direction, target, roll_deg);
-}
+using testing::OrbitCamera;
 
 FacePriorModel CanonicalOrSkip() { return LoadFacePriorModel("canonical"); }
 
@@ -72,105 +63,6 @@ TEST(PoseEstimationOptions, BadValuesNameTheField) {
   pose_options.max_match_tracks = -1;
   EXPECT_THROW(pose_options.Check(), UsageError);
 }
-
-TEST(LandmarkWeights, IndexSetsAreDisjointFaceMeshIndices) {
-  std::set<int> contour(FaceContourLandmarks().begin(), FaceContourLandmarks().end());
-  std::set<int> lids(EyelidLandmarks().begin(), EyelidLandmarks().end());
-  EXPECT_EQ(contour.size(), 36u);
-  EXPECT_EQ(lids.size(), 28u);
-  for (int index : lids) EXPECT_EQ(contour.count(index), 0u) << index;
-  AbsolutePoseOptions options;
-  options.contour_weight = 0.25;
-  options.eyelid_weight = 0.5;
-  const std::vector<double> weights = LandmarkWeights(options);
-  ASSERT_EQ(weights.size(), 468u);
-  EXPECT_EQ(weights[152], 0.25);  // chin
-  EXPECT_EQ(weights[159], 0.5);   // upper lid
-  EXPECT_EQ(weights[1], 1.0);     // nose tip
-}
-
-TEST(FocalEstimation, MinimisesAConvexCostInLogF) {
-  int calls = 0;
-  const FocalSearchResult result = MinimizeOverFocalLength(
-      [&](double f) {
-        ++calls;
-        return std::pow(std::log(f / 1234.0), 2);
-      },
-      200, 5000, FocalEstimationOptions());
-  EXPECT_NEAR(result.focal_length_px, 1234.0, 1234.0 * 1e-3);
-  EXPECT_FALSE(result.at_bound);
-  EXPECT_EQ(result.num_evaluations, calls);
-  EXPECT_LT(calls, 40);
-  const FocalSearchResult edge =
-      MinimizeOverFocalLength([](double f) { return f; }, 200, 5000, FocalEstimationOptions());
-  EXPECT_TRUE(edge.at_bound);
-}
-
-TEST(CheckLandmarkGeometry, RejectsPointsOnALine) {
-  std::vector<Eigen::Vector2d> line;
-  for (int i = 0; i < 468; ++i) line.emplace_back(100 + 0.3 * i, 50 + 0.2 * i);
-  EXPECT_NE(CheckLandmarkGeometry(line).find("line"), std::string::npos);
-  std::vector<Eigen::Vector2d> blob;
-  std::mt19937 random(3);
-  std::uniform_real_distribution<double> uniform(0, 100);
-  for (int i = 0; i < 468; ++i) blob.emplace_back(uniform(random), uniform(random));
-  EXPECT_EQ(CheckLandmarkGeometry(blob), "");
-}
-
-class AbsolutePoseTest : public ::testing::TestWithParam<std::string> {};
-
-TEST_P(AbsolutePoseTest, ExactProjectionsGiveTheExactPose) {
-  DPFACE_REQUIRE_MODELS();
-  const FacePriorModel prior = CanonicalOrSkip();
-  const PinholeCamera camera{900.0, {256.0, 384.0}};
-  AbsolutePoseOptions options;
-  options.solver = GetParam();
-  for (const auto& [yaw, pitch, roll] : std::vector<std::tuple<double, double, double>>{
-           {0, 0, 0}, {22, 5, 3}, {-18, -8, -4}, {35, 10, 0}}) {
-    const Rigid3d truth = OrbitCamera(prior.points, yaw, pitch, 550, roll);
-    const std::vector<Eigen::Vector2d> pixels = ProjectPoints(prior.points, camera, truth);
-    const AbsolutePose pose = EstimateAbsolutePose(pixels, prior.points, camera, options);
-    ASSERT_TRUE(pose.success) << pose.message;
-    EXPECT_LT(RotationDifferenceDeg(pose.cam_from_world.rotation, truth.rotation), 0.05);
-    EXPECT_LT((ProjectionCenter(pose.cam_from_world) - ProjectionCenter(truth)).norm(), 0.1);
-    EXPECT_EQ(pose.num_inliers, 468);
-    EXPECT_LT(pose.mean_error_px, 1e-3);
-  }
-}
-
-TEST_P(AbsolutePoseTest, FivePercentOutliersAndNoise) {
-  DPFACE_REQUIRE_MODELS();
-  const FacePriorModel prior = CanonicalOrSkip();
-  const PinholeCamera camera{800.0, {240.0, 320.0}};
-  AbsolutePoseOptions options;
-  options.solver = GetParam();
-  std::mt19937 random(42);
-  std::uniform_int_distribution<int> pick(0, 467);
-  std::uniform_real_distribution<double> offset(15, 60), angle(0, 2 * kPi);
-  const Rigid3d truth = OrbitCamera(prior.points, 20, -5, 500, 2);
-  std::vector<Eigen::Vector2d> pixels = ProjectPoints(prior.points, camera, truth);
-  std::set<int> corrupted;
-  while (corrupted.size() < 24) corrupted.insert(pick(random));
-  for (int index : corrupted) {
-    const double a = angle(random);
-    pixels[index] += offset(random) * Eigen::Vector2d(std::cos(a), std::sin(a));
-  }
-  AbsolutePose pose = EstimateAbsolutePose(pixels, prior.points, camera, options);
-  ASSERT_TRUE(pose.success) << pose.message;
-  EXPECT_LT(RotationDifferenceDeg(pose.cam_from_world.rotation, truth.rotation), 0.05);
-  EXPECT_LT((ProjectionCenter(pose.cam_from_world) - ProjectionCenter(truth)).norm(), 0.1);
-  for (int index : corrupted) EXPECT_FALSE(pose.inliers[index]) << index;
-
-  // Plus 1 px Gaussian noise on every landmark: the pose stays within a fraction of a degree.
-  std::normal_distribution<double> noise(0, 1.0);
-  for (Eigen::Vector2d& pixel : pixels) pixel += Eigen::Vector2d(noise(random), noise(random));
-  pose = EstimateAbsolutePose(pixels, prior.points, camera, options);
-  ASSERT_TRUE(pose.success) << pose.message;
-  EXPECT_LT(RotationDifferenceDeg(pose.cam_from_world.rotation, truth.rotation), 1.0);
-  EXPECT_GT(pose.num_inliers, 430);
-}
-
-INSTANTIATE_TEST_SUITE_P(Solvers, AbsolutePoseTest, ::testing::Values("epnp", "upnp", "sqpnp"));
 
 std::vector<ImageObservations> TwoOrThreeViews(const FacePriorModel& prior,
                                                const PinholeCamera& camera, int width, int height,
@@ -375,47 +267,6 @@ TEST(EstimatePoses, RepeatedRunsWithThreadsAreBitwiseEqual) {
   }
 }
 
-// The RANSAC seed is an input: the same seed gives the same pose bit for bit; another seed, with
-// 30% outliers, still finds the true pose.
-TEST(EstimateAbsolutePose, RansacSeedIsAnInput) {
-  DPFACE_REQUIRE_MODELS();
-  const FacePriorModel prior = CanonicalOrSkip();
-  const PinholeCamera camera{800.0, {240.0, 320.0}};
-  const Rigid3d truth = OrbitCamera(prior.points, 15, -5, 500, 2);
-  std::vector<Eigen::Vector2d> pixels = ProjectPoints(prior.points, camera, truth);
-  std::mt19937 random(9);
-  std::uniform_real_distribution<double> offset(-80, 80);
-  std::set<int> corrupted;
-  while (corrupted.size() < 140) corrupted.insert(random() % 468);
-  for (int index : corrupted) pixels[index] += Eigen::Vector2d(offset(random), offset(random));
-  AbsolutePoseOptions options;
-  options.refine = false;  // RANSAC's model and the solver on its inliers only
-  const AbsolutePose a = EstimateAbsolutePose(pixels, prior.points, camera, options);
-  const AbsolutePose b = EstimateAbsolutePose(pixels, prior.points, camera, options);
-  ASSERT_TRUE(a.success) << a.message;
-  EXPECT_EQ(a.cam_from_world.rotation.coeffs(), b.cam_from_world.rotation.coeffs());
-  EXPECT_EQ(a.cam_from_world.translation, b.cam_from_world.translation);
-  options.ransac_seed = 7;
-  const AbsolutePose c = EstimateAbsolutePose(pixels, prior.points, camera, options);
-  ASSERT_TRUE(c.success) << c.message;
-  EXPECT_LT(RotationDifferenceDeg(a.cam_from_world.rotation, c.cam_from_world.rotation), 0.5);
-  EXPECT_LT(RotationDifferenceDeg(c.cam_from_world.rotation, truth.rotation), 0.5);
-}
-
-TEST(FocalPrior, IsHalfTheWeightAtOneSigmaAndOffWithoutWeight) {
-  FocalEstimationOptions options;
-  options.prior_weight = 40;
-  const FocalPrior prior = MakeFocalPrior(options, 500.0);
-  EXPECT_DOUBLE_EQ(prior.focal_px, 600.0);
-  EXPECT_DOUBLE_EQ(prior.min_focal_px, 200.0);
-  EXPECT_DOUBLE_EQ(prior.max_focal_px, 2500.0);
-  EXPECT_NEAR(prior.Cost(600.0), 0.0, 1e-12);
-  EXPECT_NEAR(prior.Cost(600.0 * std::exp(options.prior_log_sigma)), 20.0, 1e-9);
-  EXPECT_NEAR(prior.Cost(600.0 / std::exp(options.prior_log_sigma)), 20.0, 1e-9);
-  options.prior_weight = 0;
-  EXPECT_EQ(MakeFocalPrior(options, 500.0).Cost(1000.0), 0.0);
-}
-
 // Noisy landmarks: the estimated focal comes with a relative uncertainty and every change of it
 // is in the history with its reason.
 TEST(EstimatePoses, EstimatedFocalHasAnUncertaintyAndAHistory) {
@@ -578,38 +429,6 @@ TEST(EstimatePoses, KnownCamerasFixFocalAndPrincipalPoint) {
   EXPECT_NE(summary.images[0].camera_group, summary.images[1].camera_group);
   options.single_camera = true;
   EXPECT_THROW(options.Check(), UsageError);
-}
-
-TEST(FacePriorModel, IctMeanHasTheCanonicalAxesAndMillimetres) {
-  DPFACE_REQUIRE_SHARED_DATA();
-  const FacePriorModel ict =
-      LoadFacePriorModel("ict:" + (testing::SharedDir() / "data" / "ict_facekit").string());
-  ASSERT_EQ(ict.points.rows(), 468);
-  // Outer eye corners: 33 (subject's right) and 263 (left): ~90 mm apart, left at +x.
-  const double eye_distance = (ict.points.row(263) - ict.points.row(33)).norm();
-  EXPECT_GT(eye_distance, 75);
-  EXPECT_LT(eye_distance, 110);
-  EXPECT_GT(ict.points(263, 0), ict.points(33, 0));
-  EXPECT_GT(ict.points(10, 1), ict.points(152, 1));  // forehead above chin
-  EXPECT_GT(ict.points(1, 2), ict.points(234, 2));   // nose tip in front of the cheek edge
-}
-
-TEST(FacePriorModel, CanonicalAndMeshFiles) {
-  DPFACE_REQUIRE_MODELS();
-  const FacePriorModel canonical = LoadFacePriorModel("canonical");
-  EXPECT_GT(canonical.points(263, 0), canonical.points(33, 0));
-  EXPECT_GT(canonical.points(10, 1), canonical.points(152, 1));
-  testing::TemporaryDirectory folder;
-  TriangleMesh mesh;
-  mesh.vertices = canonical.points * 1.1;
-  mesh.faces.resize(0, 3);
-  WriteMesh(folder / "face.ply", mesh);
-  const FacePriorModel from_file = LoadFacePriorModel((folder / "face.ply").string());
-  EXPECT_LT((from_file.points - mesh.vertices).cwiseAbs().maxCoeff(), 1e-3);
-  mesh.vertices = canonical.points.topRows(100);
-  WriteMesh(folder / "small.ply", mesh);
-  EXPECT_THROW(LoadFacePriorModel((folder / "small.ply").string()), InputError);
-  EXPECT_THROW(LoadFacePriorModel("no_such_prior"), InputError);
 }
 
 }  // namespace
