@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
+#include <functional>
 #include <random>
 
 #include <opencv2/imgproc.hpp>
@@ -140,38 +142,56 @@ TEST_F(PatchMatchSphere, TwoViewPhotometricAndGeometric) {
   EXPECT_EQ(geometric.consistency_graph[3], 1);
 }
 
-// The high-pass path (PatchMatchOptions::highpass_sigma_px): view 1 lit by a gain that falls from
-// 1.5 to 0.5 across the image, plus a bias, and the two-view photometric maps are as accurate as
-// the plain ones on the unchanged pair (measured 0.82 / 0.34 / 1.37 mm completeness / median /
-// p90). A gain this smooth is affine within a window, which the plain NCC cancels too (0.85 /
-// 0.34 / 1.17); what the high-pass is for, shading that differs within a window (a light that
-// moves with the camera over a curved face), scripts/bench_stereo.sh measures.
-TEST_F(PatchMatchSphere, HighPassMatchesUnderChangedShading) {
-  DenseStereoProblem problem = scene_->problem;
+// Two-view photometric depth of view 0 with view 1's grey image relit by `relight(x, y, grey)`.
+DepthErrorStats DepthErrorWithRelitSource(const SyntheticStereoScene& scene,
+                                          double highpass_sigma_px,
+                                          const std::function<double(int, int, double)>& relight) {
+  DenseStereoProblem problem = scene.problem;
   problem.views.resize(2);
   problem.views[0].source_indices = {1};
   problem.views[1].source_indices = {0};
-  cv::Mat shaded;
-  problem.views[1].image.convertTo(shaded, CV_32F, 1.0 / 255.0);
-  if (shaded.channels() == 3) cv::cvtColor(shaded, shaded, cv::COLOR_BGR2GRAY);
-  for (int r = 0; r < shaded.rows; ++r) {
-    for (int c = 0; c < shaded.cols; ++c) {
-      const double x = static_cast<double>(c) / shaded.cols;
-      shaded.at<float>(r, c) = static_cast<float>(
-          std::clamp((1.5 - x) * shaded.at<float>(r, c) + 0.1 * x * x, 0.0, 1.0));
+  cv::Mat relit;
+  problem.views[1].image.convertTo(relit, CV_32F, 1.0 / 255.0);
+  if (relit.channels() == 3) cv::cvtColor(relit, relit, cv::COLOR_BGR2GRAY);
+  for (int r = 0; r < relit.rows; ++r) {
+    for (int c = 0; c < relit.cols; ++c) {
+      relit.at<float>(r, c) =
+          static_cast<float>(std::clamp(relight(c, r, relit.at<float>(r, c)), 0.0, 1.0));
     }
   }
-  problem.views[1].image = shaded;
+  problem.views[1].image = relit;
   PatchMatchOptions options = TestOptions();
-  options.highpass_sigma_px = 2.0;
+  options.highpass_sigma_px = highpass_sigma_px;
   const DepthNormalMaps maps = RunPatchMatch(problem, 0, options, StereoPass::kPhotometric);
-  const DepthErrorStats stats =
-      CompareDepth(maps.depth, scene_->true_depth[0], problem.views[0].mask);
-  LOG(INFO) << "high-pass, changed shading: completeness " << stats.completeness << " median "
-            << stats.median_mm << " p90 " << stats.p90_mm;
-  EXPECT_GT(stats.completeness, 0.7);
-  EXPECT_LT(stats.median_mm, 0.45);
-  EXPECT_LT(stats.p90_mm, 1.5);
+  return CompareDepth(maps.depth, scene.true_depth[0], problem.views[0].mask);
+}
+
+// What the high-pass (PatchMatchOptions::highpass_sigma_px) is for: shading that differs between
+// the views within a matching window, as a light close to a curved face gives. View 1 is relit by
+// a gain and a bias that ripple with a 32 px wavelength, so across an 11 px window they bend
+// rather than stay constant: plain NCC cancels a constant gain and bias per window, not this; the
+// high-pass removes what varies slower than its sigma and matches on the texture. Both run on the
+// same pair, and the high-pass must beat plain NCC by a wide margin (measured: completeness 0.84
+// vs 0.74, median 0.46 vs 1.16 mm, p90 2.0 vs 7.7 mm).
+TEST_F(PatchMatchSphere, HighPassBeatsPlainNccUnderShadingThatVariesWithinAWindow) {
+  constexpr double kWavelengthPx = 32, kGainRipple = 0.3, kBiasRipple = 0.1;
+  const auto relight = [&](int x, int y, double grey) {
+    const double phase = 2 * kPi * (x + 0.5 * y) / kWavelengthPx;
+    return (1 + kGainRipple * std::sin(phase)) * grey + kBiasRipple * std::cos(phase);
+  };
+  const DepthErrorStats plain = DepthErrorWithRelitSource(*scene_, 0.0, relight);
+  const DepthErrorStats highpass = DepthErrorWithRelitSource(*scene_, 2.0, relight);
+  LOG(INFO) << "shading that varies within a window: plain NCC completeness " << plain.completeness
+            << " median " << plain.median_mm << " p90 " << plain.p90_mm
+            << "; high-pass completeness " << highpass.completeness << " median "
+            << highpass.median_mm << " p90 " << highpass.p90_mm;
+  EXPECT_GT(highpass.completeness, plain.completeness + 0.05);
+  EXPECT_LT(highpass.median_mm, 0.6 * plain.median_mm);
+  EXPECT_LT(highpass.p90_mm, 0.5 * plain.p90_mm);
+  // And the high-pass depth is good in itself (the unchanged pair: median 0.37, p90 2.0).
+  EXPECT_GT(highpass.completeness, 0.75);
+  EXPECT_LT(highpass.median_mm, 0.55);
+  EXPECT_LT(highpass.p90_mm, 2.5);
 }
 
 TEST_F(PatchMatchSphere, ThreeViewsAndWarmStart) {
