@@ -4,6 +4,8 @@
 
 #include <glog/logging.h>
 
+#include <optional>
+
 #include "colmap_ext/scene/reconstruction.h"
 #include "util/error.h"
 #include "util/timer.h"
@@ -42,6 +44,115 @@ std::string MapperComplaint(const std::string& output) {
                             "No images with matches found"}) {
     if (output.find(known) != std::string::npos) return known;
   }
+  return "";
+}
+
+// 1. Features and matches -> WS/database.db, built under a temporary name so a killed run is
+// redone.
+void ExtractAndMatchFeatures(const fs::path& image_dir, const fs::path& workspace_dir,
+                             const fs::path& database_path,
+                             const BaselineReconstructorOptions& options,
+                             BaselineSummary* summary) {
+  StageTimer timer(summary, "features and matches");
+  std::error_code error;
+  const fs::path temporary = workspace_dir / "database.tmp.db";
+  fs::remove(temporary, error);
+  RunColmap("feature_extractor",
+            {{"database_path", temporary.string()},
+             {"image_path", image_dir.string()},
+             {"ImageReader.camera_model", options.camera_model},
+             {"ImageReader.single_camera", Flag(options.single_camera)},
+             {"SiftExtraction.use_gpu", "0"},
+             {"SiftExtraction.num_threads", std::to_string(options.num_threads)},
+             {"SiftExtraction.max_image_size", std::to_string(options.max_image_size)},
+             {"SiftExtraction.max_num_features", std::to_string(options.max_num_features)},
+             {"SiftExtraction.first_octave", std::to_string(options.first_octave)},
+             {"SiftExtraction.peak_threshold", StrCat(options.peak_threshold)},
+             {"SiftExtraction.domain_size_pooling", Flag(options.domain_size_pooling)},
+             {"SiftExtraction.estimate_affine_shape", Flag(options.estimate_affine_shape)}},
+            options.colmap);
+  RunColmap("exhaustive_matcher",
+            {{"database_path", temporary.string()},
+             {"SiftMatching.use_gpu", "0"},
+             {"SiftMatching.num_threads", std::to_string(options.num_threads)},
+             {"SiftMatching.guided_matching", Flag(options.guided_matching)},
+             {"SiftMatching.max_ratio", StrCat(options.max_ratio)},
+             {"SiftMatching.min_num_inliers", std::to_string(options.min_num_inliers)}},
+            options.colmap);
+  fs::rename(temporary, database_path, error);
+  if (error) {
+    throw InputError(StrCat("cannot write ", database_path.string(), ": ", error.message()));
+  }
+}
+
+// 2. colmap mapper -> WS/sparse/0; why it made no model, nullopt when it made one.
+std::optional<std::string> MapSparseModel(const fs::path& image_dir, const fs::path& database_path,
+                           const fs::path& sparse_root, int num_images,
+                           const BaselineReconstructorOptions& options,
+                           BaselineSummary* summary) {
+  StageTimer timer(summary, "mapper");
+  std::error_code error;
+  fs::remove_all(sparse_root, error);
+  CreateDirectories(sparse_root);
+  ColmapResult result;
+  try {
+    result = RunColmap(
+        "mapper",
+        {{"database_path", database_path.string()},
+         {"image_path", image_dir.string()},
+         {"output_path", sparse_root.string()},
+         {"Mapper.multiple_models", "0"},
+         {"Mapper.num_threads", std::to_string(options.num_threads)},
+         {"Mapper.min_model_size", std::to_string(options.min_model_size)},
+         {"Mapper.min_num_matches", std::to_string(options.min_num_matches)},
+         {"Mapper.init_min_num_inliers", std::to_string(options.init_min_num_inliers)},
+         {"Mapper.init_min_tri_angle", StrCat(options.init_min_tri_angle_deg)},
+         {"Mapper.abs_pose_min_num_inliers", std::to_string(options.abs_pose_min_num_inliers)}},
+        options.colmap);
+  } catch (const ColmapError& mapper_error) {
+    return mapper_error.what();
+  }
+  if (fs::is_regular_file(summary->sparse_dir / "images.bin", error)) return std::nullopt;
+  const std::string complaint = MapperComplaint(result.output);
+  summary->sparse_dir.clear();
+  return StrCat("colmap mapper reconstructed no model from ", num_images, " images (",
+                summary->num_verified_pairs, " verified pairs",
+                complaint.empty() ? "" : ": " + complaint, ")");
+}
+
+// 3. Dense workspace (no face masks: the baseline has no landmarks), dense stage, fusion, mesh
+// -> WS/dense; why it failed, empty when it did not.
+std::string RunDenseStages(const fs::path& image_dir, const fs::path& workspace_dir,
+                           const BaselineReconstructorOptions& options,
+                           const DenseStage& dense_stage, BaselineSummary* summary) {
+  const fs::path dense_dir = workspace_dir / "dense";
+  {
+    StageTimer timer(summary, "dense workspace");
+    DenseWorkspaceOptions workspace = options.workspace;
+    workspace.write_masks = false;
+    workspace.overwrite = workspace.overwrite || options.overwrite;
+    workspace.colmap = options.colmap;
+    CreateDenseWorkspace(summary->sparse_dir, image_dir, dense_dir, workspace);
+  }
+  {
+    StageTimer timer(summary, "dense stereo");
+    dense_stage(dense_dir);
+  }
+  {
+    StageTimer timer(summary, "stereo fusion");
+    StereoFusionOptions fusion = options.fusion;
+    fusion.use_masks = false;
+    fusion.colmap = options.colmap;
+    const StereoFusionSummary fused = RunStereoFusion(dense_dir, fusion);
+    summary->num_fused_points = fused.num_points;
+    summary->fused_path = fused.ply_path;
+  }
+  if (summary->num_fused_points == 0) return "colmap stereo_fusion fused no points";
+  StageTimer timer(summary, "poisson mesher");
+  PoissonMesherOptions mesher = options.mesher;
+  mesher.colmap = options.colmap;
+  summary->mesh_path = dense_dir / "meshed-poisson.ply";
+  summary->num_mesh_vertices = RunPoissonMesher(summary->fused_path, summary->mesh_path, mesher);
   return "";
 }
 
@@ -226,38 +337,8 @@ BaselineSummary RunBaselineReconstructor(const fs::path& image_dir, const fs::pa
   summary.num_images = static_cast<int>(images.size());
   const fs::path database_path = workspace_dir / "database.db";
   std::error_code error;
-
-  // 1. Features and matches, built under a temporary name so a killed run is redone.
   if (options.overwrite || !fs::is_regular_file(database_path, error)) {
-    StageTimer timer(&summary, "features and matches");
-    const fs::path temporary = workspace_dir / "database.tmp.db";
-    fs::remove(temporary, error);
-    RunColmap("feature_extractor",
-              {{"database_path", temporary.string()},
-               {"image_path", image_dir.string()},
-               {"ImageReader.camera_model", options.camera_model},
-               {"ImageReader.single_camera", Flag(options.single_camera)},
-               {"SiftExtraction.use_gpu", "0"},
-               {"SiftExtraction.num_threads", std::to_string(options.num_threads)},
-               {"SiftExtraction.max_image_size", std::to_string(options.max_image_size)},
-               {"SiftExtraction.max_num_features", std::to_string(options.max_num_features)},
-               {"SiftExtraction.first_octave", std::to_string(options.first_octave)},
-               {"SiftExtraction.peak_threshold", StrCat(options.peak_threshold)},
-               {"SiftExtraction.domain_size_pooling", Flag(options.domain_size_pooling)},
-               {"SiftExtraction.estimate_affine_shape", Flag(options.estimate_affine_shape)}},
-              options.colmap);
-    RunColmap("exhaustive_matcher",
-              {{"database_path", temporary.string()},
-               {"SiftMatching.use_gpu", "0"},
-               {"SiftMatching.num_threads", std::to_string(options.num_threads)},
-               {"SiftMatching.guided_matching", Flag(options.guided_matching)},
-               {"SiftMatching.max_ratio", StrCat(options.max_ratio)},
-               {"SiftMatching.min_num_inliers", std::to_string(options.min_num_inliers)}},
-              options.colmap);
-    fs::rename(temporary, database_path, error);
-    if (error) {
-      throw InputError(StrCat("cannot write ", database_path.string(), ": ", error.message()));
-    }
+    ExtractAndMatchFeatures(image_dir, workspace_dir, database_path, options, &summary);
   }
   summary.num_verified_pairs = CountVerifiedImagePairs(database_path);
   LOG(INFO) << summary.num_verified_pairs << " verified image pairs among " << images.size()
@@ -267,40 +348,12 @@ BaselineSummary RunBaselineReconstructor(const fs::path& image_dir, const fs::pa
                 StrCat("COLMAP found no verified image pair among ", images.size(),
                        " images (CPU SIFT + exhaustive matching)"));
   }
-
-  // 2. Mapper.
   const fs::path sparse_root = workspace_dir / "sparse";
   summary.sparse_dir = sparse_root / "0";
   if (options.overwrite || !fs::is_regular_file(summary.sparse_dir / "images.bin", error)) {
-    StageTimer timer(&summary, "mapper");
-    fs::remove_all(sparse_root, error);
-    CreateDirectories(sparse_root);
-    ColmapResult result;
-    try {
-      result = RunColmap(
-          "mapper",
-          {{"database_path", database_path.string()},
-           {"image_path", image_dir.string()},
-           {"output_path", sparse_root.string()},
-           {"Mapper.multiple_models", "0"},
-           {"Mapper.num_threads", std::to_string(options.num_threads)},
-           {"Mapper.min_model_size", std::to_string(options.min_model_size)},
-           {"Mapper.min_num_matches", std::to_string(options.min_num_matches)},
-           {"Mapper.init_min_num_inliers", std::to_string(options.init_min_num_inliers)},
-           {"Mapper.init_min_tri_angle", StrCat(options.init_min_tri_angle_deg)},
-           {"Mapper.abs_pose_min_num_inliers", std::to_string(options.abs_pose_min_num_inliers)}},
-          options.colmap);
-    } catch (const ColmapError& mapper_error) {
-      return Fail(summary, workspace_dir, mapper_error.what());
-    }
-    if (!fs::is_regular_file(summary.sparse_dir / "images.bin", error)) {
-      const std::string complaint = MapperComplaint(result.output);
-      summary.sparse_dir.clear();
-      return Fail(summary, workspace_dir,
-                  StrCat("colmap mapper reconstructed no model from ", images.size(), " images (",
-                         summary.num_verified_pairs, " verified pairs",
-                         complaint.empty() ? "" : ": " + complaint, ")"));
-    }
+    const std::optional<std::string> failure = MapSparseModel(
+        image_dir, database_path, sparse_root, summary.num_images, options, &summary);
+    if (failure) return Fail(summary, workspace_dir, *failure);
   }
   Reconstruction model;
   model.Read(summary.sparse_dir);
@@ -318,40 +371,9 @@ BaselineSummary RunBaselineReconstructor(const fs::path& image_dir, const fs::pa
     WriteJson(workspace_dir / "baseline.json", summary.ToJson());
     return summary;
   }
-
-  // 3. Dense workspace (no face masks: the baseline has no landmarks), dense stage, fusion, mesh.
-  const fs::path dense_dir = workspace_dir / "dense";
-  {
-    StageTimer timer(&summary, "dense workspace");
-    DenseWorkspaceOptions workspace = options.workspace;
-    workspace.write_masks = false;
-    workspace.overwrite = workspace.overwrite || options.overwrite;
-    workspace.colmap = options.colmap;
-    CreateDenseWorkspace(summary.sparse_dir, image_dir, dense_dir, workspace);
-  }
-  {
-    StageTimer timer(&summary, "dense stereo");
-    dense_stage(dense_dir);
-  }
-  {
-    StageTimer timer(&summary, "stereo fusion");
-    StereoFusionOptions fusion = options.fusion;
-    fusion.use_masks = false;
-    fusion.colmap = options.colmap;
-    const StereoFusionSummary fused = RunStereoFusion(dense_dir, fusion);
-    summary.num_fused_points = fused.num_points;
-    summary.fused_path = fused.ply_path;
-  }
-  if (summary.num_fused_points == 0) {
-    return Fail(summary, workspace_dir, "colmap stereo_fusion fused no points");
-  }
-  {
-    StageTimer timer(&summary, "poisson mesher");
-    PoissonMesherOptions mesher = options.mesher;
-    mesher.colmap = options.colmap;
-    summary.mesh_path = dense_dir / "meshed-poisson.ply";
-    summary.num_mesh_vertices = RunPoissonMesher(summary.fused_path, summary.mesh_path, mesher);
-  }
+  const std::string failure = RunDenseStages(image_dir, workspace_dir, options, dense_stage,
+                                             &summary);
+  if (!failure.empty()) return Fail(summary, workspace_dir, failure);
   summary.success = true;
   summary.stage_seconds["total"] = total.ElapsedSeconds();
   WriteJson(workspace_dir / "baseline.json", summary.ToJson());
