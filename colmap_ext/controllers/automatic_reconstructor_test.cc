@@ -1,10 +1,9 @@
 // The automatic reconstructor's options and resume keys (the end-to-end runs are in
 // tests/automatic_reconstructor_test.cc).
-#include "colmap_ext/controllers/automatic_reconstructor.h"
+#include "colmap_ext/controllers/automatic_reconstructor_options.h"
 
 #include <gtest/gtest.h>
 
-#include "colmap_ext/controllers/option_groups.h"
 #include "util/error.h"
 #include "util/option_manager.h"
 

@@ -479,75 +479,6 @@ void AddInputCheckOptions(OptionManager* manager, InputCheckOptions* options) {
                "prior, and refuse the photos when a pair of them also has no image matches (>= 0)");
 }
 
-void AddAutomaticReconstructorOptions(OptionManager* manager,
-                                      AutomaticReconstructorOptions* options) {
-  manager->Add("image_path", &options->image_path, "folder of the photos (2 or more of one face)",
-               true);
-  manager->Add("workspace_path", &options->workspace_path, "workspace folder (created if missing)",
-               true);
-  manager->Add("landmarks_path", &options->landmarks_path,
-               "folder of landmark files (<image name>.json) used as given instead of detecting");
-  manager->Add("overwrite", &options->overwrite, "redo every stage even when its outputs exist");
-  manager->Add("num_threads", &options->num_threads,
-               "threads of every stage (<= 0: all); overrides the groups' num_threads");
-  manager->Add("random_seed", &options->random_seed,
-               "every seed (PoseEstimation.ransac_seed, PatchMatchStereo.seed, ModelFit.seed) "
-               "is this when >= 0 (-1: each its own default)");
-  manager->Add("log_level", &options->log_level,
-               "log detail: 0 a summary (one line per COLMAP call, its output in "
-               "WS/logs/<call>.log), 1 every stage's details, 2 also COLMAP's own output");
-  AddInputCheckOptions(manager, &options->input_check);
-  AddFacePriorOption(manager, &options->prior);
-  AddMorphableModelOptions(manager, &options->model, &options->ict_path);
-  manager->Add("FacePoseRefinement.num_iterations", &options->num_fpr_iterations,
-               "Face Pose Refinement iterations after the first reconstruction (0..20)");
-  manager->Add("FacePoseRefinement.with_bundle_adjustment", &options->fpr_with_bundle_adjustment,
-               "refine also when the bundle adjustment replaced the first poses (from "
-               "BundleAdjustment.min_num_views views; off: measured, no gain at 3, 10, 50 views)");
-  manager->Add("FacePoseRefinement.min_landmark_shift_px", &options->fpr_min_landmark_shift_px,
-               "stop refining when the mean landmark shift is below this, px");
-  manager->AddChoice("FacePoseRefinement.prior", &options->fpr_prior, {"mean", "fitted"},
-                     "PnP of the projected fitted landmarks against the mean prior (mean, the "
-                     "paper) or of the detected landmarks against the fitted face (fitted)");
-  manager->Add("FacePoseRefinement.warm_start", &options->fpr_warm_start,
-               "warm-start each iteration's stereo from the previous iteration's maps");
-  manager->Add("FacePoseRefinement.fit_iterations", &options->fpr_fit_iterations,
-               "outer iterations of an iteration's fit, started from the previous fit (<= 0: a "
-               "full fit from scratch)");
-  AddFaceDetectionOptions(manager, &options->detection);
-  AddImageReaderOptions(manager, &options->pose, &options->sparse);
-  AddCameraOptions(manager, &options->pose);
-  AddPoseEstimationOptions(manager, &options->pose);
-  AddSparseModelOptions(manager, &options->sparse);
-  AddBundleAdjustmentOptions(manager, &options->bundle_adjustment);
-  AddDenseWorkspaceOptions(manager, &options->dense);
-  manager->Add("DenseWorkspace.max_stereo_references", &options->max_stereo_references,
-               "most views that get depth maps, spread over the viewing directions (<= 0: all)");
-  manager->Add("DenseWorkspace.max_face_size_px", &options->max_face_size_px,
-               "downscale the dense images so that the faces (median landmark box side) are "
-               "about this size, px, when larger (<= 0: the photos' resolution)");
-  AddPatchMatchStereoOptions(manager, &options->stereo);
-  manager->Add("PatchMatchStereo.highpass_min_shading_change",
-               &options->highpass_min_shading_change,
-               "use the high-pass (highpass_sigma_px_auto) when the median shading change "
-               "between the matched views exceeds this (a light moving with the camera or the "
-               "head; <= 0: never)");
-  manager->Add("PatchMatchStereo.highpass_sigma_px_auto", &options->highpass_sigma_px_auto,
-               "the high-pass sigma the shading change turns on, px (> 0)");
-  AddStereoFusionOptions(manager, &options->fusion);
-  AddModelFitOptions(manager, &options->fit);
-  manager->Add("ModelFit.use_landmarks", &options->fit_landmarks,
-               "tie the fit to the detected landmarks too (2-D reprojection into every view)");
-  AddMeshRefinerOptions(manager, &options->refiner);
-  manager->Add("MeshRefiner.enabled", &options->refine,
-               "deform the fitted face towards the fused points (face_deformed.ply = face.ply)");
-  AddNostrilOptions(manager, &options->nostrils);
-  AddTextureOptions(manager, &options->texture);
-  manager->Add("ReportPage.enabled", &options->write_report_page,
-               "write WS/report.html at the end of the run (a failed one too)");
-  AddReportPageOptions(manager, &options->report_page);
-}
-
 void CheckKnownIntrinsicsOptions(const PoseEstimationOptions& pose,
                                  const colmap::FaceReconstructionOptions& sparse) {
   const char* cameras = !sparse.camera_params.empty()  ? "--ImageReader.camera_params"
@@ -557,26 +488,6 @@ void CheckKnownIntrinsicsOptions(const PoseEstimationOptions& pose,
     throw UsageError(StrCat("--Camera.focal_length_px and ", cameras,
                             " both give the focal length (expected one)"));
   }
-}
-
-void CheckAutomaticReconstructorOptions(const OptionManager& manager,
-                                        const AutomaticReconstructorOptions& options) {
-  manager.Check([&] { options.input_check.Check(); }, {"InputCheck"});
-  manager.Check([&] { options.detection.Check(); }, {"FaceDetection"});
-  manager.Check([&] { options.pose.Check(); },
-                {"ImageReader", "Camera", "PoseEstimation", "FaceMatching", "FocalEstimation"});
-  manager.Check([&] { options.sparse.Check(); }, {"ImageReader", "Camera", "SparseModel"});
-  CheckKnownIntrinsicsOptions(options.pose, options.sparse);
-  manager.Check([&] { options.bundle_adjustment.Check(); }, {"BundleAdjustment"});
-  manager.Check([&] { options.dense.Check(); }, {"DenseWorkspace"});
-  manager.Check([&] { options.stereo.Check(); }, {"PatchMatchStereo", "Sgbm"});
-  manager.Check([&] { options.fusion.Check(); }, {"StereoFusion"});
-  manager.Check([&] { options.fit.Check(); }, {"ModelFit"});
-  manager.Check([&] { options.refiner.Check(); }, {"MeshRefiner"});
-  manager.Check([&] { options.nostrils.Check(); }, {"Nostrils"});
-  manager.Check([&] { options.report_page.Check(); }, {"ReportPage"});
-  manager.Check([&] { options.texture.Check(); }, {"Texture"});
-  manager.Check([&] { options.Check(); });
 }
 
 }  // namespace dpface

@@ -3,18 +3,30 @@
 // Command-line option groups, as COLMAP's OptionManager::AddPatchMatchStereoOptions(): one
 // function per options struct registers every field of it under one group name, so an option has
 // one name, one default (the struct's) and one help text in every command that takes it. The
-// automatic reconstructor also serialises its options through these (AutomaticReconstructorOptions
-// ::ToJson), so what a command line can set is exactly what the resume keys see.
+// automatic reconstructor also serialises its options through these
+// (AutomaticReconstructorOptions::ToJson, controllers/automatic_reconstructor_options.h), so what
+// a command line can set is exactly what the resume keys see.
 //
-// Groups: InputCheck, FaceDetection, ImageReader, Camera, PoseEstimation, FaceMatching, FocalEstimation, SparseModel,
-// BundleAdjustment, DenseWorkspace, PatchMatchStereo, Sgbm, StereoFusion, ModelFit, MeshRefiner,
-// Nostrils, Texture,
-// FacePoseRefinement, Models, ReportPage. Paths and run-wide settings (image_path, workspace_path, overwrite,
-// num_threads) have no group, as in COLMAP.
+// Groups: InputCheck, FaceDetection, ImageReader, Camera, PoseEstimation, FaceMatching,
+// FocalEstimation, SparseModel, BundleAdjustment, DenseWorkspace, PatchMatchStereo, Sgbm,
+// StereoFusion, ModelFit, MeshRefiner, Nostrils, Texture, Models, ReportPage (and
+// FacePoseRefinement, the automatic reconstructor's own). Paths and run-wide settings
+// (image_path, workspace_path, overwrite, num_threads) have no group, as in COLMAP.
 
-#include "colmap_ext/controllers/automatic_reconstructor.h"
 #include <string>
 
+#include "colmap_ext/controllers/report_page_options.h"
+#include "colmap_ext/scene/bundle_adjustment.h"
+#include "colmap_ext/scene/dense_workspace.h"
+#include "colmap_ext/scene/face_reconstruction.h"
+#include "colmap_ext/scene/stereo_workspace.h"
+#include "face_prior/face_landmarker.h"
+#include "face_prior/input_checks.h"
+#include "face_prior/pose_estimation.h"
+#include "flame/mesh_refiner.h"
+#include "flame/model_fitter.h"
+#include "flame/nostrils.h"
+#include "mvs_bridge/face_texture.h"
 #include "util/option_manager.h"
 
 namespace dpface {
@@ -62,19 +74,10 @@ void AddNostrilOptions(OptionManager* manager, NostrilOptions* options);
 void AddReportPageOptions(OptionManager* manager, ReportPageOptions* options);
 // Texture.* (mvs_bridge/face_texture.h).
 void AddTextureOptions(OptionManager* manager, FaceTextureOptions* options);
-// Every option of the automatic reconstructor: the groups above plus FacePoseRefinement.*,
-// Models.*, DenseWorkspace.max_stereo_references, ModelFit.use_landmarks, MeshRefiner.enabled and
-// ReportPage.enabled and the ungrouped image_path, workspace_path, overwrite, num_threads.
-void AddAutomaticReconstructorOptions(OptionManager* manager,
-                                      AutomaticReconstructorOptions* options);
 
 // Known cameras (ImageReader.camera_params / camera_path) and Camera.focal_length_px exclude each
 // other: UsageError naming both.
 void CheckKnownIntrinsicsOptions(const PoseEstimationOptions& pose,
                                  const colmap::FaceReconstructionOptions& sparse);
-
-// options.Check() with range errors that name the flag (OptionManager::Check per group).
-void CheckAutomaticReconstructorOptions(const OptionManager& manager,
-                                        const AutomaticReconstructorOptions& options);
 
 }  // namespace dpface

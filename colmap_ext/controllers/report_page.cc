@@ -12,7 +12,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "colmap_ext/controllers/automatic_reconstructor.h"
+#include "colmap_ext/controllers/automatic_reconstructor_options.h"
 #include "colmap_ext/scene/reconstruction.h"
 #include "face_prior/landmarks.h"
 #include "mvs_bridge/dense_map.h"
@@ -871,20 +871,6 @@ std::string ScriptSafeJson(const nlohmann::json& json) {
 }
 
 }  // namespace
-
-void ReportPageOptions::Check() const {
-  if (max_image_size < 32 || max_image_size > 4096) {
-    throw UsageError(
-        StrCat("--ReportPage.max_image_size: expected 32..4096 px, got ", max_image_size));
-  }
-  if (max_points < 0) {
-    throw UsageError(StrCat("--ReportPage.max_points: expected >= 0, got ", max_points));
-  }
-  std::error_code error;
-  if (!three_js_path.empty() && !fs::is_regular_file(three_js_path, error)) {
-    throw UsageError(StrCat("--ReportPage.three_js_path: no file at ", three_js_path));
-  }
-}
 
 ReportPageSummary WriteReportPage(const fs::path& workspace_path,
                                   const ReportPageOptions& options) {

@@ -84,6 +84,15 @@ Workspace::Workspace(fs::path root) : root_(std::move(root)) {
 
 void Workspace::Create() const { CreateDirectories(root_); }
 
+fs::path Workspace::ColmapLog(int k, const std::string& subcommand) const {
+  const fs::path folder = root_ / "logs";
+  CreateDirectories(folder);
+  const fs::path log = folder / StrCat("iteration", k, "_", subcommand, ".log");
+  std::error_code error;
+  fs::remove(log, error);
+  return log;
+}
+
 bool Workspace::IsFinished(const fs::path& record_file, const StageKey& key,
                            const std::string& stage) const {
   if (!fs::is_regular_file(record_file)) return false;

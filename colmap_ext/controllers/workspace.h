@@ -7,8 +7,9 @@
 //   WS/landmarks/stage.json        the landmark stage's record (below)
 //   WS/sparse/0/                   the last iteration's cameras (COLMAP sparse model)
 //   WS/dense/                      COLMAP dense workspace (colmap_ext/scene/dense_workspace.h)
-//   WS/iterations/<k>/             iteration k's sparse model, fused points, fit; done.json last
+//   WS/iterations/<k>/             iteration k's model, points and fit (iteration_record.h)
 //   WS/face/                       the result (face.ply, face_fitted.ply, ...)
+//   WS/logs/                       each COLMAP call's whole output, iteration<k>_<call>.log
 //   WS/report.json                 per-stage times, counts, residuals, options
 //   WS/.lock                       held (flock) by the run writing the workspace; holds its pid
 //
@@ -56,6 +57,9 @@ class Workspace {
   fs::path Iteration(int k) const { return root_ / "iterations" / std::to_string(k); }
   fs::path Report() const { return root_ / "report.json"; }
   fs::path LockFile() const { return root_ / ".lock"; }
+  // WS/logs/iteration<k>_<subcommand>.log for a COLMAP call of iteration k: the folder created,
+  // an earlier run's log removed.
+  fs::path ColmapLog(int k, const std::string& subcommand) const;
 
   // Whether the stage recorded in `record_file` finished with `key`. A record with another key
   // returns false and logs what changed (`stage` names it); a missing or unreadable record returns

@@ -3,7 +3,7 @@
 #include <glog/logging.h>
 
 #include "colmap_ext/controllers/automatic_reconstructor.h"
-#include "colmap_ext/controllers/option_groups.h"
+#include "colmap_ext/controllers/automatic_reconstructor_options.h"
 #include "colmap_ext/exe/commands.h"
 #include "util/option_manager.h"
 

@@ -5,6 +5,7 @@
 #include <set>
 
 #include "colmap_ext/controllers/option_groups.h"
+#include "colmap_ext/controllers/pose_stage.h"
 #include "colmap_ext/exe/commands.h"
 #include "colmap_ext/scene/face_reconstruction.h"
 #include "colmap_ext/scene/known_cameras.h"
@@ -92,19 +93,9 @@ int RunPoseEstimator(int argc, char** argv) {
   }
 
   // Known cameras: the pose stage sees their pinhole pixels (colmap_ext/scene/known_cameras.h).
-  const colmap::KnownCameras known = colmap::ResolveKnownCameras(
+  const colmap::KnownCameras known = ResolveKnownCamerasForPoses(
       model_options, input.observations, options.single_camera_per_image);
-  if (known.Any()) {
-    LOG(INFO) << "Known cameras for " << known.by_image.size() << " images ("
-              << FocalSourceName(known.source) << ")";
-    input.known_focal = known.KnownFocals(input.observations);
-    if (known.AnyDistorted()) {
-      if (options.image_matches) {
-        input.photos = colmap::ReadPinholePhotos(image_path, input.observations, known);
-      }
-      input.observations = colmap::UndistortObservations(input.observations, known);
-    }
-  }
+  ApplyKnownCameras(known, /*undistort=*/true, /*read_photos=*/options.image_matches, &input);
   const FacePriorModel prior = LoadFacePriorModel(prior_spec);
   LOG(INFO) << "Face prior: " << prior.name;
   const PoseEstimationSummary summary = EstimateImagePoses(input, prior, options);

@@ -1,0 +1,204 @@
+#include "colmap_ext/controllers/bundle_adjustment_stage.h"
+
+#include <glog/logging.h>
+
+#include <map>
+#include <string>
+#include <utility>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "colmap_ext/scene/bundle_adjustment.h"
+#include "colmap_ext/scene/face_reconstruction.h"
+#include "colmap_ext/controllers/pose_stage.h"
+#include "util/error.h"
+#include "util/parallel.h"
+#include "util/timer.h"
+
+namespace dpface {
+namespace {
+
+using ImagePairs = std::vector<std::pair<uint32_t, uint32_t>>;
+
+// The matches of images a and b in either list (the pose stage's first); *swapped when they are
+// stored as (b, a). Null when neither list has the pair.
+const ImageMatches* FindMatches(const std::vector<ImageMatches>& image_matches,
+                                const std::vector<ImageMatches>& pair_matches,
+                                const std::string& a, const std::string& b, bool* swapped) {
+  for (const std::vector<ImageMatches>* list : {&image_matches, &pair_matches}) {
+    for (const ImageMatches& matches : *list) {
+      if ((matches.image_a == a && matches.image_b == b) ||
+          (matches.image_a == b && matches.image_b == a)) {
+        *swapped = matches.image_a != a;
+        return &matches;
+      }
+    }
+  }
+  return nullptr;
+}
+
+const ImagePose& ViewOf(const std::vector<ImagePose>& views, const std::string& name) {
+  for (const ImagePose& view : views) {
+    if (view.image == name) return view;
+  }
+  throw Error(StrCat("bundle adjustment: no view ", name));
+}
+
+// The photo `name` decoded as the pose stage decodes it (face_prior/image_poses.h), in its
+// pinhole pixels as the views' landmarks are; decoded once into *photos.
+void DecodePhoto(const std::string& image_path, const colmap::KnownCameras& known_cameras,
+                 const std::string& name, std::map<std::string, cv::Mat>* photos) {
+  cv::Mat& image = (*photos)[name];
+  if (!image.empty()) return;
+  const fs::path path = fs::path(image_path) / name;
+  image = cv::imread(path.string(), cv::IMREAD_COLOR);
+  if (image.empty()) throw InputError(StrCat("cannot decode image ", path.string()));
+  if (const colmap::Camera* camera = known_cameras.Find(name)) {
+    image = colmap::UndistortPhoto(image, *camera);
+  }
+}
+
+// Matches back to the photo's pixels, where the model's points2D are.
+std::vector<Eigen::Vector2d> ToPhotoPixels(const colmap::KnownCameras& known_cameras,
+                                           const std::string& name,
+                                           std::vector<Eigen::Vector2d> points) {
+  if (const colmap::Camera* camera = known_cameras.Find(name)) {
+    for (Eigen::Vector2d& point : points) point = colmap::ImageFromPinhole(*camera, point);
+  }
+  return points;
+}
+
+// The pairs neither list has, matched in parallel (the photos decoded first) and appended to
+// *pair_matches; returns how many.
+int MatchRemainingPairs(const AutomaticReconstructorOptions& options,
+                        const colmap::KnownCameras& known_cameras,
+                        const std::vector<ImagePose>& views, const colmap::Reconstruction& model,
+                        const ImagePairs& pairs, const std::vector<ImageMatches>& image_matches,
+                        std::vector<ImageMatches>* pair_matches) {
+  std::map<std::string, cv::Mat> photos;
+  std::vector<std::pair<std::string, std::string>> unmatched;
+  for (const auto& [id1, id2] : pairs) {
+    const std::string& name1 = model.images.at(id1).name;
+    const std::string& name2 = model.images.at(id2).name;
+    bool swapped = false;
+    if (FindMatches(image_matches, *pair_matches, name1, name2, &swapped) != nullptr) continue;
+    unmatched.emplace_back(name1, name2);
+    DecodePhoto(options.image_path, known_cameras, name1, &photos);
+    DecodePhoto(options.image_path, known_cameras, name2, &photos);
+  }
+  std::vector<ImageMatches> matched_here(unmatched.size());
+  ParallelFor(0, static_cast<int>(unmatched.size()), [&](int i) {
+    const auto& [name1, name2] = unmatched[i];
+    matched_here[i] = MatchFaceImages(photos.at(name1), photos.at(name2),
+                                      ViewOf(views, name1).landmarks_px,
+                                      ViewOf(views, name2).landmarks_px, options.pose.matching);
+    matched_here[i].image_a = name1;
+    matched_here[i].image_b = name2;
+  }, options.pose.num_threads);
+  for (ImageMatches& found : matched_here) pair_matches->push_back(std::move(found));
+  return static_cast<int>(matched_here.size());
+}
+
+// Every pair's matches in COLMAP's image ids and the photos' pixels (pairs without any left out).
+std::vector<colmap::ImagePairMatches> ColmapPairMatches(
+    const colmap::Reconstruction& model, const ImagePairs& pairs,
+    const colmap::KnownCameras& known_cameras, const std::vector<ImageMatches>& image_matches,
+    const std::vector<ImageMatches>& pair_matches) {
+  std::vector<colmap::ImagePairMatches> matches;
+  for (const auto& [id1, id2] : pairs) {
+    const std::string& name1 = model.images.at(id1).name;
+    const std::string& name2 = model.images.at(id2).name;
+    bool swapped = false;
+    const ImageMatches* found = FindMatches(image_matches, pair_matches, name1, name2, &swapped);
+    DPFACE_CHECK(found != nullptr);
+    colmap::ImagePairMatches pair;
+    pair.image_id1 = id1;
+    pair.image_id2 = id2;
+    pair.points1_px =
+        ToPhotoPixels(known_cameras, name1, swapped ? found->points_b_px : found->points_a_px);
+    pair.points2_px =
+        ToPhotoPixels(known_cameras, name2, swapped ? found->points_a_px : found->points_b_px);
+    if (!pair.points1_px.empty()) matches.push_back(std::move(pair));
+  }
+  return matches;
+}
+
+// The adjusted model's poses and intrinsics into *views. For k = 0 with refined focal lengths the
+// focal's history goes on: the adjusted focal is the one the stereo and the result use.
+void TakeAdjustedViews(const colmap::Reconstruction& model, int k, bool refine_focal_length,
+                       std::vector<ImagePose>* views, AutomaticReconstructorSummary* summary) {
+  std::map<uint32_t, std::pair<double, double>> focal_change;  // camera: before, after
+  for (ImagePose& view : *views) {
+    const colmap::Image* image = model.FindImageWithName(view.image);
+    DPFACE_CHECK(image != nullptr, view.image);
+    const colmap::Camera& camera = model.cameras.at(image->camera_id);
+    focal_change.emplace(image->camera_id,
+                         std::make_pair(view.focal_length_px, camera.FocalLengthX()));
+    view.cam_from_world = image->cam_from_world;
+    view.focal_length_px = camera.FocalLengthX();
+    view.principal_point_px = {camera.PrincipalPointX(), camera.PrincipalPointY()};
+  }
+  if (k != 0 || !refine_focal_length) return;
+  nlohmann::json history = summary->focal.value("history", nlohmann::json::array());
+  for (const auto& [camera_id, change] : focal_change) {
+    const std::string line =
+        StrCat("camera ", camera_id, ": ", FixedDigits(change.first, 1), " -> ",
+               FixedDigits(change.second, 1), " px by the bundle adjustment (",
+               FixedDigits(100 * (change.second / change.first - 1), 1), "%)");
+    LOG(INFO) << "focal length " << line;
+    history.push_back(line);
+  }
+  summary->focal = FocalReport(*views, nullptr);
+  summary->focal["history"] = history;
+}
+
+}  // namespace
+
+void AdjustBundle(const AutomaticReconstructorOptions& options, const Workspace& workspace, int k,
+                  const colmap::KnownCameras& known_cameras,
+                  const std::vector<ImageMatches>& image_matches,
+                  std::vector<ImageMatches>* pair_matches, std::vector<ImagePose>* views,
+                  colmap::Reconstruction* model, ReconstructionIteration* record,
+                  AutomaticReconstructorSummary* summary) {
+  colmap::FaceBundleAdjustmentOptions adjustment = options.bundle_adjustment;
+  adjustment.num_threads = options.num_threads;
+  if (known_cameras.Any()) adjustment.refine_focal_length = false;
+  if (static_cast<int>(views->size()) < adjustment.min_num_views) {
+    VLOG(1) << "bundle adjustment skipped: " << views->size()
+            << " views, fewer than BundleAdjustment.min_num_views = " << adjustment.min_num_views
+            << " (the face prior's poses are kept)";
+    return;
+  }
+  Timer stage;
+  LogHeading("Bundle adjustment (COLMAP, from the face-prior poses)", 1);
+  if (k <= 1) pair_matches->clear();
+  const ImagePairs pairs = colmap::ViewingDirectionPairs(*model, adjustment.num_neighbours);
+  const int num_matched_here = MatchRemainingPairs(options, known_cameras, *views, *model, pairs,
+                                                   image_matches, pair_matches);
+  const std::vector<colmap::ImagePairMatches> matches =
+      ColmapPairMatches(*model, pairs, known_cameras, image_matches, *pair_matches);
+  LOG(INFO) << pairs.size() << " candidate pairs by viewing direction (" << num_matched_here
+            << " matched here, the others by the pose stage), " << matches.size()
+            << " with matches";
+  colmap::Reconstruction adjusted;
+  colmap::ColmapRunOptions run_options;
+  run_options.log_path = workspace.ColmapLog(k, "bundle_adjustment");
+  const colmap::FaceBundleAdjustmentSummary result = colmap::AdjustFaceReconstruction(
+      *model, matches, adjustment, workspace.root() / "bundle_adjustment", options.image_path,
+      &adjusted, run_options);
+  LOG(INFO) << result.BriefReport();
+  record->bundle_adjustment = result.BriefReport();
+  record->stage_seconds["bundle_adjustment"] = stage.ElapsedSeconds();
+  if (!result.success) {
+    LOG(WARNING) << "the face prior's poses are kept: " << result.message;
+    return;
+  }
+  *model = std::move(adjusted);
+  record->bundle_adjusted = true;
+  TakeAdjustedViews(*model, k, adjustment.refine_focal_length, views, summary);
+  record->mean_reprojection_error_px = MeanReprojectionError(*model);
+  colmap::WriteSparseModel(*model, workspace.Sparse());
+  record->stage_seconds["bundle_adjustment"] = LogElapsed(stage, "Bundle adjustment");
+}
+
+}  // namespace dpface

@@ -1,0 +1,81 @@
+#include "colmap_ext/controllers/dense_stage.h"
+
+#include <glog/logging.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "colmap_ext/scene/dense_workspace.h"
+#include "util/statistics.h"
+#include "util/timer.h"
+
+namespace dpface {
+
+int FaceScaledImageSize(const std::vector<ImagePose>& views, int face_size_px, bool largest) {
+  if (face_size_px <= 0 || views.empty()) return -1;
+  std::vector<double> sizes;
+  int longest = 0;
+  for (const ImagePose& view : views) {
+    const int long_side = std::max(view.width, view.height);
+    longest = std::max(longest, long_side);
+    const double face_px = BoundingBoxSize(view.landmarks_px);
+    if (face_px > 0) sizes.push_back(long_side * face_size_px / face_px);
+  }
+  if (sizes.empty()) return -1;
+  const size_t pick = largest ? 0 : sizes.size() / 2;
+  std::nth_element(sizes.begin(), sizes.begin() + pick, sizes.end());
+  const int size = static_cast<int>(std::lround(sizes[pick]));
+  return size < longest ? size : -1;
+}
+
+int DenseImageSize(const AutomaticReconstructorOptions& options,
+                   const std::vector<ImagePose>& views, int* logged_size) {
+  const int given = options.dense.max_image_size;
+  const int by_face = FaceScaledImageSize(views, options.max_face_size_px);
+  if (by_face <= 0) return given;
+  const int size = given > 0 ? std::min(given, by_face) : by_face;
+  if (*logged_size != size) {
+    LOG(INFO) << "dense images at most " << size << " px (faces of about "
+              << options.max_face_size_px << " px: DenseWorkspace.max_face_size_px)";
+    *logged_size = size;
+  }
+  return size;
+}
+
+bool CreateDenseWorkspace(const AutomaticReconstructorOptions& options,
+                          const Workspace& workspace, int k, const std::vector<ImagePose>& views,
+                          int* logged_size, nlohmann::json* stage_seconds) {
+  Timer stage;
+  const fs::path dense = workspace.Dense();
+  const fs::path stash = workspace.root() / ".previous_stereo";
+  std::error_code error;
+  fs::remove_all(stash, error);
+  if (k > 0 && options.fpr_warm_start && fs::is_directory(dense / "stereo")) {
+    CreateDirectories(stash);
+    for (const char* folder : {"depth_maps", "normal_maps"}) {
+      if (fs::is_directory(dense / "stereo" / folder)) {
+        fs::rename(dense / "stereo" / folder, stash / folder, error);
+      }
+    }
+  }
+  colmap::DenseWorkspaceOptions dense_options = options.dense;
+  dense_options.max_image_size = DenseImageSize(options, views, logged_size);
+  dense_options.overwrite = options.overwrite;
+  dense_options.colmap.log_path = workspace.ColmapLog(k, "image_undistorter");
+  colmap::CreateDenseWorkspace(workspace.Sparse(), options.image_path, dense, dense_options);
+  colmap::LimitStereoReferences(dense, options.max_stereo_references);
+  bool warm_start = false;
+  if (k > 0) {
+    for (const char* folder : {"depth_maps", "normal_maps"}) {
+      if (!fs::is_directory(stash / folder)) continue;
+      fs::remove_all(dense / "stereo" / folder, error);
+      fs::rename(stash / folder, dense / "stereo" / folder, error);
+      warm_start = !error;
+    }
+    fs::remove_all(stash, error);
+  }
+  (*stage_seconds)["dense_workspace"] = stage.ElapsedSeconds();
+  return warm_start;
+}
+
+}  // namespace dpface

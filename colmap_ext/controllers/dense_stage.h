@@ -1,0 +1,37 @@
+#pragma once
+
+// Stage 3 of the automatic reconstructor: the COLMAP dense workspace for the iteration's poses
+// (colmap image_undistorter + face masks, colmap_ext/scene/dense_workspace.h) -> WS/dense/{images,
+// sparse,masks}, the stereo references limited to DenseWorkspace.max_stereo_references. The
+// dense images are sized by the face, not the photo (DenseWorkspace.max_face_size_px): the
+// stereo's time grows with the pixels, its depth precision with the pixels per millimetre.
+
+#include <vector>
+
+#include "colmap_ext/controllers/automatic_reconstructor_options.h"
+#include "colmap_ext/controllers/workspace.h"
+#include "face_prior/pose_estimation.h"
+
+namespace dpface {
+
+// The long side at which the views' faces (larger side of the landmarks' box; the median face
+// over the views, or the largest with `largest`) are about face_size_px; -1 when they are not
+// larger already or face_size_px <= 0.
+int FaceScaledImageSize(const std::vector<ImagePose>& views, int face_size_px,
+                        bool largest = false);
+
+// DenseWorkspace.max_image_size for `views`, with max_face_size_px applied (the smaller of the
+// two). A size that differs from *logged_size is logged and kept there.
+int DenseImageSize(const AutomaticReconstructorOptions& options,
+                   const std::vector<ImagePose>& views, int* logged_size);
+
+// Creates WS/dense for WS/sparse/0 (iteration k; views: its registered views). A changed model
+// makes the dense workspace drop the old depth and normal maps; for k > 0 with
+// FacePoseRefinement.warm_start they are kept aside and put back, and the return value says
+// whether they were (the stereo then warm-starts from them). Sets
+// (*stage_seconds)["dense_workspace"].
+bool CreateDenseWorkspace(const AutomaticReconstructorOptions& options,
+                          const Workspace& workspace, int k, const std::vector<ImagePose>& views,
+                          int* logged_size, nlohmann::json* stage_seconds);
+
+}  // namespace dpface

@@ -1,0 +1,15 @@
+#include "colmap_ext/controllers/result_selector.h"
+
+namespace dpface {
+
+void ResultSelector::Offer(int k, int num_fused_points, const RowMatrixX3d& vertices,
+                           const RowMatrixX3d& landmarks, const std::vector<ImagePose>& views) {
+  if (num_fused_points <= best_.num_fused_points) return;
+  best_.iteration = k;
+  best_.num_fused_points = num_fused_points;
+  best_.vertices = vertices;
+  best_.landmarks = landmarks;
+  best_.views = views;
+}
+
+}  // namespace dpface
