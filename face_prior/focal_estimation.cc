@@ -3,9 +3,12 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numeric>
 #include <vector>
 
+#include "face_prior/pose_refinement.h"
 #include "util/error.h"
+#include "util/parallel.h"
 
 namespace dpface {
 
@@ -126,6 +129,41 @@ FocalSearchResult MinimizeOverFocalLength(const std::function<double(double)>& c
   const double margin = 2 * options.log_tolerance;
   result.at_bound = log_best - log_min < margin || log_max - log_best < margin;
   return result;
+}
+
+FocalSearchResult SearchFocalLength(const RowMatrixX3d& prior_mm,
+                                    const std::vector<double>& weights,
+                                    const std::vector<FocalSearchView>& views,
+                                    double initial_focal_px, double size_px,
+                                    const AbsolutePoseOptions& pose_options,
+                                    const FocalEstimationOptions& options, int num_threads) {
+  DPFACE_CHECK(!views.empty());
+  const FocalPrior focal_prior = MakeFocalPrior(options, size_px);
+  const size_t num_views = views.size();
+  const size_t num_searched = std::min(num_views, static_cast<size_t>(options.max_search_views));
+  std::vector<int> searched;
+  for (size_t i = 0; i < num_searched; ++i) {
+    searched.push_back(static_cast<int>(i * num_views / num_searched));
+  }
+  const double scale = static_cast<double>(num_views) / static_cast<double>(searched.size());
+  auto cost = [&](double focal) {
+    std::vector<double> costs(searched.size(), 0.0);
+    ParallelFor(
+        0, static_cast<int>(searched.size()),
+        [&](int s) {
+          const FocalSearchView& view = views[searched[s]];
+          Rigid3d pose = view.initial_cam_from_world;
+          pose.translation.z() *= focal / initial_focal_px;
+          double f = focal;
+          costs[s] = RefinePoses(prior_mm, weights, {{view.points2D_px, view.principal_point_px,
+                                                      &pose}},
+                                 &f, false, pose_options);
+        },
+        num_threads);
+    return scale * std::accumulate(costs.begin(), costs.end(), 0.0) + focal_prior.Cost(focal);
+  };
+  return MinimizeOverFocalLength(cost, options.min_focal_factor * size_px,
+                                 options.max_focal_factor * size_px, options);
 }
 
 }  // namespace dpface

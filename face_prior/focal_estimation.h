@@ -8,10 +8,10 @@
 //
 //   C(f) = sum_views min_{R,t} sum_i w_i rho(|| pi_f(R X_i + t) - x_i ||^2),   rho = Cauchy(s)
 //
-// (the refined, robust PnP cost of every view of one camera at focal f, principal point at the
-// image centre) is minimised over log f: a log-spaced grid brackets the minimum, golden-section
-// search narrows it, and a joint Levenberg-Marquardt over all poses and f of the camera polishes it
-// (face_prior/focal_search.h builds C(f) and does the last step). The search range is
+// (the refined, robust PnP cost of every view of one camera at focal f, each at its principal
+// point; SearchFocalLength) is minimised over log f: a log-spaced grid brackets the minimum,
+// golden-section search narrows it (MinimizeOverFocalLength), and a joint Levenberg-Marquardt over
+// all poses and f of the camera polishes it (face_prior/camera_poses.h). The search range is
 // [min_factor, max_factor] x the image's larger side in pixels.
 //
 // Accuracy: exact projections of the prior give the true f; with the prior differing from the
@@ -30,6 +30,13 @@
 // search range [min_focal_factor, max_focal_factor] x the larger side.
 
 #include <functional>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "face_prior/absolute_pose.h"
+#include "util/mesh.h"
+#include "util/rigid3d.h"
 
 namespace dpface {
 
@@ -94,5 +101,28 @@ FocalPrior MakeFocalPrior(const FocalEstimationOptions& options, double size_px)
 FocalSearchResult MinimizeOverFocalLength(const std::function<double(double)>& cost,
                                           double min_focal_px, double max_focal_px,
                                           const FocalEstimationOptions& options);
+
+// One view of a camera in the focal search: its landmarks (pixels), principal point, and the pose
+// found at the search's initial focal.
+struct FocalSearchView {
+  const std::vector<Eigen::Vector2d>* points2D_px = nullptr;
+  Eigen::Vector2d principal_point_px = Eigen::Vector2d::Zero();
+  Rigid3d initial_cam_from_world;
+};
+
+// The focal search of the header comment: minimises C(f) + P(f) over f in [min_focal_factor,
+// max_focal_factor] x size_px (the larger image side) with MinimizeOverFocalLength. C(f) sums
+// RefinePoses' robust cost (face_prior/pose_refinement.h; the prior's points prior_mm fixed, f
+// fixed, `pose_options`' loss) over at most options.max_search_views of `views`, spread evenly
+// over them and scaled to all; each refinement starts from the view's initial pose found at
+// initial_focal_px, its t_z scaled by f / initial_focal_px so that the face keeps its image size.
+// The views of one evaluation run on num_threads threads (<= 0: all; the result does not depend
+// on it). `views` must not be empty.
+FocalSearchResult SearchFocalLength(const RowMatrixX3d& prior_mm,
+                                    const std::vector<double>& weights,
+                                    const std::vector<FocalSearchView>& views,
+                                    double initial_focal_px, double size_px,
+                                    const AbsolutePoseOptions& pose_options,
+                                    const FocalEstimationOptions& options, int num_threads);
 
 }  // namespace dpface

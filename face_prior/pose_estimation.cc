@@ -11,7 +11,7 @@
 
 #include <Eigen/Geometry>
 
-#include "face_prior/focal_search.h"
+#include "face_prior/camera_poses.h"
 #include "face_prior/shape_refinement.h"
 #include "util/error.h"
 #include "util/math.h"

@@ -17,8 +17,8 @@
 //   2. per view, PnP + RANSAC and a robust Levenberg-Marquardt polish at a known focal
 //      (face_prior/absolute_pose.h);
 //   3. an unknown focal is searched over the landmark cost of the camera's views and polished by
-//      a joint refinement of all its poses and f (face_prior/focal_search.h over
-//      face_prior/pose_refinement.h and face_prior/focal_estimation.h); if the search has no
+//      a joint refinement of all its poses and f (face_prior/camera_poses.h over
+//      face_prior/focal_estimation.h and face_prior/pose_refinement.h); if the search has no
 //      initial pose to start from, the focal is 1.2 x max(width, height) (COLMAP's default). Each
 //      change of an estimated f is logged with its reason (PoseEstimationSummary::focal_history)
 //      and its relative uncertainty, with a warning above

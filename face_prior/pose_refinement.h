@@ -12,7 +12,8 @@
 // plausible-focal prior and f kept in its bracket (focal_estimation.h); else f stays fixed.
 //
 // Used with one view after each PnP (face_prior/absolute_pose.h, step 4), for the focal search's
-// cost C(f) and for the joint refinement of a camera's poses and focal (face_prior/focal_search.h).
+// cost C(f) (face_prior/focal_estimation.h) and for the joint refinement of a camera's poses and
+// focal (face_prior/camera_poses.h).
 //
 // Failure modes: nothing is thrown for data. A step that puts a landmark behind its camera fails
 // to evaluate and Ceres rejects it; a solve that ends unusable leaves the poses where it stopped

@@ -12,7 +12,7 @@
 #include <ceres/ceres.h>
 
 #include "face_prior/absolute_pose.h"
-#include "face_prior/focal_search.h"
+#include "face_prior/camera_poses.h"
 #include "face_prior/refinement_costs.h"
 #include "util/error.h"
 

@@ -1,10 +1,9 @@
-#include "face_prior/focal_search.h"
+#include "face_prior/camera_poses.h"
 
 #include <glog/logging.h>
 
 #include <algorithm>
 #include <cmath>
-#include <numeric>
 
 #include "face_prior/absolute_pose.h"
 #include "face_prior/pose_refinement.h"
@@ -37,53 +36,27 @@ void EstimateInitialPoses(const RowMatrixX3d& prior, const std::vector<double>& 
       options.num_threads);
 }
 
-// Step 2: the minimum of C(f) + P(f) over the search range, started from the `initial` poses of
-// the `usable` members; records it in `history`.
-FocalSearchResult SearchFocal(const RowMatrixX3d& prior, const std::vector<double>& weights,
-                              const PoseEstimationOptions& options,
-                              const std::vector<int>& members, const std::vector<ImagePose>& images,
-                              double initial_focal, const std::vector<Rigid3d>& initial,
-                              const std::vector<char>& usable, std::vector<std::string>* history) {
+// Step 2: the focal search over the `usable` members (their `initial` poses); records it in
+// `history`.
+FocalSearchResult SearchSharedFocal(const RowMatrixX3d& prior, const std::vector<double>& weights,
+                                    const PoseEstimationOptions& options,
+                                    const std::vector<int>& members,
+                                    const std::vector<ImagePose>& images, double initial_focal,
+                                    const std::vector<Rigid3d>& initial,
+                                    const std::vector<char>& usable,
+                                    std::vector<std::string>* history) {
   const ImagePose& first = images[members.front()];
   const int group = first.camera_group;
   const double size_px = std::max(first.width, first.height);
-  const FocalPrior focal_prior = MakeFocalPrior(options.focal_estimation, size_px);
-  std::vector<int> searched;
+  std::vector<FocalSearchView> views;
   for (size_t m = 0; m < members.size(); ++m) {
-    if (usable[m]) searched.push_back(static_cast<int>(m));
+    if (!usable[m]) continue;
+    const ImagePose& image = images[members[m]];
+    views.push_back({&image.landmarks_px, image.principal_point_px, initial[m]});
   }
-  const size_t num_usable = searched.size();
-  const size_t num_searched =
-      std::min(num_usable, static_cast<size_t>(options.focal_estimation.max_search_views));
-  if (num_searched < num_usable) {
-    std::vector<int> spread;
-    for (size_t i = 0; i < num_searched; ++i) {
-      spread.push_back(searched[i * num_usable / num_searched]);
-    }
-    searched = spread;
-  }
-  const double scale = static_cast<double>(num_usable) / static_cast<double>(searched.size());
-  auto cost = [&](double focal) {
-    std::vector<double> costs(searched.size(), 0.0);
-    ParallelFor(
-        0, static_cast<int>(searched.size()),
-        [&](int s) {
-          const int m = searched[s];
-          const ImagePose& image = images[members[m]];
-          Rigid3d pose = initial[m];
-          pose.translation.z() *= focal / initial_focal;
-          double f = focal;
-          costs[s] = RefinePoses(prior, weights, {{&image.landmarks_px, image.principal_point_px,
-                                                   &pose}},
-                                 &f, false, options.absolute_pose);
-        },
-        options.num_threads);
-    return scale * std::accumulate(costs.begin(), costs.end(), 0.0) + focal_prior.Cost(focal);
-  };
   const FocalSearchResult search =
-      MinimizeOverFocalLength(cost, options.focal_estimation.min_focal_factor * size_px,
-                              options.focal_estimation.max_focal_factor * size_px,
-                              options.focal_estimation);
+      SearchFocalLength(prior, weights, views, initial_focal, size_px, options.absolute_pose,
+                        options.focal_estimation, options.num_threads);
   VLOG(1) << "Focal search over " << members.size() << " view(s): f = "
             << search.focal_length_px << " px (" << search.focal_length_px / size_px
             << " x the larger side) after " << search.num_evaluations << " evaluations"
@@ -208,8 +181,8 @@ bool EstimateSharedFocal(const RowMatrixX3d& prior, const std::vector<double>& w
   EstimateInitialPoses(prior, weights, options, members, *images, initial_focal, &initial,
                        &usable);
   if (std::count(usable.begin(), usable.end(), 1) == 0) return false;
-  const FocalSearchResult search = SearchFocal(prior, weights, options, members, *images,
-                                               initial_focal, initial, usable, history);
+  const FocalSearchResult search = SearchSharedFocal(prior, weights, options, members, *images,
+                                                     initial_focal, initial, usable, history);
   for (int index : members) {
     (*images)[index].focal_length_px = search.focal_length_px;
     (*images)[index].focal_source = FocalSource::kEstimated;

@@ -8,18 +8,22 @@
 // Unknown focal (EstimateSharedFocal):
 //   1. initial poses: PnP at f0 = 1.2 x the larger image side with a 3x looser threshold and no
 //      inlier ratio (the true focal may be far from f0);
-//   2. the focal search: minimise over f in [min_focal_factor, max_focal_factor] x the larger side
+//   2. the focal search over the views with an initial pose (SearchFocalLength,
+//      face_prior/focal_estimation.h): minimise over f in [min_focal_factor, max_focal_factor] x
+//      the larger side
 //        C(f) + P(f),  C(f) = (N / |S|) sum_{v in S} min_{R_v,t_v} E_v(f)
 //      with E_v the robust landmark cost of face_prior/pose_refinement.h (Cauchy, loss_scale_px)
 //      started from view v's initial pose with t_z scaled by f / f0 (the face keeps its image
-//      size), S at most max_search_views of the N usable views spread over the input, and P(f) the
-//      plausible-focal prior (MinimizeOverFocalLength, face_prior/focal_estimation.h);
+//      size), S at most max_search_views of the N views spread over the input, and P(f) the
+//      plausible-focal prior;
 //   3. each view's PnP at the found f;
-//   4. the joint refinement: RefinePoses over all registered views' poses and f, each view's
-//      landmarks weighted by its inliers, with P(f) and the bracket; then every view is scored
-//      again at the refined f (face_prior/absolute_pose.h, step 5).
-// Units: pixels (SfM convention) for focal lengths and landmarks, mm for the prior's points; the
-// costs are 0.5 px^2 of weighted robust residual.
+//   4. the joint refinement: RefinePoses over all registered views' poses and f,
+//        E = sum_v sum_i w_vi rho(|| pi_f(R_v X_i + t_v) - x_vi ||^2) + P(f),
+//      each view's landmarks weighted by its inliers (w_vi = 0 outside), f kept in the bracket;
+//      then every view is scored again at the refined f (face_prior/absolute_pose.h, step 5).
+// Frames and units: cam_from_world maps the prior's frame (mm) to the camera's; pixels (SfM
+// convention) for focal lengths and landmarks; the costs are 0.5 px^2 of weighted robust
+// residual.
 //
 // Failure modes: EstimateSharedFocal returns false (no focal set) when no view gave an initial
 // pose with 6 inliers; a refinement that ends at a non-finite f keeps the search's f (and says so
