@@ -22,9 +22,9 @@ namespace dpface {
 namespace {
 
 // OpenGV 1.0's EPnP (modules::Epnp::qr_solve) keeps its work rows in function-static buffers,
-// allocated on first use: concurrent calls race on them (a segmentation fault in
-// EstimateSharedFocal's view threads, ~1 run in 50 under load, seen in a core dump). Every EPnP
-// call, RANSAC's minimal model included, holds this lock.
+// allocated on first use: concurrent calls race on them (a segmentation fault when views are
+// solved on parallel threads, ~1 run in 50 under load, seen in a core dump). Every EPnP call,
+// RANSAC's minimal model included, holds this lock.
 std::mutex& OpenGvEpnpMutex() {
   static std::mutex mutex;
   return mutex;
