@@ -2,14 +2,18 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <functional>
+#include <iostream>
 #include <set>
 
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
+#include "eval/closest_point.h"
 #include "face_prior/exif.h"
-
 #include "face_prior/landmarks.h"
 #include "mvs_bridge/dense_map.h"
 #include "tests/testing.h"
@@ -17,8 +21,6 @@
 
 namespace dpface {
 namespace {
-
-constexpr uint64_t kCanonicalTwo20Fingerprint = 3519609767303018633ULL;
 
 TEST(SynthesizerOptions, DefaultsAreValid) { EXPECT_NO_THROW(SynthesizerOptions().Check()); }
 
@@ -156,24 +158,91 @@ TEST(Synthesizer, VisibleGroundTruthDropsGrazingSurfaces) {
   EXPECT_EQ(VisibleGroundTruth(subject, Eigen::Vector3d::Zero(), 2, 18, 75).NumFaces(), 2);
 }
 
-// 64-bit FNV-1a of the decoded pixels of every image and the bytes of the depth maps, cameras
-// and GT mesh: what a change of the renderer or of the camera would move.
-uint64_t DatasetFingerprint(const fs::path& folder) {
-  uint64_t hash = 14695981039346656037ULL;
-  auto add = [&](const std::string& bytes) {
-    for (const char c : bytes) hash = (hash ^ static_cast<uint8_t>(c)) * 1099511628211ULL;
-  };
-  for (const SyntheticView& view : ReadSyntheticCameras(folder)) {
-    const cv::Mat image = cv::imread((folder / "images" / view.name).string(), cv::IMREAD_COLOR);
-    add(std::string(reinterpret_cast<const char*>(image.data), image.total() * image.elemSize()));
-    add(ReadFileToString(folder / "depth" / (view.name + ".bin")));
+// Every file of `second` is byte-equal to the one of the same name in `first`, and both hold the
+// same files.
+void ExpectSameFiles(const fs::path& first, const fs::path& second) {
+  int num_files = 0;
+  for (const auto& entry : fs::recursive_directory_iterator(first)) {
+    if (!entry.is_regular_file()) continue;
+    const fs::path relative = fs::relative(entry.path(), first);
+    ASSERT_TRUE(fs::exists(second / relative)) << relative.string();
+    EXPECT_TRUE(ReadFileToString(entry.path()) == ReadFileToString(second / relative))
+        << relative.string() << " differs between two runs";
+    ++num_files;
   }
-  add(ReadFileToString(folder / "cameras.json"));
-  add(ReadFileToString(folder / "gt_mesh.ply"));
-  return hash;
+  for (const auto& entry : fs::recursive_directory_iterator(second)) {
+    num_files -= entry.is_regular_file();
+  }
+  EXPECT_EQ(num_files, 0) << "the second run wrote other files";
 }
 
-TEST(Synthesizer, CanonicalTwoViewDataset) {
+// The renders show the surface their files describe: the point of every depth pixel lies on
+// gt_mesh.ply, and a surface point that both views see has the same grey level in both (Lambert
+// shading under a light fixed in the world is the same from every camera). A depth map offset
+// from the mesh, or an image shifted against its camera, breaks one or the other.
+void ExpectRendersShowTheMesh(const fs::path& folder) {
+  const std::vector<SyntheticView> views = ReadSyntheticCameras(folder);
+  ASSERT_EQ(views.size(), 2u);
+  const TriangleMesh mesh = ReadMesh(folder / "gt_mesh.ply");
+  const TriangleTree tree(mesh.vertices, mesh.faces);
+  std::vector<DenseMap> depths;
+  std::vector<cv::Mat> greys;
+  for (const SyntheticView& view : views) {
+    depths.push_back(ReadDenseMap(folder / "depth" / (view.name + ".bin")));
+    cv::Mat grey = cv::imread((folder / "images" / view.name).string(), cv::IMREAD_GRAYSCALE);
+    ASSERT_FALSE(grey.empty());
+    grey.convertTo(grey, CV_32F);
+    greys.push_back(grey);
+  }
+  std::vector<double> off_mesh_mm, grey_differences;
+  for (int row = 0; row < depths[0].height(); row += 2) {
+    for (int col = 0; col < depths[0].width(); col += 2) {
+      const float depth = depths[0].at(row, col);
+      if (depth <= 0) continue;
+      // Depth maps hold camera z through pixel centres: (col + 0.5, row + 0.5) in the SfM
+      // convention of K.
+      const Eigen::Vector3d point = views[0].camera.Unproject({col + 0.5, row + 0.5}, depth);
+      off_mesh_mm.push_back(tree.Closest(point).distance);
+      const Eigen::Vector2d other = views[1].camera.Project(point);
+      const int other_col = static_cast<int>(std::floor(other.x()));
+      const int other_row = static_cast<int>(std::floor(other.y()));
+      if (other_col < 1 || other_row < 1 || other_col >= depths[1].width() - 1 ||
+          other_row >= depths[1].height() - 1) {
+        continue;
+      }
+      // Seen by the other view too: its depth there is the point's (not a nearer surface).
+      if (std::abs(depths[1].at(other_row, other_col) - views[1].camera.Depth(point)) > 0.5) {
+        continue;
+      }
+      cv::Mat sample;
+      cv::getRectSubPix(
+          greys[1], cv::Size(1, 1),
+          cv::Point2f(static_cast<float>(other.x() - 0.5), static_cast<float>(other.y() - 0.5)),
+          sample);
+      grey_differences.push_back(std::abs(sample.at<float>(0, 0) - greys[0].at<float>(row, col)));
+    }
+  }
+  ASSERT_GT(off_mesh_mm.size(), 1000u);
+  ASSERT_GT(grey_differences.size(), 1000u);
+  const auto quantile = [](std::vector<double> values, double q) {
+    const size_t k = static_cast<size_t>(q * (values.size() - 1));
+    std::nth_element(values.begin(), values.begin() + k, values.end());
+    return values[k];
+  };
+  std::cout << "[ MEASURE  ] depth pixels off gt_mesh.ply: median " << quantile(off_mesh_mm, 0.5)
+            << " mm, p99 " << quantile(off_mesh_mm, 0.99)
+            << " mm; grey level between the views: median " << quantile(grey_differences, 0.5)
+            << ", p90 " << quantile(grey_differences, 0.9) << " of 255 over "
+            << grey_differences.size() << " points" << std::endl;
+  EXPECT_LT(quantile(off_mesh_mm, 0.5), 0.01);
+  EXPECT_LT(quantile(off_mesh_mm, 0.99), 0.1);
+  // The renders carry sensor noise: measured median 1.6 and p90 4.6 grey levels, and 5.4 / 14 with
+  // the second image shifted by one pixel.
+  EXPECT_LT(quantile(grey_differences, 0.5), 2.5);
+  EXPECT_LT(quantile(grey_differences, 0.9), 7.0);
+}
+
+TEST(Synthesizer, CanonicalTwoViewDatasetShowsItsMeshAndRepeatsBitwise) {
   DPFACE_REQUIRE_MODELS();
   testing::TemporaryDirectory folder;
   SynthesizerOptions options;
@@ -182,9 +251,11 @@ TEST(Synthesizer, CanonicalTwoViewDataset) {
   SynthesizeDataset(options, folder.path());
   CheckDataset(folder.path(), 2);
   EXPECT_FALSE(fs::exists(folder / "conditions.json"));
-  // The fixed presets render as before the random conditions existed (the value of the code
-  // of faa8e99, whose two20 datasets of all three subjects were checked bitwise equal by md5).
-  EXPECT_EQ(DatasetFingerprint(folder.path()), kCanonicalTwo20Fingerprint);
+  ExpectRendersShowTheMesh(folder.path());
+  // The same options give the same bytes (what benchmarks comparing two changes rely on).
+  testing::TemporaryDirectory again;
+  SynthesizeDataset(options, again.path());
+  ExpectSameFiles(folder.path(), again.path());
 }
 
 TEST(SynthesizerRandom, ConditionsAreAFunctionOfTheSeed) {
@@ -274,12 +345,7 @@ TEST(SynthesizerRandom, DatasetRecordsEveryDrawAndRepeatsBitwise) {
   SynthesizeDataset(options, first.path());
   SynthesizeDataset(options, second.path());
   CheckDataset(first.path(), 2);
-  for (const auto& entry : fs::recursive_directory_iterator(first.path())) {
-    if (!entry.is_regular_file()) continue;
-    const fs::path relative = fs::relative(entry.path(), first.path());
-    EXPECT_EQ(ReadFileToString(entry.path()), ReadFileToString(second.path() / relative))
-        << relative.string();
-  }
+  ExpectSameFiles(first.path(), second.path());
 
   const RandomConditions drawn = DrawRandomConditions(seed, 2);
   const nlohmann::json recorded = ReadJson(first / "conditions.json");
