@@ -12,14 +12,16 @@
 //      face_prior/focal_estimation.h): minimise over f in [min_focal_factor, max_focal_factor] x
 //      the larger side
 //        C(f) + P(f),  C(f) = (N / |S|) sum_{v in S} min_{R_v,t_v} E_v(f)
-//      with E_v the robust landmark cost of face_prior/pose_refinement.h (Cauchy, loss_scale_px)
+//      with E_v the robust landmark cost of face_prior/pose_refinement.h (Cauchy of scale
+//      loss_scale_px as given: unlike the PnP's refinement, not scaled with the face size)
 //      started from view v's initial pose with t_z scaled by f / f0 (the face keeps its image
 //      size), S at most max_search_views of the N views spread over the input, and P(f) the
 //      plausible-focal prior;
 //   3. each view's PnP at the found f;
 //   4. the joint refinement: RefinePoses over all registered views' poses and f,
 //        E = sum_v sum_i w_vi rho(|| pi_f(R_v X_i + t_v) - x_vi ||^2) + P(f),
-//      each view's landmarks weighted by its inliers (w_vi = 0 outside), f kept in the bracket;
+//      rho as in step 2, each view's landmarks weighted by its inliers (w_vi = 0 outside), f kept
+//      in the bracket;
 //      then every view is scored again at the refined f (face_prior/absolute_pose.h, step 5).
 // Frames and units: cam_from_world maps the prior's frame (mm) to the camera's; pixels (SfM
 // convention) for focal lengths and landmarks; the costs are 0.5 px^2 of weighted robust

@@ -12,16 +12,18 @@
 //     + sum_{estimated cameras g} P(f_g)
 // with pi_v the pinhole of view v (cam_from_world R_v, t_v; its camera group's focal f_g; its
 // principal point), x_vi its landmarks and w_i their weights (LandmarkWeights), P_i the prior's
-// points, rho_l and rho_m Cauchy losses of scale loss_scale_px and match_loss_scale_px (both
-// scaled with the face size of face_prior/absolute_pose.h), Y_k one free point per match and
-// P(f) the plausible-focal prior with its bracket (face_prior/focal_estimation.h). Focals that
-// were given (user, EXIF, camera file) stay fixed; with shape_sigma_mm = 0 the X_i stay the
-// prior's. Frames and units: world = the prior's frame, mm; pixels in the SfM convention.
+// points, rho_l the Cauchy loss of scale AbsolutePoseOptions::loss_scale_px (as given), rho_m
+// that of match_loss_scale_px scaled with the size of view a's face (FaceSizeScale,
+// face_prior/absolute_pose.h), Y_k one free point per match and P(f) the plausible-focal prior
+// with its bracket (face_prior/focal_estimation.h). Focals that were given (user, EXIF, camera
+// file) stay fixed; with shape_sigma_mm = 0 the X_i stay the prior's. Frames and units: world =
+// the prior's frame, mm; pixels in the SfM convention.
 //
 // The matches: each pair's matches between two registered views, every k-th when there are more
 // than max_match_tracks in all, triangulated (linear DLT) with the current poses and kept when in
-// front of both cameras and within ransac_max_error_px of both; after a first solve, those that
-// reproject farther than 3 loss scales in a view are removed and the problem is solved again.
+// front of both cameras and within ransac_max_error_px (scaled for view a's face) of both; after
+// a first solve, those that reproject farther than 3 loss scales in a view are removed and the
+// problem is solved again.
 //
 // Failure modes: when Ceres gives no usable solution, the poses, focals and points are left as
 // they were and each estimated focal's history says so. Runs on one thread (deterministic).
