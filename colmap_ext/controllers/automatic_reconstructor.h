@@ -79,9 +79,9 @@ class AutomaticReconstructionController {
   explicit AutomaticReconstructionController(AutomaticReconstructorOptions options);
 
   // Takes the workspace lock and runs every stage; a run that fails after taking it still writes
-  // WS/report.json (success false, message, failed_stage). Throws InputError for bad input (no image
-  // folder, fewer than 2 usable views, a workspace path that is a file or in use, disagreeing
-  // poses) and UsageError for bad options.
+  // WS/report.json (success false, message, failed_stage). Throws InputError for bad input (no
+  // image folder, fewer than 2 usable views, a workspace path that is a file or in use,
+  // disagreeing poses) and UsageError for bad options.
   AutomaticReconstructorSummary Run();
 
   const Workspace& workspace() const { return workspace_; }

@@ -49,7 +49,8 @@ struct AutomaticReconstructorOptions {
   std::string prior = "canonical";
   // Morphable model: default | ict | PATH (flame/morphable_model.h).
   std::string model = "default";
-  // ICT-FaceKit folder for model/prior "ict" (empty: $DPFACE_ICT_DIR or ../shared/data/ict_facekit).
+  // ICT-FaceKit folder for model/prior "ict" (empty: $DPFACE_ICT_DIR or
+  // ../shared/data/ict_facekit).
   std::string ict_path;
   // Warm-start each FPR iteration's stereo from the previous iteration's maps
   // (PatchMatchOptions::warm_start: fewer PatchMatch iterations from the previous depths, rescaled

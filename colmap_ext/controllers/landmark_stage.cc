@@ -101,7 +101,8 @@ std::vector<ImageObservations> ReadLandmarkFiles(const Workspace& workspace,
       }
       AddWarning(
           StrCat(observation.image, ": ", observation.other_face_boxes.size() + 1,
-                 " faces detected; the one used (the largest unless FaceDetection.face_index) is at ",
+                 " faces detected; the one used (the largest unless FaceDetection.face_index) "
+                 "is at ",
                  BoxText(observation.faces.front().box), " px, not the others at ", others,
                  " (x, y, w, h)"),
           summary);

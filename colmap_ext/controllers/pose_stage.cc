@@ -43,13 +43,15 @@ std::string FocalStory(const std::vector<const ImagePose*>& group, int num_match
   for (const ImagePose* view : group) names += (names.empty() ? "" : ", ") + view->image;
   const double size_px = std::max(first.width, first.height);
   std::string story = StrCat("focal length ", FixedDigits(first.focal_length_px, 1), " px (",
-                             FixedDigits(first.focal_length_px / size_px, 2), " x the larger side, ",
-                             FocalSourceName(first.focal_source), ") for ", names);
+                             FixedDigits(first.focal_length_px / size_px, 2),
+                             " x the larger side, ", FocalSourceName(first.focal_source), ") for ",
+                             names);
   if (first.focal_search_px <= 0) return story;
   story += StrCat(": landmark search ", FixedDigits(first.focal_search_px, 1), " px",
                   first.focal_search_at_bound ? " (at an end of the search range)" : "");
   if (first.focal_landmarks_px > 0) {
-    story += StrCat(" -> joint landmark refinement ", FixedDigits(first.focal_landmarks_px, 1), " px");
+    story += StrCat(" -> joint landmark refinement ", FixedDigits(first.focal_landmarks_px, 1),
+                    " px");
   }
   const double base = first.focal_landmarks_px > 0 ? first.focal_landmarks_px
                                                     : first.focal_search_px;
