@@ -13,7 +13,6 @@
 namespace dpface {
 namespace {
 
-
 // Median Sampson distance (pixels) of the landmark pairs to the LMedS fundamental matrix; a
 // negative value when no matrix was found.
 double LandmarkEpipolarPx(const std::vector<Eigen::Vector2d>& a_px,
@@ -44,6 +43,121 @@ double LandmarkEpipolarPx(const std::vector<Eigen::Vector2d>& a_px,
   return Median(distances);
 }
 
+// The bytes of photo `name`, read once (only asked for when two photos' sizes agree).
+const std::string& PhotoBytes(const fs::path& image_path, const std::string& name,
+                              std::map<std::string, std::string>* bytes_of) {
+  auto found = bytes_of->find(name);
+  if (found == bytes_of->end()) {
+    found = bytes_of->emplace(name, ReadFileToString(image_path / name)).first;
+  }
+  return found->second;
+}
+
+// The measurements of registered views a and b (InputPairCheck), no verdict yet.
+InputPairCheck MeasurePair(const fs::path& image_path, const ImagePose& a, const ImagePose& b,
+                           const std::vector<ImageMatches>& matches,
+                           const Eigen::Vector3d& face_center_mm,
+                           std::map<std::string, std::string>* bytes_of) {
+  InputPairCheck pair;
+  pair.image_a = a.image;
+  pair.image_b = b.image;
+  std::error_code error;
+  const auto size_a = fs::file_size(image_path / a.image, error);
+  const auto size_b = fs::file_size(image_path / b.image, error);
+  pair.identical_files = !error && size_a == size_b &&
+                         PhotoBytes(image_path, a.image, bytes_of) ==
+                             PhotoBytes(image_path, b.image, bytes_of);
+  const Eigen::Vector3d ray_a = ProjectionCenter(a.cam_from_world) - face_center_mm;
+  const Eigen::Vector3d ray_b = ProjectionCenter(b.cam_from_world) - face_center_mm;
+  pair.baseline_deg =
+      pair.identical_files
+          ? 0.0
+          : RadToDeg(std::atan2(ray_a.cross(ray_b).norm(), ray_a.dot(ray_b)));
+  for (const ImageMatches& found : matches) {
+    if ((found.image_a == a.image && found.image_b == b.image) ||
+        (found.image_a == b.image && found.image_b == a.image)) {
+      pair.matched = true;
+      pair.num_matches = static_cast<int>(found.points_a_px.size());
+      pair.num_candidates = found.num_candidates;
+    }
+  }
+  const double size_a_px = BoundingBoxSize(a.landmarks_px);
+  const double size_b_px = BoundingBoxSize(b.landmarks_px);
+  // Only a matched pair without image matches needs it (an LMedS fit, ~8 ms: 10 s over the
+  // 1225 pairs of 50 views).
+  if (pair.matched && pair.num_matches == 0 && !pair.identical_files) {
+    const double epipolar_px = LandmarkEpipolarPx(a.landmarks_px, b.landmarks_px);
+    pair.landmark_epipolar = epipolar_px >= 0 ? epipolar_px / (0.5 * (size_a_px + size_b_px)) : 0;
+  }
+  const double residual_a = a.median_error_px / std::max(size_a_px, 1.0);
+  const double residual_b = b.median_error_px / std::max(size_b_px, 1.0);
+  pair.residual_ratio =
+      std::max(residual_a, residual_b) / std::max(std::min(residual_a, residual_b), 1e-9);
+  pair.focal_at_bound = a.focal_search_at_bound || b.focal_search_at_bound;
+  return pair;
+}
+
+// A view without image matches to any view it was matched with: its pose rests on the prior
+// (one pair without matches among many is normal: their views may barely overlap). Sets
+// summary->error when a pair of such a view shows signs of two different faces, else warns.
+void CheckUnmatchedViews(const std::vector<const ImagePose*>& views,
+                         const InputCheckOptions& options, InputCheckSummary* summary) {
+  const bool two_views = views.size() == 2;
+  for (const ImagePose* view : views) {
+    std::vector<const InputPairCheck*> links;
+    bool linked = false;
+    for (const InputPairCheck& pair : summary->pairs) {
+      if (!pair.matched || pair.identical_files) continue;
+      if (pair.image_a != view->image && pair.image_b != view->image) continue;
+      links.push_back(&pair);
+      linked = linked || pair.num_matches > 0;
+    }
+    if (linked || links.empty()) continue;
+    for (const InputPairCheck* pair : links) {
+      std::vector<std::string> signs;
+      if (pair->landmark_epipolar > options.max_landmark_epipolar) {
+        signs.push_back(StrCat("their landmarks fit no common epipolar geometry (median ",
+                               FixedDigits(pair->landmark_epipolar, 4), " of the face size, limit ",
+                               options.max_landmark_epipolar, ")"));
+      }
+      if (pair->focal_at_bound) {
+        signs.push_back("the focal search ended at an end of its range");
+      }
+      if (pair->residual_ratio > options.max_residual_ratio) {
+        signs.push_back(StrCat("one view's landmark residual is ",
+                               FixedDigits(pair->residual_ratio, 1), " x the other's (limit ",
+                               options.max_residual_ratio, ")"));
+      }
+      if (signs.empty()) continue;
+      std::string list;
+      for (const std::string& sign : signs) list += ", " + sign;
+      summary->error = StrCat(pair->image_a, " and ", pair->image_b,
+                              " cannot be photos of one face: 0 image matches of ",
+                              pair->num_candidates,
+                              " candidates after the fundamental-matrix RANSAC", list,
+                              " (expected two or more photos of the same person)");
+      return;
+    }
+    if (two_views) {
+      const InputPairCheck& pair = *links.front();
+      summary->warnings.push_back(StrCat(
+          "no image matches between ", pair.image_a, " and ", pair.image_b, " (0 image matches of ",
+          pair.num_candidates,
+          " candidates after the fundamental-matrix RANSAC): their relative pose rests on the "
+          "face prior"));
+      return;  // the one pair, not once per view
+    } else {
+      std::string others;
+      for (const InputPairCheck* pair : links) {
+        others += StrCat(others.empty() ? "" : ", ",
+                         pair->image_a == view->image ? pair->image_b : pair->image_a);
+      }
+      summary->warnings.push_back(StrCat("no image matches between ", view->image,
+                                         " and the views it was matched with (", others,
+                                         "): its pose rests on the face prior"));
+    }
+  }
+}
 
 }  // namespace
 
@@ -78,53 +192,13 @@ InputCheckSummary CheckPoseInputs(const fs::path& image_path, const PoseEstimati
     if (view.success) views.push_back(&view);
   }
   std::map<std::string, std::string> bytes_of;  // read once per photo, only when sizes agree
-  const auto bytes = [&](const std::string& name) -> const std::string& {
-    auto found = bytes_of.find(name);
-    if (found == bytes_of.end()) {
-      found = bytes_of.emplace(name, ReadFileToString(image_path / name)).first;
-    }
-    return found->second;
-  };
   std::vector<std::string> without_baseline;
   for (size_t i = 0; i < views.size(); ++i) {
     for (size_t j = i + 1; j < views.size(); ++j) {
       const ImagePose& a = *views[i];
       const ImagePose& b = *views[j];
-      InputPairCheck pair;
-      pair.image_a = a.image;
-      pair.image_b = b.image;
-      std::error_code error;
-      const auto size_a = fs::file_size(image_path / a.image, error);
-      const auto size_b = fs::file_size(image_path / b.image, error);
-      pair.identical_files = !error && size_a == size_b && bytes(a.image) == bytes(b.image);
-      const Eigen::Vector3d ray_a = ProjectionCenter(a.cam_from_world) - face_center_mm;
-      const Eigen::Vector3d ray_b = ProjectionCenter(b.cam_from_world) - face_center_mm;
-      pair.baseline_deg =
-          pair.identical_files
-              ? 0.0
-              : RadToDeg(std::atan2(ray_a.cross(ray_b).norm(), ray_a.dot(ray_b)));
-      for (const ImageMatches& found : matches) {
-        if ((found.image_a == a.image && found.image_b == b.image) ||
-            (found.image_a == b.image && found.image_b == a.image)) {
-          pair.matched = true;
-          pair.num_matches = static_cast<int>(found.points_a_px.size());
-          pair.num_candidates = found.num_candidates;
-        }
-      }
-      const double size_a_px = BoundingBoxSize(a.landmarks_px);
-      const double size_b_px = BoundingBoxSize(b.landmarks_px);
-      // Only a matched pair without image matches needs it (an LMedS fit, ~8 ms: 10 s over the
-      // 1225 pairs of 50 views).
-      if (pair.matched && pair.num_matches == 0 && !pair.identical_files) {
-        const double epipolar_px = LandmarkEpipolarPx(a.landmarks_px, b.landmarks_px);
-        pair.landmark_epipolar =
-            epipolar_px >= 0 ? epipolar_px / (0.5 * (size_a_px + size_b_px)) : 0;
-      }
-      const double residual_a = a.median_error_px / std::max(size_a_px, 1.0);
-      const double residual_b = b.median_error_px / std::max(size_b_px, 1.0);
-      pair.residual_ratio =
-          std::max(residual_a, residual_b) / std::max(std::min(residual_a, residual_b), 1e-9);
-      pair.focal_at_bound = a.focal_search_at_bound || b.focal_search_at_bound;
+      const InputPairCheck pair =
+          MeasurePair(image_path, a, b, matches, face_center_mm, &bytes_of);
       if (pair.identical_files || pair.baseline_deg < options.min_baseline_deg) {
         without_baseline.push_back(StrCat(
             a.image, " and ", b.image,
@@ -152,62 +226,7 @@ InputCheckSummary CheckPoseInputs(const fs::path& image_path, const PoseEstimati
           StrCat("no baseline between ", without_baseline[i], ": that pair adds no depth"));
     }
   }
-  // A view without image matches to any view it was matched with: its pose rests on the prior
-  // (one pair without matches among many is normal: their views may barely overlap).
-  for (const ImagePose* view : views) {
-    std::vector<const InputPairCheck*> links;
-    bool linked = false;
-    for (const InputPairCheck& pair : summary.pairs) {
-      if (!pair.matched || pair.identical_files) continue;
-      if (pair.image_a != view->image && pair.image_b != view->image) continue;
-      links.push_back(&pair);
-      linked = linked || pair.num_matches > 0;
-    }
-    if (linked || links.empty()) continue;
-    for (const InputPairCheck* pair : links) {
-      std::vector<std::string> signs;
-      if (pair->landmark_epipolar > options.max_landmark_epipolar) {
-        signs.push_back(StrCat("their landmarks fit no common epipolar geometry (median ",
-                               FixedDigits(pair->landmark_epipolar, 4), " of the face size, limit ",
-                               options.max_landmark_epipolar, ")"));
-      }
-      if (pair->focal_at_bound) {
-        signs.push_back("the focal search ended at an end of its range");
-      }
-      if (pair->residual_ratio > options.max_residual_ratio) {
-        signs.push_back(StrCat("one view's landmark residual is ",
-                               FixedDigits(pair->residual_ratio, 1), " x the other's (limit ",
-                               options.max_residual_ratio, ")"));
-      }
-      if (signs.empty()) continue;
-      std::string list;
-      for (const std::string& sign : signs) list += ", " + sign;
-      summary.error = StrCat(pair->image_a, " and ", pair->image_b,
-                             " cannot be photos of one face: 0 image matches of ",
-                             pair->num_candidates,
-                             " candidates after the fundamental-matrix RANSAC", list,
-                             " (expected two or more photos of the same person)");
-      return summary;
-    }
-    if (two_views) {
-      const InputPairCheck& pair = *links.front();
-      summary.warnings.push_back(StrCat(
-          "no image matches between ", pair.image_a, " and ", pair.image_b, " (0 image matches of ",
-          pair.num_candidates,
-          " candidates after the fundamental-matrix RANSAC): their relative pose rests on the "
-          "face prior"));
-      break;  // the one pair, not once per view
-    } else {
-      std::string others;
-      for (const InputPairCheck* pair : links) {
-        others += StrCat(others.empty() ? "" : ", ",
-                         pair->image_a == view->image ? pair->image_b : pair->image_a);
-      }
-      summary.warnings.push_back(StrCat("no image matches between ", view->image,
-                                        " and the views it was matched with (", others,
-                                        "): its pose rests on the face prior"));
-    }
-  }
+  CheckUnmatchedViews(views, options, &summary);
   return summary;
 }
 
