@@ -4,10 +4,13 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <fstream>
 #include <functional>
 #include <future>
+#include <iostream>
 #include <regex>
 #include <sstream>
 #include <thread>
@@ -17,10 +20,13 @@
 
 #include "colmap_ext/controllers/workspace.h"
 #include "colmap_ext/scene/reconstruction.h"
+#include "eval/synthesizer.h"
 #include "tests/testing.h"
 #include "util/file.h"
+#include "util/math.h"
 #include "util/mesh.h"
 #include "util/mesh_attributes.h"
+#include "util/rigid3d.h"
 
 namespace dpface {
 namespace {
@@ -240,6 +246,15 @@ TEST(AutomaticReconstructor, ASecondWriterIsRefused) {
   EXPECT_FALSE(fs::exists(dir / "ws/landmarks"));
 }
 
+// The first line that starts with `prefix` ("" if none).
+std::string LineStartingWith(const std::string& text, const std::string& prefix) {
+  std::istringstream lines(text);
+  for (std::string line; std::getline(lines, line);) {
+    if (line.rfind(prefix, 0) == 0) return line;
+  }
+  return "";
+}
+
 // Lines that start with `prefix`.
 int CountLines(const std::string& text, const std::string& prefix) {
   int count = 0;
@@ -270,6 +285,13 @@ TEST(AutomaticReconstructor, AFullOrReadOnlyDiskFailsCleanlyAndTheRerunResumes) 
   const auto full = RunDpface(command);
   testing::ExpectCleanError(full, 1, "error: ");
   EXPECT_EQ(CountLines(full.output, "error: "), 1) << full.output;
+  // The line says that the disk is full and names the file whose write came out short: COLMAP's
+  // image_undistorter, which does not check its writes, fills the disk with the dense workspace.
+  const std::string full_error = LineStartingWith(full.output, "error: ");
+  EXPECT_NE(full_error.find("No space left on device"), std::string::npos) << full.output;
+  EXPECT_NE(full_error.find("colmap image_undistorter"), std::string::npos) << full_error;
+  EXPECT_NE(full_error.find((ws / "dense/sparse/points3D.bin").string()), std::string::npos)
+      << full_error;
   if (fs::exists(ws / "report.json")) {
     EXPECT_NO_THROW(ReadJson(ws / "report.json"));
   }
@@ -443,10 +465,53 @@ TEST(AutomaticReconstructor, BundleAdjustmentFromFacePriorPoses) {
   }
   EXPECT_GT(num_landmarks, 400);
   EXPECT_GT(model.points3D.size(), 468u + 100u);  // COLMAP's match points
-  const auto analyzed = testing::RunCommand("colmap model_analyzer --log_to_stderr 1 --path " +
-                                       Quote(dir / "ws1/sparse/0") + " 2>&1");
-  EXPECT_NE(analyzed.output.find("Mean reprojection error"), std::string::npos)
-      << analyzed.output;
+  // The adjustment's result against the renders: its points reproject onto their observations,
+  // and the two cameras stand as rendered. The model's world is the face prior's (its own origin
+  // and scale), so the poses compare as the relative rotation and the direction of the baseline.
+  double sum_px = 0, max_px = 0;
+  int num_observations = 0;
+  for (const auto& [id, image] : model.images) {
+    const colmap::Camera& camera = model.cameras.at(image.camera_id);
+    for (const colmap::Point2D& observation : image.points2D) {
+      if (observation.point3D_id == colmap::kInvalidPoint3DId) continue;
+      const Eigen::Vector3d point_in_cam =
+          image.cam_from_world * model.points3D.at(observation.point3D_id).xyz;
+      const double error_px = (camera.ImgFromCam(point_in_cam) - observation.xy).norm();
+      sum_px += error_px;
+      max_px = std::max(max_px, error_px);
+      ++num_observations;
+    }
+  }
+  ASSERT_GT(num_observations, 2 * 400);
+  const std::vector<SyntheticView> truth = ReadSyntheticCameras(dir / "data");
+  ASSERT_EQ(truth.size(), 2u);
+  std::vector<Rigid3d> adjusted_poses;  // in the order of the truth
+  for (const SyntheticView& view : truth) {
+    for (const auto& [id, image] : model.images) {
+      if (image.name == view.name) adjusted_poses.push_back(image.cam_from_world);
+    }
+  }
+  ASSERT_EQ(adjusted_poses.size(), 2u);
+  const auto second_from_first = [](const Rigid3d& first, const Rigid3d& second) {
+    return second * first.Inverse();
+  };
+  const Rigid3d adjusted_relative = second_from_first(adjusted_poses[0], adjusted_poses[1]);
+  const Rigid3d true_relative =
+      second_from_first(truth[0].camera.cam_from_world, truth[1].camera.cam_from_world);
+  const double rotation_error_deg =
+      RotationDifferenceDeg(adjusted_relative.rotation, true_relative.rotation);
+  const double baseline_error_deg = RadToDeg(std::acos(std::clamp(
+      adjusted_relative.translation.normalized().dot(true_relative.translation.normalized()), -1.0,
+      1.0)));
+  std::cout << "[ MEASURE  ] bundle adjustment: reprojection error mean "
+            << sum_px / num_observations << " px, max " << max_px << " px over "
+            << num_observations << " observations; relative rotation off by "
+            << rotation_error_deg << " deg, baseline direction by " << baseline_error_deg
+            << " deg" << std::endl;
+  EXPECT_LT(sum_px / num_observations, 0.5);
+  EXPECT_LT(max_px, 4.0);
+  EXPECT_LT(rotation_error_deg, 1.0);
+  EXPECT_LT(baseline_error_deg, 1.5);
   for (const char* file : {"sparse/0/images.bin", "sparse/0/cameras.bin", "face/face.ply"}) {
     EXPECT_TRUE(ReadFileToString(dir / "ws1" / file) == ReadFileToString(dir / "ws2" / file))
         << file << " differs between two identical runs";

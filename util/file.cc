@@ -4,6 +4,9 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <sstream>
 
@@ -49,8 +52,9 @@ void AtomicWriteWith(const fs::path& path, const std::function<void(const fs::pa
     throw;
   }
   if (!fs::exists(temporary, error)) {
-    throw InputError(StrCat("cannot write ", path.string(), " (is ", parent.string(),
-                            " writable?)"));
+    const std::string full = FullDiskNote(parent);
+    throw InputError(StrCat("cannot write ", path.string(),
+                            full.empty() ? StrCat(" (is ", parent.string(), " writable?)") : full));
   }
   fs::rename(temporary, path, error);
   if (error) {
@@ -61,15 +65,32 @@ void AtomicWriteWith(const fs::path& path, const std::function<void(const fs::pa
 
 void AtomicWriteFile(const fs::path& path, const std::string& content) {
   AtomicWriteWith(path, [&](const fs::path& temporary) {
-    std::ofstream file(temporary, std::ios::binary);
-    if (!file) {
-      throw InputError(StrCat("cannot write ", path.string(), " (is ",
+    std::FILE* file = std::fopen(temporary.c_str(), "wb");
+    if (file == nullptr) {
+      throw InputError(StrCat("cannot write ", path.string(), ": ", std::strerror(errno), " (is ",
                               path.parent_path().string(), " writable?)"));
     }
-    file.write(content.data(), static_cast<std::streamsize>(content.size()));
-    file.close();
-    if (!file) throw InputError(StrCat("error while writing ", path.string(), " (disk full?)"));
+    // The first failure's errno names the cause (ENOSPC: "No space left on device"); a full disk
+    // can show at fwrite, at the flush of the last buffer, or only at close.
+    int error_number = 0;
+    if (std::fwrite(content.data(), 1, content.size(), file) != content.size()) {
+      error_number = errno;
+    }
+    if (std::fflush(file) != 0 && error_number == 0) error_number = errno;
+    if (std::fclose(file) != 0 && error_number == 0) error_number = errno;
+    if (error_number != 0) {
+      throw InputError(StrCat("cannot write ", path.string(), ": ", std::strerror(error_number)));
+    }
   });
+}
+
+std::string FullDiskNote(const fs::path& folder) {
+  constexpr std::uintmax_t kFullBelowBytes = std::uintmax_t{1} << 20;
+  std::error_code error;
+  const fs::space_info space = fs::space(folder, error);
+  if (error || space.available >= kFullBelowBytes) return "";
+  return StrCat(": ", std::strerror(ENOSPC), " (", space.available, " bytes free on the disk of ",
+                folder.string(), ")");
 }
 
 void CreateDirectories(const fs::path& path) {

@@ -477,9 +477,17 @@ DenseWorkspace CreateDenseWorkspace(const fs::path& sparse_dir, const fs::path& 
                                     {"output_type", "COLMAP"},
                                     {"max_image_size", std::to_string(options.max_image_size)}},
               options.colmap);
+    // COLMAP 3.8 does not check its writes: a full disk shows only as a short file below. Whether
+    // the disk is full is asked before the staged copies are removed (which frees space).
+    const std::string full_disk = FullDiskNote(dense_dir);
     fs::remove_all(staging, error);
     Reconstruction dense;
-    dense.Read(dense_dir / "sparse");
+    try {
+      dense.Read(dense_dir / "sparse");
+    } catch (const InputError& unreadable) {
+      throw InputError(StrCat("colmap image_undistorter wrote an unreadable model", full_disk, ": ",
+                              unreadable.what()));
+    }
     if (dense.images.size() != input.images.size()) {
       throw InputError(StrCat("colmap image_undistorter wrote ", dense.images.size(),
                               " images of ", input.images.size(), " into ", dense_dir.string()));
