@@ -1,7 +1,7 @@
 // Input sanity of `dpface automatic_reconstructor` on real photos (../shared/reference/images):
 // the same photo twice is refused in the pose stage, before stereo; photos of two people are
-// refused after the stereo, naming both; two unrelated photos of one person run with a warning
-// that the face rests on the prior, or are refused as not overlapping. And the log of the bundled
+// refused after the stereo, naming both; two unrelated photos of one person run with one warning
+// that the face rests on the prior. And the log of the bundled
 // example: short, one glog line per message.
 #include <gtest/gtest.h>
 
@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "tests/testing.h"
+#include "util/error.h"
 #include "util/file.h"
 
 namespace dpface {
@@ -55,7 +56,7 @@ void ExpectRefusedInThePoseStage(const fs::path& ws, const nlohmann::json& repor
 }
 
 // Two people: with no face recognition model, the sign is that all image evidence fails. Since
-// the plausible-focal prior (issue 16) the focal no longer runs to an end of its search range for
+// the plausible-focal prior the focal no longer runs to an end of its search range for
 // them, so the pose stage alone cannot tell them from one person whose photos do not match; the
 // stereo can: it fuses almost nothing, and the run stops there, before any fit, naming both
 // images (a quick low-resolution probe first, InputCheck.probe_face_size_px).
@@ -105,32 +106,30 @@ TEST(InputChecks, TheSamePhotoTwiceHasNoBaseline) {
   EXPECT_NE(run.report.at("message").get<std::string>().find("no baseline"), std::string::npos);
 }
 
-// The two Willis photos (other camera, expression and light): a few dozen image matches, and
-// the stereo fuses little or nothing. Either the face rests on the prior and the run says so, or
-// the run is refused with one line naming both photos: the views do not overlap, or (their
-// matches, of two expressions, pull the relative pose to nothing) they have no baseline; never a
-// crash.
-TEST(InputChecks, UnrelatedPhotosOfOnePersonWarnOrAreRefused) {
+// The two Willis photos (other camera, expression and light): a few dozen image matches, and the
+// stereo fuses a few hundred points, under InputCheck.min_fused_points. The run finishes on the
+// face prior and says so in one warning; it does not crash and is not refused.
+TEST(InputChecks, UnrelatedPhotosOfOnePersonGiveAFaceThatRestsOnThePriorWithOneWarning) {
   DPFACE_REQUIRE_MODELS();
   DPFACE_REQUIRE_SHARED_DATA();
   testing::TemporaryDirectory dir;
   const ReconstructorRun run = Reconstruct(dir, {{"bald_guys_willis_phone.png", "willis_phone.png"},
                                                  {"bald_guys_willis_smile.png", "willis_smile.png"}});
+  ASSERT_EQ(run.result.exit_code, 0) << run.result.output;
   ASSERT_FALSE(run.report.is_null()) << run.result.output;
-  EXPECT_EQ(run.result.output.find("Check failure"), std::string::npos) << run.result.output;
-  if (run.result.exit_code == 0) {
-    const std::string warnings = run.report.at("warnings").dump();
-    EXPECT_NE(warnings.find("rests on the"), std::string::npos) << warnings;
-    EXPECT_NE(run.result.output.find("Warnings: "), std::string::npos) << run.result.output;
-  } else {
-    const std::string error = ErrorLine(run.result.output);
-    EXPECT_TRUE(error.find("do not overlap") != std::string::npos ||
-                error.find("no baseline") != std::string::npos)
-        << run.result.output;
-    EXPECT_NE(error.find("willis_phone.png"), std::string::npos) << error;
-    EXPECT_NE(error.find("willis_smile.png"), std::string::npos) << error;
-    EXPECT_FALSE(fs::exists(dir / "ws" / "face.ply"));
-  }
+  EXPECT_TRUE(run.report.at("success").get<bool>());
+  EXPECT_TRUE(fs::exists(dir / "ws" / "face" / "face.ply"));
+  const int num_fused = run.report.at("iterations")[0].at("num_fused_points").get<int>();
+  EXPECT_GT(num_fused, 0);
+  EXPECT_LT(num_fused, 2000);  // InputCheck.min_fused_points
+  const nlohmann::json& warnings = run.report.at("warnings");
+  ASSERT_EQ(warnings.size(), 1u) << warnings.dump();
+  EXPECT_EQ(warnings[0].get<std::string>(),
+            StrCat("stereo fusion gave only ", num_fused,
+                   " points (InputCheck.min_fused_points 2000): the views barely overlap, the face "
+                   "rests on the prior"));
+  EXPECT_NE(run.result.output.find("Warnings: 1 (in report.json)"), std::string::npos)
+      << run.result.output;
 }
 
 // The bundled example (README), at the default log level: under 80 lines, each with glog's
