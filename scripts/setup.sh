@@ -19,6 +19,7 @@ PACKAGES=(
   libgoogle-glog-dev libgflags-dev libgtest-dev nlohmann-json3-dev zlib1g-dev
   colmap python3 python3-numpy
   chromium  # the report page's browser test (tests/report_page), headless
+  slurm-wlm munge  # batch_reconstructor's Slurm executor and its test (a single-node Slurm)
 )
 
 step "Debian packages"

@@ -41,6 +41,8 @@ const std::vector<CliCommand>& CliCommands() {
       {"version", &RunVersion, "Print the version"},
       {"automatic_reconstructor", &RunAutomaticReconstructor,
        "Photos to a metric 3D face: landmarks, pose, stereo, fit, Face Pose Refinement"},
+      {"batch_reconstructor", &RunBatchReconstructor,
+       "Many subjects: automatic_reconstructor per subfolder, locally or as a Slurm job array"},
       {"face_detector", &RunFaceDetector,
        "BlazeFace detection and 468 FaceMesh landmarks per image (JSON)"},
       {"pose_estimator", &RunPoseEstimator,

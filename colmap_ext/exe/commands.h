@@ -14,6 +14,7 @@ int RunModelBuilder(int argc, char** argv);
 int RunModelFitter(int argc, char** argv);
 int RunMeshRefiner(int argc, char** argv);
 int RunAutomaticReconstructor(int argc, char** argv);
+int RunBatchReconstructor(int argc, char** argv);
 int RunBaselineReconstructor(int argc, char** argv);
 int RunSynthesizer(int argc, char** argv);
 int RunEvaluator(int argc, char** argv);
