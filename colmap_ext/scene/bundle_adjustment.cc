@@ -11,7 +11,7 @@
 
 #include "colmap_ext/scene/database.h"
 #include "colmap_ext/scene/face_reconstruction.h"
-#include "colmap_ext/scene/known_cameras.h"
+#include "colmap_ext/scene/pinhole_camera.h"
 #include "util/error.h"
 #include "util/timer.h"
 
@@ -281,7 +281,7 @@ std::string TriangulateAndAdjust(const FaceBundleAdjustmentOptions& options,
 }
 
 // Step 3's input: `result` takes COLMAP's cameras and poses, and its landmarks are triangulated
-// with them (in the cameras' pinhole pixels, known_cameras.h); those that do not triangulate are
+// with them (in the cameras' pinhole pixels, pinhole_camera.h); those that do not triangulate are
 // removed. *source and *target receive the new and the face-prior positions of the others.
 void RetriangulateLandmarks(const Reconstruction& colmap_model, Reconstruction* result_out,
                             std::vector<Eigen::Vector3d>* source_out,
@@ -298,7 +298,7 @@ void RetriangulateLandmarks(const Reconstruction& colmap_model, Reconstruction* 
     std::vector<Eigen::Matrix<double, 3, 4>> projections;
     std::vector<Eigen::Vector2d> pixels;
     for (const TrackElement& element : point.track) {
-      // In the camera's pinhole pixels (known_cameras.h): the photo's pixels for a camera
+      // In the camera's pinhole pixels (pinhole_camera.h): the photo's pixels for a camera
       // without distortion.
       const Image& image = result.images.at(element.image_id);
       const Camera& camera = result.cameras.at(image.camera_id);

@@ -9,7 +9,8 @@
 #include <Eigen/Dense>
 #include <opencv2/imgcodecs.hpp>
 
-#include "colmap_ext/scene/known_cameras.h"
+#include "colmap_ext/scene/camera_params.h"
+#include "colmap_ext/scene/pinhole_camera.h"
 #include "util/error.h"
 
 namespace dpface::colmap {
@@ -141,7 +142,7 @@ Reconstruction BuildFaceReconstruction(const PoseEstimationSummary& poses,
     image.camera_id = camera_of_group.at(pose.camera_group);
     image.name = pose.image;
     image.cam_from_world = pose.cam_from_world;
-    // The pose stage's pinhole pixels back to the photo's (known_cameras.h).
+    // The pose stage's pinhole pixels back to the photo's (pinhole_camera.h).
     const Camera& camera = model.cameras.at(image.camera_id);
     for (const Eigen::Vector2d& landmark : pose.landmarks_px) {
       Point2D point;

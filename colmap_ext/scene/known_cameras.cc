@@ -12,20 +12,6 @@
 namespace dpface::colmap {
 namespace {
 
-std::string Trim(const std::string& text) {
-  const size_t begin = text.find_first_not_of(" \t");
-  if (begin == std::string::npos) return "";
-  const size_t end = text.find_last_not_of(" \t");
-  return text.substr(begin, end - begin + 1);
-}
-
-std::string ParamsText(const std::vector<double>& params) {
-  std::ostringstream text;
-  text.precision(17);
-  for (size_t i = 0; i < params.size(); ++i) text << (i > 0 ? "," : "") << params[i];
-  return text.str();
-}
-
 // The cameras of camera_path by image name (empty name: every image's, when the file has one).
 std::map<std::string, Camera> ReadCameraPath(const fs::path& path) {
   std::error_code error;
@@ -71,73 +57,6 @@ std::map<std::string, Camera> ReadCameraPath(const fs::path& path) {
 }
 
 }  // namespace
-
-std::vector<double> ParseCameraParams(const std::string& text) {
-  std::vector<double> params;
-  std::istringstream stream(text);
-  std::string item;
-  while (std::getline(stream, item, ',')) {
-    item = Trim(item);
-    size_t end = 0;
-    double value = 0;
-    try {
-      value = std::stod(item, &end);
-    } catch (const std::exception&) {
-      end = 0;
-    }
-    if (item.empty() || end != item.size()) {
-      throw UsageError(StrCat("camera_params '", text, "': entry ", params.size() + 1, " ('",
-                              item, "') is not a number (expected comma-separated numbers in "
-                              "the camera model's order, as COLMAP's ImageReader.camera_params)"));
-    }
-    params.push_back(value);
-  }
-  if (!text.empty() && text.back() == ',') {
-    throw UsageError(StrCat("camera_params '", text, "' ends with an empty entry"));
-  }
-  return params;
-}
-
-std::string CameraParamsError(const Camera& camera) {
-  const std::string name = CameraModelName(camera.model);
-  const int expected = CameraModelNumParams(camera.model);
-  if (static_cast<int>(camera.params.size()) != expected) {
-    return StrCat(name, " takes ", expected, " params, got ", camera.params.size(), " (",
-                  ParamsText(camera.params), ")");
-  }
-  for (size_t i = 0; i < camera.params.size(); ++i) {
-    if (!std::isfinite(camera.params[i])) {
-      return StrCat(name, " param ", i + 1, " is ", camera.params[i], " (expected a finite number)");
-    }
-  }
-  if (!(camera.FocalLengthX() > 0) || !(camera.FocalLengthY() > 0)) {
-    return StrCat(name, " focal length ", camera.FocalLengthX(), ", ", camera.FocalLengthY(),
-                  " px (expected > 0)");
-  }
-  if (camera.width > 0 && camera.height > 0 &&
-      !(camera.PrincipalPointX() >= 0 && camera.PrincipalPointX() <= camera.width &&
-        camera.PrincipalPointY() >= 0 && camera.PrincipalPointY() <= camera.height)) {
-    return StrCat(name, " principal point (", camera.PrincipalPointX(), ", ",
-                  camera.PrincipalPointY(), ") px is outside the ", camera.width, " x ",
-                  camera.height, " image");
-  }
-  return "";
-}
-
-Camera MakePinholeCamera(CameraModel model, double focal_length_px,
-                         const Eigen::Vector2d& principal_point_px, int width, int height) {
-  Camera camera;
-  camera.model = model;
-  camera.width = static_cast<uint64_t>(width);
-  camera.height = static_cast<uint64_t>(height);
-  camera.params.assign(CameraModelNumParams(model), 0.0);
-  const bool two_focals = CameraModelHasTwoFocals(model);
-  camera.params[0] = focal_length_px;
-  if (two_focals) camera.params[1] = focal_length_px;
-  camera.params[two_focals ? 2 : 1] = principal_point_px.x();
-  camera.params[two_focals ? 3 : 2] = principal_point_px.y();
-  return camera;
-}
 
 bool KnownCameras::AnyDistorted() const {
   for (const auto& [image, camera] : by_image) {
@@ -224,30 +143,6 @@ KnownCameras ResolveKnownCameras(const FaceReconstructionOptions& options,
     known.by_image[observation.image] = camera;
   }
   return known;
-}
-
-bool IsPlainPinhole(const Camera& camera) {
-  if (IsFisheyeCameraModel(camera.model)) return false;
-  if (camera.FocalLengthX() != camera.FocalLengthY()) return false;
-  const int first_extra = CameraModelHasTwoFocals(camera.model) ? 4 : 3;
-  for (size_t i = first_extra; i < camera.params.size(); ++i) {
-    if (camera.params[i] != 0) return false;
-  }
-  return true;
-}
-
-Eigen::Vector2d PinholeFromImage(const Camera& camera, const Eigen::Vector2d& pixel) {
-  if (IsPlainPinhole(camera)) return pixel;
-  return camera.FocalLengthX() * camera.CamFromImg(pixel) +
-         Eigen::Vector2d(camera.PrincipalPointX(), camera.PrincipalPointY());
-}
-
-Eigen::Vector2d ImageFromPinhole(const Camera& camera, const Eigen::Vector2d& pixel) {
-  if (IsPlainPinhole(camera)) return pixel;
-  const Eigen::Vector2d normalised =
-      (pixel - Eigen::Vector2d(camera.PrincipalPointX(), camera.PrincipalPointY())) /
-      camera.FocalLengthX();
-  return camera.ImgFromCam(normalised.homogeneous());
 }
 
 cv::Mat UndistortPhoto(const cv::Mat& photo, const Camera& camera) {

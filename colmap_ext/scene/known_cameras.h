@@ -13,15 +13,11 @@
 //                                 folder) say which image has which camera, by name.
 // The camera's size must be the size of the image as dpface decodes it (EXIF orientation applied).
 //
-// The pose stage is a pinhole projection u = f x/z + cx, v = f y/z + cy
-// (face_prior/pose_estimation.h). A known camera with distortion, or with fx != fy, is turned
-// into that by the camera's own inverse: a pixel p of the photo maps to
-//   PinholeFromImage(p) = fx * CamFromImg(p) + (cx, cy)
-// (COLMAP's iterative undistortion, reconstruction.h), the photo's "pinhole pixel"; the landmarks
-// and the photos given to the matcher are mapped alike (UndistortPhoto). The sparse model keeps
-// the user's camera and the landmarks at their photo pixels (ImageFromPinhole, the exact
-// inverse), as a COLMAP model of the photos; `colmap image_undistorter` makes the dense
-// workspace's undistorted images from it.
+// The pose stage works in the photo's pinhole pixels (colmap_ext/scene/pinhole_camera.h): the
+// landmarks and the photos given to the matcher are mapped alike (UndistortPhoto). The sparse
+// model keeps the user's camera and the landmarks at their photo pixels (ImageFromPinhole), as a
+// COLMAP model of the photos; `colmap image_undistorter` makes the dense workspace's undistorted
+// images from it.
 
 #include <map>
 #include <string>
@@ -30,25 +26,14 @@
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 
+#include "colmap_ext/scene/camera_params.h"
 #include "colmap_ext/scene/face_reconstruction.h"
+#include "colmap_ext/scene/pinhole_camera.h"
 #include "colmap_ext/scene/reconstruction.h"
 #include "face_prior/landmarks.h"
 #include "face_prior/pose_estimation.h"
 
 namespace dpface::colmap {
-
-// COLMAP's comma-separated params ("f,cx,cy"; spaces allowed). Throws UsageError naming
-// camera_params for an empty entry or one that is not a number.
-std::vector<double> ParseCameraParams(const std::string& text);
-
-// Empty when `camera` is usable as a known camera: its model's number of params, all finite,
-// focal lengths > 0, the principal point inside the image (0..width, 0..height). Else what is
-// wrong, naming the model and the values.
-std::string CameraParamsError(const Camera& camera);
-
-// A camera of `model` with focal f (fx = fy = f), principal point (cx, cy) and no distortion.
-Camera MakePinholeCamera(CameraModel model, double focal_length_px,
-                         const Eigen::Vector2d& principal_point_px, int width, int height);
 
 struct KnownCameras {
   // By image name: its known camera. Images with one camera_id share a camera (camera_params:
@@ -74,11 +59,6 @@ KnownCameras ResolveKnownCameras(const FaceReconstructionOptions& options,
                                  const std::vector<ImageObservations>& observations,
                                  bool single_camera_per_image);
 
-// True when the camera has no distortion and fx == fy: the two maps below are the identity.
-bool IsPlainPinhole(const Camera& camera);
-// Photo pixel -> pinhole pixel and back (see the file comment), SfM pixels.
-Eigen::Vector2d PinholeFromImage(const Camera& camera, const Eigen::Vector2d& pixel);
-Eigen::Vector2d ImageFromPinhole(const Camera& camera, const Eigen::Vector2d& pixel);
 // The photo resampled to the pinhole camera (same size, bilinear, black outside the photo).
 cv::Mat UndistortPhoto(const cv::Mat& photo, const Camera& camera);
 // The observation with every landmark and keypoint mapped by PinholeFromImage (and the box
