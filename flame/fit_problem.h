@@ -14,7 +14,7 @@
 
 #include <Eigen/Core>
 
-#include "flame/model_fitter.h"
+#include "flame/fit_options.h"
 #include "flame/morphable_model.h"
 
 namespace dpface {
