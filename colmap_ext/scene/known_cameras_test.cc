@@ -4,8 +4,10 @@
 #include <limits>
 
 #include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "colmap_ext/scene/colmap_runner.h"
 #include "tests/testing.h"
 #include "util/error.h"
 
@@ -63,7 +65,9 @@ TEST(KnownCameras, ParamsErrorsNameWhatIsWrong) {
 // fisheye models bend theta = atan(r) of the radius r = |(u, v)|.
 Eigen::Vector2d ColmapImageFromNormalised(const Camera& camera, double u, double v) {
   const std::vector<double>& p = camera.params;
-  const double r2 = u * u + v * v, r = std::sqrt(r2), theta = std::atan(r);
+  const double r2 = u * u + v * v, r = std::sqrt(r2);
+  // At the centre the fisheye models leave (u, v) as is (theta / r -> 1).
+  const double theta = std::atan(r), theta_over_r = r > 1e-12 ? theta / r : 1.0;
   const double t2 = theta * theta;
   double x = u, y = v;  // distorted normalised coordinates
   double fx = p[0], fy = p[0], cx = p[1], cy = p[2];
@@ -94,25 +98,27 @@ Eigen::Vector2d ColmapImageFromNormalised(const Camera& camera, double u, double
       break;
     }
     case CameraModel::kOpenCVFisheye: {
+      // thetad = theta (1 + k1 theta^2 + k2 theta^4 + k3 theta^6 + k4 theta^8), (x, y) = thetad / r
+      // (u, v).
       fy = p[1], cx = p[2], cy = p[3];
-      const double thetad = theta * (1 + p[4] * t2 + p[5] * t2 * t2 + p[6] * std::pow(t2, 3) +
-                                     p[7] * std::pow(t2, 4));
-      x = u * thetad / r, y = v * thetad / r;
+      const double polynomial =
+          1 + p[4] * t2 + p[5] * t2 * t2 + p[6] * std::pow(t2, 3) + p[7] * std::pow(t2, 4);
+      x = u * theta_over_r * polynomial, y = v * theta_over_r * polynomial;
       break;
     }
     case CameraModel::kSimpleRadialFisheye:
-      x = u * theta * (1 + p[3] * t2) / r, y = v * theta * (1 + p[3] * t2) / r;
+      x = u * theta_over_r * (1 + p[3] * t2), y = v * theta_over_r * (1 + p[3] * t2);
       break;
     case CameraModel::kRadialFisheye: {
-      const double thetad = theta * (1 + p[3] * t2 + p[4] * t2 * t2);
-      x = u * thetad / r, y = v * thetad / r;
+      const double polynomial = 1 + p[3] * t2 + p[4] * t2 * t2;
+      x = u * theta_over_r * polynomial, y = v * theta_over_r * polynomial;
       break;
     }
     case CameraModel::kThinPrismFisheye: {
       fy = p[1], cx = p[2], cy = p[3];
       const double k1 = p[4], k2 = p[5], p1 = p[6], p2 = p[7];
       const double k3 = p[8], k4 = p[9], sx1 = p[10], sy1 = p[11];
-      const double a = theta * u / r, b = theta * v / r, q2 = a * a + b * b;
+      const double a = theta_over_r * u, b = theta_over_r * v, q2 = a * a + b * b;
       const double radial =
           1 + k1 * q2 + k2 * q2 * q2 + k3 * std::pow(q2, 3) + k4 * std::pow(q2, 4);
       x = a * radial + 2 * p1 * a * b + p2 * (q2 + 2 * a * a) + sx1 * q2;
@@ -203,6 +209,77 @@ TEST(KnownCameras, PinholePixelIsThePinholeImageOfThePhotoPixelsPoint) {
   EXPECT_EQ(plain.params, (std::vector<double>{800, 800, 170.5, 256, 0, 0, 0, 0}));
   EXPECT_TRUE(IsPlainPinhole(plain));
   EXPECT_EQ(PinholeFromImage(plain, {12.5, 13.5}), Eigen::Vector2d(12.5, 13.5));
+}
+
+// The equation above against the real `colmap image_undistorter`: Gaussian dots rendered at the
+// photo pixels of known rays land, in COLMAP's undistorted image, where its output PINHOLE camera
+// images those rays.
+TEST(KnownCameras, ColmapImageUndistorterAgreesWithTheEquationForEveryModel) {
+  constexpr double kDotSigmaPx = 1.5;
+  for (const Camera& camera : DistortedCameras()) {
+    SCOPED_TRACE(CameraModelName(camera.model));
+    testing::TemporaryDirectory folder;
+    fs::create_directories(folder / "images");
+    fs::create_directories(folder / "sparse");
+    std::vector<Eigen::Vector2d> rays;  // normalised (u, v), a 3 x 3 grid over the photo
+    for (const double u : {-0.2, 0.0, 0.2}) {
+      for (const double v : {-0.35, 0.0, 0.35}) rays.emplace_back(u, v);
+    }
+    cv::Mat photo(static_cast<int>(camera.height), static_cast<int>(camera.width), CV_32FC1,
+                  cv::Scalar(0));
+    for (const Eigen::Vector2d& ray : rays) {
+      const Eigen::Vector2d pixel = ColmapImageFromNormalised(camera, ray.x(), ray.y());
+      for (int r = 0; r < photo.rows; ++r) {
+        for (int c = 0; c < photo.cols; ++c) {
+          const double d2 = std::pow(c + 0.5 - pixel.x(), 2) + std::pow(r + 0.5 - pixel.y(), 2);
+          photo.at<float>(r, c) +=
+              static_cast<float>(250 * std::exp(-d2 / (2 * kDotSigmaPx * kDotSigmaPx)));
+        }
+      }
+    }
+    photo.convertTo(photo, CV_8UC1);
+    cv::imwrite((folder / "images" / "photo.png").string(), photo);
+    Reconstruction model;
+    model.cameras[1] = camera;
+    Image image;
+    image.image_id = 1;
+    image.camera_id = 1;
+    image.name = "photo.png";
+    model.images[1] = image;
+    model.WriteText(folder / "sparse");
+    RunColmap("image_undistorter", {{"image_path", (folder / "images").string()},
+                                    {"input_path", (folder / "sparse").string()},
+                                    {"output_path", (folder / "dense").string()},
+                                    {"output_type", "COLMAP"}});
+    Reconstruction undistorted;
+    undistorted.Read(folder / "dense" / "sparse");
+    ASSERT_EQ(undistorted.cameras.size(), 1u);
+    const Camera& pinhole = undistorted.cameras.begin()->second;
+    ASSERT_EQ(pinhole.model, CameraModel::kPinhole);
+    const cv::Mat result =
+        cv::imread((folder / "dense" / "images" / "photo.png").string(), cv::IMREAD_GRAYSCALE);
+    ASSERT_FALSE(result.empty());
+    for (const Eigen::Vector2d& ray : rays) {
+      const Eigen::Vector2d expected = pinhole.ImgFromCam(ray.homogeneous());
+      // The intensity centroid of a window around the expected spot, in the SfM convention.
+      const int half = 6;
+      double sum = 0, sum_x = 0, sum_y = 0;
+      for (int r = static_cast<int>(expected.y()) - half;
+           r <= static_cast<int>(expected.y()) + half; ++r) {
+        for (int c = static_cast<int>(expected.x()) - half;
+             c <= static_cast<int>(expected.x()) + half; ++c) {
+          if (r < 0 || c < 0 || r >= result.rows || c >= result.cols) continue;
+          const double value = result.at<uint8_t>(r, c);
+          sum += value, sum_x += value * (c + 0.5), sum_y += value * (r + 0.5);
+        }
+      }
+      ASSERT_GT(sum, 1000) << "no dot near " << expected.transpose();
+      const Eigen::Vector2d centroid(sum_x / sum, sum_y / sum);
+      EXPECT_LT((centroid - expected).norm(), 0.3)
+          << "ray " << ray.transpose() << ": dot at " << centroid.transpose() << ", expected "
+          << expected.transpose();
+    }
+  }
 }
 
 TEST(KnownCameras, UndistortedPhotoShowsThePinholeCamera) {
