@@ -54,7 +54,7 @@ struct AutomaticReconstructorOptions {
   std::string ict_path;
   // Warm-start each FPR iteration's stereo from the previous iteration's maps
   // (PatchMatchOptions::warm_start: fewer PatchMatch iterations from the previous depths, rescaled
-  // to the new poses): as many fused points and the same error as a cold start, ~0.7x the time.
+  // to the new poses): as good as a cold start in less time (measured: docs/benchmarks.md).
   bool fpr_warm_start = true;
   // Outer iterations of an FPR iteration's model fit, which starts from the previous fit's
   // transform and coefficients with every mode active (the poses move the points by a few mm at
