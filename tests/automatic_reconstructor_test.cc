@@ -154,7 +154,7 @@ TEST(AutomaticReconstructor, CanonicalFaceEndToEndAndResume) {
   EXPECT_GT(ReadMesh(dir / "ws/face/face.ply").NumVertices(),
             ReadMesh(dir / "ws/face/face_fitted.ply").NumVertices());
 
-  // Both faces are textured (issue 19): vertex colours and the stereo support in the PLY, OBJ +
+  // Both faces are textured: vertex colours and the stereo support in the PLY, OBJ +
   // MTL + atlas, and in report.json the render-back per view and the supported share.
   for (const char* stem : {"face", "face_fitted"}) {
     for (const char* suffix : {".ply", ".obj", ".mtl", "_texture.png"}) {
