@@ -23,6 +23,7 @@ find_package(glog REQUIRED)
 find_package(ZLIB REQUIRED)
 find_package(Threads REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
+find_package(TinyGLTF REQUIRED)  # Debian's libtinygltf-dev: util/gltf.h
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter -Wno-sign-compare)
 if(DPFACE_NATIVE)

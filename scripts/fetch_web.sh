@@ -2,9 +2,12 @@
 # Fetches the report page's browser parts from the npm registry into models/ (git-ignored) and
 # checks their sha256. Idempotent: what is present with the right checksum is left alone.
 #   three@0.170.0          -> three.module.min.js (inlined into WS/report.html for the 3D view)
+#                             and three_examples/{loaders/GLTFLoader.js,utils/BufferGeometryUtils.js}
+#                             (face.glb's browser test, tests/gltf/check_glb.mjs)
 #   playwright-core@1.66.0 -> node_modules/playwright-core (drives headless Chromium in the
 #                             report page's browser test, tests/report_page/check_report.mjs)
-# Both come from `npm pack` tarballs (playwright-core has no dependencies).
+#   gltf-validator@2.0.0-dev.3.10 -> node_modules/gltf-validator (Khronos' validator, face.glb's test)
+# All come from `npm pack` tarballs (playwright-core and gltf-validator have no dependencies).
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -17,16 +20,29 @@ THREE_SHA256=08fd7545d13d2c7fb65ab691530a802dafefd638596501854f267d0fb13c39e7
 PLAYWRIGHT_VERSION=1.66.0
 PLAYWRIGHT_TARBALL_SHA256=48c71e982a7bfa578df2dd534f26aab915d19e85ea7aa931ea550da25ef30890
 PLAYWRIGHT_DIR="$MODELS/node_modules/playwright-core"
+GLTF_LOADER_SHA256=45139faddd5aaf48ed2d62203d976e5cbd703db1a592de40527f9f6cf58abd44
+GEOMETRY_UTILS_SHA256=c25b7930e570e9ec56173cd3b866ec8d2e10016630db3937efb439daf1cedbf6
+VALIDATOR_VERSION=2.0.0-dev.3.10
+VALIDATOR_TARBALL_SHA256=4e03dbdc3bc0d1342afd5d2d7ae341a7e3474502ccb872b02dbbaddaee0fdec6
+VALIDATOR_DIR="$MODELS/node_modules/gltf-validator"
 
 fail() { echo "fetch_web: $*" >&2; exit 1; }
 sha() { sha256sum "$1" | cut -d' ' -f1; }
 
-three_present() { [[ -f "$MODELS/three.module.min.js" && "$(sha "$MODELS/three.module.min.js")" == "$THREE_SHA256" ]]; }
+three_present() {
+  [[ -f "$MODELS/three.module.min.js" && "$(sha "$MODELS/three.module.min.js")" == "$THREE_SHA256" &&
+     -f "$MODELS/three_examples/loaders/GLTFLoader.js" &&
+     "$(sha "$MODELS/three_examples/loaders/GLTFLoader.js")" == "$GLTF_LOADER_SHA256" &&
+     -f "$MODELS/three_examples/utils/BufferGeometryUtils.js" &&
+     "$(sha "$MODELS/three_examples/utils/BufferGeometryUtils.js")" == "$GEOMETRY_UTILS_SHA256" ]]
+}
 # The unpacked package records the tarball it came from.
 playwright_present() { [[ -f "$PLAYWRIGHT_DIR/.tarball_sha256" && "$(cat "$PLAYWRIGHT_DIR/.tarball_sha256")" == "$PLAYWRIGHT_TARBALL_SHA256" ]]; }
 
-if three_present && playwright_present; then
-  echo "fetch_web: three.js and playwright-core present in $MODELS"
+validator_present() { [[ -f "$VALIDATOR_DIR/.tarball_sha256" && "$(cat "$VALIDATOR_DIR/.tarball_sha256")" == "$VALIDATOR_TARBALL_SHA256" ]]; }
+
+if three_present && playwright_present && validator_present; then
+  echo "fetch_web: three.js, playwright-core and gltf-validator present in $MODELS"
   exit 0
 fi
 
@@ -43,6 +59,14 @@ if ! three_present; then
     fail "sha256 mismatch for three.module.min.js"
   mv "$WORK/package/build/three.module.min.js" "$MODELS/three.module.min.js.tmp"
   mv "$MODELS/three.module.min.js.tmp" "$MODELS/three.module.min.js"
+  for file in loaders/GLTFLoader.js:$GLTF_LOADER_SHA256 utils/BufferGeometryUtils.js:$GEOMETRY_UTILS_SHA256; do
+    name=${file%%:*}
+    tar xzf "$WORK/three-$THREE_VERSION.tgz" -C "$WORK" "package/examples/jsm/$name"
+    [[ "$(sha "$WORK/package/examples/jsm/$name")" == "${file#*:}" ]] || fail "sha256 mismatch for $name"
+    mkdir -p "$MODELS/three_examples/$(dirname "$name")"
+    mv "$WORK/package/examples/jsm/$name" "$MODELS/three_examples/$name.tmp"
+    mv "$MODELS/three_examples/$name.tmp" "$MODELS/three_examples/$name"
+  done
 fi
 
 if ! playwright_present; then
@@ -58,4 +82,17 @@ if ! playwright_present; then
   mv "$WORK/playwright/package" "$PLAYWRIGHT_DIR.tmp"
   mv "$PLAYWRIGHT_DIR.tmp" "$PLAYWRIGHT_DIR"
 fi
-echo "fetch_web: three.js and playwright-core written to $MODELS"
+if ! validator_present; then
+  (cd "$WORK" && npm pack --silent "gltf-validator@$VALIDATOR_VERSION" >/dev/null) ||
+    fail "npm pack gltf-validator failed"
+  [[ "$(sha "$WORK/gltf-validator-$VALIDATOR_VERSION.tgz")" == "$VALIDATOR_TARBALL_SHA256" ]] ||
+    fail "sha256 mismatch for gltf-validator-$VALIDATOR_VERSION.tgz"
+  mkdir -p "$WORK/validator"
+  tar xzf "$WORK/gltf-validator-$VALIDATOR_VERSION.tgz" -C "$WORK/validator"
+  echo "$VALIDATOR_TARBALL_SHA256" >"$WORK/validator/package/.tarball_sha256"
+  mkdir -p "$MODELS/node_modules"
+  rm -rf "$VALIDATOR_DIR.tmp" "$VALIDATOR_DIR"
+  mv "$WORK/validator/package" "$VALIDATOR_DIR.tmp"
+  mv "$VALIDATOR_DIR.tmp" "$VALIDATOR_DIR"
+fi
+echo "fetch_web: three.js, playwright-core and gltf-validator written to $MODELS"

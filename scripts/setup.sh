@@ -16,7 +16,8 @@ fail() { echo "setup: FAILED at step '$1'" >&2; exit 1; }
 PACKAGES=(
   build-essential cmake git pkg-config ca-certificates
   libeigen3-dev libceres-dev libopencv-dev libopengv-dev libflann-dev libsqlite3-dev
-  libgoogle-glog-dev libgflags-dev libgtest-dev nlohmann-json3-dev zlib1g-dev
+  libgoogle-glog-dev libgflags-dev libgtest-dev nlohmann-json3-dev zlib1g-dev libtinygltf-dev
+  pybind11-dev python3-dev assimp-utils  # the Python module; assimp reads face.glb in a test
   colmap python3 python3-numpy
   chromium  # the report page's browser test (tests/report_page), headless
   slurm-wlm munge  # batch_reconstructor's Slurm executor and its test (a single-node Slurm)
