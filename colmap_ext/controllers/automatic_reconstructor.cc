@@ -69,8 +69,8 @@ AutomaticReconstructorSummary AutomaticReconstructionController::Run() {
     for (int k = 0; k <= options_.num_fpr_iterations; ++k) {
       LogHeading(StrCat("Iteration ", k, " / ", options_.num_fpr_iterations,
                         k == 0 ? " (initial reconstruction)" : " (Face Pose Refinement)"));
-      const StageKey key = IterationKey(options_, k, landmarks_.key, landmarks_.photo_stamps,
-                                        known_cameras_);
+      const StageKey key =
+          IterationKey(options_, k, landmarks_.key, landmarks_.photo_stamps, known_cameras_);
       if (!ResumeIteration(k, key, &state)) {
         if (!RunIteration(k, key, &state)) break;
         const double shift = summary_.iterations.back().landmark_shift_px;
@@ -136,8 +136,8 @@ bool AutomaticReconstructionController::ResumeIteration(int k, const StageKey& k
   reused.fit_success = true;
   state->stereo_highpass_sigma_px = done.stereo_highpass_sigma_px;
   LOG(INFO) << "iteration " << k << " is finished: reused " << workspace_.Iteration(k);
-  state->result.Offer(k, done.num_fused_points, finished->fit.vertices,
-                      finished->fitted_landmarks, done.views);
+  state->result.Offer(k, done.num_fused_points, finished->fit.vertices, finished->fitted_landmarks,
+                      done.views);
   summary_.iterations.push_back(reused);
   state->previous_views = done.views;
   state->fit = std::move(finished->fit);
@@ -165,29 +165,26 @@ bool AutomaticReconstructionController::RunIteration(int k, const StageKey& key,
   PoseStageResult posed = RegisterViews(options_, workspace_, k, poses, known_cameras_,
                                         state->previous_views, pose_timer, &record, &summary_);
   // 2b. Bundle adjustment.
-  AdjustBundle(options_, workspace_, k, known_cameras_, state->image_matches,
-               &state->pair_matches, &posed.views, &posed.reconstruction, &record, &summary_);
+  AdjustBundle(options_, workspace_, k, known_cameras_, state->image_matches, &state->pair_matches,
+               &posed.views, &posed.reconstruction, &record, &summary_);
   if (k == 0 && NeedsOverlapProbe(options_, state->input_pairs)) {
     stage_ = "iteration 0: overlap probe";
     ProbeOverlap(options_, workspace_, posed.views, state->input_pairs);
   }
   // 3. Dense workspace.
   stage_ = StrCat("iteration ", k, ": dense workspace");
-  const bool warm_start = CreateDenseWorkspace(options_, workspace_, k, posed.views,
-                                               &state->logged_dense_image_size,
-                                               &record.stage_seconds);
+  const bool warm_start = CreateDenseWorkspace(
+      options_, workspace_, k, posed.views, &state->logged_dense_image_size, &record.stage_seconds);
   // 4. Stereo.
   stage_ = StrCat("iteration ", k, ": stereo");
-  const std::string input_type = ComputeStereo(options_, workspace_, k, warm_start,
-                                               state->stereo_highpass_sigma_px,
-                                               &record.stage_seconds);
+  const std::string input_type = ComputeStereo(
+      options_, workspace_, k, warm_start, state->stereo_highpass_sigma_px, &record.stage_seconds);
   // 5. Fusion.
   stage_ = StrCat("iteration ", k, ": fusion");
   const colmap::StereoFusionSummary fused =
       FuseDepthMaps(options_, workspace_, k, input_type, &record);
-  const std::string fusion_failure = FusionFailure(options_, k, fused.num_points,
-                                                   state->input_pairs, state->result.best(),
-                                                   &summary_);
+  const std::string fusion_failure = FusionFailure(
+      options_, k, fused.num_points, state->input_pairs, state->result.best(), &summary_);
   if (!fusion_failure.empty()) {
     GiveUp(record, fusion_failure, state->result);
     return false;
@@ -211,8 +208,8 @@ bool AutomaticReconstructionController::RunIteration(int k, const StageKey& key,
   finished.fit = std::move(fitted.fit);
   finished.fitted_landmarks = std::move(fitted.fitted_landmarks);
   SaveIteration(workspace_, k, key, finished, posed.reconstruction, fitted.face, fused.ply_path);
-  state->result.Offer(k, record.num_fused_points, finished.fit.vertices,
-                      finished.fitted_landmarks, posed.views);
+  state->result.Offer(k, record.num_fused_points, finished.fit.vertices, finished.fitted_landmarks,
+                      posed.views);
   summary_.iterations.push_back(record);
   state->previous_views = std::move(posed.views);
   state->fit = std::move(finished.fit);
@@ -253,8 +250,7 @@ void AutomaticReconstructionController::GiveUp(const ReconstructionIteration& re
                                                const ResultSelector& result) {
   if (!result.HasResult()) throw InputError(reason);
   LOG(WARNING) << "Face Pose Refinement iteration " << record.iteration << " failed (" << reason
-               << "): the refinement stops, iteration " << result.best().iteration
-               << " is kept";
+               << "): the refinement stops, iteration " << result.best().iteration << " is kept";
   ReconstructionIteration failed = record;
   failed.fit_success = false;
   failed.fit_message = reason;

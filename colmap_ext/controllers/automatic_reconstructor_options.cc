@@ -26,8 +26,8 @@ void AutomaticReconstructorOptions::Check() const {
   if (image_path.empty()) throw UsageError("--image_path: required");
   if (workspace_path.empty()) throw UsageError("--workspace_path: required");
   if (num_fpr_iterations < 0 || num_fpr_iterations > 20) {
-    throw UsageError(StrCat("--FacePoseRefinement.num_iterations: expected 0..20, got ",
-                            num_fpr_iterations));
+    throw UsageError(
+        StrCat("--FacePoseRefinement.num_iterations: expected 0..20, got ", num_fpr_iterations));
   }
   if (log_level < 0 || log_level > 2) {
     throw UsageError(StrCat("--log_level: expected 0, 1 or 2, got ", log_level));
@@ -87,8 +87,7 @@ nlohmann::json IterationStageOptions(const AutomaticReconstructorOptions& option
   const nlohmann::json all = options.ToJson();
   for (const auto& [name, value] : all.items()) {
     if (IsRunWideOption(name) || HasGroup(name, "MeshRefiner") || HasGroup(name, "Nostrils") ||
-        HasGroup(name, "ReportPage") ||
-        HasGroup(name, "Texture") ||
+        HasGroup(name, "ReportPage") || HasGroup(name, "Texture") ||
         name == "FacePoseRefinement.num_iterations" ||
         name == "FacePoseRefinement.min_landmark_shift_px" ||
         name == "FacePoseRefinement.with_bundle_adjustment" ||

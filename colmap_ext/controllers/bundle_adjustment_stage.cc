@@ -8,9 +8,9 @@
 
 #include <opencv2/imgcodecs.hpp>
 
+#include "colmap_ext/controllers/pose_stage.h"
 #include "colmap_ext/scene/bundle_adjustment.h"
 #include "colmap_ext/scene/face_reconstruction.h"
-#include "colmap_ext/controllers/pose_stage.h"
 #include "util/error.h"
 #include "util/parallel.h"
 #include "util/timer.h"
@@ -23,8 +23,8 @@ using ImagePairs = std::vector<std::pair<uint32_t, uint32_t>>;
 // The matches of images a and b in either list (the pose stage's first); *swapped when they are
 // stored as (b, a). Null when neither list has the pair.
 const ImageMatches* FindMatches(const std::vector<ImageMatches>& image_matches,
-                                const std::vector<ImageMatches>& pair_matches,
-                                const std::string& a, const std::string& b, bool* swapped) {
+                                const std::vector<ImageMatches>& pair_matches, const std::string& a,
+                                const std::string& b, bool* swapped) {
   for (const std::vector<ImageMatches>* list : {&image_matches, &pair_matches}) {
     for (const ImageMatches& matches : *list) {
       if ((matches.image_a == a && matches.image_b == b) ||
@@ -87,14 +87,17 @@ int MatchRemainingPairs(const AutomaticReconstructorOptions& options,
     DecodePhoto(options.image_path, known_cameras, name2, &photos);
   }
   std::vector<ImageMatches> matched_here(unmatched.size());
-  ParallelFor(0, static_cast<int>(unmatched.size()), [&](int i) {
-    const auto& [name1, name2] = unmatched[i];
-    matched_here[i] = MatchFaceImages(photos.at(name1), photos.at(name2),
-                                      ViewOf(views, name1).landmarks_px,
-                                      ViewOf(views, name2).landmarks_px, options.pose.matching);
-    matched_here[i].image_a = name1;
-    matched_here[i].image_b = name2;
-  }, options.pose.num_threads);
+  ParallelFor(
+      0, static_cast<int>(unmatched.size()),
+      [&](int i) {
+        const auto& [name1, name2] = unmatched[i];
+        matched_here[i] =
+            MatchFaceImages(photos.at(name1), photos.at(name2), ViewOf(views, name1).landmarks_px,
+                            ViewOf(views, name2).landmarks_px, options.pose.matching);
+        matched_here[i].image_a = name1;
+        matched_here[i].image_b = name2;
+      },
+      options.pose.num_threads);
   for (ImageMatches& found : matched_here) pair_matches->push_back(std::move(found));
   return static_cast<int>(matched_here.size());
 }

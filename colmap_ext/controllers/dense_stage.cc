@@ -42,9 +42,9 @@ int DenseImageSize(const AutomaticReconstructorOptions& options,
   return size;
 }
 
-bool CreateDenseWorkspace(const AutomaticReconstructorOptions& options,
-                          const Workspace& workspace, int k, const std::vector<ImagePose>& views,
-                          int* logged_size, nlohmann::json* stage_seconds) {
+bool CreateDenseWorkspace(const AutomaticReconstructorOptions& options, const Workspace& workspace,
+                          int k, const std::vector<ImagePose>& views, int* logged_size,
+                          nlohmann::json* stage_seconds) {
   Timer stage;
   const fs::path dense = workspace.Dense();
   const fs::path stash = workspace.root() / ".previous_stereo";

@@ -30,8 +30,8 @@ int DenseImageSize(const AutomaticReconstructorOptions& options,
 // FacePoseRefinement.warm_start they are kept aside and put back, and the return value says
 // whether they were (the stereo then warm-starts from them). Sets
 // (*stage_seconds)["dense_workspace"].
-bool CreateDenseWorkspace(const AutomaticReconstructorOptions& options,
-                          const Workspace& workspace, int k, const std::vector<ImagePose>& views,
-                          int* logged_size, nlohmann::json* stage_seconds);
+bool CreateDenseWorkspace(const AutomaticReconstructorOptions& options, const Workspace& workspace,
+                          int k, const std::vector<ImagePose>& views, int* logged_size,
+                          nlohmann::json* stage_seconds);
 
 }  // namespace dpface

@@ -6,9 +6,8 @@
 namespace dpface {
 
 colmap::StereoFusionOptions FusionOptions(const AutomaticReconstructorOptions& options,
-                                          const Workspace& workspace,
-                                          const std::string& input_type, int k,
-                                          const std::string& log_name) {
+                                          const Workspace& workspace, const std::string& input_type,
+                                          int k, const std::string& log_name) {
   colmap::StereoFusionOptions fusion_options = options.fusion;
   fusion_options.input_type = input_type;
   fusion_options.num_threads = 1;
@@ -35,11 +34,11 @@ std::string FusionFailure(const AutomaticReconstructorOptions& options, int k, s
     const std::string error = FusionError(input_pairs, num_points, options.input_check);
     if (!error.empty()) return error;
     if (static_cast<int>(num_points) < options.input_check.min_fused_points) {
-      AddWarning(StrCat("stereo fusion gave only ", num_points,
-                        " points (InputCheck.min_fused_points ",
-                        options.input_check.min_fused_points,
-                        "): the views barely overlap, the face rests on the prior"),
-                 summary);
+      AddWarning(
+          StrCat("stereo fusion gave only ", num_points, " points (InputCheck.min_fused_points ",
+                 options.input_check.min_fused_points,
+                 "): the views barely overlap, the face rests on the prior"),
+          summary);
     }
   } else if (num_points < kMinFittablePoints) {
     return StrCat("stereo fusion gave ", num_points,

@@ -19,9 +19,8 @@ namespace dpface {
 // threads share the fused-pixel masks, so with several the points and their order change from
 // run to run; ~0.3 s of the call), logging to WS/logs/iteration<k>_<log_name>.log.
 colmap::StereoFusionOptions FusionOptions(const AutomaticReconstructorOptions& options,
-                                          const Workspace& workspace,
-                                          const std::string& input_type, int k,
-                                          const std::string& log_name);
+                                          const Workspace& workspace, const std::string& input_type,
+                                          int k, const std::string& log_name);
 
 // Fuses WS/dense's maps of `input_type`; sets record's num_fused_points and
 // stage_seconds["fusion"].

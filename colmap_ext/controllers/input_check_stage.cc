@@ -19,8 +19,8 @@ std::vector<InputPairCheck> CheckInputs(const AutomaticReconstructorOptions& opt
                                         const FacePriorModel& prior,
                                         AutomaticReconstructorSummary* summary) {
   const Eigen::Vector3d face_center = prior.points.colwise().mean().transpose();
-  const InputCheckSummary checked = CheckPoseInputs(options.image_path, poses, image_matches,
-                                                    face_center, options.input_check);
+  const InputCheckSummary checked =
+      CheckPoseInputs(options.image_path, poses, image_matches, face_center, options.input_check);
   summary->input_pairs = nlohmann::json::array();
   for (const InputPairCheck& pair : checked.pairs) {
     summary->input_pairs.push_back({{"image_a", pair.image_a},

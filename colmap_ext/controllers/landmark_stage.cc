@@ -115,8 +115,7 @@ std::vector<ImageObservations> ReadLandmarkFiles(const Workspace& workspace,
 }  // namespace
 
 LandmarkStageResult DetectLandmarks(const AutomaticReconstructorOptions& options,
-                                    const Workspace& workspace,
-                                    const std::vector<fs::path>& photos,
+                                    const Workspace& workspace, const std::vector<fs::path>& photos,
                                     AutomaticReconstructorSummary* summary) {
   LogHeading("Landmarks (BlazeFace + FaceMesh)");
   Timer timer;

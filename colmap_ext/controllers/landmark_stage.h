@@ -27,8 +27,7 @@ struct LandmarkStageResult {
 // summary->images_dropped; a photo with several faces is a warning (summary->warnings). Throws
 // InputError when fewer than 2 photos have a face.
 LandmarkStageResult DetectLandmarks(const AutomaticReconstructorOptions& options,
-                                    const Workspace& workspace,
-                                    const std::vector<fs::path>& photos,
+                                    const Workspace& workspace, const std::vector<fs::path>& photos,
                                     AutomaticReconstructorSummary* summary);
 
 }  // namespace dpface

@@ -42,24 +42,24 @@ std::string FocalStory(const std::vector<const ImagePose*>& group, int num_match
   std::string names;
   for (const ImagePose* view : group) names += (names.empty() ? "" : ", ") + view->image;
   const double size_px = std::max(first.width, first.height);
-  std::string story = StrCat("focal length ", FixedDigits(first.focal_length_px, 1), " px (",
-                             FixedDigits(first.focal_length_px / size_px, 2),
-                             " x the larger side, ", FocalSourceName(first.focal_source), ") for ",
-                             names);
+  std::string story =
+      StrCat("focal length ", FixedDigits(first.focal_length_px, 1), " px (",
+             FixedDigits(first.focal_length_px / size_px, 2), " x the larger side, ",
+             FocalSourceName(first.focal_source), ") for ", names);
   if (first.focal_search_px <= 0) return story;
   story += StrCat(": landmark search ", FixedDigits(first.focal_search_px, 1), " px",
                   first.focal_search_at_bound ? " (at an end of the search range)" : "");
   if (first.focal_landmarks_px > 0) {
-    story += StrCat(" -> joint landmark refinement ", FixedDigits(first.focal_landmarks_px, 1),
-                    " px");
+    story +=
+        StrCat(" -> joint landmark refinement ", FixedDigits(first.focal_landmarks_px, 1), " px");
   }
-  const double base = first.focal_landmarks_px > 0 ? first.focal_landmarks_px
-                                                    : first.focal_search_px;
+  const double base =
+      first.focal_landmarks_px > 0 ? first.focal_landmarks_px : first.focal_search_px;
   const double change = first.focal_length_px / base - 1;
   if (std::abs(change) > 1e-3) {
     story += StrCat(" -> ", FixedDigits(first.focal_length_px, 1), " px with ", num_matches,
-                    " image matches (their epipolar geometry moved it ",
-                    change > 0 ? "+" : "", FixedDigits(100 * change, 1), "%)");
+                    " image matches (their epipolar geometry moved it ", change > 0 ? "+" : "",
+                    FixedDigits(100 * change, 1), "%)");
   } else {
     story += " (the image matches left it)";
   }
@@ -73,8 +73,8 @@ const FacePriorModel* RefinementInput(const AutomaticReconstructorOptions& optio
                                       const colmap::KnownCameras& known_cameras,
                                       const FacePriorModel& prior,
                                       const std::vector<ImagePose>& previous_views,
-                                      const RowMatrixX3d& fitted_landmarks,
-                                      ImagePosesInput* input, FacePriorModel* fitted_prior) {
+                                      const RowMatrixX3d& fitted_landmarks, ImagePosesInput* input,
+                                      FacePriorModel* fitted_prior) {
   for (const ImagePose& view : previous_views) {
     input->known_focal.push_back({view.focal_length_px, FocalSource::kPreviousIteration});
   }
@@ -110,18 +110,17 @@ void LogFocalStories(const PoseEstimationSummary& poses) {
 
 // record's landmark shift and mean pose change of `views` against previous_views.
 void MeasureChange(const std::vector<ImagePose>& views,
-                   const std::vector<ImagePose>& previous_views,
-                   ReconstructionIteration* record) {
+                   const std::vector<ImagePose>& previous_views, ReconstructionIteration* record) {
   record->landmark_shift_px = MeanLandmarkShift(views, previous_views);
   double rotation = 0, center = 0;
   int count = 0;
   for (const ImagePose& view : views) {
     for (const ImagePose& before : previous_views) {
       if (before.image != view.image) continue;
-      rotation += RotationDifferenceDeg(before.cam_from_world.rotation,
-                                        view.cam_from_world.rotation);
-      center += (ProjectionCenter(before.cam_from_world) -
-                 ProjectionCenter(view.cam_from_world)).norm();
+      rotation +=
+          RotationDifferenceDeg(before.cam_from_world.rotation, view.cam_from_world.rotation);
+      center +=
+          (ProjectionCenter(before.cam_from_world) - ProjectionCenter(view.cam_from_world)).norm();
       ++count;
     }
   }
@@ -154,17 +153,16 @@ void ReportViews(int k, const std::vector<ImagePose>& views,
 
 }  // namespace
 
-colmap::KnownCameras ResolveKnownCamerasForPoses(
-    const colmap::FaceReconstructionOptions& sparse,
-    const std::vector<ImageObservations>& observations, bool single_camera_per_image) {
+colmap::KnownCameras ResolveKnownCamerasForPoses(const colmap::FaceReconstructionOptions& sparse,
+                                                 const std::vector<ImageObservations>& observations,
+                                                 bool single_camera_per_image) {
   colmap::KnownCameras known =
       colmap::ResolveKnownCameras(sparse, observations, single_camera_per_image);
   if (known.Any()) {
     LOG(INFO) << "Known cameras for " << known.by_image.size() << " images ("
               << FocalSourceName(known.source) << ")"
-              << (known.AnyDistorted()
-                      ? ": the pose stage uses their undistorted (pinhole) pixels"
-                      : "");
+              << (known.AnyDistorted() ? ": the pose stage uses their undistorted (pinhole) pixels"
+                                       : "");
   }
   return known;
 }
@@ -219,8 +217,7 @@ PoseEstimationSummary SolvePoses(const AutomaticReconstructorOptions& options, i
 }
 
 PoseStageResult RegisterViews(const AutomaticReconstructorOptions& options,
-                              const Workspace& workspace, int k,
-                              const PoseEstimationSummary& poses,
+                              const Workspace& workspace, int k, const PoseEstimationSummary& poses,
                               const colmap::KnownCameras& known_cameras,
                               const std::vector<ImagePose>& previous_views, const Timer& timer,
                               ReconstructionIteration* record,

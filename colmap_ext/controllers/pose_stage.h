@@ -28,9 +28,9 @@ namespace dpface {
 
 // The known cameras of `observations` as resolved from the options (colmap_ext/scene/
 // known_cameras.h), logged when there are any.
-colmap::KnownCameras ResolveKnownCamerasForPoses(
-    const colmap::FaceReconstructionOptions& sparse,
-    const std::vector<ImageObservations>& observations, bool single_camera_per_image);
+colmap::KnownCameras ResolveKnownCamerasForPoses(const colmap::FaceReconstructionOptions& sparse,
+                                                 const std::vector<ImageObservations>& observations,
+                                                 bool single_camera_per_image);
 
 // The pose stage's input with known cameras: the observations in the cameras' pinhole pixels
 // (when `undistort`; landmarks that are already pinhole stay), their focal lengths and principal
@@ -53,7 +53,7 @@ PoseEstimationSummary SolvePoses(const AutomaticReconstructorOptions& options, i
                                  AutomaticReconstructorSummary* summary);
 
 struct PoseStageResult {
-  std::vector<ImagePose> views;          // the registered views, in input order
+  std::vector<ImagePose> views;           // the registered views, in input order
   colmap::Reconstruction reconstruction;  // their cameras and landmark points (WS/sparse/0)
 };
 
@@ -63,8 +63,7 @@ struct PoseStageResult {
 // pose change, reprojection error and stage_seconds["pose"] (from `timer`, started before
 // SolvePoses).
 PoseStageResult RegisterViews(const AutomaticReconstructorOptions& options,
-                              const Workspace& workspace, int k,
-                              const PoseEstimationSummary& poses,
+                              const Workspace& workspace, int k, const PoseEstimationSummary& poses,
                               const colmap::KnownCameras& known_cameras,
                               const std::vector<ImagePose>& previous_views, const Timer& timer,
                               ReconstructionIteration* record,

@@ -16,8 +16,8 @@ namespace dpface {
 struct ReconstructionIteration {
   int iteration = 0;
   int num_views = 0;
-  double landmark_shift_px = 0;     // mean |new - previous| over landmarks and views (0 for k = 0)
-  double rotation_change_deg = 0;   // mean over views vs the previous iteration
+  double landmark_shift_px = 0;    // mean |new - previous| over landmarks and views (0 for k = 0)
+  double rotation_change_deg = 0;  // mean over views vs the previous iteration
   double center_change_mm = 0;
   double mean_reprojection_error_px = 0;
   // COLMAP's bundle adjustment (empty when not run): its brief report; whether its poses

@@ -12,10 +12,10 @@
 namespace dpface {
 
 struct ResultCandidate {
-  int iteration = -1;         // -1: none yet
+  int iteration = -1;  // -1: none yet
   int num_fused_points = -1;
-  RowMatrixX3d vertices;      // the fitted face, world frame (mm)
-  RowMatrixX3d landmarks;     // its 468 landmarks, world frame (mm)
+  RowMatrixX3d vertices;         // the fitted face, world frame (mm)
+  RowMatrixX3d landmarks;        // its 468 landmarks, world frame (mm)
   std::vector<ImagePose> views;  // the iteration's views (its poses)
 };
 

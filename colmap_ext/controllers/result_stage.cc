@@ -82,9 +82,9 @@ ResultFaces WriteResultFaces(const AutomaticReconstructorOptions& options,
   if (model.name == "default" && options.nostrils.depth_mm > 0) {
     const NostrilSummary carved =
         CarveNostrils(mean_landmarks, best.landmarks, options.nostrils, &faces.result);
-    LOG(INFO) << "nostrils carved " << options.nostrils.depth_mm << " mm deep: "
-              << carved.num_moved_vertices[0] << " + " << carved.num_moved_vertices[1]
-              << " vertices moved";
+    LOG(INFO) << "nostrils carved " << options.nostrils.depth_mm
+              << " mm deep: " << carved.num_moved_vertices[0] << " + "
+              << carved.num_moved_vertices[1] << " vertices moved";
   }
   if (!summary->deformed_face_path.empty()) WritePly(summary->deformed_face_path, faces.result);
   return faces;

@@ -30,9 +30,9 @@ TEST(ChooseStereoHighPass, ShadingChangeAboveTheThresholdTurnsItOn) {
 
 TEST(ChooseStereoHighPass, ShadingChangeBelowTheThresholdLeavesItOff) {
   // Median of 0.01, 0.03, 0.50 is 0.03 < 0.06: one moving highlight does not switch it.
-  EXPECT_EQ(ChooseStereoHighPass({Pair(0.01), Pair(0.03), Pair(0.50)}, 0.0, kThreshold,
-                                 kAutoSigmaPx),
-            0.0);
+  EXPECT_EQ(
+      ChooseStereoHighPass({Pair(0.01), Pair(0.03), Pair(0.50)}, 0.0, kThreshold, kAutoSigmaPx),
+      0.0);
   // At the threshold exactly: not above it.
   EXPECT_EQ(ChooseStereoHighPass({Pair(kThreshold)}, 0.0, kThreshold, kAutoSigmaPx), 0.0);
 }

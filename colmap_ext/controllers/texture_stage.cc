@@ -30,9 +30,9 @@ std::vector<TextureView> TextureViews(const AutomaticReconstructorOptions& optio
     view.name = pose.image;
     view.image = ReadImageForDetection(fs::path(options.image_path) / pose.image);
     if (view.image.cols != pose.width || view.image.rows != pose.height) {
-      throw InputError(StrCat("image ", pose.image, " is ", view.image.cols, " x ",
-                              view.image.rows, " px, its camera ", pose.width, " x ",
-                              pose.height, " (was it replaced during the run?)"));
+      throw InputError(StrCat("image ", pose.image, " is ", view.image.cols, " x ", view.image.rows,
+                              " px, its camera ", pose.width, " x ", pose.height,
+                              " (was it replaced during the run?)"));
     }
     view.K = CalibrationMatrix(pose);
     view.cam_from_world = pose.cam_from_world;
@@ -53,8 +53,8 @@ void LogTexture(const char* stem, const FaceTexture& texture, const FaceUvLayout
                           std::lround(100 * view.mean_abs_difference) / 100.0);
   }
   const auto percent = [](double share) { return std::lround(1000 * share) / 10.0; };
-  LOG(INFO) << stem << ": atlas " << texture.atlas.cols << " px (" << layout.method
-            << " layout, " << layout.num_folded_faces << " folded triangles); render-back "
+  LOG(INFO) << stem << ": atlas " << texture.atlas.cols << " px (" << layout.method << " layout, "
+            << layout.num_folded_faces << " folded triangles); render-back "
             << "mean |difference| (0-255, inside the face) " << render_back << "; unseen "
             << percent(texture.UnseenTexelShare()) << "% of texels, "
             << percent(texture.UnseenVertexShare()) << "% of vertices; stereo supports "
@@ -78,7 +78,7 @@ nlohmann::json TextureFaces(const AutomaticReconstructorOptions& options,
   const FusedPoints points = ReadFusedPoints(ResultPointsPath(workspace, best.iteration));
   nlohmann::json report = nlohmann::json::object();
   const std::pair<const char*, const TriangleMesh*> meshes[] = {{"face_fitted", &faces.fitted},
-                                                               {"face", &faces.result}};
+                                                                {"face", &faces.result}};
   for (const auto& [stem, mesh] : meshes) {
     TriangleMesh layout_mesh = *mesh;
     if (mesh == &faces.result) layout_mesh.vertices = faces.result_layout;
