@@ -7,7 +7,7 @@
 #include <utility>
 
 #include "flame/mesh_topology.h"
-#include "flame/test_meshes.h"
+#include "tests/testing/test_meshes.h"
 #include "util/error.h"
 
 namespace dpface {

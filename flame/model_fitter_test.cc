@@ -8,8 +8,8 @@
 #include "flame/ict_facekit.h"
 #include "flame/mesh_query.h"
 #include "flame/mesh_topology.h"
-#include "flame/synthetic_cloud.h"
-#include "flame/test_meshes.h"
+#include "tests/testing/synthetic_cloud.h"
+#include "tests/testing/test_meshes.h"
 #include "tests/testing.h"
 #include "util/error.h"
 

@@ -10,7 +10,7 @@
 
 #include <opencv2/imgproc.hpp>
 
-#include "mvs_bridge/patch_match_synthetic.h"
+#include "tests/testing/patch_match_synthetic.h"
 #include "util/error.h"
 #include "util/math.h"
 #include "util/timer.h"

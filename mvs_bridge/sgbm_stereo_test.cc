@@ -3,7 +3,7 @@
 #include <glog/logging.h>
 #include <gtest/gtest.h>
 
-#include "mvs_bridge/patch_match_synthetic.h"
+#include "tests/testing/patch_match_synthetic.h"
 #include "util/error.h"
 #include "util/math.h"
 

@@ -2,7 +2,7 @@
 
 #include <gtest/gtest.h>
 
-#include "mvs_bridge/patch_match_synthetic.h"
+#include "tests/testing/patch_match_synthetic.h"
 #include "tests/testing.h"
 #include "util/error.h"
 

@@ -9,7 +9,7 @@ set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 build="${1:-$root/build}"
 shared="${2:-$root/../shared}"
-bench="$build/flame/dpface_fit_benchmark"
+bench="$build/eval/dpface_fit_benchmark"
 cmake --build "$build" --target dpface_fit_benchmark -j2 >/dev/null
 model="$root/models/default_model.npz"
 [[ -f "$model" ]] || "$bench" build "$model"

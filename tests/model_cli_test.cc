@@ -5,7 +5,7 @@
 
 #include "flame/model_fitter.h"
 #include "flame/morphable_model.h"
-#include "flame/synthetic_cloud.h"
+#include "tests/testing/synthetic_cloud.h"
 #include "tests/testing.h"
 #include "util/mesh.h"
 

@@ -5,7 +5,7 @@
 
 #include "colmap_ext/scene/stereo_workspace.h"
 #include "colmap_ext/scene/reconstruction.h"
-#include "mvs_bridge/patch_match_synthetic.h"
+#include "tests/testing/patch_match_synthetic.h"
 #include "mvs_bridge/stereo_backend.h"
 #include "tests/testing.h"
 

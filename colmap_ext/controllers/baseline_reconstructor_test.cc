@@ -10,7 +10,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "colmap_ext/scene/sphere_scene_test_util.h"
+#include "tests/testing/sphere_scene_test_util.h"
 #include "mvs_bridge/fused_points.h"
 #include "tests/testing.h"
 #include "util/error.h"

@@ -6,7 +6,7 @@
 
 #include "colmap_ext/scene/colmap_runner.h"
 #include "colmap_ext/scene/face_reconstruction.h"
-#include "colmap_ext/scene/face_scene_test_util.h"
+#include "tests/testing/face_scene_test_util.h"
 #include "tests/testing.h"
 
 namespace dpface::colmap {

@@ -10,7 +10,7 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 
-#include "colmap_ext/scene/sphere_scene_test_util.h"
+#include "tests/testing/sphere_scene_test_util.h"
 #include "mvs_bridge/dense_map.h"
 #include "mvs_bridge/fused_points.h"
 #include "mvs_bridge/patch_match_config.h"

@@ -1,11 +1,12 @@
 #pragma once
 
-// Analytic stereo scenes with exact depth, for the stereo tests and benchmarks: a sphere in front
-// of a plane, both covered by a procedural 3D texture (a sum of random sinusoids of the world
-// position, so every view sees the same surface pattern), rendered by ray casting under the dense
-// workspace convention (pixel index (col, row) looks along K^-1 [col, row, 1]; 2x2 supersampled
-// around that ray). Units mm. The world origin is the sphere's centre; cameras sit on a circle of
-// radius `distance_mm` around it, yawed about the world y axis (y down, z away from view 0).
+// Analytic stereo scenes with exact depth, for the stereo tests (test library
+// dpface_mvs_bridge_testing): a sphere in front of a plane, both covered by a procedural 3D texture
+// (a sum of random sinusoids of the world position, so every view sees the same surface pattern),
+// rendered by ray casting under the dense workspace convention (pixel index (col, row) looks along
+// K^-1 [col, row, 1]; 2x2 supersampled around that ray). Units mm. The world origin is the sphere's
+// centre; cameras sit on a circle of radius `distance_mm` around it, yawed about the world y axis
+// (y down, z away from view 0).
 
 #include <vector>
 

@@ -1,7 +1,8 @@
 #pragma once
 
 // Synthetic partial, noisy point clouds of a mesh: the test and benchmark input of the model
-// fitter (flame/model_fitter.h). Seeded, so every run sees the same cloud.
+// fitter (flame/model_fitter.h), in the test library dpface_flame_testing. Seeded, so every run
+// sees the same cloud.
 //
 // Points are drawn area-uniformly on the triangles of `region` whose normal faces the viewer
 // (normal . view_direction >= min_facing; the "frontal half"), then: holes are cut by removing

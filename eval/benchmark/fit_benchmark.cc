@@ -24,7 +24,7 @@
 #include "flame/mesh_query.h"
 #include "flame/mesh_topology.h"
 #include "flame/model_fitter.h"
-#include "flame/synthetic_cloud.h"
+#include "tests/testing/synthetic_cloud.h"
 #include "util/error.h"
 #include "util/file.h"
 #include "util/timer.h"

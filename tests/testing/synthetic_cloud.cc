@@ -1,4 +1,4 @@
-#include "flame/synthetic_cloud.h"
+#include "tests/testing/synthetic_cloud.h"
 
 #include <random>
 

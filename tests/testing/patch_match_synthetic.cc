@@ -1,4 +1,4 @@
-#include "mvs_bridge/patch_match_synthetic.h"
+#include "tests/testing/patch_match_synthetic.h"
 
 #include <algorithm>
 #include <cmath>
