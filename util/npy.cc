@@ -265,10 +265,6 @@ std::string SerializeNpy(const NpyArray& array) {
   return out;
 }
 
-void WriteNpy(const fs::path& path, const NpyArray& array) {
-  AtomicWriteFile(path, SerializeNpy(array));
-}
-
 void WriteNpz(const fs::path& path, const std::map<std::string, NpyArray>& arrays) {
   std::string out, directory;
   uint16_t count = 0;

@@ -36,9 +36,8 @@ NpyArray ReadNpy(const fs::path& path);
 // All arrays of an .npz, keyed by name without ".npy".
 std::map<std::string, NpyArray> ReadNpz(const fs::path& path);
 
-// Writes float64 (dtype "<f8") or int32 ("<i4") arrays.
+// The .npy bytes of a float64 (dtype "<f8") or int32 ("<i4") array.
 std::string SerializeNpy(const NpyArray& array);
-void WriteNpy(const fs::path& path, const NpyArray& array);
 // Writes an uncompressed .npz.
 void WriteNpz(const fs::path& path, const std::map<std::string, NpyArray>& arrays);
 
