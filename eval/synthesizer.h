@@ -67,7 +67,7 @@ struct SynthesizerOptions {
   double focal_factor = 1.6;
   // Radial lens distortion of COLMAP's RADIAL model: a point at normalised (u, v), r^2 = u^2 +
   // v^2, is imaged at (u, v) * (1 + k1 r^2 + k2 r^4) (images, depth maps and landmarks_gt
-  // alike). 0, 0: a pinhole camera, as before.
+  // alike). 0, 0: a pinhole camera.
   double radial_k1 = 0;
   double radial_k2 = 0;
   // Draw distance ~ U[500, 700] mm and focal factor ~ U[1.2, 2.0] from the seed (one camera for

@@ -49,12 +49,11 @@ struct FitOptions {
   // Leading outer iterations that move only the rotation and translation. They are cheap (7
   // unknowns), and a pose left unconverged here is taken up by the shape's smooth modes (a GP
   // model's long-scale modes can shift and turn the face), which then lock the mouth and eyes
-  // onto the wrong features: with 2, half the default model's self-consistency trials ended
-  // 0.5-1.2 mm off there.
+  // onto the wrong features (measured: docs/benchmarks.md).
   int num_rigid_iterations = 6;
   // Outer iterations over which the number of modes grows to all (after the rigid ones). Growing
-  // them over 4-6 left 1 in 15-20 default-model samples with the lower face slid 10-20 mm up
-  // (0.6-0.8 mm error); over 10, none of 20.
+  // them faster lets the fine modes slide the lower face along the points before the coarse ones
+  // have placed it (measured: docs/benchmarks.md).
   int num_coarse_iterations = 10;
   // Fraction of the modes used in the first shape iteration, in (0, 1].
   double initial_mode_fraction = 0.1;
@@ -75,7 +74,8 @@ struct FitOptions {
   // lambda_id, lambda_ex: prior weights, mm^2 per unit of squared coefficient (>= 0).
   // A MAP fit of Gaussian noise sigma over M points would take sigma^2 / M. The default is for
   // stereo points (noisy, with holes: what the pipeline fits); clean, complete clouds want less
-  // (kCleanPointsIdentityPrior: 2e-3 biases a fit to exact samples of the default model by 0.2 mm).
+  // (kCleanPointsIdentityPrior: the default biases a fit to exact samples of the default model;
+  // measured: docs/benchmarks.md).
   double identity_prior = 2e-3;
   double expression_prior = 2e-3;
   // w_l3 and sigma_l3 (mm): 3D landmark term.

@@ -82,7 +82,7 @@ struct FaceTextureOptions {
   // A vertex within this distance of a fused point is supported by stereo (mm, > 0). 1.5 mm:
   // half a pixel's diagonal footprint at the example's 600 mm and 819 px (0.5 mm: the gap to the
   // nearest fused pixel on a fully matched surface) plus the stereo's 90th-percentile depth
-  // error (~1 mm, README: stereo).
+  // error (~1 mm, docs/benchmarks.md: stereo).
   double support_distance_mm = 1.5;
   // Threads (<= 0: all).
   int num_threads = -1;

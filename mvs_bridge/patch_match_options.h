@@ -61,28 +61,29 @@ struct PatchMatchOptions {
   // (d / focal length: 4 allows a 76 degree slant; 2.9 mm at 600 mm and 840 px). Two
   // views of a face match a region hidden from the other view (a side of the nose) with its
   // mirror image there, consistently in both maps, NCC > 0.8, 20-130 mm behind the face: such
-  // matches come as islands (measured on a two-view face: p90 error 1.5 -> 0.8 mm, 4% of the
-  // pixels lost).
+  // matches come as islands, which this removes at the cost of a few correct pixels (measured:
+  // docs/benchmarks.md).
   int filter_speckle_max_size = 100;
   double filter_speckle_max_depth_jump = 4.0;
 
   // Pixels that start random (all of a cold start, the holes of a warm start) also try the plane
   // of the Delaunay triangle of the view's projected sparse points (StereoView::sparse_points)
   // they lie in, and start from whichever costs less. Face landmarks cover the nose, whose steep
-  // sides random planes rarely hit (measured: without it a cold start lost most of the nose).
+  // sides random planes rarely hit: without it a cold start loses most of the nose (measured:
+  // docs/benchmarks.md).
   bool init_from_sparse_points = true;
 
   // Start from existing depth/normal maps of the same pass when they exist (the pipeline re-runs
   // stereo with slightly changed poses) instead of random hypotheses.
   bool warm_start = false;
   // Number of iterations used when warm-starting (<= 0: num_iterations). One suffices after the
-  // small pose changes of Face Pose Refinement (the same error as 2 on the benchmark).
+  // small pose changes of Face Pose Refinement (measured: docs/benchmarks.md).
   int warm_start_num_iterations = 1;
   // Before refining a warm start, one depth scale factor for the whole initial map is searched in
   // [1 - x, 1 + x] (steps of 0.1%, then 0.02%) by the mean matching cost of a pixel sample. Maps of
-  // slightly different poses are off by a near-constant factor (measured after an FPR pose update
-  // of a two-view face: 0.990, p10-p90 0.9899-0.9910, i.e. 6 mm at 620 mm), far beyond what the
-  // warm start's local refinement moves. In [0, 0.5); 0: no search (initial maps of these poses).
+  // slightly different poses are off by a near-constant factor (about 1% after a pose update of
+  // Face Pose Refinement: millimetres at 600 mm), far beyond what the warm start's local
+  // refinement moves. In [0, 0.5); 0: no search (initial maps of these poses).
   double warm_start_max_depth_scale = 0.05;
 
   // Worker threads (<= 0: all hardware threads).

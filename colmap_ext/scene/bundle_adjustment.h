@@ -1,7 +1,7 @@
 #pragma once
 
-// COLMAP's own triangulation and bundle adjustment, started from the face-prior poses (issue 17).
-// The face-prior poses (PnP against a mean face, face_prior/pose_estimation.h) are ~3-5 deg off
+// COLMAP's own triangulation and bundle adjustment, started from the face-prior poses. The
+// face-prior poses (PnP against a mean face, face_prior/pose_estimation.h) are a few degrees off
 // pairwise at many views, where COLMAP's SfM gets < 1 deg; with the poses as the initialisation,
 // COLMAP refines them over real image correspondences, and the prior keeps what SfM lacks: the
 // metric scale, the frame, and a solution when the views are few.
@@ -41,10 +41,9 @@
 namespace dpface::colmap {
 
 struct FaceBundleAdjustmentOptions {
-  // Fewer registered views than this: the face-prior poses are kept, unadjusted, >= 2. Measured
-  // (README, bundle adjustment): from 3 views on the adjusted poses and faces are better; at 2
-  // views the relative rotation is better but the face worse (2 views do not fix the focal length
-  // and the depth scale; the prior does).
+  // Fewer registered views than this: the face-prior poses are kept, unadjusted, >= 2. Two views
+  // do not fix the focal length and the depth scale (the prior does), so their adjusted face is
+  // worse (measured: docs/benchmarks.md).
   int min_num_views = 3;
   // Candidate pairs: each view with this many nearest views by the angle between their optical
   // axes (ViewingDirectionPairs), >= 1.
@@ -62,10 +61,9 @@ struct FaceBundleAdjustmentOptions {
   // The first round's reprojection-error threshold (px, >= filter_max_reproj_error_px) and ray
   // angle threshold for creating and continuing tracks (deg, > 0; COLMAP's default is 2, the later
   // rounds'): the face-prior poses disagree with the matches by more than COLMAP's defaults allow
-  // (1 deg of rotation is 14 px at f = 800 px; measured on the test scene, 2 deg of pose noise
-  // with a 20 px threshold filtered every observation of a view, which the adjustment then could
-  // not move). The matches passed a RANSAC already, so the first adjustment sees nearly no
-  // outliers.
+  // (1 deg of rotation is 14 px at f = 800 px), and a threshold that filters every observation of
+  // a view leaves the adjustment nothing to move it by. The matches passed a RANSAC already, so
+  // the first adjustment sees nearly no outliers.
   double first_round_max_reproj_error_px = 100.0;
   double first_round_max_angle_error_deg = 15.0;
   double filter_min_tri_angle_deg = 1.5;
@@ -73,9 +71,8 @@ struct FaceBundleAdjustmentOptions {
   int max_num_iterations = 100;
   // Each adjustment stops when an iteration changes the cost by less than this fraction
   // (COLMAP's BundleAdjustment.function_tolerance; its default 0 runs to max_num_iterations or
-  // to a vanishing step), >= 0. Measured at 50 views (30k points): 1e-6 stops after 5 of
-  // COLMAP's 39 iterations, 1.9 s instead of 6.7 s, with the same pairwise relative rotation
-  // (median 0.542 deg, p90 1.034 against the ground truth) and focal (788.7 vs 788.8 px).
+  // to a vanishing step), >= 0. 1e-6 stops after a few iterations at the same poses and focal
+  // length, in a fraction of the time (measured: docs/benchmarks.md).
   double function_tolerance = 1e-6;
   // Fewer adjusted match points than this: the adjustment is not trusted (the face-prior poses
   // are kept), >= 0.

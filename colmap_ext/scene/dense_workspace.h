@@ -53,8 +53,8 @@ struct DenseWorkspaceOptions {
   // near the hairline and jaw; a few px more keep the face's border in the fusion.
   double mask_margin_px = 8.0;
   // Scale of the hull about its centroid before the margin (>= 1). The default model reaches
-  // ~25 mm beyond the FaceMesh outline; a larger mask lets stereo see that band, but on the
-  // synthetic benchmark 1.3 changed no error by more than 0.04 mm and cost 1.7x the stereo time.
+  // ~25 mm beyond the FaceMesh outline; a larger mask lets stereo see that band, but it barely
+  // changes the error for much more stereo time (measured: docs/benchmarks.md).
   double mask_scale = 1.0;
   // Redo a workspace that is already finished (dpface_workspace.json exists); otherwise it is
   // reused as is, so a pipeline resumes without undistorting again.
