@@ -370,14 +370,10 @@ fs::path WriteFaceMasks(const fs::path& dense_dir, double margin_px, double scal
   return mask_dir;
 }
 
-DenseWorkspace CreateDenseWorkspace(const fs::path& sparse_dir, const fs::path& image_dir,
-                                    const fs::path& dense_dir,
-                                    const DenseWorkspaceOptions& options) {
-  options.Check();
-  LogHeading("Dense workspace", 1);
-  const Timer timer;
-  RequireDirectory(sparse_dir, "sparse model folder");
-  RequireDirectory(image_dir, "image folder");
+namespace {
+
+// The sparse model of sparse_dir, whose every image must be in image_dir.
+Reconstruction ReadWorkspaceInput(const fs::path& sparse_dir, const fs::path& image_dir) {
   Reconstruction input;
   input.Read(sparse_dir);
   if (input.images.empty()) {
@@ -390,6 +386,134 @@ DenseWorkspace CreateDenseWorkspace(const fs::path& sparse_dir, const fs::path& 
                               sparse_dir.string(), " is not in ", image_dir.string()));
     }
   }
+  return input;
+}
+
+// The new model replaces the old one in dense_dir, whose images (same photos, distortion-free
+// cameras) are kept; no image_undistorter.
+void UpdateWorkspaceInPlace(const Reconstruction& input, const fs::path& dense_dir) {
+  std::error_code error;
+  RemoveStaleDenseResults(dense_dir);
+  VLOG(1) << "Same photos, distortion-free cameras: the new model replaces the old one in "
+            << dense_dir << " (the images are kept; no image_undistorter)";
+  fs::remove_all(dense_dir / "sparse", error);
+  CreateDirectories(dense_dir / "sparse");
+  WriteShiftedDenseModel(input, dense_dir);
+  // As image_undistorter writes them: every image a reference with 20 automatic sources.
+  std::vector<PatchMatchConfigEntry> entries;
+  for (const auto& [id, image] : input.images) {
+    PatchMatchConfigEntry entry;
+    entry.reference = image.name;
+    entries.push_back(entry);
+  }
+  WriteStereoConfigs(dense_dir, entries);
+}
+
+// The photos for colmap image_undistorter: image_dir itself, or copies in `staging`. COLMAP 3.8
+// copies distortion-free photos with boost's copy_file, which aborts with "Invalid cross-device
+// link" when the photos are on another file system than the workspace: give it copies on the
+// workspace's (std::filesystem copies across devices). COLMAP 3.8 also reads a photo's stored
+// pixels and ignores its EXIF orientation, which dpface's readers (OpenCV) apply: a photo with an
+// orientation other than 1 is staged as the pixels dpface saw (face_prior/exif.h), re-encoded
+// without EXIF (JPEG at quality 100).
+fs::path StagePhotos(const Reconstruction& input, const fs::path& image_dir,
+                     const fs::path& dense_dir, const fs::path& staging) {
+  std::error_code error;
+  fs::path undistorter_images = image_dir;
+  fs::remove_all(staging, error);
+  std::set<std::string> turned;
+  for (const auto& [id, image] : input.images) {
+    if (ReadExifOrientation(image_dir / image.name) != 1) turned.insert(image.name);
+  }
+  if (!SameFileSystem(image_dir, dense_dir) || !turned.empty()) {
+    CreateDirectories(staging);
+    for (const auto& [id, image] : input.images) {
+      CreateDirectories((staging / image.name).parent_path());
+      if (turned.count(image.name) > 0) {
+        const cv::Mat pixels = cv::imread((image_dir / image.name).string(), cv::IMREAD_COLOR);
+        if (pixels.empty() || !cv::imwrite((staging / image.name).string(), pixels,
+                                           {cv::IMWRITE_JPEG_QUALITY, 100})) {
+          throw InputError(StrCat("cannot stage ", (image_dir / image.name).string(),
+                                  " with its EXIF orientation applied in ", staging.string()));
+        }
+      } else {
+        fs::copy_file(image_dir / image.name, staging / image.name,
+                      fs::copy_options::overwrite_existing);
+      }
+    }
+    if (!turned.empty()) {
+      LOG(INFO) << turned.size() << " photos with an EXIF orientation staged as turned for "
+                << "colmap image_undistorter (COLMAP 3.8 ignores the tag)";
+    }
+    undistorter_images = staging;
+  }
+  return undistorter_images;
+}
+
+// A new workspace from `colmap image_undistorter` (the photos staged as StagePhotos says), its
+// model checked, rescaled to the written images and written with the principal point shift.
+void UndistortIntoWorkspace(const Reconstruction& input, const fs::path& sparse_dir,
+                            const fs::path& image_dir, const fs::path& dense_dir,
+                            const DenseWorkspaceOptions& options) {
+  std::error_code error;
+  RemoveStaleDenseResults(dense_dir);
+  // colmap image_undistorter refuses to copy over existing images.
+  fs::remove_all(dense_dir / "images", error);
+  fs::remove_all(dense_dir / "sparse", error);
+  const fs::path staging = dense_dir / ".photos";
+  const fs::path undistorter_images = StagePhotos(input, image_dir, dense_dir, staging);
+  RunColmap("image_undistorter", {{"image_path", undistorter_images.string()},
+                                  {"input_path", sparse_dir.string()},
+                                  {"output_path", dense_dir.string()},
+                                  {"output_type", "COLMAP"},
+                                  {"max_image_size", std::to_string(options.max_image_size)}},
+            options.colmap);
+  // COLMAP 3.8 does not check its writes: a full disk shows only as a short file below. Whether
+  // the disk is full is asked before the staged copies are removed (which frees space).
+  const std::string full_disk = FullDiskNote(dense_dir);
+  fs::remove_all(staging, error);
+  Reconstruction dense;
+  try {
+    dense.Read(dense_dir / "sparse");
+  } catch (const InputError& unreadable) {
+    throw InputError(StrCat("colmap image_undistorter wrote an unreadable model", full_disk, ": ",
+                            unreadable.what()));
+  }
+  if (dense.images.size() != input.images.size()) {
+    throw InputError(StrCat("colmap image_undistorter wrote ", dense.images.size(),
+                            " images of ", input.images.size(), " into ", dense_dir.string()));
+  }
+  if (options.max_image_size > 0) MatchCamerasToImageSizes(&dense, dense_dir / "images");
+  WriteShiftedDenseModel(std::move(dense), dense_dir);
+}
+
+// dpface_workspace.json: what the workspace was made from and with, for reuse.
+void WriteWorkspaceMarker(const fs::path& marker_path, const fs::path& sparse_dir,
+                          const fs::path& image_dir, const std::string& fingerprint,
+                          const DenseWorkspaceOptions& options, const DenseWorkspace& workspace) {
+  nlohmann::json marker;
+  marker["input_sparse_path"] = fs::absolute(sparse_dir).string();
+  marker["input_fingerprint"] = fingerprint;
+  marker["image_path"] = fs::absolute(image_dir).string();
+  marker["max_image_size"] = options.max_image_size;
+  marker["principal_point_shift_px"] = kDensePrincipalPointShiftPx;
+  marker["mask_margin_px"] = options.write_masks ? options.mask_margin_px : -1.0;
+  marker["mask_scale"] = options.write_masks ? options.mask_scale : -1.0;
+  marker["num_images"] = workspace.images.size();
+  WriteJson(marker_path, marker);
+}
+
+}  // namespace
+
+DenseWorkspace CreateDenseWorkspace(const fs::path& sparse_dir, const fs::path& image_dir,
+                                    const fs::path& dense_dir,
+                                    const DenseWorkspaceOptions& options) {
+  options.Check();
+  LogHeading("Dense workspace", 1);
+  const Timer timer;
+  RequireDirectory(sparse_dir, "sparse model folder");
+  RequireDirectory(image_dir, "image folder");
+  const Reconstruction input = ReadWorkspaceInput(sparse_dir, image_dir);
   CreateDirectories(dense_dir);
 
   const std::string fingerprint = ModelFingerprint(sparse_dir);
@@ -416,84 +540,10 @@ DenseWorkspace CreateDenseWorkspace(const fs::path& sparse_dir, const fs::path& 
   } else if (!options.overwrite &&
              CanUpdateInPlace(input, image_dir, dense_dir, previous_marker, options)) {
     fs::remove(marker_path, error);
-    RemoveStaleDenseResults(dense_dir);
-    VLOG(1) << "Same photos, distortion-free cameras: the new model replaces the old one in "
-              << dense_dir << " (the images are kept; no image_undistorter)";
-    fs::remove_all(dense_dir / "sparse", error);
-    CreateDirectories(dense_dir / "sparse");
-    WriteShiftedDenseModel(input, dense_dir);
-    // As image_undistorter writes them: every image a reference with 20 automatic sources.
-    std::vector<PatchMatchConfigEntry> entries;
-    for (const auto& [id, image] : input.images) {
-      PatchMatchConfigEntry entry;
-      entry.reference = image.name;
-      entries.push_back(entry);
-    }
-    WriteStereoConfigs(dense_dir, entries);
+    UpdateWorkspaceInPlace(input, dense_dir);
   } else {
     fs::remove(marker_path, error);
-    RemoveStaleDenseResults(dense_dir);
-    // colmap image_undistorter refuses to copy over existing images.
-    fs::remove_all(dense_dir / "images", error);
-    fs::remove_all(dense_dir / "sparse", error);
-    // COLMAP 3.8 copies distortion-free photos with boost's copy_file, which aborts with "Invalid
-    // cross-device link" when the photos are on another file system than the workspace: give it
-    // copies on the workspace's (std::filesystem copies across devices).
-    // COLMAP 3.8 also reads a photo's stored pixels and ignores its EXIF orientation, which
-    // dpface's readers (OpenCV) apply: a photo with an orientation other than 1 is staged as the
-    // pixels dpface saw (face_prior/exif.h), re-encoded without EXIF (JPEG at quality 100).
-    fs::path undistorter_images = image_dir;
-    const fs::path staging = dense_dir / ".photos";
-    fs::remove_all(staging, error);
-    std::set<std::string> turned;
-    for (const auto& [id, image] : input.images) {
-      if (ReadExifOrientation(image_dir / image.name) != 1) turned.insert(image.name);
-    }
-    if (!SameFileSystem(image_dir, dense_dir) || !turned.empty()) {
-      CreateDirectories(staging);
-      for (const auto& [id, image] : input.images) {
-        CreateDirectories((staging / image.name).parent_path());
-        if (turned.count(image.name) > 0) {
-          const cv::Mat pixels = cv::imread((image_dir / image.name).string(), cv::IMREAD_COLOR);
-          if (pixels.empty() || !cv::imwrite((staging / image.name).string(), pixels,
-                                             {cv::IMWRITE_JPEG_QUALITY, 100})) {
-            throw InputError(StrCat("cannot stage ", (image_dir / image.name).string(),
-                                    " with its EXIF orientation applied in ", staging.string()));
-          }
-        } else {
-          fs::copy_file(image_dir / image.name, staging / image.name,
-                        fs::copy_options::overwrite_existing);
-        }
-      }
-      if (!turned.empty()) {
-        LOG(INFO) << turned.size() << " photos with an EXIF orientation staged as turned for "
-                  << "colmap image_undistorter (COLMAP 3.8 ignores the tag)";
-      }
-      undistorter_images = staging;
-    }
-    RunColmap("image_undistorter", {{"image_path", undistorter_images.string()},
-                                    {"input_path", sparse_dir.string()},
-                                    {"output_path", dense_dir.string()},
-                                    {"output_type", "COLMAP"},
-                                    {"max_image_size", std::to_string(options.max_image_size)}},
-              options.colmap);
-    // COLMAP 3.8 does not check its writes: a full disk shows only as a short file below. Whether
-    // the disk is full is asked before the staged copies are removed (which frees space).
-    const std::string full_disk = FullDiskNote(dense_dir);
-    fs::remove_all(staging, error);
-    Reconstruction dense;
-    try {
-      dense.Read(dense_dir / "sparse");
-    } catch (const InputError& unreadable) {
-      throw InputError(StrCat("colmap image_undistorter wrote an unreadable model", full_disk, ": ",
-                              unreadable.what()));
-    }
-    if (dense.images.size() != input.images.size()) {
-      throw InputError(StrCat("colmap image_undistorter wrote ", dense.images.size(),
-                              " images of ", input.images.size(), " into ", dense_dir.string()));
-    }
-    if (options.max_image_size > 0) MatchCamerasToImageSizes(&dense, dense_dir / "images");
-    WriteShiftedDenseModel(std::move(dense), dense_dir);
+    UndistortIntoWorkspace(input, sparse_dir, image_dir, dense_dir, options);
   }
 
   Reconstruction dense;
@@ -512,16 +562,7 @@ DenseWorkspace CreateDenseWorkspace(const fs::path& sparse_dir, const fs::path& 
     fs::remove_all(mask_dir, error);  // masks of other options must not limit the fusion
   }
 
-  nlohmann::json marker;
-  marker["input_sparse_path"] = fs::absolute(sparse_dir).string();
-  marker["input_fingerprint"] = fingerprint;
-  marker["image_path"] = fs::absolute(image_dir).string();
-  marker["max_image_size"] = options.max_image_size;
-  marker["principal_point_shift_px"] = kDensePrincipalPointShiftPx;
-  marker["mask_margin_px"] = options.write_masks ? options.mask_margin_px : -1.0;
-  marker["mask_scale"] = options.write_masks ? options.mask_scale : -1.0;
-  marker["num_images"] = workspace.images.size();
-  WriteJson(marker_path, marker);
+  WriteWorkspaceMarker(marker_path, sparse_dir, image_dir, fingerprint, options, workspace);
   LogElapsed(timer, "Dense workspace");
   return workspace;
 }
