@@ -55,12 +55,6 @@ LandmarkEmbedding ReadEmbedding(const std::map<std::string, NpyArray>& arrays,
   return embedding;
 }
 
-Eigen::Matrix3d AxisAngleToMatrix(const Eigen::Vector3d& axis_angle) {
-  const double angle = axis_angle.norm();
-  if (angle < 1e-12) return Eigen::Matrix3d::Identity();
-  return Eigen::AngleAxisd(angle, axis_angle / angle).toRotationMatrix();
-}
-
 }  // namespace
 
 void FlameLoadOptions::Check() const {
@@ -143,51 +137,6 @@ MorphableModel LoadFlame(const fs::path& npz, const FlameLoadOptions& options) {
   }
   CheckMorphableModel(model, what);
   return model;
-}
-
-RowMatrixX3d ApplyLinearBlendSkinning(const Skeleton& skeleton, const RowMatrixX3d& shaped,
-                                      const Eigen::VectorXd& pose) {
-  const int num_joints = skeleton.num_joints();
-  if (pose.size() != 3 * num_joints) {
-    throw InputError(StrCat("pose has ", pose.size(), " values, expected 3 x ", num_joints,
-                            " joints (axis-angle)"));
-  }
-  DPFACE_CHECK(skeleton.joint_regressor.cols() == shaped.rows());
-  const Eigen::MatrixXd joints = skeleton.joint_regressor * shaped;  // J x 3
-  std::vector<Eigen::Matrix3d> rotations(num_joints);
-  Eigen::VectorXd features(9 * (num_joints - 1));
-  for (int k = 0; k < num_joints; ++k) {
-    rotations[k] = AxisAngleToMatrix(pose.segment<3>(3 * k));
-    if (k == 0) continue;
-    const Eigen::Matrix3d delta = rotations[k] - Eigen::Matrix3d::Identity();
-    for (int r = 0; r < 3; ++r) {
-      for (int c = 0; c < 3; ++c) features(9 * (k - 1) + 3 * r + c) = delta(r, c);
-    }
-  }
-  Eigen::VectorXd posed_flat = Eigen::Map<const Eigen::VectorXd>(shaped.data(), shaped.size());
-  posed_flat += skeleton.pose_basis * features;
-  const Eigen::Map<const RowMatrixX3d> posed(posed_flat.data(), shaped.rows(), 3);
-
-  std::vector<Eigen::Affine3d> global(num_joints), skinning(num_joints);
-  for (int k = 0; k < num_joints; ++k) {
-    Eigen::Affine3d local = Eigen::Affine3d::Identity();
-    local.linear() = rotations[k];
-    const int parent = skeleton.parents[k];
-    local.translation() = parent < 0 ? Eigen::Vector3d(joints.row(k).transpose())
-                                     : Eigen::Vector3d((joints.row(k) - joints.row(parent)).transpose());
-    global[k] = parent < 0 ? local : global[parent] * local;
-    skinning[k] = global[k] * Eigen::Translation3d(-joints.row(k).transpose());
-  }
-  RowMatrixX3d out(shaped.rows(), 3);
-  for (int i = 0; i < shaped.rows(); ++i) {
-    Eigen::Matrix<double, 3, 4> blended = Eigen::Matrix<double, 3, 4>::Zero();
-    for (int k = 0; k < num_joints; ++k) {
-      const double w = skeleton.weights(i, k);
-      if (w != 0) blended += w * skinning[k].matrix().topRows<3>();
-    }
-    out.row(i) = (blended.leftCols<3>() * posed.row(i).transpose() + blended.col(3)).transpose();
-  }
-  return out;
 }
 
 }  // namespace dpface

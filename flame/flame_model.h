@@ -45,9 +45,4 @@ struct FlameLoadOptions {
 // missing key, a wrong shape, NaNs, indices out of range or a vertex count other than 5023.
 MorphableModel LoadFlame(const fs::path& npz, const FlameLoadOptions& options = {});
 
-// Linear blend skinning of `shaped` (N x 3) with `pose` (3J axis-angle numbers, radians), as in
-// the forward model above. A zero pose returns `shaped` unchanged.
-RowMatrixX3d ApplyLinearBlendSkinning(const Skeleton& skeleton, const RowMatrixX3d& shaped,
-                                      const Eigen::VectorXd& pose);
-
 }  // namespace dpface

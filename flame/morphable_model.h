@@ -63,6 +63,12 @@ struct Skeleton {
   bool empty() const { return parents.empty(); }
 };
 
+// Linear blend skinning of `shaped` (N x 3) with `pose` (3J axis-angle numbers, radians): the
+// skeleton's forward model (flame/flame_model.h states it). A zero pose returns `shaped`
+// unchanged.
+RowMatrixX3d ApplyLinearBlendSkinning(const Skeleton& skeleton, const RowMatrixX3d& shaped,
+                                      const Eigen::VectorXd& pose);
+
 struct MorphableModel {
   std::string name;
   RowMatrixX3d mean;                 // N x 3, mm
