@@ -1,49 +1,60 @@
 // The plain COLMAP baseline against the real binary: SfM on a textured sphere (success, with the
-// dense stage, fusion and Poisson mesh), and the expected failure on two untextured face renders.
+// dense stage, fusion and Poisson mesh, and poses against the truth), and the expected failure on
+// two untextured face renders.
 #include "colmap_ext/controllers/baseline_reconstructor.h"
 
+#include <algorithm>
+#include <cmath>
 #include <iostream>
 #include <random>
 
-#include <Eigen/Geometry>
 #include <gtest/gtest.h>
+#include <Eigen/Geometry>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "tests/testing/sphere_scene_test_util.h"
 #include "mvs_bridge/fused_points.h"
 #include "tests/testing.h"
+#include "tests/testing/sphere_scene_test_util.h"
 #include "util/error.h"
-#include "util/mesh.h"
 #include "util/math.h"
+#include "util/mesh.h"
+#include "util/rigid3d.h"
 
 namespace dpface::colmap {
 namespace {
 
 constexpr double kRadius = 80.0;
-constexpr int kSize = 320;
-constexpr double kFocal = 700.0;
-const double kYawsDeg[3] = {-15.0, 0.0, 15.0};
+constexpr int kSize = 400;
+// COLMAP's prior for a photo without EXIF focal is 1.2 x its larger side: the renders use that.
+constexpr double kFocal = 1.2 * kSize;
+constexpr double kDistance = 300.0;
+// Five views 15 deg apart: every image shares most of its surface with two others, and an initial
+// pair of neighbours has enough parallax to fix the focal length. COLMAP's RANSAC runs in worker
+// threads whose generators are not seeded by --random_seed, so its result varies from run to run:
+// the scene is chosen so that every run passes, not one lucky draw.
+constexpr int kNumViews = 5;
+const double kYawsDeg[kNumViews] = {-30.0, -15.0, 0.0, 15.0, 30.0};
 
 Rigid3d GroundTruthPose(int k) {
   return Rigid3d(
       Eigen::AngleAxisd(DegToRad(kYawsDeg[k]), Eigen::Vector3d::UnitY()).toRotationMatrix(),
-      Eigen::Vector3d(0, 0, 400));
+      Eigen::Vector3d(0, 0, kDistance));
 }
 
 std::string ViewName(int k) { return StrCat("view", k, ".png"); }
 
-// Three renders of a sphere with a blurred-noise texture (seeded).
+// Renders of a sphere with a blurred-noise texture (seeded), one per kYawsDeg.
 void WriteSphereImages(const fs::path& image_dir) {
-  cv::Mat texture(256, 512, CV_32FC1);
+  cv::Mat texture(512, 1024, CV_32FC1);
   cv::RNG random(12345);
   random.fill(texture, cv::RNG::UNIFORM, 0.0, 1.0);
-  cv::GaussianBlur(texture, texture, cv::Size(0, 0), 2.0);
+  cv::GaussianBlur(texture, texture, cv::Size(0, 0), 3.0);
   cv::normalize(texture, texture, 0, 1, cv::NORM_MINMAX);
   Eigen::Matrix3d K;
   K << kFocal, 0, kSize / 2.0, 0, kFocal, kSize / 2.0, 0, 0, 1;
   fs::create_directories(image_dir);
-  for (int k = 0; k < 3; ++k) {
+  for (int k = 0; k < kNumViews; ++k) {
     const cv::Mat image = testing_scenes::RenderTexturedSphere(
         K, GroundTruthPose(k), kSize, kSize, Eigen::Vector3d::Zero(), kRadius, texture);
     cv::imwrite((image_dir / ViewName(k)).string(), image);
@@ -76,15 +87,17 @@ TEST(BaselineReconstructor, DefaultOptionsAreValid) {
   EXPECT_THROW(options.Check(), UsageError);
 }
 
-// DISABLED: flaky. COLMAP's mapper on these three renders sometimes (about 1 run in 3, even with
-// num_threads 1) collapses the initial pair to a handful of points and registers 2 of 3 images;
-// the other runs register 3 / 3 with ~525 points and pass every check below. Run it with
-// --gtest_also_run_disabled_tests; a steadier scene (more texture, wider baseline) is to do.
-TEST(BaselineReconstructor, DISABLED_TexturedSphereSucceedsThroughTheMesh) {
+// COLMAP's SfM registers every view of the textured sphere with its true relative pose, and the
+// baseline goes on through the dense stage, fusion and the mesh. Measured over runs: rotations
+// within 0.9 deg, baseline directions within 2.6 deg, 24k to 83k fused points.
+TEST(BaselineReconstructor, TexturedSphereRegistersEveryViewAtItsPoseThroughTheMesh) {
   testing::TemporaryDirectory directory;
   WriteSphereImages(directory / "images");
   BaselineReconstructorOptions options;
   options.num_threads = 1;  // deterministic
+  // The renders have no distortion; a free SIMPLE_RADIAL k1 on the initial pair of a sphere runs
+  // away with the focal length (k1 2.2, f 388 instead of 480) and no third view registers.
+  options.camera_model = "SIMPLE_PINHOLE";
   options.mesher.depth = 7;
   options.mesher.num_threads = 1;
   fs::path dense_seen;
@@ -102,9 +115,9 @@ TEST(BaselineReconstructor, DISABLED_TexturedSphereSucceedsThroughTheMesh) {
   const BaselineSummary summary =
       RunBaselineReconstructor(directory / "images", directory / "ws", options, exact_sphere);
   ASSERT_TRUE(summary.success) << summary.failure;
-  EXPECT_EQ(summary.num_images, 3);
-  EXPECT_EQ(summary.num_verified_pairs, 3);
-  EXPECT_EQ(summary.num_registered, 3);
+  EXPECT_EQ(summary.num_images, kNumViews);
+  EXPECT_GE(summary.num_verified_pairs, kNumViews - 1);
+  EXPECT_EQ(summary.num_registered, kNumViews);
   EXPECT_GT(summary.num_points3D, 100u);
   EXPECT_EQ(dense_seen, directory / "ws" / "dense");
   EXPECT_GT(summary.num_fused_points, 10000u);
@@ -117,16 +130,21 @@ TEST(BaselineReconstructor, DISABLED_TexturedSphereSucceedsThroughTheMesh) {
   // COLMAP's poses: relative rotations against the truth; its points: how round the sphere is.
   Reconstruction model;
   model.Read(summary.sparse_dir);
-  double max_rotation_error_deg = 0;
+  ASSERT_EQ(model.images.size(), static_cast<size_t>(kNumViews));
+  // Relative poses are free of COLMAP's gauge (its origin, orientation and scale): the rotation
+  // from one camera to another, and the direction of the second's centre seen from the first.
+  double max_rotation_error_deg = 0, max_baseline_error_deg = 0;
   for (const auto& [id1, image1] : model.images) {
     for (const auto& [id2, image2] : model.images) {
       if (id1 >= id2) continue;
-      const Eigen::Quaterniond estimated =
-          image2.cam_from_world.rotation * image1.cam_from_world.rotation.conjugate();
-      const Eigen::Quaterniond truth = GroundTruthPose(image2.name[4] - '0').rotation *
-                                       GroundTruthPose(image1.name[4] - '0').rotation.conjugate();
-      max_rotation_error_deg =
-          std::max(max_rotation_error_deg, RotationDifferenceDeg(estimated, truth));
+      const Rigid3d estimated = image2.cam_from_world * image1.cam_from_world.Inverse();
+      const Rigid3d truth =
+          GroundTruthPose(image2.name[4] - '0') * GroundTruthPose(image1.name[4] - '0').Inverse();
+      max_rotation_error_deg = std::max(max_rotation_error_deg,
+                                        RotationDifferenceDeg(estimated.rotation, truth.rotation));
+      const double cosine = estimated.translation.normalized().dot(truth.translation.normalized());
+      max_baseline_error_deg =
+          std::max(max_baseline_error_deg, RadToDeg(std::acos(std::clamp(cosine, -1.0, 1.0))));
     }
   }
   Eigen::Vector3d centre;
@@ -139,12 +157,15 @@ TEST(BaselineReconstructor, DISABLED_TexturedSphereSucceedsThroughTheMesh) {
   std::nth_element(point_errors.begin(), point_errors.begin() + point_errors.size() / 2,
                    point_errors.end());
   const double median_relative_error = point_errors[point_errors.size() / 2];
-  std::cout << "[ MEASURE  ] COLMAP SfM on 3 textured sphere views: max relative rotation error "
-            << max_rotation_error_deg << " deg, median sparse point off the fitted sphere "
-            << 100 * median_relative_error << " % of its radius, " << summary.num_points3D
-            << " points; stages " << summary.stage_seconds.dump() << "\n";
-  EXPECT_LT(max_rotation_error_deg, 1.0);
-  // Loose: the shared focal length, estimated from 3 views 15 deg apart, bends the structure.
+  std::cout << "[ MEASURE  ] COLMAP SfM on " << kNumViews
+            << " textured sphere views: max relative rotation error " << max_rotation_error_deg
+            << " deg, baseline direction " << max_baseline_error_deg
+            << " deg, median sparse point off the fitted sphere " << 100 * median_relative_error
+            << " % of its radius, " << summary.num_points3D << " points; stages "
+            << summary.stage_seconds.dump() << "\n";
+  EXPECT_LT(max_rotation_error_deg, 2.0);
+  EXPECT_LT(max_baseline_error_deg, 5.0);
+  // Loose: the shared focal length, estimated from views 15 deg apart, bends the structure.
   EXPECT_LT(median_relative_error, 0.2);
   const FusedPoints fused = ReadFusedPoints(summary.fused_path);
   std::vector<double> fused_errors;
