@@ -133,7 +133,8 @@ TEST(InputChecks, UnrelatedPhotosOfOnePersonGiveAFaceThatRestsOnThePriorWithOneW
 }
 
 // The bundled example (README), at the default log level: under 80 lines, each with glog's
-// prefix; COLMAP's output in WS/logs; the last lines name the face, the report and the warnings.
+// prefix; COLMAP's output in WS/logs; the last lines name the face, the report, the warnings and
+// the report page.
 TEST(ReadableLog, TheExampleLogIsShortAndEveryLineIsPrefixed) {
   DPFACE_REQUIRE_MODELS();
   testing::TemporaryDirectory dir;
@@ -150,10 +151,12 @@ TEST(ReadableLog, TheExampleLogIsShortAndEveryLineIsPrefixed) {
     EXPECT_TRUE(std::regex_match(line, prefix)) << "line " << lines.size() << ": " << line;
   }
   EXPECT_LT(lines.size(), 80u) << run.output;
-  ASSERT_GE(lines.size(), 3u);
-  EXPECT_NE(lines[lines.size() - 3].find("Face: "), std::string::npos) << run.output;
-  EXPECT_NE(lines[lines.size() - 2].find("Report: "), std::string::npos) << run.output;
-  EXPECT_NE(lines.back().find("Warnings: none"), std::string::npos) << run.output;
+  ASSERT_GE(lines.size(), 4u);
+  EXPECT_NE(lines[lines.size() - 4].find("Face: "), std::string::npos) << run.output;
+  EXPECT_NE(lines[lines.size() - 3].find("Report: "), std::string::npos) << run.output;
+  EXPECT_NE(lines[lines.size() - 2].find("Warnings: none"), std::string::npos) << run.output;
+  EXPECT_NE(lines.back().find("Report page: "), std::string::npos) << run.output;
+  EXPECT_NE(lines.back().find("report.html"), std::string::npos) << run.output;
   // The options once, the focal story once, COLMAP one line per call with its log file.
   EXPECT_EQ(std::count_if(lines.begin(), lines.end(),
                           [](const std::string& l) { return l.find("options (") != l.npos; }),

@@ -22,29 +22,11 @@ using testing::Quote;
 using testing::RunDpface;
 using testing::SynthesizeCanonicalTwoViews;
 
-// What the browser check needs: node, Chromium and the npm modules (scripts/fetch_web.sh); ""
-// when all are there, else what is missing.
-std::string MissingBrowserParts() {
-  if (testing::RunCommand("command -v node").exit_code != 0) return "node is not on PATH";
-  const char* chromium = std::getenv("CHROMIUM_PATH");
-  const fs::path chromium_path = chromium != nullptr && *chromium != '\0' ? chromium
-                                                                          : "/usr/bin/chromium";
-  if (!fs::exists(chromium_path)) {
-    return StrCat("no Chromium at ", chromium_path.string(),
-                  " (apt-get install chromium, or set CHROMIUM_PATH)");
-  }
-  for (const char* part : {"node_modules/playwright-core/package.json", "three.module.min.js"}) {
-    if (!fs::exists(testing::ModelsDir() / part)) {
-      return StrCat((testing::ModelsDir() / part).string(), " is missing (run scripts/fetch_web.sh)");
-    }
-  }
-  return "";
-}
-
 #define DPFACE_REQUIRE_BROWSER()                                       \
   do {                                                                 \
     DPFACE_REQUIRE_MODELS();                                           \
-    const std::string missing = MissingBrowserParts();                 \
+    const std::string missing = testing::MissingBrowserParts(          \
+        {"node_modules/playwright-core/package.json", "three.module.min.js"}); \
     if (!missing.empty()) GTEST_SKIP() << "browser test: " << missing; \
   } while (false)
 

@@ -60,6 +60,23 @@ void ExpectCleanError(const CommandResult& result, int exit_code, const std::str
   EXPECT_EQ(result.output.find("Check failure"), std::string::npos) << result.output;
 }
 
+std::string MissingBrowserParts(const std::vector<std::string>& model_files) {
+  if (RunCommand("command -v node").exit_code != 0) return "node is not on PATH";
+  const char* chromium = std::getenv("CHROMIUM_PATH");
+  const fs::path chromium_path =
+      chromium != nullptr && *chromium != '\0' ? chromium : "/usr/bin/chromium";
+  if (!fs::exists(chromium_path)) {
+    return "no Chromium at " + chromium_path.string() +
+           " (apt-get install chromium, or set CHROMIUM_PATH)";
+  }
+  for (const std::string& part : model_files) {
+    if (!fs::exists(ModelsDir() / part)) {
+      return (ModelsDir() / part).string() + " is missing (run scripts/fetch_web.sh)";
+    }
+  }
+  return "";
+}
+
 std::string ErrorLine(const std::string& output) {
   const size_t begin = output.find("error: ");
   if (begin == std::string::npos) return "";

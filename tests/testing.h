@@ -4,6 +4,7 @@
 
 #include <functional>
 #include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -57,6 +58,11 @@ std::string ErrorLine(const std::string& output);
 // two20`: the canonical face at +-20 deg) into `output`, plus `extra` synthesizer flags; a fatal
 // test failure when the synthesizer fails (call under ASSERT_NO_FATAL_FAILURE).
 void SynthesizeCanonicalTwoViews(const fs::path& output, const std::string& extra = "");
+
+// What a headless-browser check needs: node on PATH, Chromium ($CHROMIUM_PATH or
+// /usr/bin/chromium) and `model_files` under ModelsDir() (scripts/fetch_web.sh fetches them);
+// "" when all are there, else what is missing.
+std::string MissingBrowserParts(const std::vector<std::string>& model_files);
 
 // Quotes a path for the shell.
 std::string Quote(const fs::path& path);

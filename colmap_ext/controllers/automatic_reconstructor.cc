@@ -6,6 +6,7 @@
 #include "colmap_ext/controllers/dense_stage.h"
 #include "colmap_ext/controllers/fit_stage.h"
 #include "colmap_ext/controllers/fusion_stage.h"
+#include "colmap_ext/controllers/gltf_stage.h"
 #include "colmap_ext/controllers/input_check_stage.h"
 #include "colmap_ext/controllers/pose_stage.h"
 #include "colmap_ext/controllers/report_page.h"
@@ -237,6 +238,8 @@ void AutomaticReconstructionController::WriteResult(const RefinementState& state
     summary_.texture = TextureFaces(options_, workspace_, best, faces);
   } else {
     WriteUntexturedFaces(workspace_, faces.result);
+    WriteFaceGlb(workspace_.Face(), "face_fitted", faces.fitted, nullptr, nullptr, best.views);
+    WriteFaceGlb(workspace_.Face(), "face", faces.result, nullptr, nullptr, best.views);
   }
   summary_.images_used.clear();
   for (const ImagePose& view : state.previous_views) summary_.images_used.push_back(view.image);

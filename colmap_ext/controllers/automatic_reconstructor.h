@@ -28,6 +28,8 @@
 //   9. texture     colour from the views and stereo support (mvs_bridge/face_texture.h), for
 //                  face and face_fitted: <stem>.ply with vertex colours, support_distance_mm and
 //                  num_views; <stem>.obj + .mtl + <stem>_texture.png; render-back per view
+//   10. glTF       <stem>.glb: the face in metres with its texture, stereo support and a camera
+//                  node per view (gltf_stage.h), written with or without the texture stage
 //
 // An FPR iteration whose fusion collapses or whose fit fails ends the refinement with a logged
 // warning (the record in report.json says why); the initial reconstruction failing is an error.

@@ -21,6 +21,7 @@
 #include "mvs_bridge/stereo_backend.h"
 #include "util/error.h"
 #include "util/mesh.h"
+#include "util/mesh_attributes.h"
 #include "util/models.h"
 
 namespace dpface {
@@ -325,6 +326,13 @@ void PageBuilder::AddFace() {
     json["faces"] = Base64(faces);
     if (mesh.HasColors()) {
       json["colors"] = Base64(mesh.colors.data(), static_cast<size_t>(mesh.colors.size()));
+    }
+    // The texture stage's stereo support per vertex, for the page's "stereo support" colouring.
+    for (const PlyVertexScalar& scalar : ReadPlyVertexScalars(face_path)) {
+      if (scalar.name != "support_distance_mm") continue;
+      std::vector<float> distance(scalar.values.size());
+      for (Eigen::Index i = 0; i < scalar.values.size(); ++i) distance[i] = scalar.values[i];
+      json["support_distance_mm"] = Base64(distance);
     }
     page_["mesh"] = json;
   });

@@ -6,6 +6,7 @@
 #include <utility>
 #include <vector>
 
+#include "colmap_ext/controllers/gltf_stage.h"
 #include "colmap_ext/controllers/pose_stage.h"
 #include "colmap_ext/scene/dense_workspace.h"
 #include "face_prior/face_landmarker.h"
@@ -87,6 +88,7 @@ nlohmann::json TextureFaces(const AutomaticReconstructorOptions& options,
     const FaceSupport support =
         ComputeFaceSupport(*mesh, points.points, texture.vertex_num_views, texture_options);
     WriteTexturedFace(workspace.Face(), stem, *mesh, texture, support);
+    WriteFaceGlb(workspace.Face(), stem, *mesh, &texture, &support, best.views);
     LogTexture(stem, texture, layout, support);
     report[stem] = texture.ToJson();
     report[stem]["support"] = support.ToJson(texture_options);

@@ -24,7 +24,7 @@ int RunAutomaticReconstructor(int argc, char** argv) {
     LOG(WARNING) << "image left out: " << dropped;
   }
   LOG(INFO) << summary.message;
-  LOG(INFO) << "Face: " << summary.face_path.string();
+  LOG(INFO) << "Face: " << summary.face_path.string() << " (also face.glb, with the cameras)";
   LOG(INFO) << "Report: " << (fs::path(options.workspace_path) / "report.json").string();
   if (summary.warnings.empty()) {
     LOG(INFO) << "Warnings: none";
@@ -32,6 +32,9 @@ int RunAutomaticReconstructor(int argc, char** argv) {
     LOG(WARNING) << "Warnings: " << summary.warnings.size() << " (in report.json):";
     for (const std::string& warning : summary.warnings) LOG(WARNING) << "  " << warning;
   }
+  // The last line is the page a person opens.
+  const fs::path page = fs::path(options.workspace_path) / "report.html";
+  if (fs::exists(page)) LOG(INFO) << "Report page: " << page.string();
   return 0;
 }
 

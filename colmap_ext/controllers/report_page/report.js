@@ -105,23 +105,41 @@ const views = data.views || [];
   }
 }
 
-// Focal length and its source.
+// Focal length: per camera its value, where it came from and how sure it is; then its history.
 {
   const node = section('Focal length', 'focal');
-  if (report.focal !== undefined) node.append(render(report.focal));
   const options = data.options || {};
   const given = typeof options['Camera.focal_length_px'] === 'number' && options['Camera.focal_length_px'] > 0;
-  const rows = views.filter((v) => v.camera).map((v) => ({
-    image: v.name, 'focal, px': v.camera.focal_length_px, 'principal point, px': v.camera.principal_point_px,
-    model: v.camera.model, 'size, px': v.camera.width + ' x ' + v.camera.height,
-  }));
+  const focal = report.focal || {};
+  const byImage = Object.fromEntries((focal.views || []).map((v) => [v.image, v]));
+  const sources = { user: 'given (--Camera.focal_length_px or a camera file)', exif: 'EXIF',
+                    estimated: 'estimated from the photos', default: 'default (no estimate)' };
+  const rows = views.filter((v) => v.camera || byImage[v.name]).map((v) => {
+    const f = byImage[v.name] || {};
+    const value = f.focal_length_px !== undefined ? f.focal_length_px : v.camera.focal_length_px;
+    const sigma = f.relative_uncertainty;
+    return {
+      image: v.name,
+      'focal length (px)': value,
+      source: sources[f.source] || f.source || (given ? sources.user : 'not recorded'),
+      uncertainty: sigma > 0 ? '\u00b1' + (100 * sigma).toFixed(1) + ' % (\u00b1' + (sigma * value).toFixed(0) + ' px)' : '\u2014',
+      'principal point (px)': v.camera ? v.camera.principal_point_px.map((x) => x.toFixed(1)).join(', ') : '',
+      'camera model': v.camera ? v.camera.model : '',
+      'size (px)': v.camera ? v.camera.width + ' \u00d7 ' + v.camera.height : '',
+    };
+  });
   if (rows.length) {
-    node.append(el('p', {}, 'Cameras of ' + (data.cameras_path || 'the run') + '; ' +
-      (given ? 'the focal length was given (--Camera.focal_length_px ' + options['Camera.focal_length_px'] + ').'
-             : report.focal === undefined ? 'the focal length was estimated or read from EXIF (report.json says no more).' : 'source as above.')));
+    node.append(el('p', {}, 'Cameras of ' + (data.cameras_path || 'the run') + '.'));
     node.append(tableOf(rows));
-  } else if (report.focal === undefined) {
+    if ((focal.views || []).some((v) => v.relative_uncertainty > 0.1)) {
+      node.append(el('p', { class: 'note' }, 'The focal length is uncertain by more than 10 %: give it ' +
+        '(--Camera.focal_length_px, or photos with EXIF) for a better face.'));
+    }
+  } else {
     node.append(el('p', { class: 'muted' }, 'no cameras in this run'));
+  }
+  if (focal.history && focal.history.length) {
+    node.append(el('p', {}, 'How the estimate moved:'), el('ul', {}, ...focal.history.map((h) => el('li', {}, h))));
   }
 }
 
@@ -229,6 +247,7 @@ async function build3d() {
   const scene = new THREE.Scene();
   scene.add(new THREE.AmbientLight(0xffffff, 0.9));
   const layers = {};
+  let supportToggle = null;
   const box = new THREE.Box3();
   const linear = new Float32Array(256).map((_, v) => new THREE.Color().setRGB(v / 255, v / 255, v / 255, THREE.SRGBColorSpace).r);
   const colourAttribute = (rgb) => new THREE.BufferAttribute(Float32Array.from(rgb, (v) => linear[v]), 3);
@@ -241,6 +260,28 @@ async function build3d() {
     geometry.computeVertexNormals();
     const material = new THREE.MeshStandardMaterial({ color: coloured ? 0xffffff : 0xd8b49c, vertexColors: coloured, roughness: 0.85, side: THREE.DoubleSide });
     layers.face = new THREE.Mesh(geometry, material);
+    if (data.mesh.support_distance_mm) {
+      // Measured (a fused point within Texture.support_distance_mm) in blue, the prior's in orange.
+      const limit = (data.options || {})['Texture.support_distance_mm'] || 1.5;
+      const distance = new Float32Array(bytes(data.mesh.support_distance_mm).buffer);
+      const support = new Uint8Array(distance.length * 3);
+      distance.forEach((d, i) => support.set(d >= 0 && d <= limit ? [70, 130, 220] : [235, 140, 50], 3 * i));
+      const supportColours = colourAttribute(support);
+      const ownColours = geometry.getAttribute('color');
+      const input = el('input', { type: 'checkbox', id: 'colour-support' });
+      input.addEventListener('change', () => {
+        if (input.checked) geometry.setAttribute('color', supportColours);
+        else if (ownColours) geometry.setAttribute('color', ownColours);
+        else geometry.deleteAttribute('color');
+        material.vertexColors = input.checked || !!ownColours;
+        material.color.set(material.vertexColors ? 0xffffff : 0xd8b49c);
+        material.needsUpdate = true;
+        draw();
+      });
+      const measured = distance.filter((d) => d >= 0 && d <= limit).length;
+      supportToggle = el('label', {}, input, ` colour by stereo support (blue: measured, within ${limit} mm of a fused point, ` +
+        `${(100 * measured / distance.length).toFixed(0)} % of the vertices; orange: the model's)  `);
+    }
     geometry.computeBoundingBox();
     box.union(geometry.boundingBox);
     caption.textContent = `${data.mesh.path}: ${data.mesh.num_vertices} vertices, ${data.mesh.num_faces} triangles, ${coloured ? 'its colours' : 'shaded (no colours in the file)'}`;
@@ -286,6 +327,7 @@ async function build3d() {
     input.addEventListener('change', () => { object.visible = input.checked; draw(); });
     controls.append(el('label', {}, input, ' ' + name + '  '));
   }
+  if (supportToggle) controls.append(supportToggle);
   // Orbit around the face: drag rotates, the wheel zooms; the first view looks from the cameras'
   // side, a little from above (the prior's frame: y up, z out of the face), and frames the face
   // and the cameras.
