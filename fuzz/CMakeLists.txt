@@ -1,7 +1,8 @@
 # Fuzz targets of the parsers (see fuzz_target.h for the contract).
 #
 # Every target <name>_fuzzer.cc is built into a replay test, dpface_fuzz_<name>_test (any
-# compiler, part of the normal suite): seeds, committed regressions and a seeded set of mutations.
+# compiler, part of the normal suite): seeds, committed regression inputs (each with the outcome
+# it must give in <name>.expected, see replay_test.cc) and a seeded set of mutations.
 # With -DDPFACE_FUZZ=ON and clang, each also becomes a libFuzzer binary <name>_fuzzer and a seed
 # writer <name>_seeds; scripts/fuzz.sh configures that build (with ASan and UBSan) and runs them.
 option(DPFACE_FUZZ "Build the libFuzzer targets (clang only)" OFF)
