@@ -69,30 +69,18 @@ if ! three_present; then
   done
 fi
 
-if ! playwright_present; then
-  (cd "$WORK" && npm pack --silent "playwright-core@$PLAYWRIGHT_VERSION" >/dev/null) ||
-    fail "npm pack playwright-core failed"
-  [[ "$(sha "$WORK/playwright-core-$PLAYWRIGHT_VERSION.tgz")" == "$PLAYWRIGHT_TARBALL_SHA256" ]] ||
-    fail "sha256 mismatch for playwright-core-$PLAYWRIGHT_VERSION.tgz"
-  mkdir -p "$WORK/playwright"
-  tar xzf "$WORK/playwright-core-$PLAYWRIGHT_VERSION.tgz" -C "$WORK/playwright"
-  echo "$PLAYWRIGHT_TARBALL_SHA256" >"$WORK/playwright/package/.tarball_sha256"
+# An npm package unpacked whole into DIR, recording the tarball it came from.
+unpack_package() {  # name version tarball_sha256 dir
+  (cd "$WORK" && npm pack --silent "$1@$2" >/dev/null) || fail "npm pack $1 failed"
+  [[ "$(sha "$WORK/$1-$2.tgz")" == "$3" ]] || fail "sha256 mismatch for $1-$2.tgz"
+  mkdir -p "$WORK/$1"
+  tar xzf "$WORK/$1-$2.tgz" -C "$WORK/$1"
+  echo "$3" >"$WORK/$1/package/.tarball_sha256"
   mkdir -p "$MODELS/node_modules"
-  rm -rf "$PLAYWRIGHT_DIR.tmp" "$PLAYWRIGHT_DIR"
-  mv "$WORK/playwright/package" "$PLAYWRIGHT_DIR.tmp"
-  mv "$PLAYWRIGHT_DIR.tmp" "$PLAYWRIGHT_DIR"
-fi
-if ! validator_present; then
-  (cd "$WORK" && npm pack --silent "gltf-validator@$VALIDATOR_VERSION" >/dev/null) ||
-    fail "npm pack gltf-validator failed"
-  [[ "$(sha "$WORK/gltf-validator-$VALIDATOR_VERSION.tgz")" == "$VALIDATOR_TARBALL_SHA256" ]] ||
-    fail "sha256 mismatch for gltf-validator-$VALIDATOR_VERSION.tgz"
-  mkdir -p "$WORK/validator"
-  tar xzf "$WORK/gltf-validator-$VALIDATOR_VERSION.tgz" -C "$WORK/validator"
-  echo "$VALIDATOR_TARBALL_SHA256" >"$WORK/validator/package/.tarball_sha256"
-  mkdir -p "$MODELS/node_modules"
-  rm -rf "$VALIDATOR_DIR.tmp" "$VALIDATOR_DIR"
-  mv "$WORK/validator/package" "$VALIDATOR_DIR.tmp"
-  mv "$VALIDATOR_DIR.tmp" "$VALIDATOR_DIR"
-fi
+  rm -rf "$4.tmp" "$4"
+  mv "$WORK/$1/package" "$4.tmp"
+  mv "$4.tmp" "$4"
+}
+playwright_present || unpack_package playwright-core "$PLAYWRIGHT_VERSION" "$PLAYWRIGHT_TARBALL_SHA256" "$PLAYWRIGHT_DIR"
+validator_present || unpack_package gltf-validator "$VALIDATOR_VERSION" "$VALIDATOR_TARBALL_SHA256" "$VALIDATOR_DIR"
 echo "fetch_web: three.js, playwright-core and gltf-validator written to $MODELS"
