@@ -14,6 +14,7 @@
 #include <fstream>
 #include <sstream>
 #include <thread>
+#include <utility>
 
 #include <glog/logging.h>
 #include <opencv2/imgcodecs.hpp>
@@ -253,10 +254,34 @@ double AvailableMemoryMb() {
   return 4096;
 }
 
-int ThreadsPerSubject(const BatchOptions& options) {
+// Threads of the subject at queue position `index` of `count`: the machine's threads split
+// between the workers, and between fewer at the queue's end, where fewer subjects run at once
+// (by position, not by timing, so that a batch's runs are repeatable).
+int ThreadsPerSubject(const BatchOptions& options, size_t index, size_t count) {
   if (options.threads_per_subject > 0) return options.threads_per_subject;
   const int hardware = std::max(1u, std::thread::hardware_concurrency());
-  return std::max(1, hardware / std::max(1, options.num_workers));
+  const size_t sharing = std::min<size_t>(std::max(1, options.num_workers), count - index);
+  return std::max(1, hardware / static_cast<int>(sharing));
+}
+
+// The subjects by decreasing size of their photos in bytes (a proxy for their run time; ties
+// by name), so that the last to start are the quick ones and no long one runs alone at the end.
+std::vector<std::string> LargestFirst(const BatchOptions& options,
+                                      std::vector<std::string> subjects) {
+  std::vector<std::pair<uintmax_t, std::string>> sized;
+  for (const std::string& subject : subjects) {
+    uintmax_t bytes = 0;
+    std::error_code error;
+    for (const fs::path& photo : ListImages(fs::path(options.input_path) / subject)) {
+      const uintmax_t size = fs::file_size(photo, error);
+      if (!error) bytes += size;
+    }
+    sized.emplace_back(bytes, subject);
+  }
+  std::stable_sort(sized.begin(), sized.end(),
+                   [](const auto& a, const auto& b) { return a.first > b.first; });
+  for (size_t i = 0; i < sized.size(); ++i) subjects[i] = sized[i].second;
+  return subjects;
 }
 
 struct RunningSubject {
@@ -268,13 +293,15 @@ struct RunningSubject {
 
 // The local executor: `todo` subjects, num_workers at a time, under the memory bound.
 std::vector<BatchSubjectResult> RunLocal(const BatchOptions& options,
-                                         const std::vector<std::string>& todo,
+                                         const std::vector<std::string>& subjects,
                                          bool* interrupted) {
   const double bound_mb =
       options.max_memory_mb > 0 ? options.max_memory_mb : 0.8 * AvailableMemoryMb();
-  const int threads = ThreadsPerSubject(options);
-  LOG(INFO) << "local executor: " << options.num_workers << " workers, " << threads
-            << " threads each, memory bound " << static_cast<int>(bound_mb) << " MB";
+  const std::vector<std::string> todo = LargestFirst(options, subjects);
+  LOG(INFO) << "local executor: " << options.num_workers << " workers, "
+            << ThreadsPerSubject(options, 0, todo.size())
+            << " threads each (largest subjects first), memory bound "
+            << static_cast<int>(bound_mb) << " MB";
   StopSignalScope signals;
   std::vector<BatchSubjectResult> results;
   std::vector<RunningSubject> running;
@@ -288,8 +315,9 @@ std::vector<BatchSubjectResult> RunLocal(const BatchOptions& options,
         static_cast<int>(running.size()) < options.num_workers && memory_allows) {
       RunningSubject subject{todo[next], SubjectKey(options, todo[next]), 0, Clock::now()};
       CreateDirectories(SubjectWorkspace(options, subject.subject));
-      subject.pid = StartProcess(SubjectCommand(options, subject.subject, threads),
-                                 LogFile(options, subject.subject));
+      subject.pid = StartProcess(
+          SubjectCommand(options, subject.subject, ThreadsPerSubject(options, next, todo.size())),
+          LogFile(options, subject.subject));
       LOG(INFO) << "subject " << next + 1 << " / " << todo.size() << ": " << subject.subject
                 << " started (pid " << subject.pid << ")";
       running.push_back(subject);

@@ -20,7 +20,8 @@
 // holds. A batch killed half-way (Ctrl-C, SIGTERM, a cancelled job) loses no finished subject.
 //
 // Executors.
-// - local: Batch.num_workers subjects at a time on this machine, the threads split between them
+// - local: Batch.num_workers subjects at a time on this machine, the largest (by the bytes of
+//   their photos) first, the threads split between them, and between fewer for the last ones
 //   (--num_threads, when given, is every subject's); a new subject starts only while the running
 //   subjects' resident memory plus the largest peak seen so far stays under Batch.max_memory_mb.
 //   SIGINT/SIGTERM stop starting subjects, pass the signal on to the running ones and wait for
