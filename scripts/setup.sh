@@ -46,7 +46,7 @@ command -v colmap >/dev/null || fail "colmap binary (package colmap)"
 step "MediaPipe models from npm"
 "$ROOT/scripts/fetch_models.sh" || fail "fetch models"
 
-step "three.js and playwright-core from npm (report page)"
+step "three.js, playwright-core and gltf-validator from npm (report page, face.glb tests)"
 "$ROOT/scripts/fetch_web.sh" || fail "fetch three.js and playwright-core"
 
 step "configure and build ($BUILD, $JOBS jobs)"

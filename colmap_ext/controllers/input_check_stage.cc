@@ -3,6 +3,7 @@
 #include <glog/logging.h>
 
 #include <algorithm>
+#include <map>
 
 #include "colmap_ext/controllers/dense_stage.h"
 #include "colmap_ext/controllers/fusion_stage.h"
@@ -44,11 +45,20 @@ std::vector<InputPairCheck> CheckInputs(const AutomaticReconstructorOptions& opt
 
 bool NeedsOverlapProbe(const AutomaticReconstructorOptions& options,
                        const std::vector<InputPairCheck>& input_pairs) {
-  const bool unmatched =
-      std::any_of(input_pairs.begin(), input_pairs.end(), [](const InputPairCheck& pair) {
-        return pair.matched && pair.num_matches == 0 && !pair.identical_files;
-      });
-  return options.input_check.enabled && options.input_check.probe_face_size_px > 0 && unmatched;
+  if (!options.input_check.enabled || options.input_check.probe_face_size_px <= 0) return false;
+  // Per view, the most image matches it has with any view it was matched with: a view with none
+  // is what the probe decides about (with two views, the pair); a pair without matches among
+  // views that match others is normal (opposite sides of a face).
+  std::map<std::string, int> most_matches;
+  for (const InputPairCheck& pair : input_pairs) {
+    if (!pair.matched || pair.identical_files) continue;
+    for (const std::string& image : {pair.image_a, pair.image_b}) {
+      auto [it, inserted] = most_matches.emplace(image, pair.num_matches);
+      if (!inserted) it->second = std::max(it->second, pair.num_matches);
+    }
+  }
+  return std::any_of(most_matches.begin(), most_matches.end(),
+                     [](const auto& view) { return view.second == 0; });
 }
 
 void ProbeOverlap(const AutomaticReconstructorOptions& options, const Workspace& workspace,
@@ -73,7 +83,7 @@ void ProbeOverlap(const AutomaticReconstructorOptions& options, const Workspace&
           probe, FusionOptions(options, workspace, stereo.input_type, 0, "probe_stereo_fusion"))
           .num_points;
   fs::remove_all(probe, error);
-  LOG(INFO) << "overlap probe (a pair has no image matches; faces of about "
+  LOG(INFO) << "overlap probe (a view has no image matches; faces of about "
             << options.input_check.probe_face_size_px << " px): " << num_points
             << " fused points in " << FixedDigits(timer.ElapsedSeconds(), 1) << " s";
   if (num_points < kMinFittablePoints) {

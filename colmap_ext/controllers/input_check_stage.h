@@ -2,7 +2,7 @@
 
 // The automatic reconstructor's input checks after iteration 0's poses, before any stereo:
 // whether the photos can be one face with a baseline (face_prior/input_checks.h), and, when a
-// pair of views has no image matches, a quick overlap probe.
+// view has no image matches with any other, a quick overlap probe.
 
 #include <vector>
 
@@ -24,8 +24,9 @@ std::vector<InputPairCheck> CheckInputs(const AutomaticReconstructorOptions& opt
                                         const FacePriorModel& prior,
                                         AutomaticReconstructorSummary* summary);
 
-// Whether the overlap probe runs: a pair of views has no image matches, the checks are on and
-// InputCheck.probe_face_size_px > 0.
+// Whether the overlap probe runs: a view has no image matches with any view it was matched with
+// (with two views: the pair has none), the checks are on and InputCheck.probe_face_size_px > 0.
+// A pair without matches between views that match others (opposite views of many) runs none.
 bool NeedsOverlapProbe(const AutomaticReconstructorOptions& options,
                        const std::vector<InputPairCheck>& input_pairs);
 
