@@ -185,7 +185,8 @@ std::vector<double> BlurredBrightness(const cv::Mat& grey,
   return std::vector<double>(sampled.begin<float>(), sampled.end<float>());
 }
 
-// ImageMatches::shading_change of `matches` between the grey images a and b.
+}  // namespace
+
 double ShadingChange(const cv::Mat& grey_a, const cv::Mat& grey_b, const ImageMatches& matches) {
   if (matches.points_a_px.empty()) return 0;
   const std::vector<double> a = BlurredBrightness(grey_a, matches.points_a_px);
@@ -196,6 +197,8 @@ double ShadingChange(const cv::Mat& grey_a, const cv::Mat& grey_b, const ImageMa
   for (double& value : log_ratios) value = std::abs(value - median);
   return 1.4826 * Median(log_ratios);
 }
+
+namespace {
 
 // Lucas-Kanade candidates (SfM pixels) between a and b warped onto a by the landmarks' piecewise
 // affine map, which undoes most of the foreshortening between the views so the windows match.

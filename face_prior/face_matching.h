@@ -105,6 +105,10 @@ struct ImageMatches {
   double shading_change = 0;
 };
 
+// ImageMatches::shading_change of `matches` (its points, SfM pixels) between the 8-bit grey
+// images a and b.
+double ShadingChange(const cv::Mat& grey_a, const cv::Mat& grey_b, const ImageMatches& matches);
+
 // Matches of one face between two images (8-bit grey or BGR) given each view's 468 landmarks
 // (pixels). Too few matches give empty point lists (not an error).
 ImageMatches MatchFaceImages(const cv::Mat& image_a, const cv::Mat& image_b,

@@ -179,3 +179,65 @@ TEST(PatchMatchStereoCli, BadInputIsOneClearError) {
 
 }  // namespace
 }  // namespace dpface
+
+namespace dpface {
+namespace {
+
+// Alone, the command chooses the pipeline's high-pass from the workspace's own images and
+// landmark tracks, and so makes the pipeline's maps bit for bit: a two-view render whose flash
+// moves with the camera (test seed 2001) turns it on; the bundled example's light fixed in the
+// world does not.
+TEST(PatchMatchStereoCli, ChoosesTheHighPassAsThePipelineDoes) {
+  DPFACE_REQUIRE_MODELS();
+  DPFACE_REQUIRE_SHARED_DATA();
+  testing::TemporaryDirectory dir;
+  const auto synth = RunDpface("synthesizer --subject ict --preset random2 --seed 2001 "
+                               "--Subject.data_path " + Quote(testing::SharedDir() / "data") +
+                               " --output_path " + Quote(dir / "data"));
+  ASSERT_EQ(synth.exit_code, 0) << synth.output;
+  const auto run = RunDpface("automatic_reconstructor --image_path " + Quote(dir / "data" / "images") +
+                             " --workspace_path " + Quote(dir / "ws") +
+                             " --FacePoseRefinement.num_iterations 0 --Texture.enabled 0"
+                             " --num_threads 2");
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  const std::string high_pass = "with the high-pass (sigma 2 px)";
+  ASSERT_NE(run.output.find(high_pass), std::string::npos) << run.output;
+
+  fs::copy(dir / "ws" / "dense", dir / "dense", fs::copy_options::recursive);
+  const auto alone = RunDpface("patch_match_stereo --workspace_path " + Quote(dir / "dense") +
+                               " --overwrite 1 --PatchMatchStereo.num_threads 2");
+  ASSERT_EQ(alone.exit_code, 0) << alone.output;
+  EXPECT_NE(alone.output.find(high_pass), std::string::npos) << alone.output;
+  int compared = 0;
+  for (const char* kind : {"depth_maps", "normal_maps"}) {
+    for (const fs::path& map : {fs::path("view_00.png.geometric.bin"),
+                                fs::path("view_01.png.geometric.bin")}) {
+      const fs::path pipeline = dir / "ws" / "dense" / "stereo" / kind / map;
+      EXPECT_TRUE(ReadFileToString(pipeline) ==
+                  ReadFileToString(dir / "dense" / "stereo" / kind / map))
+          << pipeline;
+      ++compared;
+    }
+  }
+  EXPECT_EQ(compared, 4);
+  // The user's choice wins: no high-pass when it is switched off.
+  const auto off = RunDpface("patch_match_stereo --workspace_path " + Quote(dir / "dense") +
+                             " --overwrite 1 --PatchMatchStereo.highpass_min_shading_change 0");
+  ASSERT_EQ(off.exit_code, 0) << off.output;
+  EXPECT_EQ(off.output.find(high_pass), std::string::npos) << off.output;
+
+  // A light fixed in the world: no high-pass.
+  ASSERT_NO_FATAL_FAILURE(testing::SynthesizeCanonicalTwoViews(dir / "example"));
+  const auto example = RunDpface(
+      "automatic_reconstructor --image_path " + Quote(dir / "example" / "images") +
+      " --workspace_path " + Quote(dir / "example_ws") +
+      " --FacePoseRefinement.num_iterations 0 --Texture.enabled 0 --MeshRefiner.enabled 0");
+  ASSERT_EQ(example.exit_code, 0) << example.output;
+  const auto fixed = RunDpface("patch_match_stereo --workspace_path " +
+                               Quote(dir / "example_ws" / "dense") + " --overwrite 1");
+  ASSERT_EQ(fixed.exit_code, 0) << fixed.output;
+  EXPECT_EQ(fixed.output.find("with the high-pass"), std::string::npos) << fixed.output;
+}
+
+}  // namespace
+}  // namespace dpface

@@ -43,14 +43,7 @@ void AutomaticReconstructorOptions::Check() const {
     throw UsageError(
         StrCat("--FacePoseRefinement.prior: expected mean or fitted, got '", fpr_prior, "'"));
   }
-  if (!(highpass_sigma_px_auto > 0) || !std::isfinite(highpass_sigma_px_auto)) {
-    throw UsageError(StrCat("--PatchMatchStereo.highpass_sigma_px_auto: expected > 0, got ",
-                            highpass_sigma_px_auto));
-  }
-  if (!std::isfinite(highpass_min_shading_change)) {
-    throw UsageError(StrCat("--PatchMatchStereo.highpass_min_shading_change: expected a number, ",
-                            "got ", highpass_min_shading_change));
-  }
+  CheckStereoHighPassOptions(highpass_min_shading_change, highpass_sigma_px_auto);
   input_check.Check();
   detection.Check();
   pose.Check();
@@ -158,13 +151,8 @@ void AddAutomaticReconstructorOptions(OptionManager* manager,
                "downscale the dense images so that the faces (median landmark box side) are "
                "about this size, px, when larger (<= 0: the photos' resolution)");
   AddPatchMatchStereoOptions(manager, &options->stereo);
-  manager->Add("PatchMatchStereo.highpass_min_shading_change",
-               &options->highpass_min_shading_change,
-               "use the high-pass (highpass_sigma_px_auto) when the median shading change "
-               "between the matched views exceeds this (a light moving with the camera or the "
-               "head; <= 0: never)");
-  manager->Add("PatchMatchStereo.highpass_sigma_px_auto", &options->highpass_sigma_px_auto,
-               "the high-pass sigma the shading change turns on, px (> 0)");
+  AddStereoHighPassOptions(manager, &options->highpass_min_shading_change,
+                           &options->highpass_sigma_px_auto);
   AddStereoFusionOptions(manager, &options->fusion);
   AddModelFitOptions(manager, &options->fit);
   manager->Add("ModelFit.use_landmarks", &options->fit_landmarks,

@@ -1,5 +1,7 @@
 #include "colmap_ext/controllers/option_groups.h"
 
+#include <cmath>
+
 namespace dpface {
 
 void AddFacePriorOption(OptionManager* manager, std::string* prior) {
@@ -218,6 +220,27 @@ void AddDenseWorkspaceOptions(OptionManager* manager, colmap::DenseWorkspaceOpti
                "dilation of the face-mask hull, px (>= 0)");
   manager->Add("DenseWorkspace.mask_scale", &options->mask_scale,
                "scale of the face-mask hull about its centre before the dilation (>= 1)");
+}
+
+void AddStereoHighPassOptions(OptionManager* manager, double* min_shading_change,
+                              double* sigma_auto_px) {
+  manager->Add("PatchMatchStereo.highpass_min_shading_change", min_shading_change,
+               "use the high-pass (highpass_sigma_px_auto) when the median shading change "
+               "between the matched views exceeds this (a light moving with the camera or the "
+               "head; <= 0: never)");
+  manager->Add("PatchMatchStereo.highpass_sigma_px_auto", sigma_auto_px,
+               "the high-pass sigma the shading change turns on, px (> 0)");
+}
+
+void CheckStereoHighPassOptions(double min_shading_change, double sigma_auto_px) {
+  if (!(sigma_auto_px > 0) || !std::isfinite(sigma_auto_px)) {
+    throw UsageError(
+        StrCat("--PatchMatchStereo.highpass_sigma_px_auto: expected > 0, got ", sigma_auto_px));
+  }
+  if (!std::isfinite(min_shading_change)) {
+    throw UsageError(StrCat("--PatchMatchStereo.highpass_min_shading_change: expected a number, ",
+                            "got ", min_shading_change));
+  }
 }
 
 void AddStereoBackendOption(OptionManager* manager, std::string* backend) {

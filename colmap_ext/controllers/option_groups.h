@@ -62,6 +62,12 @@ void AddStereoBackendOption(OptionManager* manager, std::string* backend);
 // PatchMatchStereo.* (backend, sources, masks, every PatchMatch option) and Sgbm.*.
 void AddPatchMatchStereoOptions(OptionManager* manager,
                                 colmap::PatchMatchStereoWorkspaceOptions* options);
+// PatchMatchStereo.highpass_min_shading_change and highpass_sigma_px_auto: the high-pass that the
+// shading change between the views turns on (ChooseStereoHighPass); CheckStereoHighPassOptions
+// throws UsageError naming the flag.
+void AddStereoHighPassOptions(OptionManager* manager, double* min_shading_change,
+                              double* sigma_auto_px);
+void CheckStereoHighPassOptions(double min_shading_change, double sigma_auto_px);
 // StereoFusion.* (COLMAP 3.8's names).
 void AddStereoFusionOptions(OptionManager* manager, colmap::StereoFusionOptions* options);
 // ModelFit.*.

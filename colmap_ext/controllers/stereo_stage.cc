@@ -2,12 +2,53 @@
 
 #include <glog/logging.h>
 
+#include <opencv2/imgcodecs.hpp>
+
+#include "colmap_ext/scene/reconstruction.h"
 #include "colmap_ext/scene/stereo_workspace.h"
 #include "util/error.h"
 #include "util/statistics.h"
 #include "util/timer.h"
 
 namespace dpface {
+
+std::vector<ImageMatches> WorkspaceShadingPairs(const fs::path& dense_workspace,
+                                                int num_threads) {
+  colmap::Reconstruction model;
+  model.Read(dense_workspace / "sparse");
+  std::vector<ImageObservations> observations;
+  std::vector<cv::Mat> images;
+  for (const auto& [image_id, image] : model.images) {
+    // The face-prior model's points3D 1..468 are the landmarks.
+    std::vector<Eigen::Vector3d> landmarks(kNumFaceMeshLandmarks, Eigen::Vector3d::Zero());
+    size_t found = 0;
+    for (const colmap::Point2D& point : image.points2D) {
+      if (point.point3D_id >= 1 && point.point3D_id <= kNumFaceMeshLandmarks) {
+        landmarks[point.point3D_id - 1] << point.xy, 0.0;
+        ++found;
+      }
+    }
+    if (found != kNumFaceMeshLandmarks) continue;
+    const fs::path path = dense_workspace / "images" / image.name;
+    cv::Mat bgr = cv::imread(path.string(), cv::IMREAD_COLOR);
+    if (bgr.empty()) throw InputError("cannot read " + path.string());
+    ImageObservations observation;
+    observation.image = image.name;
+    observation.width = bgr.cols;
+    observation.height = bgr.rows;
+    observation.faces.emplace_back();
+    observation.faces.back().landmarks = std::move(landmarks);
+    observations.push_back(std::move(observation));
+    images.push_back(std::move(bgr));
+  }
+  std::vector<ImageMatches> pairs =
+      MatchFaceViews(observations, images, 0, FaceMatchingOptions(), num_threads);
+  for (const ImageMatches& pair : pairs) {
+    VLOG(1) << pair.image_a << " - " << pair.image_b << ": " << pair.points_a_px.size()
+            << " image matches, shading change " << pair.shading_change;
+  }
+  return pairs;
+}
 
 double ChooseStereoHighPass(const std::vector<ImageMatches>& matches, double user_sigma_px,
                             double min_shading_change, double sigma_auto_px) {

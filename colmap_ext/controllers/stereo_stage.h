@@ -23,6 +23,15 @@ namespace dpface {
 double ChooseStereoHighPass(const std::vector<ImageMatches>& matches, double user_sigma_px,
                             double min_shading_change, double sigma_auto_px);
 
+// The image matches between the views of a dense workspace made from a face-prior model
+// (`dense_workspace`/sparse, whose points3D 1..468 are each view's landmarks, and /images), as
+// the pose stage makes them (MatchFaceViews with the default FaceMatching options), for a stereo
+// that starts from a workspace (`dpface patch_match_stereo`) to choose its high-pass the
+// pipeline's way. Views without the 468 landmark tracks are left out. Throws InputError for a
+// missing or unreadable model or image.
+std::vector<ImageMatches> WorkspaceShadingPairs(const fs::path& dense_workspace,
+                                                int num_threads = -1);
+
 // Runs the stereo of iteration k on WS/dense (warm_start: from the maps there; highpass_sigma_px
 // > 0 replaces PatchMatchStereo.highpass_sigma_px) and returns which maps fusion reads
 // (StereoSummary::input_type). Sets (*stage_seconds)["stereo"].
