@@ -5,6 +5,7 @@
 // `dpface report_writer`'s bad inputs.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdlib>
 
 #include <opencv2/core.hpp>
@@ -81,6 +82,13 @@ TEST(ReportPage, GoodRunLoadsAndDrawsTheFace) {
     EXPECT_EQ(view.at("detected").get<int>(), 468) << view;
     EXPECT_EQ(view.at("final").get<int>(), 468) << view;
   }
+  // The focal length as a table a person reads, and the stereo-support colouring.
+  const std::vector<std::string> focal_columns = found.at("focal_columns");
+  for (const char* column : {"focal length (px)", "source", "uncertainty"}) {
+    EXPECT_NE(std::find(focal_columns.begin(), focal_columns.end(), column), focal_columns.end())
+        << column << " in " << found.dump(1);
+  }
+  EXPECT_TRUE(found.at("support_toggle").get<bool>()) << found.dump(1);
   ASSERT_EQ(found.at("maps").size(), 2u) << found.dump(1);
   for (const nlohmann::json& map : found.at("maps")) {
     EXPECT_GT(map.at("depth_width").get<int>(), 0) << map;

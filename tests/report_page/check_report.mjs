@@ -3,7 +3,7 @@
 // a test asserts, as one JSON object on stdout:
 //   {console_errors: [...], page_errors: [...], failed_requests: [...], status: window.reportStatus,
 //    outcome: {success, failed_stage, message}, views: [{name, image_width, detected, final}],
-//    maps: [{name, depth_width, confidence_width}],
+//    maps: [{name, depth_width, confidence_width}], focal_columns: [...], support_toggle: bool,
 //    canvas: null | {width, height, non_background_share, stddev, screenshot}}
 // The canvas figures come from a screenshot of the WebGL canvas (decoded back in the page): the
 // share of pixels that differ from the background (the pixel at (4, 4), inside the canvas's
@@ -95,6 +95,17 @@ try {
                  confidence_width: await width(card.querySelector('img.confidence')) });
     }
     return out;
+  });
+  // The focal section's table: its column headers.
+  result.focal_columns = await page.evaluate(() =>
+    Array.from(document.querySelectorAll('#focal table tr:first-child th'), (th) => th.textContent));
+  // The stereo-support colouring: present when face.ply has support_distance_mm; toggled on and off.
+  result.support_toggle = await page.evaluate(() => {
+    const input = document.getElementById('colour-support');
+    if (!input) return false;
+    input.click();
+    input.click();
+    return true;
   });
   result.canvas = null;
   const canvas = page.locator('#canvas3d');
