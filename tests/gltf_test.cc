@@ -4,11 +4,10 @@
 #include <gtest/gtest.h>
 #include <tiny_gltf.h>
 
-#include <cmath>
-
 #include "colmap_ext/scene/reconstruction.h"
 #include "face_prior/landmarks.h"
 #include "tests/testing.h"
+#include "tests/testing/gltf_projection.h"
 #include "util/mesh.h"
 
 namespace dpface {
@@ -23,21 +22,6 @@ tinygltf::Model LoadGlb(const fs::path& path) {
   std::string error, warning;
   EXPECT_TRUE(loader.LoadBinaryFromFile(&model, &error, &warning, path.string())) << error;
   return model;
-}
-
-// The pixel (SfM convention) at which glTF camera node `node` sees `x_world_mm`.
-Eigen::Vector2d ProjectWithGltfCamera(const tinygltf::Model& model, const tinygltf::Node& node,
-                                      int width, int height, const Eigen::Vector3d& x_world_mm) {
-  const tinygltf::PerspectiveCamera& camera = model.cameras[node.camera].perspective;
-  const Eigen::Quaterniond rotation(node.rotation[3], node.rotation[0], node.rotation[1],
-                                    node.rotation[2]);
-  const Eigen::Vector3d translation(node.translation[0], node.translation[1],
-                                    node.translation[2]);
-  const Eigen::Vector3d p = rotation.conjugate() * (1e-3 * x_world_mm - translation);
-  const double tangent = std::tan(0.5 * camera.yfov);
-  const double ndc_x = (p.x() / -p.z()) / (camera.aspectRatio * tangent);
-  const double ndc_y = (p.y() / -p.z()) / tangent;
-  return {0.5 * (ndc_x + 1) * width, 0.5 * (1 - ndc_y) * height};
 }
 
 class FaceGlb : public ::testing::Test {
@@ -88,7 +72,7 @@ class FaceGlb : public ::testing::Test {
         const Eigen::Vector3d x = landmarks.row(i).transpose();
         const Eigen::Vector3d x_cam = image->cam_from_world * x;
         const Eigen::Vector2d colmap_px = (camera.CalibrationMatrix() * x_cam).hnormalized();
-        const Eigen::Vector2d gltf_px = ProjectWithGltfCamera(
+        const Eigen::Vector2d gltf_px = testing::GltfCameraPixel(
             model, node, static_cast<int>(camera.width), static_cast<int>(camera.height), x);
         worst_px = std::max(worst_px, (gltf_px - colmap_px).norm());
       }

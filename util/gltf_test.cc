@@ -6,6 +6,7 @@
 #include <tiny_gltf.h>
 
 #include "tests/testing.h"
+#include "tests/testing/gltf_projection.h"
 
 namespace dpface {
 namespace {
@@ -40,29 +41,14 @@ GltfCamera FrontCamera(double yaw_deg) {
   const double yaw = yaw_deg * M_PI / 180;
   const Eigen::Vector3d center(600 * std::sin(yaw), 0, 600 * std::cos(yaw));
   const Eigen::Vector3d z = -center.normalized();  // forward
-  const Eigen::Vector3d y = (Eigen::Vector3d(0, -1, 0) - z.y() * -1 * z).normalized();  // down
-  const Eigen::Vector3d x = y.cross(z);                                                // right
+  // Down: world -y made orthogonal to the viewing direction.
+  const Eigen::Vector3d y = (Eigen::Vector3d(0, -1, 0) + z.y() * z).normalized();
+  const Eigen::Vector3d x = y.cross(z);  // right
   Eigen::Matrix3d cam_from_world_rotation;
   cam_from_world_rotation << x.transpose(), y.transpose(), z.transpose();
   camera.cam_from_world =
       Rigid3d(cam_from_world_rotation, -(cam_from_world_rotation * center));
   return camera;
-}
-
-// The pixel at which the glTF camera (node transform + perspective) sees `x_world_mm`.
-Eigen::Vector2d GltfProject(const tinygltf::Model& model, int node_index,
-                            const Eigen::Vector3d& x_world_mm) {
-  const tinygltf::Node& node = model.nodes[node_index];
-  const tinygltf::Camera& camera = model.cameras[node.camera];
-  const Eigen::Quaterniond rotation(node.rotation[3], node.rotation[0], node.rotation[1],
-                                    node.rotation[2]);
-  const Eigen::Vector3d translation(node.translation[0], node.translation[1],
-                                    node.translation[2]);
-  const Eigen::Vector3d p = rotation.conjugate() * (1e-3 * x_world_mm - translation);
-  const double t = std::tan(0.5 * camera.perspective.yfov);
-  const double ndc_x = (p.x() / -p.z()) / (camera.perspective.aspectRatio * t);
-  const double ndc_y = (p.y() / -p.z()) / t;
-  return {0.5 * (ndc_x + 1) * 400, 0.5 * (1 - ndc_y) * 600};
 }
 
 TEST(WriteGlb, RoundTripsThroughTinyGltfWithCamerasThatProjectLikeColmap) {
@@ -112,7 +98,8 @@ TEST(WriteGlb, RoundTripsThroughTinyGltfWithCamerasThatProjectLikeColmap) {
       const Eigen::Vector3d x_cam = cameras[c].cam_from_world * x;
       const Eigen::Vector2d colmap(900 * x_cam.x() / x_cam.z() + 200,
                                    900 * x_cam.y() / x_cam.z() + 300);
-      EXPECT_LT((GltfProject(model, c + 1, x) - colmap).norm(), 1e-3) << c << " " << v;
+      const Eigen::Vector2d gltf = testing::GltfCameraPixel(model, model.nodes[c + 1], 400, 600, x);
+      EXPECT_LT((gltf - colmap).norm(), 1e-3) << c << " " << v;
     }
   }
 }

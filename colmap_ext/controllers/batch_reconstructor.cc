@@ -20,6 +20,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "colmap_ext/controllers/workspace.h"
+#include "colmap_ext/scene/colmap_runner.h"
 #include "eval/renderer.h"
 #include "util/error.h"
 #include "util/mesh.h"
@@ -80,13 +81,9 @@ bool ArgumentsSet(const std::vector<std::string>& arguments, const std::string& 
 
 // What a subject's result depends on: the options every subject gets and its photos.
 StageKey SubjectKey(const BatchOptions& options, const std::string& subject) {
-  nlohmann::json photos = nlohmann::json::array();
+  nlohmann::json photos = nlohmann::json::object();
   for (const fs::path& photo : ListImages(fs::path(options.input_path) / subject)) {
-    std::error_code error;
-    const auto bytes = fs::file_size(photo, error);
-    const auto time = fs::last_write_time(photo, error);
-    photos.push_back({photo.filename().string(), error ? 0 : static_cast<uint64_t>(bytes),
-                      static_cast<int64_t>(time.time_since_epoch().count())});
+    photos[photo.filename().string()] = PhotoStamp(photo);
   }
   return MakeStageKey({{"arguments", options.reconstructor_arguments}, {"photos", photos}});
 }
@@ -408,12 +405,9 @@ std::string SubmitSlurm(const BatchOptions& options, const std::vector<std::stri
   if (options.wait) sbatch.push_back("--wait");
   for (const std::string& word : SplitWords(options.slurm_args)) sbatch.push_back(word);
   sbatch.push_back(script.string());
-  std::string path_sbatch;
-  for (const char* folder : {"/usr/bin/", "/usr/local/bin/", "/bin/"}) {
-    if (fs::exists(std::string(folder) + "sbatch")) path_sbatch = std::string(folder) + "sbatch";
-  }
-  if (path_sbatch.empty()) throw InputError("sbatch not found: --Batch.executor slurm needs Slurm");
-  sbatch[0] = path_sbatch;
+  sbatch[0] = colmap::FindExecutable(
+                  "sbatch", "--Batch.executor slurm needs Slurm's sbatch (package slurm-client)")
+                  .string();
   LOG(INFO) << "slurm executor: " << todo.size() << " array tasks ("
             << (options.wait ? "waiting" : "not waiting") << ")";
   std::string output;

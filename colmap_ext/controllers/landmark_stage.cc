@@ -9,15 +9,6 @@
 namespace dpface {
 namespace {
 
-// A photo's size and modification time: a replaced photo is detected again.
-nlohmann::json PhotoStamp(const fs::path& photo) {
-  std::error_code error;
-  const auto bytes = fs::file_size(photo, error);
-  const auto time = fs::last_write_time(photo, error);
-  return {{"bytes", error ? 0 : static_cast<uint64_t>(bytes)},
-          {"mtime", static_cast<int64_t>(time.time_since_epoch().count())}};
-}
-
 // --landmarks_path: its files copied in (a photo without one is dropped); the key is what was
 // given.
 StageKey CopyGivenLandmarks(const AutomaticReconstructorOptions& options,

@@ -63,6 +63,14 @@ std::string StableHash(const std::string& text) {
   return digits;
 }
 
+nlohmann::json PhotoStamp(const fs::path& photo) {
+  std::error_code error;
+  const auto bytes = fs::file_size(photo, error);
+  const auto time = fs::last_write_time(photo, error);
+  return {{"bytes", error ? 0 : static_cast<uint64_t>(bytes)},
+          {"mtime", static_cast<int64_t>(time.time_since_epoch().count())}};
+}
+
 StageKey MakeStageKey(nlohmann::json inputs) {
   StageKey key;
   key.inputs = std::move(inputs);

@@ -37,6 +37,9 @@ struct StageKey {
 };
 StageKey MakeStageKey(nlohmann::json inputs);
 
+// A photo's size and modification time for a key: a replaced photo is detected again.
+nlohmann::json PhotoStamp(const fs::path& photo);
+
 // The leaves of two JSON objects that differ, as "name: before -> after" (nested keys joined by
 // '.'; a leaf missing on one side shows as "(none)").
 std::vector<std::string> ChangedOptions(const nlohmann::json& before, const nlohmann::json& after);

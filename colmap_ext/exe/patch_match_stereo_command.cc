@@ -34,6 +34,7 @@ int RunPatchMatchStereo(int argc, char** argv) {
   CheckStereoHighPassOptions(min_shading_change, sigma_auto_px);
   manager.Log();
   double& sigma_px = options.stereo.patch_match.highpass_sigma_px;
+  // The matching is skipped where its result cannot change the choice (a sigma given, or never).
   if (sigma_px <= 0 && min_shading_change > 0) {
     const double chosen = ChooseStereoHighPass(
         WorkspaceShadingPairs(workspace_path, options.stereo.patch_match.num_threads), sigma_px,

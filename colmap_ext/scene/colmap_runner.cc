@@ -137,9 +137,13 @@ std::vector<std::string> LastLines(const std::string& text, int count) {
 }
 
 fs::path FindColmap(const std::string& colmap_path) {
-  if (colmap_path.find('/') != std::string::npos) {
-    if (IsExecutable(colmap_path)) return fs::absolute(colmap_path);
-    throw InputError(StrCat("colmap executable ", colmap_path, " does not exist or is not executable"));
+  return FindExecutable(colmap_path, "install COLMAP, e.g. `apt-get install colmap`");
+}
+
+fs::path FindExecutable(const std::string& name, const std::string& install_hint) {
+  if (name.find('/') != std::string::npos) {
+    if (IsExecutable(name)) return fs::absolute(name);
+    throw InputError(StrCat("executable ", name, " does not exist or is not executable"));
   }
   const char* path_variable = std::getenv("PATH");
   const std::string path_list = path_variable != nullptr ? path_variable : "/usr/bin:/bin";
@@ -148,12 +152,11 @@ fs::path FindColmap(const std::string& colmap_path) {
     size_t end = path_list.find(':', begin);
     if (end == std::string::npos) end = path_list.size();
     const std::string folder = path_list.substr(begin, end - begin);
-    const fs::path candidate = fs::path(folder.empty() ? "." : folder) / colmap_path;
+    const fs::path candidate = fs::path(folder.empty() ? "." : folder) / name;
     if (IsExecutable(candidate)) return candidate;
     begin = end + 1;
   }
-  throw InputError(StrCat("'", colmap_path,
-                          "' was not found on PATH (install COLMAP, e.g. `apt-get install colmap`)"));
+  throw InputError(StrCat("'", name, "' was not found on PATH (", install_hint, ")"));
 }
 
 ColmapResult RunColmap(const std::string& subcommand, const ColmapArguments& arguments,

@@ -67,6 +67,9 @@ class ColmapError : public InputError {
   std::vector<std::string> tail_;
 };
 
+// The path of `name` (a path, or a name looked up on PATH). Throws InputError saying it is
+// missing, with `install_hint` (e.g. the package to install), when it is not found.
+fs::path FindExecutable(const std::string& name, const std::string& install_hint);
 // The absolute path of the colmap executable. Throws InputError if it is not found.
 fs::path FindColmap(const std::string& colmap_path = "colmap");
 
