@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <iomanip>
 #include <numeric>
 #include <sstream>
@@ -14,8 +15,10 @@
 #include <opencv2/imgproc.hpp>
 
 #include "eval/closest_point.h"
+#include "eval/face_regions.h"
 #include "eval/renderer.h"
 #include "util/error.h"
+#include "util/mesh_attributes.h"
 #include "util/parallel.h"
 #include "util/timer.h"
 
@@ -62,6 +65,56 @@ double Percentile(std::vector<double> values, double fraction) {
   const size_t below = static_cast<size_t>(std::floor(position));
   const size_t above = std::min(values.size() - 1, below + 1);
   return values[below] + (position - below) * (values[above] - values[below]);
+}
+
+// The errors of the points whose `labels` entry is each of 0 .. num_groups - 1.
+std::vector<ErrorGroup> GroupErrors(const std::vector<double>& errors,
+                                    const std::vector<int>& labels, int num_groups,
+                                    const std::function<std::string(int)>& name) {
+  if (labels.size() != errors.size()) return {};
+  const double total = std::accumulate(errors.begin(), errors.end(), 0.0);
+  std::vector<std::vector<double>> members(num_groups);
+  for (size_t i = 0; i < errors.size(); ++i) members[labels[i]].push_back(errors[i]);
+  std::vector<ErrorGroup> groups(num_groups);
+  for (int g = 0; g < num_groups; ++g) {
+    const std::vector<double>& values = members[g];
+    ErrorGroup& group = groups[g];
+    group.name = name(g);
+    group.num_points = static_cast<int>(values.size());
+    if (values.empty()) continue;
+    const double sum = std::accumulate(values.begin(), values.end(), 0.0);
+    group.mean_mm = sum / values.size();
+    group.median_mm = Percentile(values, 0.5);
+    group.m90_mm = Percentile(values, 0.9);
+    group.fraction_over_2mm =
+        static_cast<double>(std::count_if(values.begin(), values.end(),
+                                          [](double e) { return e > 2.0; })) /
+        values.size();
+    group.share_of_error = total > 0 ? sum / total : 0;
+  }
+  return groups;
+}
+
+void AddBreakdown(const EvaluationResult& result, AlignmentMetrics* metrics) {
+  metrics->rings = GroupErrors(metrics->errors_mm, result.vertex_rings, kNumCropRings,
+                               [](int ring) { return CropRingName(ring); });
+  metrics->regions =
+      GroupErrors(metrics->errors_mm, result.vertex_regions, kNumFaceRegions,
+                  [](int region) { return FaceRegionName(static_cast<FaceRegion>(region)); });
+}
+
+nlohmann::json GroupsToJson(const std::vector<ErrorGroup>& groups) {
+  nlohmann::json list = nlohmann::json::array();
+  for (const ErrorGroup& group : groups) {
+    list.push_back({{"name", group.name},
+                    {"num_points", group.num_points},
+                    {"mean_mm", group.mean_mm},
+                    {"median_mm", group.median_mm},
+                    {"m90_mm", group.m90_mm},
+                    {"fraction_over_2mm", group.fraction_over_2mm},
+                    {"share_of_error", group.share_of_error}});
+  }
+  return list;
 }
 
 void CheckMesh(const TriangleMesh& mesh, const std::string& what,
@@ -226,7 +279,9 @@ nlohmann::json MetricsToJson(const AlignmentMetrics& metrics) {
           {"rotation", rotation},
           {"translation_mm",
            {metrics.translation.x(), metrics.translation.y(), metrics.translation.z()}},
-          {"icp_iterations", metrics.icp_iterations}};
+          {"icp_iterations", metrics.icp_iterations},
+          {"rings", GroupsToJson(metrics.rings)},
+          {"regions", GroupsToJson(metrics.regions)}};
 }
 
 std::string CdfSvg(const EvaluationResult& result, double max_mm) {
@@ -336,6 +391,44 @@ cv::Mat RenderErrorMap(const TriangleMesh& ground_truth, const EvaluationResult&
   return image;
 }
 
+// The cropped GT surface coloured by the similarity error, with the errors, rings and regions as
+// vertex properties (WriteEvaluation).
+void WriteErrorMesh(const fs::path& path, const EvaluationResult& result,
+                    const TriangleMesh& ground_truth, const EvaluatorOptions& options) {
+  std::vector<int> new_index(ground_truth.NumVertices(), -1);
+  const int n = static_cast<int>(result.cropped_vertices.size());
+  TriangleMesh mesh;
+  mesh.vertices.resize(n, 3);
+  mesh.colors.resize(n, 3);
+  std::vector<PlyVertexScalar> scalars = {{"error_mm", false, Eigen::VectorXd(n)},
+                                          {"error_rigid_mm", false, Eigen::VectorXd(n)},
+                                          {"ring", true, Eigen::VectorXd(n)},
+                                          {"region", true, Eigen::VectorXd(n)}};
+  const bool labelled = !result.vertex_rings.empty();
+  for (int i = 0; i < n; ++i) {
+    const int v = result.cropped_vertices[i];
+    new_index[v] = i;
+    mesh.vertices.row(i) = ground_truth.vertices.row(v);
+    const Eigen::Vector3d rgb =
+        ErrorColor(result.similarity.errors_mm[i], options.error_map_max_mm);
+    for (int c = 0; c < 3; ++c) mesh.colors(i, c) = static_cast<uint8_t>(std::lround(255 * rgb[c]));
+    scalars[0].values[i] = result.similarity.errors_mm[i];
+    scalars[1].values[i] = result.rigid.errors_mm[i];
+    scalars[2].values[i] = labelled ? result.vertex_rings[i] : 255;
+    scalars[3].values[i] = labelled ? result.vertex_regions[i] : 255;
+  }
+  std::vector<Eigen::Vector3i> faces;
+  for (int f = 0; f < ground_truth.NumFaces(); ++f) {
+    const Eigen::Vector3i corners(new_index[ground_truth.faces(f, 0)],
+                                  new_index[ground_truth.faces(f, 1)],
+                                  new_index[ground_truth.faces(f, 2)]);
+    if (corners.minCoeff() >= 0) faces.push_back(corners);
+  }
+  mesh.faces.resize(static_cast<int>(faces.size()), 3);
+  for (size_t f = 0; f < faces.size(); ++f) mesh.faces.row(f) = faces[f].transpose();
+  WritePly(path, mesh, scalars);
+}
+
 }  // namespace
 
 void EvaluatorOptions::Check() const {
@@ -411,10 +504,14 @@ EvaluationResult EvaluateFace(const TriangleMesh& predicted, const TriangleMesh&
     const double eyes = (gt_landmarks.row(kRightEyeOuter) - gt_landmarks.row(kLeftEyeOuter)).norm();
     result.crop_center = bottom + options.crop_center_fraction * (bridge - bottom);
     result.crop_radius_mm = options.crop_radius_factor * (eyes + (bridge - bottom).norm()) / 2;
+    const FaceRegionClassifier regions(gt_landmarks);
     for (int v = 0; v < ground_truth.NumVertices(); ++v) {
-      if ((ground_truth.vertices.row(v).transpose() - result.crop_center).norm() <=
-          result.crop_radius_mm) {
+      const Eigen::Vector3d point = ground_truth.vertices.row(v).transpose();
+      const double distance = (point - result.crop_center).norm();
+      if (distance <= result.crop_radius_mm) {
         result.cropped_vertices.push_back(v);
+        result.vertex_rings.push_back(CropRing(distance / result.crop_radius_mm));
+        result.vertex_regions.push_back(static_cast<int>(regions.Classify(point)));
       }
     }
   } else {
@@ -484,7 +581,11 @@ EvaluationResult EvaluateFace(const TriangleMesh& predicted, const TriangleMesh&
     }
   }
   result.rigid = Align(tree, face_normals, points, rigid_start, false, options);
+  AddBreakdown(result, &result.similarity);
+  AddBreakdown(result, &result.rigid);
   LOG(INFO) << result.Summary();
+  std::istringstream breakdown(result.BreakdownSummary());
+  for (std::string line; std::getline(breakdown, line);) LOG(INFO) << line;
   LogElapsed(timer, "Evaluation");
   return result;
 }
@@ -500,6 +601,22 @@ std::string EvaluationResult::Summary() const {
   line << " | " << cropped_vertices.size() << " GT points, " << initial_alignment
        << " initialisation";
   return line.str();
+}
+
+std::string EvaluationResult::BreakdownSummary() const {
+  if (similarity.rings.empty()) return "";
+  std::ostringstream text;
+  text << std::fixed << std::setprecision(3);
+  auto line = [&](const char* title, const std::vector<ErrorGroup>& groups) {
+    text << title;
+    for (const ErrorGroup& group : groups) {
+      text << " " << group.name << " " << group.mean_mm << " (" << group.num_points << ")";
+    }
+  };
+  line("similarity mean per ring of the crop radius, mm (points):", similarity.rings);
+  text << "\n";
+  line("similarity mean per region, mm (points):", similarity.regions);
+  return text.str();
 }
 
 nlohmann::json EvaluationResult::ToJson() const {
@@ -520,10 +637,14 @@ void WriteEvaluation(const fs::path& folder, const EvaluationResult& result,
   CreateDirectories(folder);
   WriteJson(folder / "metrics.json", result.ToJson());
   std::ostringstream errors;
-  errors << "vertex,similarity_mm,rigid_mm\n" << std::setprecision(6);
+  const bool labelled = !result.vertex_rings.empty();
+  errors << "vertex,similarity_mm,rigid_mm,ring,region\n" << std::setprecision(6);
   for (size_t i = 0; i < result.cropped_vertices.size(); ++i) {
     errors << result.cropped_vertices[i] << "," << result.similarity.errors_mm[i] << ","
-           << result.rigid.errors_mm[i] << "\n";
+           << result.rigid.errors_mm[i] << ","
+           << (labelled ? CropRingName(result.vertex_rings[i]) : "") << ","
+           << (labelled ? FaceRegionName(static_cast<FaceRegion>(result.vertex_regions[i])) : "")
+           << "\n";
   }
   AtomicWriteFile(folder / "errors.csv", errors.str());
 
@@ -546,6 +667,7 @@ void WriteEvaluation(const fs::path& folder, const EvaluationResult& result,
   AtomicWriteFile(folder / "cdf.csv", cdf.str());
   AtomicWriteFile(folder / "cdf.svg", CdfSvg(result, kCdfMaxMm));
 
+  WriteErrorMesh(folder / "error_mesh.ply", result, ground_truth, options);
   for (const AlignmentMetrics* metrics : {&result.similarity, &result.rigid}) {
     const cv::Mat image = RenderErrorMap(ground_truth, result, *metrics, options);
     AtomicWriteWith(folder / ("error_map_" + metrics->variant + ".png"),

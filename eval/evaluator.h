@@ -20,6 +20,9 @@
 //  4. Error of every cropped GT point = its distance to the closest point on the aligned
 //     prediction's triangles (mm, GT units). Reported: mean (the paper's "MSE"), median, M90
 //     (90th percentile).
+//  5. The same errors per ring of the crop radius and per anatomical region (eval/face_regions.h),
+//     when the GT has landmarks: the border (the outer ring: jaw line, cheeks towards the ears,
+//     under the chin) is where a mean hides most.
 // Two variants side by side: "similarity" (steps 2-3 estimate a scale: comparable with the paper)
 // and "rigid" (no scale: metric scale counts). The prediction is moved; the GT never is, so the
 // errors are in GT millimetres.
@@ -64,6 +67,17 @@ struct EvaluationLandmarks {
   RowMatrixX3d predicted;     // with GT landmarks: 7-point initial alignment
 };
 
+// The errors of one part of the crop (a ring or a region).
+struct ErrorGroup {
+  std::string name;  // e.g. "0.85-1.00" or "chin_jaw"
+  int num_points = 0;
+  double mean_mm = 0;
+  double median_mm = 0;
+  double m90_mm = 0;
+  double fraction_over_2mm = 0;  // of the group's points
+  double share_of_error = 0;     // the group's summed error / the crop's summed error
+};
+
 struct AlignmentMetrics {
   std::string variant;  // "similarity" or "rigid"
   double mean_mm = 0;
@@ -75,6 +89,9 @@ struct AlignmentMetrics {
   Eigen::Vector3d translation = Eigen::Vector3d::Zero();
   int icp_iterations = 0;      // ICP iterations run
   std::vector<double> errors_mm;  // per cropped GT vertex (EvaluationResult::cropped_vertices)
+  // Per ring (kNumCropRings) and per region (kNumFaceRegions); empty without GT landmarks.
+  std::vector<ErrorGroup> rings;
+  std::vector<ErrorGroup> regions;
 };
 
 struct EvaluationResult {
@@ -82,11 +99,17 @@ struct EvaluationResult {
   Eigen::Vector3d crop_center = Eigen::Vector3d::Zero();  // mm, GT frame
   double crop_radius_mm = 0;                               // 0: no crop (no GT landmarks)
   std::vector<int> cropped_vertices;  // GT vertex indices that are scored
+  // Per cropped vertex, with GT landmarks (else empty): its ring (CropRing of its distance from
+  // crop_center over crop_radius_mm) and its FaceRegion.
+  std::vector<int> vertex_rings;
+  std::vector<int> vertex_regions;
   AlignmentMetrics similarity;
   AlignmentMetrics rigid;
 
   // One line: "similarity mean 1.07 median 0.83 M90 2.27 mm | rigid mean ... (N points)".
   std::string Summary() const;
+  // The similarity errors per ring and per region, one line each ("" without GT landmarks).
+  std::string BreakdownSummary() const;
   nlohmann::json ToJson() const;
 };
 
@@ -101,10 +124,15 @@ EvaluationResult EvaluateFace(const TriangleMesh& predicted, const TriangleMesh&
                               const EvaluatorOptions& options,
                               const EvaluationLandmarks& landmarks = {});
 
-// Writes into `folder`: metrics.json, errors.csv (GT vertex, similarity_mm, rigid_mm), cdf.csv
-// (error_mm, fraction of points under similarity and rigid alignment), cdf.svg, and the error maps
-// error_map_similarity.png and error_map_rigid.png (the GT seen from the front, +z, coloured blue
-// at 0 mm to yellow at >= error_map_max_mm; grey outside the crop).
+// Writes into `folder`: metrics.json (with the rings and regions), errors.csv (GT vertex,
+// similarity_mm, rigid_mm, ring, region), cdf.csv (error_mm, fraction of points under similarity
+// and rigid alignment), cdf.svg, the error maps error_map_similarity.png and error_map_rigid.png
+// (the GT seen from the front, +z, coloured blue at 0 mm to yellow at >= error_map_max_mm; grey
+// outside the crop), and error_mesh.ply: the cropped GT surface (the triangles whose three vertices
+// are scored) with the similarity error as vertex colours (the same ramp) and the properties
+// `float error_mm` (similarity), `float error_rigid_mm`, `uchar ring` and `uchar region` (the
+// indices of CropRingName / FaceRegion; 255 without GT landmarks) — MeshLab and the report page
+// show it.
 void WriteEvaluation(const fs::path& folder, const EvaluationResult& result,
                      const TriangleMesh& ground_truth, const EvaluatorOptions& options);
 

@@ -7,10 +7,12 @@
 #include <random>
 
 #include "eval/closest_point.h"
+#include "eval/face_regions.h"
 #include "eval/ict_face.h"
 #include "tests/testing.h"
 #include "util/error.h"
 #include "util/math.h"
+#include "util/mesh_attributes.h"
 
 namespace dpface {
 namespace {
@@ -193,12 +195,101 @@ TEST(Evaluator, WritesOutputs) {
   testing::TemporaryDirectory folder;
   WriteEvaluation(folder.path(), result, mean.mesh, TestOptions());
   for (const char* name : {"metrics.json", "errors.csv", "cdf.csv", "cdf.svg",
-                           "error_map_similarity.png", "error_map_rigid.png"}) {
+                           "error_map_similarity.png", "error_map_rigid.png", "error_mesh.ply"}) {
     EXPECT_TRUE(fs::exists(folder / name)) << name;
   }
   const nlohmann::json metrics = ReadJson(folder / "metrics.json");
   EXPECT_NEAR(metrics["similarity"]["mean_mm"].get<double>(), result.similarity.mean_mm, 1e-12);
   EXPECT_EQ(metrics["num_points"].get<size_t>(), result.cropped_vertices.size());
+  EXPECT_EQ(metrics["similarity"]["rings"].size(), static_cast<size_t>(kNumCropRings));
+  EXPECT_EQ(metrics["similarity"]["regions"][2]["name"], "nose");
+  const TriangleMesh mesh = ReadPly(folder / "error_mesh.ply");
+  ASSERT_EQ(mesh.NumVertices(), static_cast<int>(result.cropped_vertices.size()));
+  EXPECT_GT(mesh.NumFaces(), mesh.NumVertices());  // a surface, not a cloud
+  ASSERT_TRUE(mesh.HasColors());
+  const std::vector<PlyVertexScalar> scalars = ReadPlyVertexScalars(folder / "error_mesh.ply");
+  ASSERT_EQ(scalars.size(), 4u);
+  EXPECT_EQ(scalars[0].name, "error_mm");
+  EXPECT_EQ(scalars[3].name, "region");
+  for (int i = 0; i < mesh.NumVertices(); i += 97) {
+    EXPECT_NEAR(scalars[0].values[i], result.similarity.errors_mm[i], 1e-5);
+    EXPECT_NEAR(scalars[1].values[i], result.rigid.errors_mm[i], 1e-5);
+    EXPECT_EQ(scalars[2].values[i], result.vertex_rings[i]);
+    EXPECT_EQ(scalars[3].values[i], result.vertex_regions[i]);
+    EXPECT_NEAR(mesh.vertices(i, 0), mean.mesh.vertices(result.cropped_vertices[i], 0), 1e-4);
+  }
+}
+
+// The landmarks that define each region lie in it, every region holds part of the ICT mean's
+// crop, and the partition is left-right symmetric (the mean face is).
+TEST(FaceRegions, TheDefiningLandmarksLieInTheirRegions) {
+  DPFACE_REQUIRE_SHARED_DATA();
+  const IctMean& mean = LoadIctMean();
+  const FaceRegionClassifier regions(mean.landmarks);
+  auto region_of = [&](int landmark) {
+    return FaceRegionName(regions.Classify(mean.landmarks.row(landmark).transpose()));
+  };
+  EXPECT_EQ(region_of(10), "forehead");   // top of the forehead
+  EXPECT_EQ(region_of(159), "eyes");      // upper eyelid
+  EXPECT_EQ(region_of(386), "eyes");
+  EXPECT_EQ(region_of(1), "nose");        // nose tip
+  EXPECT_EQ(region_of(168), "nose");      // bridge
+  EXPECT_EQ(region_of(13), "mouth");      // between the lips
+  EXPECT_EQ(region_of(61), "mouth");      // mouth corner
+  EXPECT_EQ(region_of(152), "chin_jaw");  // chin
+  EXPECT_EQ(region_of(172), "chin_jaw");  // jaw line
+  EXPECT_EQ(region_of(397), "chin_jaw");
+  EXPECT_EQ(region_of(234), "cheeks");    // towards the ears
+  EXPECT_EQ(region_of(454), "cheeks");
+  EXPECT_EQ(region_of(205), "cheeks");    // below the eye, beside the nose
+  EXPECT_THROW(FaceRegionClassifier(RowMatrixX3d::Zero(10, 3)), InputError);
+}
+
+// A prediction that is the GT except for a 2 mm bump on the border: the breakdown finds it in
+// the outer ring, and the inner rings stay at zero; the shares add up to one.
+TEST(Evaluator, BreaksTheErrorDownByRingAndRegion) {
+  DPFACE_REQUIRE_SHARED_DATA();
+  const IctMean& mean = LoadIctMean();
+  EvaluatorOptions options = TestOptions();
+  options.icp_iterations = 0;  // the landmark alignment: the bump stays where it is
+  const EvaluationResult exact =
+      EvaluateFace(mean.mesh, mean.mesh, options, {mean.landmarks, mean.landmarks});
+  ASSERT_EQ(exact.vertex_rings.size(), exact.cropped_vertices.size());
+  ASSERT_EQ(exact.similarity.rings.size(), static_cast<size_t>(kNumCropRings));
+  ASSERT_EQ(exact.similarity.regions.size(), static_cast<size_t>(kNumFaceRegions));
+  int total = 0;
+  for (const ErrorGroup& group : exact.similarity.regions) {
+    EXPECT_GT(group.num_points, 20) << group.name;
+    total += group.num_points;
+  }
+  EXPECT_EQ(total, static_cast<int>(exact.cropped_vertices.size()));
+  EXPECT_EQ(exact.similarity.rings.back().name, "0.85-1.00");
+
+  TriangleMesh bumped = mean.mesh;
+  const RowMatrixX3d normals = ComputeVertexNormals(mean.mesh.vertices, mean.mesh.faces);
+  for (size_t i = 0; i < exact.cropped_vertices.size(); ++i) {
+    if (exact.vertex_rings[i] == kNumCropRings - 1) {
+      const int v = exact.cropped_vertices[i];
+      bumped.vertices.row(v) += 2.0 * normals.row(v);
+    }
+  }
+  const EvaluationResult result =
+      EvaluateFace(bumped, mean.mesh, options, {mean.landmarks, mean.landmarks});
+  const std::vector<ErrorGroup>& rings = result.similarity.rings;
+  EXPECT_LT(rings[0].mean_mm, 0.01);
+  EXPECT_LT(rings[1].mean_mm, 0.01);
+  EXPECT_GT(rings.back().mean_mm, 1.0);
+  EXPECT_GT(rings.back().share_of_error, 0.8);
+  double share = 0;
+  for (const ErrorGroup& group : rings) share += group.share_of_error;
+  EXPECT_NEAR(share, 1.0, 1e-9);
+  // The bump is on the border: forehead, cheeks and chin, never on the nose or the mouth.
+  for (const ErrorGroup& group : result.similarity.regions) {
+    if (group.name == "nose" || group.name == "mouth") {
+      EXPECT_LT(group.mean_mm, 0.01) << group.name;
+    }
+  }
+  EXPECT_NE(result.BreakdownSummary().find("0.85-1.00"), std::string::npos);
 }
 
 TEST(ErrorColor, BlueToYellow) {

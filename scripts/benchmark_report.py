@@ -56,6 +56,10 @@ def collect(out):
             if metrics and not os.path.exists(os.path.join(folder, "FAILED")):
                 entry = {v: {k: metrics[v][k] for k in ("mean_mm", "median_mm", "m90_mm", "scale")}
                          for v in ("similarity", "rigid")}
+                for v in ("similarity", "rigid"):  # per ring and region (when the GT had landmarks)
+                    for part in ("rings", "regions"):
+                        if metrics[v].get(part):
+                            entry[v][part] = {g["name"]: g for g in metrics[v][part]}
                 cdf = os.path.join(folder, "cdf.csv")
                 if os.path.exists(cdf):
                     entry["cdf"] = np.loadtxt(cdf, delimiter=",", skiprows=1).tolist()
@@ -342,6 +346,15 @@ def case_conditions(out, case):
     return groups
 
 
+def condition_groups(out, cases):
+    """[((kind, value), member cases)]: all cases first, then each condition's."""
+    groups = {}
+    for case in cases:
+        for group in case_conditions(out, case):
+            groups.setdefault(group, []).append(case)
+    return [(("all", "overall"), cases)] + sorted(groups.items())
+
+
 def random_rows(results, out, cases, method):
     """Per case: (similarity, rigid, focal error %, relative rotation deg) or None if failed."""
     rows = {}
@@ -359,11 +372,7 @@ def random_table(out, rows, cases, title):
     header = ("| condition | cases | failed | sim. mean | sim. median | sim. M90 | rigid mean | "
               "focal err. median (%) | rel. rotation median (deg) |")
     lines = [f"### {title}", "", header, "|---|---|---|---|---|---|---|---|---|"]
-    groups = {}
-    for case in cases:
-        for group in case_conditions(out, case):
-            groups.setdefault(group, []).append(case)
-    ordered = [(("all", "overall"), cases)] + sorted(groups.items())
+    ordered = condition_groups(out, cases)
     for (kind, value), members in ordered:
         ok = [rows[c] for c in members if rows.get(c)]
         failed = sum(1 for c in members if rows.get(c) is None)
@@ -379,11 +388,37 @@ def random_table(out, rows, cases, title):
     return "\n".join(lines) + "\n"
 
 
+RINGS = ("0.00-0.50", "0.50-0.70", "0.70-0.85", "0.85-1.00")
+REGIONS = ("forehead", "eyes", "nose", "cheeks", "mouth", "chin_jaw")
+
+
+def breakdown_table(out, rows, cases, title):
+    """Per condition: the similarity mean of each ring of the crop radius and each region (means
+    over cases), the worst case's outer ring, and the outer ring's share of the error."""
+    header = ("| condition | cases | " + " | ".join(f"ring {r}" for r in RINGS) +
+              " | outer ring: worst case | outer ring: share of error | outer ring: points > 2 mm | " +
+              " | ".join(REGIONS) + " |")
+    lines = [f"### {title}", "", header, "|---|---|" + "---|" * (len(RINGS) + 3 + len(REGIONS))]
+    ordered = condition_groups(out, cases)
+    for (kind, value), members in ordered:
+        ok = [rows[c][0] for c in members if rows.get(c) and "rings" in rows[c][0]]
+        if not ok:
+            continue
+        mean = lambda part, name, key="mean_mm": f"{np.mean([s[part][name][key] for s in ok]):.3f}"
+        outer = [s["rings"][RINGS[-1]]["mean_mm"] for s in ok]
+        label = value if kind == "all" else f"{kind}: {value}"
+        lines.append(f"| {label} | {len(ok)} | " + " | ".join(mean("rings", r) for r in RINGS) +
+                     f" | {max(outer):.3f} | {mean('rings', RINGS[-1], 'share_of_error')} | "
+                     f"{mean('rings', RINGS[-1], 'fraction_over_2mm')} | " +
+                     " | ".join(mean("regions", r) for r in REGIONS) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def random_per_case(out, rows_fit, rows_final, cases, title):
     lines = [f"### {title}", "",
              "| case | lighting | focal x | size | format | fit sim. mean | final sim. mean | "
-             "final rigid mean | focal err. (%) | rel. rotation (deg) |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "final outer ring | final rigid mean | focal err. (%) | rel. rotation (deg) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for case in cases:
         c = load_json(os.path.join(out, "data", case, "conditions.json")) or {}
         camera, image = c.get("camera", {}), c.get("image", {})
@@ -392,9 +427,11 @@ def random_per_case(out, rows_fit, rows_final, cases, title):
         extra = lambda r, i, d: "—" if r is None or r[i] is None else f"{r[i]:.{d}f}"
         fmt = image.get("format", "png") + ("" if image.get("exif", "none") == "none"
                                            else f" ({image['exif']})")
+        ring = ("—" if final is None or "rings" not in final[0]
+                else f"{final[0]['rings'][RINGS[-1]]['mean_mm']:.3f}")
         lines.append(f"| {case} | {c.get('lighting', {}).get('mode', '?')} | "
                      f"{camera.get('focal_factor', 0):.2f} | {camera.get('width')}x{camera.get('height')} | "
-                     f"{fmt} | {cell(fit, 0)} | {cell(final, 0)} | {cell(final, 1)} | "
+                     f"{fmt} | {cell(fit, 0)} | {cell(final, 0)} | {ring} | {cell(final, 1)} | "
                      f"{extra(final, 2, 1)} | {extra(final, 3, 2)} |")
     return "\n".join(lines) + "\n"
 
@@ -444,6 +481,8 @@ def random_report(results, out, seconds):
         final = random_rows(results, out, cases, "ours.deformed")
         fit = random_rows(results, out, cases, "ours")
         md.append(random_table(out, final, cases, f"{title} — final face"))
+        md.append(breakdown_table(out, final, cases, f"{title} — final face per ring and region "
+                                  "(similarity mean, mm)"))
         md.append(random_table(out, fit, cases, f"{title} — model fit"))
         md.append(random_per_case(out, fit, final, cases, f"{title} — per case"))
         md.append(run_to_run_table(results, out, cases, title))
