@@ -11,10 +11,11 @@
 # relative rotation error between the views (scripts/benchmark_report.py --random 1).
 #
 # Usage: scripts/benchmark_random.sh [--dev N] [--test N] [--views 2|3] [--no_dev_cases]
-#                                    [--repeats K] [--out DIR]
+#                                    [--repeats K] [--out DIR] [--flags "PIPELINE FLAGS"]
 #   defaults: 50 dev + 50 test two-view cases and the dev cases; --quick: 6 + 6 + dev cases
 #   --repeats K: every case run K times, identically (workspaces ours, repeat2 .. repeatK); the
 #   report adds the run-to-run spread of the face error and how many faces were bitwise equal
+# --flags: extra automatic_reconstructor flags for every run (e.g. "--Models.morphable_model ict").
 # Default DIR: bench_out_random/ (git-ignored).
 # Output: DIR/tables.md, DIR/results.json, DIR/index.html; the tables are printed.
 set -euo pipefail
@@ -27,6 +28,7 @@ NUM_TEST=50
 VIEWS=2
 DEV_CASES=1
 REPEATS=1
+FLAGS=()
 while (($#)); do
   case "$1" in
     --quick) NUM_DEV=6; NUM_TEST=6 ;;
@@ -36,6 +38,7 @@ while (($#)); do
     --no_dev_cases) DEV_CASES=0 ;;
     --repeats) REPEATS="$2"; shift ;;
     --out) OUT="$2"; shift ;;
+    --flags) read -ra FLAGS <<<"$2"; shift ;;
     *) echo "benchmark_random: unknown argument $1" >&2; exit 2 ;;
   esac
   shift
@@ -73,8 +76,8 @@ i=0
 for case in "${CASES[@]}"; do
   i=$((i + 1))
   echo "benchmark_random: case $i / ${#CASES[@]}: $case ($(($(date +%s) - START)) s)"
-  ours "$case" ours --MeshRefiner.enabled 1
-  for ((r = 2; r <= REPEATS; r++)); do ours "$case" "repeat$r" --MeshRefiner.enabled 1; done
+  ours "$case" ours --MeshRefiner.enabled 1 "${FLAGS[@]}"
+  for ((r = 2; r <= REPEATS; r++)); do ours "$case" "repeat$r" --MeshRefiner.enabled 1 "${FLAGS[@]}"; done
 done
 TOTAL=$(($(date +%s) - START))
 echo "benchmark_random: runs finished after $TOTAL s"
