@@ -1,8 +1,8 @@
 #pragma once
 
-// The built-in default morphable model: a Gaussian-process morphable model (Lüthi, Gerig, Jud,
-// Vetter, "Gaussian Process Morphable Models", TPAMI 2018) on a subdivided mean face (MediaPipe's
-// canonical face, 468 vertices, mm), made at set-up from what the registries give.
+// The model built from the npm models alone ("gp"): a Gaussian-process morphable model (Lüthi,
+// Gerig, Jud, Vetter, "Gaussian Process Morphable Models", TPAMI 2018) on a subdivided mean face
+// (MediaPipe's canonical face, 468 vertices, mm), made at set-up from what the registries give.
 //
 // Subdivision: each level splits every triangle into four; original vertices keep their
 // positions and index (so vertex i < 468 stays FaceMesh landmark i and the 468-landmark
@@ -60,7 +60,7 @@ struct GpModelOptions {
   // Distance from the eye and lip contours that makes the "eyes" and "mouth" regions, mm (> 0).
   double feature_radius_mm = 4.0;
   // Name stored in the model.
-  std::string name = "default";
+  std::string name = "gp";
 
   void Check() const;
 };

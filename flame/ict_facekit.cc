@@ -1,6 +1,8 @@
 #include "flame/ict_facekit.h"
 
 #include <algorithm>
+#include <functional>
+#include <numeric>
 
 #include <glog/logging.h>
 
@@ -85,6 +87,44 @@ MorphableModel LoadIctFaceKit(const fs::path& dir) {
   }
   CheckMorphableModel(model, "ICT-FaceKit in " + dir.string());
   return model;
+}
+
+MorphableModel CutIctFace(const MorphableModel& ict, double radius_mm, int num_identity) {
+  if (ict.mediapipe468.empty()) {
+    throw InputError("ICT-FaceKit without mediapipe468_embedding.npz: no nose tip to cut around");
+  }
+  constexpr int kNoseTip = 1;
+  const Eigen::RowVector3d nose =
+      EmbedLandmarks(ict.mediapipe468, ict.mean, ict.faces).row(kNoseTip);
+  std::vector<bool> excluded(ict.NumVertices(), false);
+  for (const char* region : {"back_head", "neck"}) {
+    const auto it = ict.regions.find(region);
+    if (it == ict.regions.end()) continue;
+    for (const int v : it->second) excluded[v] = true;
+  }
+  std::vector<int> kept;
+  for (int v = 0; v < ict.NumVertices(); ++v) {
+    if (!excluded[v] && (ict.mean.row(v) - nose).norm() <= radius_mm) kept.push_back(v);
+  }
+  MorphableModel face = SubsetMorphableModel(ict, kept, num_identity);
+  // The ball also catches small islands (behind the ears) joined to the face only through cut
+  // vertices: keep the face's one piece, which a UV layout (Tutte's embedding) needs.
+  std::vector<int> root(face.NumVertices());
+  std::iota(root.begin(), root.end(), 0);
+  const std::function<int(int)> find = [&](int v) {
+    return root[v] == v ? v : root[v] = find(root[v]);
+  };
+  for (int f = 0; f < face.faces.rows(); ++f) {
+    for (int k = 0; k < 2; ++k) root[find(face.faces(f, k))] = find(face.faces(f, k + 1));
+  }
+  const int face_root = find(face.faces(face.mediapipe468.face_index[kNoseTip], 0));
+  std::vector<int> piece;
+  for (int v = 0; v < face.NumVertices(); ++v) {
+    if (find(v) == face_root) piece.push_back(v);
+  }
+  face = SubsetMorphableModel(face, piece);
+  face.name = "ict_face";
+  return face;
 }
 
 }  // namespace dpface

@@ -21,4 +21,11 @@ namespace dpface {
 // Throws InputError naming the file when one is missing or has the wrong shape.
 MorphableModel LoadIctFaceKit(const fs::path& dir);
 
+// The face part of ICT-FaceKit that dpface ships as its default model (`dpface model_builder
+// --source ict`): the vertices within `radius_mm` of the mean's nose tip (MediaPipe landmark 1)
+// that are in neither "back_head" nor "neck", as one connected piece (the nose tip's) — enough
+// for the NoW-style crop (~95 mm about the nose) and what stereo sees — with the leading `num_identity` identity modes and every
+// expression; named "ict_face". Throws InputError when `ict` has no MediaPipe embedding.
+MorphableModel CutIctFace(const MorphableModel& ict, double radius_mm, int num_identity);
+
 }  // namespace dpface

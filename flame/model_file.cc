@@ -28,7 +28,8 @@ const NpyArray& Require(const std::map<std::string, NpyArray>& arrays, const std
 
 }  // namespace
 
-void SaveMorphableModel(const fs::path& npz, const MorphableModel& model) {
+void SaveMorphableModel(const fs::path& npz, const MorphableModel& model, bool compact) {
+  const std::string basis_dtype = compact ? "<f2" : "<f4";
   CheckMorphableModel(model, "model '" + model.name + "'");
   std::map<std::string, NpyArray> arrays;
   arrays["format_version"] = MakeNpy(std::vector<double>{kFormatVersion}, {1}, "<i4");
@@ -37,8 +38,8 @@ void SaveMorphableModel(const fs::path& npz, const MorphableModel& model) {
       MakeNpy(name_bytes, {static_cast<int64_t>(name_bytes.size())}, "<i4");
   arrays["mean"] = MakeNpy(Eigen::MatrixXd(model.mean));
   arrays["faces"] = MakeNpy(Eigen::MatrixXi(model.faces));
-  arrays["identity_basis"] = MakeNpy(model.identity_basis, "<f4");
-  arrays["expression_basis"] = MakeNpy(model.expression_basis, "<f4");
+  arrays["identity_basis"] = MakeNpy(model.identity_basis, basis_dtype);
+  arrays["expression_basis"] = MakeNpy(model.expression_basis, basis_dtype);
   const auto clamp = [](double value) { return std::max(-kUnbounded, std::min(kUnbounded, value)); };
   arrays["expression_range"] = MakeNpy(
       std::vector<double>{clamp(model.expression_min), clamp(model.expression_max)}, {2});
@@ -57,9 +58,9 @@ void SaveMorphableModel(const fs::path& npz, const MorphableModel& model) {
     arrays["skeleton_parents"] =
         MakeNpy(std::vector<double>(skeleton.parents.begin(), skeleton.parents.end()),
                 {static_cast<int64_t>(skeleton.parents.size())}, "<i4");
-    arrays["skeleton_pose_basis"] = MakeNpy(skeleton.pose_basis, "<f4");
+    arrays["skeleton_pose_basis"] = MakeNpy(skeleton.pose_basis, basis_dtype);
   }
-  WriteNpz(npz, arrays);
+  WriteNpz(npz, arrays, compact);
 }
 
 MorphableModel LoadMorphableModel(const fs::path& npz) {
@@ -118,8 +119,11 @@ MorphableModel LoadMorphableModel(const fs::path& npz) {
 
 MorphableModel LoadModelByName(const std::string& name_or_path, const fs::path& ict_dir) {
   if (name_or_path == "default") return LoadMorphableModel(RequireModelFile("default_model.npz"));
+  if (name_or_path == "gp") return LoadMorphableModel(RequireModelFile("gp_model.npz"));
   if (name_or_path == "ict") return LoadIctFaceKit(ict_dir);
-  if (name_or_path.empty()) throw InputError("no model given (expected default, ict or a path)");
+  if (name_or_path.empty()) {
+    throw InputError("no model given (expected default, gp, ict or a path)");
+  }
   return LoadMorphableModel(name_or_path);
 }
 

@@ -212,10 +212,10 @@ TEST_F(BumpModelTest, OneFitterFitsLikeFitModelEveryTime) {
   EXPECT_THROW(ModelFitter(*model_, "ears"), InputError);
 }
 
-// The built-in default model (made by scripts/setup.sh): its sampled faces are as varied as a GP
-// prior makes them, and the mouth and eyes are where a fit that has not converged shows.
-TEST(DefaultModelFit, SelfConsistency) {
-  const fs::path path = testing::ModelsDir() / "default_model.npz";
+// The GP model (made by scripts/setup.sh): its sampled faces are as varied as a GP prior makes
+// them, and the mouth and eyes are where a fit that has not converged shows.
+TEST(GpModelFit, SelfConsistency) {
+  const fs::path path = testing::ModelsDir() / "gp_model.npz";
   if (!fs::exists(path)) GTEST_SKIP() << path << " not found (run scripts/setup.sh)";
   const MorphableModel model = LoadMorphableModel(path);
   for (unsigned seed : {1u, 2u, 3u, 4u, 5u, 6u}) {
@@ -225,6 +225,20 @@ TEST(DefaultModelFit, SelfConsistency) {
     EXPECT_TRUE(fit.success) << "seed " << seed << ": " << fit.message;
     EXPECT_LE(error, 0.2) << "seed " << seed << ": " << fit.message;
     EXPECT_LE(error_all, 0.5) << "seed " << seed << ": " << fit.message;  // the border slides
+  }
+}
+
+// The default model, the shipped face part of ICT-FaceKit (float16 bases).
+TEST(DefaultModelFit, SelfConsistency) {
+  const fs::path path = testing::SourceDir() / "assets/ict_face/ict_face_model.npz";
+  const MorphableModel model = LoadMorphableModel(path);
+  for (unsigned seed : {1u, 2u}) {
+    FitSummary fit;
+    double error_all = 0;
+    const double error = SelfConsistencyError(model, seed, &fit, &error_all);
+    EXPECT_TRUE(fit.success) << "seed " << seed << ": " << fit.message;
+    EXPECT_LE(error, 0.2) << "seed " << seed << ": " << fit.message;
+    EXPECT_LE(error_all, 0.5) << "seed " << seed << ": " << fit.message;
   }
 }
 

@@ -1,5 +1,6 @@
 #include "flame/morphable_model.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include <Eigen/Geometry>
@@ -200,6 +201,74 @@ RowMatrixX3d ApplyLinearBlendSkinning(const Skeleton& skeleton, const RowMatrixX
     out.row(i) = (blended.leftCols<3>() * posed.row(i).transpose() + blended.col(3)).transpose();
   }
   return out;
+}
+
+MorphableModel SubsetMorphableModel(const MorphableModel& model, const std::vector<int>& vertices,
+                                    int num_identity) {
+  if (!model.skeleton.empty()) {
+    throw InputError(StrCat("model '", model.name, "' has a skeleton: it cannot be cut"));
+  }
+  std::vector<int> kept = vertices;
+  std::sort(kept.begin(), kept.end());
+  kept.erase(std::unique(kept.begin(), kept.end()), kept.end());
+  std::vector<int> new_index(model.NumVertices(), -1);
+  for (size_t i = 0; i < kept.size(); ++i) {
+    if (kept[i] < 0 || kept[i] >= model.NumVertices()) {
+      throw InputError(StrCat("vertex ", kept[i], " is not in model '", model.name, "' (",
+                              model.NumVertices(), " vertices)"));
+    }
+    new_index[kept[i]] = static_cast<int>(i);
+  }
+  const int n = static_cast<int>(kept.size());
+  const int k_id = num_identity < 0 ? model.NumIdentity() : std::min(num_identity,
+                                                                      model.NumIdentity());
+  MorphableModel subset;
+  subset.name = model.name;
+  subset.expression_min = model.expression_min;
+  subset.expression_max = model.expression_max;
+  subset.mean.resize(n, 3);
+  subset.identity_basis.resize(3 * n, k_id);
+  subset.expression_basis.resize(3 * n, model.NumExpression());
+  for (int i = 0; i < n; ++i) {
+    subset.mean.row(i) = model.mean.row(kept[i]);
+    subset.identity_basis.middleRows(3 * i, 3) =
+        model.identity_basis.block(3 * kept[i], 0, 3, k_id);
+    subset.expression_basis.middleRows(3 * i, 3) = model.expression_basis.middleRows(3 * kept[i], 3);
+  }
+  std::vector<int> new_face(static_cast<int>(model.faces.rows()), -1);
+  std::vector<Eigen::Vector3i> faces;
+  for (int f = 0; f < static_cast<int>(model.faces.rows()); ++f) {
+    const Eigen::Vector3i corners(new_index[model.faces(f, 0)], new_index[model.faces(f, 1)],
+                                  new_index[model.faces(f, 2)]);
+    if (corners.minCoeff() < 0) continue;
+    new_face[f] = static_cast<int>(faces.size());
+    faces.push_back(corners);
+  }
+  subset.faces.resize(static_cast<int>(faces.size()), 3);
+  for (size_t f = 0; f < faces.size(); ++f) subset.faces.row(f) = faces[f].transpose();
+  for (const auto& [name, members] : model.regions) {
+    std::vector<int> region;
+    for (const int v : members) {
+      if (new_index[v] >= 0) region.push_back(new_index[v]);
+    }
+    if (!region.empty() || name == "face") subset.regions[name] = std::move(region);
+  }
+  if (subset.regions["face"].empty()) {
+    throw InputError(StrCat("the cut of model '", model.name, "' keeps no 'face' vertex"));
+  }
+  if (!model.mediapipe468.empty()) {
+    subset.mediapipe468 = model.mediapipe468;
+    for (int l = 0; l < model.mediapipe468.size(); ++l) {
+      const int face = new_face[model.mediapipe468.face_index[l]];
+      if (face < 0) {
+        throw InputError(StrCat("the cut of model '", model.name, "' removes the triangle of ",
+                                "landmark ", l));
+      }
+      subset.mediapipe468.face_index[l] = face;
+    }
+  }
+  CheckMorphableModel(subset, "the cut of model '" + model.name + "'");
+  return subset;
 }
 
 }  // namespace dpface

@@ -104,12 +104,25 @@ struct MorphableModel {
 // face indices in [0, N), finite values, region and embedding indices in range, a "face" region.
 void CheckMorphableModel(const MorphableModel& model, const std::string& what);
 
-// Our own model file (format above). Load checks it with CheckMorphableModel.
-MorphableModel LoadMorphableModel(const fs::path& npz);
-void SaveMorphableModel(const fs::path& npz, const MorphableModel& model);
+// The part of `model` on `vertices` (indices into it, any order; duplicates count once): those
+// vertices in ascending order, the triangles whose three corners are kept, the regions
+// restricted to them (a region left empty is dropped), the 468-landmark embedding (each landmark's triangle must be kept) and the
+// leading `num_identity` identity modes (< 0 or more than there are: all). Throws InputError
+// when a landmark's triangle or every "face" vertex is cut away, or the model has a skeleton
+// (FLAME's joints do not survive a cut).
+MorphableModel SubsetMorphableModel(const MorphableModel& model, const std::vector<int>& vertices,
+                                    int num_identity = -1);
 
-// A model by name: "default" (models/default_model.npz, built by `dpface model_builder`), "ict"
-// (ICT-FaceKit from `ict_dir`), or a path to one of our .npz files or a converted FLAME .npz
+// Our own model file (format above). Load checks it with CheckMorphableModel. `compact` stores
+// the bases as float16 ("<f2": about 3 significant digits, a 0.008 mm step at 10 mm) in a
+// deflated .npz, for a model that is committed or shipped.
+MorphableModel LoadMorphableModel(const fs::path& npz);
+void SaveMorphableModel(const fs::path& npz, const MorphableModel& model, bool compact = false);
+
+// A model by name: "default" (models/default_model.npz: the face part of ICT-FaceKit that
+// scripts/setup.sh installs from assets/ict_face/), "gp" (models/gp_model.npz, the Gaussian-process
+// model `dpface model_builder` builds from the npm models), "ict" (ICT-FaceKit from `ict_dir`), or
+// a path to one of our .npz files or a converted FLAME .npz
 // (recognised by its `v_template` key).
 MorphableModel LoadModelByName(const std::string& name_or_path, const fs::path& ict_dir);
 

@@ -53,13 +53,21 @@ step "configure and build ($BUILD, $JOBS jobs)"
 cmake -S "$ROOT" -B "$BUILD" -DCMAKE_BUILD_TYPE=Release >/dev/null || fail "cmake configure"
 cmake --build "$BUILD" -j "$JOBS" || fail "build"
 
-step "default morphable model"
-if [[ -f "$ROOT/models/default_model.npz" && "$ROOT/models/default_model.npz" -nt "$BUILD/dpface" ]]; then
+step "morphable models"
+MODELS="${DPFACE_MODELS_DIR:-$ROOT/models}"
+# The default: the face part of ICT-FaceKit (MIT), committed in assets/ict_face/.
+if cmp -s "$ROOT/assets/ict_face/ict_face_model.npz" "$MODELS/default_model.npz"; then
   echo "default model present"
-elif "$BUILD/dpface" model_builder --output_path "$ROOT/models/default_model.npz"; then
-  :
 else
-  echo "setup: warning: the default morphable model could not be built yet" >&2
+  cp "$ROOT/assets/ict_face/ict_face_model.npz" "$MODELS/default_model.npz.tmp" &&
+    mv "$MODELS/default_model.npz.tmp" "$MODELS/default_model.npz" || fail "install the default model"
+  echo "default model installed: models/default_model.npz"
+fi
+# The Gaussian-process model (--Models.morphable_model gp), built from the npm models alone.
+if [[ -f "$MODELS/gp_model.npz" && "$MODELS/gp_model.npz" -nt "$BUILD/dpface" ]]; then
+  echo "gp model present"
+elif ! "$BUILD/dpface" model_builder --source gp --output_path "$MODELS/gp_model.npz"; then
+  echo "setup: warning: the gp morphable model could not be built" >&2
 fi
 
 echo "setup: done. Test with: ctest --test-dir build --output-on-failure"

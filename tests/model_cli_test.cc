@@ -8,6 +8,7 @@
 #include "tests/testing/synthetic_cloud.h"
 #include "tests/testing.h"
 #include "util/mesh.h"
+#include "util/file.h"
 
 namespace dpface {
 namespace {
@@ -20,11 +21,34 @@ const fs::path& BuiltModel() {
   static testing::TemporaryDirectory* dir = new testing::TemporaryDirectory();
   static const fs::path path = [] {
     const fs::path model = *dir / "default_model.npz";
-    const auto result = RunDpface("model_builder --output_path " + Quote(model));
+    const auto result = RunDpface("model_builder --source gp --output_path " + Quote(model));
     EXPECT_EQ(result.exit_code, 0) << result.output;
     return model;
   }();
   return path;
+}
+
+// The committed default model is what its README's command makes of the shared ICT-FaceKit, byte
+// for byte, and it loads as a face model with the 468-landmark embedding.
+TEST(ModelCli, TheShippedDefaultModelIsReproducible) {
+  const fs::path shipped = testing::SourceDir() / "assets/ict_face/ict_face_model.npz";
+  ASSERT_TRUE(fs::exists(shipped)) << shipped;
+  EXPECT_TRUE(fs::exists(shipped.parent_path() / "LICENSE"));
+  const MorphableModel model = LoadMorphableModel(shipped);
+  EXPECT_EQ(model.name, "ict_face");
+  EXPECT_EQ(model.mediapipe468.size(), 468);
+  EXPECT_EQ(model.NumIdentity(), 60);
+  EXPECT_EQ(model.NumExpression(), 53);
+  EXPECT_EQ(model.expression_min, 0.0);
+  EXPECT_LT(fs::file_size(shipped), 5u << 20);
+  DPFACE_REQUIRE_SHARED_DATA();
+  testing::TemporaryDirectory dir;
+  const auto result = RunDpface(
+      "model_builder --source ict --ict_path " + Quote(testing::SharedDir() / "data/ict_facekit") +
+      " --Ict.radius_mm 135 --Ict.num_identity 60 --compact 1 --output_path " +
+      Quote(dir / "m.npz"));
+  ASSERT_EQ(result.exit_code, 0) << result.output;
+  EXPECT_TRUE(ReadFileToString(dir / "m.npz") == ReadFileToString(shipped));
 }
 
 TEST(ModelCli, HelpListsOptions) {

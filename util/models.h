@@ -6,7 +6,10 @@
 //   face_detection_short_range.tflite    BlazeFace short range (@mediapipe/face_detection)
 //   face_landmark.tflite                 FaceMesh 468 (@mediapipe/face_mesh packed assets)
 //   geometry_pipeline_metadata_landmarks.binarypb   the canonical face (same package)
-//   default_model.npz                    the built-in morphable model (dpface model_builder)
+//   default_model.npz                    the default morphable model: the face part of ICT-FaceKit,
+//                                        installed from assets/ict_face/ (dpface model_builder
+//                                        --source ict made it)
+//   gp_model.npz                         the Gaussian-process model (dpface model_builder)
 
 #include <string>
 

@@ -3,6 +3,7 @@
 #include <zlib.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <limits>
 #include <regex>
@@ -28,10 +29,42 @@ void AppendLe(std::string* out, T value) {
   out->append(buffer, sizeof(T));
 }
 
+// IEEE 754 binary16 <-> binary32 (round to nearest even; overflow to infinity).
+float HalfToFloat(uint16_t half) {
+  const uint32_t sign = static_cast<uint32_t>(half & 0x8000) << 16;
+  const int exponent = (half >> 10) & 0x1f;
+  const uint32_t mantissa = half & 0x3ff;
+  float magnitude;
+  if (exponent == 0) {
+    magnitude = std::ldexp(static_cast<float>(mantissa), -24);  // zero and subnormals
+  } else if (exponent == 31) {
+    magnitude = mantissa ? std::numeric_limits<float>::quiet_NaN()
+                         : std::numeric_limits<float>::infinity();
+  } else {
+    magnitude = std::ldexp(static_cast<float>(mantissa | 0x400), exponent - 25);
+  }
+  return sign ? -magnitude : magnitude;
+}
+
+uint16_t FloatToHalf(float value) {
+  const uint16_t sign = std::signbit(value) ? 0x8000 : 0;
+  const float magnitude = std::fabs(value);
+  if (std::isnan(value)) return 0x7e00;
+  if (magnitude >= 65520.0f) return sign | 0x7c00;  // rounds to infinity
+  if (magnitude < std::ldexp(1.0f, -14)) {           // subnormal: units of 2^-24
+    return sign | static_cast<uint16_t>(std::nearbyint(std::ldexp(magnitude, 24)));
+  }
+  int exponent = 0;
+  const float fraction = std::frexp(magnitude, &exponent);  // magnitude = fraction 2^exponent
+  // 11 significant bits; a carry out of the mantissa moves into the exponent field by itself.
+  const uint32_t significand = static_cast<uint32_t>(std::nearbyint(std::ldexp(fraction, 11)));
+  return sign | static_cast<uint16_t>(((exponent + 14) << 10) + significand - 0x400);
+}
+
 int DtypeSize(const std::string& dtype) {
   if (dtype == "<f8" || dtype == "<i8" || dtype == "<u8") return 8;
   if (dtype == "<f4" || dtype == "<i4" || dtype == "<u4") return 4;
-  if (dtype == "<i2" || dtype == "<u2") return 2;
+  if (dtype == "<f2" || dtype == "<i2" || dtype == "<u2") return 2;
   if (dtype == "|u1" || dtype == "|i1" || dtype == "|b1") return 1;
   return 0;
 }
@@ -39,6 +72,7 @@ int DtypeSize(const std::string& dtype) {
 double ReadValue(const char* data, const std::string& dtype) {
   if (dtype == "<f8") return ReadLe<double>(data);
   if (dtype == "<f4") return ReadLe<float>(data);
+  if (dtype == "<f2") return HalfToFloat(ReadLe<uint16_t>(data));
   if (dtype == "<i8") return static_cast<double>(ReadLe<int64_t>(data));
   if (dtype == "<u8") return static_cast<double>(ReadLe<uint64_t>(data));
   if (dtype == "<i4") return ReadLe<int32_t>(data);
@@ -137,7 +171,7 @@ NpyArray ParseNpy(const std::string& bytes, const std::string& what) {
     throw InputError(what + ": .npy header has no descr");
   }
   array.dtype = match[1];
-  if (array.dtype == "<f4" || array.dtype == "<f8") {
+  if (array.dtype == "<f2" || array.dtype == "<f4" || array.dtype == "<f8") {
   } else if (DtypeSize(array.dtype) == 0) {
     throw InputError(StrCat(what, ": unsupported dtype ", array.dtype,
                             " (expected little-endian numbers)"));
@@ -240,7 +274,8 @@ std::map<std::string, NpyArray> ReadNpz(const fs::path& path) {
 }
 
 std::string SerializeNpy(const NpyArray& array) {
-  DPFACE_CHECK(array.dtype == "<f8" || array.dtype == "<f4" || array.dtype == "<i4");
+  DPFACE_CHECK(array.dtype == "<f8" || array.dtype == "<f4" || array.dtype == "<f2" ||
+               array.dtype == "<i4");
   std::string shape;
   for (int64_t extent : array.shape) shape += std::to_string(extent) + ", ";
   if (array.shape.size() > 1) shape = shape.substr(0, shape.size() - 2);
@@ -258,6 +293,8 @@ std::string SerializeNpy(const NpyArray& array) {
       AppendLe<double>(&out, value);
     } else if (array.dtype == "<f4") {
       AppendLe<float>(&out, static_cast<float>(value));
+    } else if (array.dtype == "<f2") {
+      AppendLe<uint16_t>(&out, FloatToHalf(static_cast<float>(value)));
     } else {
       AppendLe<int32_t>(&out, static_cast<int32_t>(value));
     }
@@ -265,23 +302,49 @@ std::string SerializeNpy(const NpyArray& array) {
   return out;
 }
 
-void WriteNpz(const fs::path& path, const std::map<std::string, NpyArray>& arrays) {
+namespace {
+
+// Raw deflate (zip method 8) of `data` at the best compression.
+std::string Deflate(const std::string& data) {
+  z_stream stream{};
+  if (deflateInit2(&stream, Z_BEST_COMPRESSION, Z_DEFLATED, -MAX_WBITS, 9, Z_DEFAULT_STRATEGY) !=
+      Z_OK) {
+    throw Error("zlib deflateInit2 failed");
+  }
+  std::string out(deflateBound(&stream, data.size()), '\0');
+  stream.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(data.data()));
+  stream.avail_in = static_cast<uInt>(data.size());
+  stream.next_out = reinterpret_cast<Bytef*>(out.data());
+  stream.avail_out = static_cast<uInt>(out.size());
+  const int status = deflate(&stream, Z_FINISH);
+  out.resize(stream.total_out);
+  deflateEnd(&stream);
+  if (status != Z_STREAM_END) throw Error("zlib deflate failed");
+  return out;
+}
+
+}  // namespace
+
+void WriteNpz(const fs::path& path, const std::map<std::string, NpyArray>& arrays,
+              bool compress) {
   std::string out, directory;
   uint16_t count = 0;
   for (const auto& [key, array] : arrays) {
     const std::string name = key + ".npy";
-    const std::string data = SerializeNpy(array);
-    const uint32_t crc = crc32(0, reinterpret_cast<const Bytef*>(data.data()), data.size());
+    const std::string raw = SerializeNpy(array);
+    const uint32_t crc = crc32(0, reinterpret_cast<const Bytef*>(raw.data()), raw.size());
+    const uint16_t method = compress ? 8 : 0;
+    const std::string data = compress ? Deflate(raw) : raw;
     const uint32_t offset = static_cast<uint32_t>(out.size());
     AppendLe<uint32_t>(&out, 0x04034b50);
     AppendLe<uint16_t>(&out, 20);
     AppendLe<uint16_t>(&out, 0);
-    AppendLe<uint16_t>(&out, 0);
+    AppendLe<uint16_t>(&out, method);
     AppendLe<uint16_t>(&out, 0);
     AppendLe<uint16_t>(&out, 0x21);
     AppendLe<uint32_t>(&out, crc);
     AppendLe<uint32_t>(&out, static_cast<uint32_t>(data.size()));
-    AppendLe<uint32_t>(&out, static_cast<uint32_t>(data.size()));
+    AppendLe<uint32_t>(&out, static_cast<uint32_t>(raw.size()));
     AppendLe<uint16_t>(&out, static_cast<uint16_t>(name.size()));
     AppendLe<uint16_t>(&out, 0);
     out += name;
@@ -290,12 +353,12 @@ void WriteNpz(const fs::path& path, const std::map<std::string, NpyArray>& array
     AppendLe<uint16_t>(&directory, 20);
     AppendLe<uint16_t>(&directory, 20);
     AppendLe<uint16_t>(&directory, 0);
-    AppendLe<uint16_t>(&directory, 0);
+    AppendLe<uint16_t>(&directory, method);
     AppendLe<uint16_t>(&directory, 0);
     AppendLe<uint16_t>(&directory, 0x21);
     AppendLe<uint32_t>(&directory, crc);
     AppendLe<uint32_t>(&directory, static_cast<uint32_t>(data.size()));
-    AppendLe<uint32_t>(&directory, static_cast<uint32_t>(data.size()));
+    AppendLe<uint32_t>(&directory, static_cast<uint32_t>(raw.size()));
     AppendLe<uint16_t>(&directory, static_cast<uint16_t>(name.size()));
     AppendLe<uint16_t>(&directory, 0);
     AppendLe<uint16_t>(&directory, 0);

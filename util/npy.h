@@ -2,8 +2,8 @@
 
 // NumPy .npy (format 1.0/2.0/3.0) and .npz (zip of .npy; stored or deflated) reading and writing.
 //
-// Only little-endian, C-order arrays of these dtypes are accepted: <f4 <f8 <i4 <i8 <u4 <u8 |u1 |i1
-// <i2 <u2 |b1. Arrays are converted to double or int64 on access; the shape is kept.
+// Only little-endian, C-order arrays of these dtypes are accepted: <f2 <f4 <f8 <i4 <i8 <u4 <u8 |u1
+// |i1 <i2 <u2 |b1. Arrays are converted to double or int64 on access; the shape is kept.
 
 #include <cstdint>
 #include <map>
@@ -36,10 +36,12 @@ NpyArray ReadNpy(const fs::path& path);
 // All arrays of an .npz, keyed by name without ".npy".
 std::map<std::string, NpyArray> ReadNpz(const fs::path& path);
 
-// The .npy bytes of a float64 (dtype "<f8") or int32 ("<i4") array.
+// The .npy bytes of a float64 ("<f8"), float32 ("<f4"), float16 ("<f2", IEEE binary16, rounded
+// to nearest) or int32 ("<i4") array.
 std::string SerializeNpy(const NpyArray& array);
-// Writes an uncompressed .npz.
-void WriteNpz(const fs::path& path, const std::map<std::string, NpyArray>& arrays);
+// Writes an .npz, its members stored or (`compress`) deflated as numpy.savez_compressed does.
+void WriteNpz(const fs::path& path, const std::map<std::string, NpyArray>& arrays,
+              bool compress = false);
 
 // Builds arrays from Eigen matrices (row-major order in the file).
 NpyArray MakeNpy(const Eigen::MatrixXd& matrix, const std::string& dtype = "<f8");

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "tests/testing.h"
 #include "util/error.h"
 
@@ -20,6 +22,42 @@ TEST(Npy, RoundTripThroughNpz) {
   EXPECT_TRUE(arrays.at("a").ToMatrix("a", 3).isApprox(a));
   EXPECT_EQ(arrays.at("b").ToIntMatrix("b", 2), b);
   EXPECT_EQ(arrays.at("b").dtype, "<i4");
+}
+
+// float16 values as numpy writes them (np.array([...], '<f2').tobytes()), read back exactly, and
+// written from doubles rounded to the nearest binary16.
+TEST(Npy, HalfPrecisionMatchesNumpy) {
+  const std::vector<double> values = {0.0, 1.0, -2.5, 65504.0, 6.103515625e-05, 5.960464477539063e-08,
+                                      0.0999755859375};
+  const uint16_t numpy_bits[] = {0x0000, 0x3c00, 0xc100, 0x7bff, 0x0400, 0x0001, 0x2e66};
+  const NpyArray array = MakeNpy(values, {static_cast<int64_t>(values.size())}, "<f2");
+  const std::string bytes = SerializeNpy(array);
+  const std::string payload = bytes.substr(bytes.size() - 2 * values.size());
+  for (size_t i = 0; i < values.size(); ++i) {
+    const uint16_t bits = static_cast<uint8_t>(payload[2 * i]) |
+                          static_cast<uint16_t>(static_cast<uint8_t>(payload[2 * i + 1]) << 8);
+    EXPECT_EQ(bits, numpy_bits[i]) << values[i];
+  }
+  const NpyArray parsed = ParseNpy(bytes, "half");
+  EXPECT_EQ(parsed.dtype, "<f2");
+  for (size_t i = 0; i < values.size(); ++i) EXPECT_EQ(parsed.data[i], values[i]);
+  // 0.1 is not a binary16 number: it rounds to the nearest one, 0.0999755859375 (0x2e66).
+  const NpyArray tenth = ParseNpy(SerializeNpy(MakeNpy({0.1}, {1}, "<f2")), "tenth");
+  EXPECT_EQ(tenth.data[0], 0.0999755859375);
+  const NpyArray big = ParseNpy(SerializeNpy(MakeNpy({1e6, -1e6}, {2}, "<f2")), "big");
+  EXPECT_TRUE(std::isinf(big.data[0]) && big.data[0] > 0);
+  EXPECT_TRUE(std::isinf(big.data[1]) && big.data[1] < 0);
+}
+
+TEST(Npy, CompressedNpzRoundTripsAndIsSmaller) {
+  testing::TemporaryDirectory dir;
+  Eigen::MatrixXd zeros = Eigen::MatrixXd::Zero(200, 30);
+  zeros(17, 3) = 2.25;
+  WriteNpz(dir / "plain.npz", {{"z", MakeNpy(zeros)}});
+  WriteNpz(dir / "small.npz", {{"z", MakeNpy(zeros)}}, /*compress=*/true);
+  EXPECT_LT(fs::file_size(dir / "small.npz") * 20, fs::file_size(dir / "plain.npz"));
+  const auto arrays = ReadNpz(dir / "small.npz");
+  EXPECT_EQ(arrays.at("z").ToMatrix("z", 30), zeros);
 }
 
 TEST(Npy, RejectsGarbage) {

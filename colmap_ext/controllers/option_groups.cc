@@ -12,8 +12,10 @@ void AddFacePriorOption(OptionManager* manager, std::string* prior) {
 
 void AddMorphableModelOptions(OptionManager* manager, std::string* model, std::string* ict_path) {
   manager->Add("Models.morphable_model", model,
-               "morphable model: default (models/default_model.npz), ict, or a model .npz (e.g. a "
-               "converted FLAME)");
+               "morphable model: default (the face part of ICT-FaceKit shipped with dpface, "
+               "models/default_model.npz), gp (a Gaussian-process model from the npm models "
+               "alone, models/gp_model.npz), ict (the whole ICT-FaceKit of --Models.ict_path), or "
+               "a model .npz (e.g. a converted FLAME)");
   manager->Add("Models.ict_path", ict_path,
                "ICT-FaceKit folder for 'ict' (default: $DPFACE_ICT_DIR or "
                "../shared/data/ict_facekit)");

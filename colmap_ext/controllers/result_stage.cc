@@ -78,8 +78,9 @@ ResultFaces WriteResultFaces(const AutomaticReconstructorOptions& options,
     summary->deformed_face_path = face_dir / "face_deformed.ply";
   }
   faces.result_layout = faces.result.vertices;  // the nostrils would fold the UVs
-  // The built-in model's canonical mesh closes the nose bottom; ICT and FLAME have nostrils.
-  if (model.name == "default" && options.nostrils.depth_mm > 0) {
+  // The GP model's canonical mesh closes the nose bottom (older builds of it were named
+  // "default"); ICT-FaceKit, the shipped ICT face and FLAME have nostrils.
+  if ((model.name == "gp" || model.name == "default") && options.nostrils.depth_mm > 0) {
     const NostrilSummary carved =
         CarveNostrils(mean_landmarks, best.landmarks, options.nostrils, &faces.result);
     LOG(INFO) << "nostrils carved " << options.nostrils.depth_mm
