@@ -64,6 +64,45 @@ TEST(MorphableModel, SaveLoadRoundTrip) {
   EXPECT_TRUE(std::isinf(LoadMorphableModel(dir / "u.npz").expression_max));
 }
 
+// Cutting vertex 1 keeps triangle (0, 2, 3) renumbered, the regions and the embedding on it, and
+// the bases' rows of the kept vertices; a landmark on the cut triangle cannot survive.
+TEST(MorphableModel, SubsetKeepsTheTrianglesAndTheEmbeddingOnTheKeptVertices) {
+  MorphableModel model = TinyModel();
+  model.regions["eyes"] = {1, 2};
+  model.identity_basis.conservativeResize(12, 3);
+  model.identity_basis.rightCols(2).setConstant(0.25);
+  model.mediapipe468.face_index = Eigen::VectorXi::Constant(468, 1);  // all on (0, 2, 3)
+  model.mediapipe468.barycentric = Eigen::MatrixXd::Constant(468, 3, 1.0 / 3);
+  const MorphableModel subset = SubsetMorphableModel(model, {3, 0, 2, 2}, 2);
+  ASSERT_EQ(subset.NumVertices(), 3);
+  EXPECT_EQ(subset.mean.row(1), model.mean.row(2));
+  ASSERT_EQ(subset.faces.rows(), 1);
+  EXPECT_EQ(subset.faces.row(0), Eigen::RowVector3i(0, 1, 2));
+  EXPECT_EQ(subset.regions.at("eyes"), std::vector<int>({1}));
+  EXPECT_EQ(subset.mediapipe468.face_index[467], 0);
+  EXPECT_EQ(subset.NumIdentity(), 2);
+  EXPECT_DOUBLE_EQ(subset.identity_basis(3 * 1 + 2, 0), 1.0);  // old vertex 2's z
+  EXPECT_NEAR((EmbedLandmarks(subset.mediapipe468, subset.mean, subset.faces) -
+               EmbedLandmarks(model.mediapipe468, model.mean, model.faces))
+                  .norm(),
+              0, 1e-12);
+  model.mediapipe468.face_index[0] = 0;  // on triangle (0, 1, 2), which the cut removes
+  EXPECT_THROW(SubsetMorphableModel(model, {0, 2, 3}), InputError);
+  EXPECT_THROW(SubsetMorphableModel(model, {0, 9}), InputError);
+}
+
+// float16 bases in a deflated file load within half a float16 step of the float64 ones.
+TEST(MorphableModel, CompactFileKeepsTheBasesToFloat16) {
+  testing::TemporaryDirectory dir;
+  MorphableModel model = TinyModel();
+  model.identity_basis(0, 0) = 3.14159;
+  SaveMorphableModel(dir / "c.npz", model, /*compact=*/true);
+  const MorphableModel loaded = LoadMorphableModel(dir / "c.npz");
+  EXPECT_NEAR(loaded.identity_basis(0, 0), 3.14159, 3.14159 / 2048);
+  EXPECT_NE(loaded.identity_basis(0, 0), 3.14159);
+  EXPECT_EQ(loaded.mean, model.mean);  // the mean stays float64
+}
+
 TEST(MorphableModel, InconsistentFileIsAClearError) {
   testing::TemporaryDirectory dir;
   SaveMorphableModel(dir / "m.npz", TinyModel());
