@@ -89,6 +89,7 @@ TEST(ReportPage, GoodRunLoadsAndDrawsTheFace) {
         << column << " in " << found.dump(1);
   }
   EXPECT_TRUE(found.at("support_toggle").get<bool>()) << found.dump(1);
+  EXPECT_TRUE(found.at("error_layer").is_null()) << found.dump(1);  // no evaluation yet
   ASSERT_EQ(found.at("maps").size(), 2u) << found.dump(1);
   for (const nlohmann::json& map : found.at("maps")) {
     EXPECT_GT(map.at("depth_width").get<int>(), 0) << map;
@@ -107,6 +108,20 @@ TEST(ReportPage, GoodRunLoadsAndDrawsTheFace) {
   const auto rewrite = RunDpface("report_writer --workspace_path " + Quote(dir / "ws"));
   ASSERT_EQ(rewrite.exit_code, 0) << rewrite.output;
   EXPECT_TRUE(ReadFileToString(page) == written) << "report_writer wrote another page";
+
+  // Scored against its ground truth into WS/eval, the page gains the error layer, off at first.
+  const auto scored = RunDpface(
+      "evaluator --prediction " + Quote(dir / "ws/face/face.ply") + " --ground_truth " +
+      Quote(dir / "data") + " --prediction_landmarks " + Quote(dir / "ws/face/landmarks3d.json") +
+      " --output_path " + Quote(dir / "ws/eval"));
+  ASSERT_EQ(scored.exit_code, 0) << scored.output;
+  ASSERT_EQ(RunDpface("report_writer --workspace_path " + Quote(dir / "ws")).exit_code, 0);
+  const nlohmann::json with_error = InspectInBrowser(page, dir / "canvas_error.png");
+  ExpectNoErrors(with_error);
+  ASSERT_TRUE(with_error.at("error_layer").is_object()) << with_error.dump(1);
+  EXPECT_FALSE(with_error.at("error_layer").at("initially_checked").get<bool>());
+  EXPECT_TRUE(with_error.at("error_layer").at("checked_after_click").get<bool>());
+  EXPECT_NE(ReadFileToString(page).find("eval/error_mesh.ply"), std::string::npos);
 }
 
 TEST(ReportPage, FailedRunSaysWhereAndWhy) {

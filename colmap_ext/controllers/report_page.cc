@@ -94,6 +94,7 @@ class PageBuilder {
   void AddPhotos();
   void AddCameras(nlohmann::json* views);
   void AddFace();
+  void AddGroundTruthError();
   void AddPoints();
   void AddMaps();
 
@@ -157,6 +158,7 @@ nlohmann::json PageBuilder::Build() {
   page_["report"] = report;
   AddPhotos();
   AddFace();
+  AddGroundTruthError();
   AddPoints();
   AddMaps();
   page_["notes"] = notes_;
@@ -335,6 +337,47 @@ void PageBuilder::AddFace() {
       json["support_distance_mm"] = Base64(distance);
     }
     page_["mesh"] = json;
+  });
+}
+
+// `dpface evaluator --output_path WS/eval`'s error mesh (the scored GT surface coloured by the
+// similarity error, in the GT frame), moved into the world frame by the inverse of the
+// evaluation's similarity (gt = s R world + t), so that it lies on the face in the 3D view.
+void PageBuilder::AddGroundTruthError() {
+  const fs::path mesh_path = root_ / "eval" / "error_mesh.ply";
+  const fs::path metrics_path = root_ / "eval" / "metrics.json";
+  if (!success_ || !fs::exists(mesh_path) || !fs::exists(metrics_path)) return;
+  Try("the error against ground truth", [&] {
+    const nlohmann::json metrics = ReadJson(metrics_path);
+    const nlohmann::json& similarity = metrics.at("similarity");
+    Eigen::Matrix3d rotation;
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 3; ++c) rotation(r, c) = similarity.at("rotation")[r][c].get<double>();
+    }
+    const Eigen::Vector3d translation(similarity.at("translation_mm")[0].get<double>(),
+                                      similarity.at("translation_mm")[1].get<double>(),
+                                      similarity.at("translation_mm")[2].get<double>());
+    const double scale = similarity.at("scale").get<double>();
+    const TriangleMesh mesh = ReadMesh(mesh_path);
+    std::vector<float> vertices;
+    for (int i = 0; i < mesh.NumVertices(); ++i) {
+      const Eigen::Vector3d world =
+          rotation.transpose() * (mesh.vertices.row(i).transpose() - translation) / scale;
+      for (int k = 0; k < 3; ++k) vertices.push_back(static_cast<float>(world[k]));
+    }
+    std::vector<uint32_t> faces;
+    for (int f = 0; f < mesh.NumFaces(); ++f) {
+      for (int k = 0; k < 3; ++k) faces.push_back(static_cast<uint32_t>(mesh.faces(f, k)));
+    }
+    nlohmann::json json;
+    json["path"] = "eval/error_mesh.ply";
+    json["vertices"] = Base64(vertices);
+    json["faces"] = Base64(faces);
+    if (mesh.HasColors()) {
+      json["colors"] = Base64(mesh.colors.data(), static_cast<size_t>(mesh.colors.size()));
+    }
+    json["summary"] = metrics.value("summary", "");
+    page_["error_mesh"] = json;
   });
 }
 

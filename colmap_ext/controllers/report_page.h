@@ -19,6 +19,10 @@
 //   - the face (WS/face/face.ply; its vertex colours when it has red/green/blue, else shaded),
 //     a sample of the fused points (WS/dense/fused.ply) and the cameras as frustums, in an
 //     interactive 3D view (drag: rotate, wheel: zoom), world frame = the prior's (mm);
+//   - when `dpface evaluator --output_path WS/eval` has scored the face against ground truth
+//     (WS/eval/error_mesh.ply and metrics.json), that error mesh as a layer of the 3D view,
+//     off at first: the scored ground-truth surface coloured by its error (blue 0 mm to yellow
+//     at Evaluator.error_map_max_mm), moved onto the face by the evaluation's alignment;
 //   - per stereo view, depth and confidence maps as small PNGs (WS/dense/stereo: the geometric
 //     pass, else the photometric one): depth coloured between its 2nd and 98th percentile,
 //     confidence = the number of sources that agree with the pixel (COLMAP's consistency graph)

@@ -107,6 +107,14 @@ try {
     input.click();
     return true;
   });
+  // The error-against-ground-truth layer: present when WS/eval holds an evaluation; off at first.
+  result.error_layer = await page.evaluate(() => {
+    const input = document.getElementById('layer-error');
+    if (!input) return null;
+    const initially = input.checked;
+    input.click();
+    return { initially_checked: initially, checked_after_click: input.checked };
+  });
   result.canvas = null;
   const canvas = page.locator('#canvas3d');
   if (await canvas.count()) {

@@ -286,6 +286,17 @@ async function build3d() {
     box.union(geometry.boundingBox);
     caption.textContent = `${data.mesh.path}: ${data.mesh.num_vertices} vertices, ${data.mesh.num_faces} triangles, ${coloured ? 'its colours' : 'shaded (no colours in the file)'}`;
   }
+  if (data.error_mesh) {
+    // The evaluator's error mesh (eval/error_mesh.ply, already in the world frame): off at first.
+    const geometry = new THREE.BufferGeometry();
+    geometry.setAttribute('position', new THREE.BufferAttribute(new Float32Array(bytes(data.error_mesh.vertices).buffer), 3));
+    geometry.setIndex(new THREE.BufferAttribute(new Uint32Array(bytes(data.error_mesh.faces).buffer), 1));
+    if (data.error_mesh.colors) geometry.setAttribute('color', colourAttribute(bytes(data.error_mesh.colors)));
+    geometry.computeVertexNormals();
+    layers.error = new THREE.Mesh(geometry, new THREE.MeshStandardMaterial({ color: 0xffffff, vertexColors: !!data.error_mesh.colors, roughness: 0.85, side: THREE.DoubleSide }));
+    layers.error.visible = false;
+    caption.textContent += ` \u00b7 error (${data.error_mesh.path}, ground truth coloured blue 0 mm to yellow): ${data.error_mesh.summary}`;
+  }
   if (data.points) {
     const geometry = new THREE.BufferGeometry();
     geometry.setAttribute('position', new THREE.BufferAttribute(new Float32Array(bytes(data.points.xyz).buffer), 3));
@@ -323,7 +334,7 @@ async function build3d() {
   scene.add(light);
   for (const [name, object] of Object.entries(layers)) {
     scene.add(object);
-    const input = el('input', { type: 'checkbox', checked: '', id: 'layer-' + name });
+    const input = el('input', object.visible ? { type: 'checkbox', checked: '', id: 'layer-' + name } : { type: 'checkbox', id: 'layer-' + name });
     input.addEventListener('change', () => { object.visible = input.checked; draw(); });
     controls.append(el('label', {}, input, ' ' + name + '  '));
   }
