@@ -140,6 +140,9 @@ void RenderOptions::Check() const {
   if (!(light_direction_world.norm() > 0)) {
     throw UsageError("RenderOptions.light_direction_world must be non-zero");
   }
+  if (!(shot_noise >= 0 && std::isfinite(shot_noise))) {
+    throw UsageError(StrCat("RenderOptions.shot_noise must be finite and >= 0, got ", shot_noise));
+  }
   if (!(noise_sigma >= 0)) {
     throw UsageError(StrCat("RenderOptions.noise_sigma must be >= 0, got ", noise_sigma));
   }
@@ -423,8 +426,12 @@ void AddNoiseAndQuantize(const cv::Mat& exposed, const RenderCamera& camera,
           const cv::Vec3d& rgb = exposed.at<cv::Vec3d>(row, col);
           cv::Vec3b& pixel = result_image.at<cv::Vec3b>(row, col);
           for (int k = 0; k < 3; ++k) {
-            const double value =
-                rgb[2 - k] + (options.noise_sigma > 0 ? options.noise_sigma * noise(random) : 0.0);
+            const double sigma =
+                options.shot_noise > 0
+                    ? std::sqrt(options.noise_sigma * options.noise_sigma +
+                                options.shot_noise * std::max(0.0, rgb[2 - k]))
+                    : options.noise_sigma;
+            const double value = rgb[2 - k] + (sigma > 0 ? sigma * noise(random) : 0.0);
             pixel[k] = static_cast<uint8_t>(std::clamp(std::lround(value), 0L, 255L));
           }
         }

@@ -11,7 +11,8 @@
 //   c = a * (ambient + diffuse * max(0, n.l_0) + sum_i intensity_i * max(0, n.l_i))
 //       + specular * sum_i w_i * max(0, n.h_i)^shininess      (h_i = normalise(l_i + v), only
 //                                                              where n.l_i > 0; w_0 = diffuse)
-// then pixel = gain_rgb * mean over the samples, blurred by blur_sigma_px, plus noise, rounded.
+// then pixel = gain_rgb * mean over the samples, blurred by blur_sigma_px, plus noise (read and
+// shot), rounded.
 // With the defaults (no extra lights, specular 0, gain 1, no blur) this is the plain Lambert
 // render, bit for bit.
 //
@@ -119,6 +120,9 @@ struct RenderOptions {
   cv::Mat background_image;
   // Standard deviation of the additive Gaussian sensor noise, in 8-bit grey levels (0: none).
   double noise_sigma = 1.5;
+  // Signal-dependent (shot) noise: variance per grey level of the exposed value, so that a pixel
+  // of value v gets noise of variance noise_sigma^2 + shot_noise * v (0: none, a phone's ~0.02-0.1).
+  double shot_noise = 0;
   // Seed of the noise.
   uint64_t seed = 0;
   // Triangles with a vertex nearer than this camera z (mm) are dropped.

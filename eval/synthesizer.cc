@@ -55,7 +55,22 @@ std::vector<double> ParseDoubleList(const std::string& text, const std::string& 
 
 // Random views from the preset (not a custom list).
 bool UsesRandomPreset(const SynthesizerOptions& options) {
-  return options.yaws_deg.empty() && (options.preset == "random2" || options.preset == "random3");
+  return options.yaws_deg.empty() && (options.preset == "random2" || options.preset == "random3" ||
+                                      IsPhonePreset(options.preset));
+}
+
+// The views of a random or phone preset (random2 / random3 / phone2 / phone3 / phone10).
+int RandomPresetViews(const std::string& preset) {
+  return std::stoi(preset.substr(preset.find_first_of("0123456789")));
+}
+
+// The drawn conditions of a randomised dataset of `num_views` views (a phone preset's own draws,
+// else DrawRandomConditions'), at Synthesizer.image_scale of their size.
+RandomConditions DrawDatasetConditions(const SynthesizerOptions& options, int num_views) {
+  const bool phone = options.yaws_deg.empty() && IsPhonePreset(options.preset);
+  return ScaleRandomConditions(phone ? DrawPhoneConditions(options.seed, num_views)
+                                     : DrawRandomConditions(options.seed, num_views),
+                               options.image_scale);
 }
 
 // RADIAL distortion factor 1 + k1 r^2 + k2 r^4 of normalised radius^2 r2.
@@ -113,7 +128,7 @@ std::optional<RandomConditions> ApplyRandomConditions(SynthesizerOptions* option
   std::vector<ViewPose>& views = *views_out;
   std::optional<RandomConditions> conditions;
   if (!options.IsRandomized()) return conditions;
-  conditions = DrawRandomConditions(options.seed, static_cast<int>(views.size()));
+  conditions = DrawDatasetConditions(options, static_cast<int>(views.size()));
   for (size_t i = 0; i < views.size(); ++i) {
     RandomViewConditions& drawn = conditions->views[i];
     if (!UsesRandomPreset(options)) {
@@ -204,15 +219,17 @@ Eigen::Vector2d ImagePixel(const SynthesizerOptions& options, const RenderCamera
                                    options.radial_k2);
 }
 
-// images/<name>: PNG, or a randomised dataset's JPEG with its EXIF segment, whose focal length
-// as face_prior/exif.h reads it (px, 0: none) is appended to `exif_focals`.
+// images/<name>: PNG, or a randomised dataset's JPEG of view `view` with its EXIF segment, its
+// pixels stored turned by its EXIF orientation; the focal length as face_prior/exif.h reads it
+// (px, 0: none) is appended to `exif_focals`.
 void WriteViewImage(const fs::path& output, const std::string& name, const cv::Mat& image,
                     const SynthesizerOptions& options,
-                    const std::optional<RandomConditions>& conditions,
-                    const std::string& exif_segment, std::vector<double>* exif_focals) {
+                    const std::optional<RandomConditions>& conditions, size_t view,
+                    std::vector<double>* exif_focals) {
   if (conditions && conditions->format == "jpg") {
+    const std::string exif_segment = RandomExifSegment(*conditions, view);
     std::vector<uchar> encoded;
-    if (!cv::imencode(".jpg", image, encoded,
+    if (!cv::imencode(".jpg", StoreOriented(image, conditions->views[view].orientation), encoded,
                       {cv::IMWRITE_JPEG_QUALITY, conditions->jpeg_quality})) {
       throw InputError(StrCat("cannot encode ", name));
     }
@@ -417,6 +434,14 @@ void SynthesizerOptions::Check() const {
     throw UsageError(StrCat("SynthesizerOptions.expression_max must be in [0, 1.5], got ",
                             expression_max));
   }
+  if (!(image_scale > 0 && image_scale <= 1)) {
+    throw UsageError(StrCat("SynthesizerOptions.image_scale must be in (0, 1], got ",
+                            image_scale));
+  }
+  if (image_scale != 1 && !IsRandomized()) {
+    throw UsageError(StrCat("SynthesizerOptions.image_scale ", image_scale,
+                            " applies to randomised datasets only (set width and height)"));
+  }
   if (IsRandomized() && jitter) {
     throw UsageError("SynthesizerOptions.randomize (or a random preset) and .jitter exclude each "
                      "other (randomize draws the whole camera)");
@@ -430,6 +455,10 @@ bool SynthesizerOptions::IsRandomized() const {
 }
 
 fs::path DefaultSharedDataPath() { return SharedDataDir(); }
+
+bool IsPhonePreset(const std::string& preset) {
+  return preset == "phone2" || preset == "phone3" || preset == "phone10";
+}
 
 std::vector<ViewPose> SynthesizerViews(const SynthesizerOptions& options) {
   std::vector<ViewPose> views;
@@ -452,9 +481,9 @@ std::vector<ViewPose> SynthesizerViews(const SynthesizerOptions& options) {
     views = {{-yaw, 0, 0}, {yaw, 0, 0}};
   } else if (options.preset == "three") {
     views = {{-20, 0, 0}, {0, 0, 0}, {20, 0, 0}};
-  } else if (options.preset == "random2" || options.preset == "random3") {
+  } else if (UsesRandomPreset(options)) {
     for (const RandomViewConditions& view :
-         DrawRandomConditions(options.seed, options.preset == "random2" ? 2 : 3).views) {
+         DrawDatasetConditions(options, RandomPresetViews(options.preset)).views) {
       views.push_back({view.yaw_deg, view.pitch_deg, view.roll_deg});
     }
   } else if (options.preset == "fifty") {
@@ -463,7 +492,7 @@ std::vector<ViewPose> SynthesizerViews(const SynthesizerOptions& options) {
     }
   } else {
     throw UsageError(StrCat("SynthesizerOptions.preset must be two15, two20, two25, three, "
-                            "fifty, random2 or random3, got '",
+                            "fifty, random2, random3, phone2, phone3 or phone10, got '",
                             options.preset, "'"));
   }
   if (options.jitter) {
@@ -499,7 +528,6 @@ void SynthesizeDataset(const SynthesizerOptions& requested, const fs::path& outp
                                  ? MakeBackgroundTexture(options.width, options.height,
                                                          options.seed)
                                  : cv::Mat();
-  const std::string exif_segment = conditions ? RandomExifSegment(*conditions) : "";
   const Eigen::Vector3d target = subject.landmarks.colwise().mean().transpose();
 
   CreateDirectories(output / "images");
@@ -529,7 +557,7 @@ void SynthesizeDataset(const SynthesizerOptions& requested, const fs::path& outp
               << view.yaw_deg << " pitch " << view.pitch_deg << " roll " << view.roll_deg;
     const RenderCamera camera = ViewCamera(options, conditions, shared, view, i, target);
     const RenderResult render = RenderView(subject, options, conditions, background, camera, i);
-    WriteViewImage(output, name, render.image, options, conditions, exif_segment, &exif_focals);
+    WriteViewImage(output, name, render.image, options, conditions, i, &exif_focals);
     WriteViewDepth(output, name, render.depth, options);
     WriteImageObservations(output / "landmarks_gt" / (name + ".json"),
                            ViewLandmarks(name, subject, options, camera, target, shared.focal_px));

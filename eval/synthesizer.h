@@ -28,7 +28,10 @@
 //                                 view_XX.jpg
 //
 // Randomised datasets (presets random2 / random3, or `randomize` with any view set) draw the
-// subject, lighting, camera and image from the seed alone: eval/random_conditions.h.
+// subject, lighting, camera and image from the seed alone: eval/random_conditions.h. The phone
+// presets (phone2 / phone3 / phone10) draw 12 MP JPEG photos with EXIF; a photo with an EXIF
+// Orientation is stored turned accordingly, while cameras.json, depth/ and landmarks_gt/ are
+// those of the upright image (as a reader applying the tag sees it).
 
 #include <string>
 #include <vector>
@@ -45,6 +48,9 @@
 
 namespace dpface {
 
+// Whether `preset` is one of the phone presets (phone2, phone3, phone10).
+bool IsPhonePreset(const std::string& preset);
+
 struct SynthesizerOptions {
   // What to render: "ict", "lps" or "canonical".
   std::string subject = "canonical";
@@ -52,7 +58,8 @@ struct SynthesizerOptions {
   int seed = 0;
   // Camera set: two15 (yaw +-15), two20, two25, three (yaw -20, 0, 20), fifty (10 yaws in
   // [-45, 45] x 5 pitches in [-20, 20]), random2 / random3 (two / three randomised views, see
-  // `randomize`). Ignored when `yaws_deg` is given.
+  // `randomize`), phone2 / phone3 / phone10 (2 / 3 / 10 randomised 12 MP phone photos,
+  // DrawPhoneConditions). Ignored when `yaws_deg` is given.
   std::string preset = "two20";
   // Custom views: comma-separated yaws (deg); pitches and rolls empty (0) or one per yaw.
   std::string yaws_deg;
@@ -98,6 +105,10 @@ struct SynthesizerOptions {
   // lighting and noise) are ignored. With a fixed preset or custom views its yaws are kept and
   // the drawn pitches and rolls are added to its own.
   bool randomize = false;
+  // Randomised datasets: render at this fraction (0, 1] of the drawn image size, the focal
+  // length, principal point offset and defocus scaled with it (ScaleRandomConditions): a quick
+  // preview of a 12 MP phone dataset.
+  double image_scale = 1;
   // Rendering; its seed is replaced by `seed` * 1000 + view index.
   RenderOptions render;
 

@@ -320,6 +320,17 @@ TEST(SynthesizerRandom, PresetsAndOptions) {
   EXPECT_TRUE(options.IsRandomized());
   options.jitter = true;
   EXPECT_THROW(options.Check(), UsageError);
+  // The phone presets draw their own conditions; image_scale is for randomised datasets only.
+  options = SynthesizerOptions();
+  options.preset = "phone10";
+  options.seed = 2000;
+  const std::vector<double> phone_yaws = {SynthesizerViews(options).at(9).yaw_deg,
+                                          DrawPhoneConditions(2000, 10).views.at(9).yaw_deg};
+  EXPECT_EQ(phone_yaws[0], phone_yaws[1]);
+  options.image_scale = 0.5;
+  EXPECT_NO_THROW(options.Check());
+  options.preset = "two20";
+  EXPECT_THROW(options.Check(), UsageError);
 }
 
 // Finds a seed whose draws satisfy `wanted` (a small image keeps the test fast).

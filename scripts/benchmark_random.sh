@@ -10,9 +10,13 @@
 # size bin, image format/EXIF, subject), with the focal error (estimated vs true) and the
 # relative rotation error between the views (scripts/benchmark_report.py --random 1).
 #
-# Usage: scripts/benchmark_random.sh [--dev N] [--test N] [--views 2|3] [--no_dev_cases]
-#                                    [--repeats K] [--out DIR]
+# Usage: scripts/benchmark_random.sh [--dev N] [--test N] [--views 2|3]
+#                                    [--preset random2|random3|phone2|phone3|phone10]
+#                                    [--no_dev_cases] [--repeats K] [--out DIR] [-- FLAGS...]
 #   defaults: 50 dev + 50 test two-view cases and the dev cases; --quick: 6 + 6 + dev cases
+#   --views N: the preset randomN; --preset phone2|phone3|phone10: 12 MP phone photos (JPEG,
+#   EXIF focal and orientation, eval/random_conditions.h), with the two phone dev cases only
+#   FLAGS after --: passed to every automatic_reconstructor run (e.g. a cap to compare)
 #   --repeats K: every case run K times, identically (workspaces ours, repeat2 .. repeatK); the
 #   report adds the run-to-run spread of the face error and how many faces were bitwise equal
 # Default DIR: bench_out_random/ (git-ignored).
@@ -24,23 +28,31 @@ BIN="${DPFACE_BIN:-$ROOT/build/dpface}"
 OUT="$ROOT/bench_out_random"
 NUM_DEV=50
 NUM_TEST=50
-VIEWS=2
+PRESET=random2
 DEV_CASES=1
+FLAGS=()
 REPEATS=1
 while (($#)); do
   case "$1" in
     --quick) NUM_DEV=6; NUM_TEST=6 ;;
     --dev) NUM_DEV="$2"; shift ;;
     --test) NUM_TEST="$2"; shift ;;
-    --views) VIEWS="$2"; shift ;;
+    --views) PRESET="random$2"; shift ;;
+    --preset) PRESET="$2"; shift ;;
     --no_dev_cases) DEV_CASES=0 ;;
     --repeats) REPEATS="$2"; shift ;;
     --out) OUT="$2"; shift ;;
+    --) shift; FLAGS=("$@"); break ;;
     *) echo "benchmark_random: unknown argument $1" >&2; exit 2 ;;
   esac
   shift
 done
-[[ "$VIEWS" == 2 || "$VIEWS" == 3 ]] || { echo "benchmark_random: --views must be 2 or 3" >&2; exit 2; }
+case "$PRESET" in
+  random2 | random3 | phone2 | phone3 | phone10) ;;
+  *) echo "benchmark_random: --preset must be random2, random3, phone2, phone3 or phone10 (--views 2 or 3)" >&2; exit 2 ;;
+esac
+DEV_CASE_GLOB="*"
+[[ "$PRESET" == phone* ]] && DEV_CASE_GLOB="*phone*"
 [[ -x "$BIN" ]] || { echo "benchmark_random: $BIN not built (run scripts/setup.sh)" >&2; exit 1; }
 SHARED="${DPFACE_SHARED_DIR:-$ROOT/../shared}"
 [[ -d "$SHARED/data" ]] || { echo "benchmark_random: shared data not found at $SHARED" >&2; exit 1; }
@@ -52,15 +64,15 @@ START=$(date +%s)
 
 CASES=()
 for ((i = 0; i < NUM_DEV; i++)); do
-  seed=$((1000 + i)); name="dev_${seed}_random$VIEWS"
-  synth "$name" ict "$seed" "random$VIEWS" && CASES+=("$name")
+  seed=$((1000 + i)); name="dev_${seed}_$PRESET"
+  synth "$name" ict "$seed" "$PRESET" && CASES+=("$name")
 done
 for ((i = 0; i < NUM_TEST; i++)); do
-  seed=$((2000 + i)); name="test_${seed}_random$VIEWS"
-  synth "$name" ict "$seed" "random$VIEWS" && CASES+=("$name")
+  seed=$((2000 + i)); name="test_${seed}_$PRESET"
+  synth "$name" ict "$seed" "$PRESET" && CASES+=("$name")
 done
 if ((DEV_CASES)) && [[ -d "$SHARED/data/dev_cases" ]]; then
-  for dir in "$SHARED"/data/dev_cases/*/; do
+  for dir in "$SHARED"/data/dev_cases/$DEV_CASE_GLOB/; do
     name="devcase_$(basename "$dir")"
     [[ -f "$OUT/data/$name/cameras.json" ]] ||
       /usr/bin/python3 "$ROOT/scripts/dev_case_to_dataset.py" "$dir" "$OUT/data/$name" \
@@ -73,8 +85,10 @@ i=0
 for case in "${CASES[@]}"; do
   i=$((i + 1))
   echo "benchmark_random: case $i / ${#CASES[@]}: $case ($(($(date +%s) - START)) s)"
-  ours "$case" ours --MeshRefiner.enabled 1
-  for ((r = 2; r <= REPEATS; r++)); do ours "$case" "repeat$r" --MeshRefiner.enabled 1; done
+  ours "$case" ours --MeshRefiner.enabled 1 "${FLAGS[@]}"
+  for ((r = 2; r <= REPEATS; r++)); do
+    ours "$case" "repeat$r" --MeshRefiner.enabled 1 "${FLAGS[@]}"
+  done
 done
 TOTAL=$(($(date +%s) - START))
 echo "benchmark_random: runs finished after $TOTAL s"

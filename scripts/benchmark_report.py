@@ -313,7 +313,9 @@ def size_bin(width, height):
         return f"size <= 512 px ({orientation})"
     if long_side <= 1024:
         return f"size 640-1024 px ({orientation})"
-    return f"size 1440 px ({orientation})"
+    if long_side <= 1440:
+        return f"size 1440 px ({orientation})"
+    return f"size 12 MP ({orientation})"
 
 
 def case_conditions(out, case):
@@ -332,6 +334,10 @@ def case_conditions(out, case):
     fmt = image.get("format", "png")
     groups.append(("format", "png" if fmt == "png" else
                    ("jpg, no EXIF" if image.get("exif", "none") == "none" else "jpg + EXIF focal")))
+    if camera.get("lens"):
+        groups.append(("lens", f"phone {camera['lens']} lens"))
+    if any(v.get("orientation", 1) not in (0, 1) for v in c.get("views", [])):
+        groups.append(("image", "stored turned (EXIF orientation)"))
     if image.get("blur_sigma_px"):
         groups.append(("image", "defocus"))
     if image.get("background") == "texture":

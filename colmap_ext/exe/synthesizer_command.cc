@@ -20,10 +20,14 @@ int RunSynthesizer(int argc, char** argv) {
                     "../shared/data); canonical: MediaPipe's canonical face (models/ only)");
   manager.Add("seed", &options.seed, "Seed of identity, expressions, jitter and noise");
   manager.AddChoice("preset", &options.preset,
-                    {"two15", "two20", "two25", "three", "fifty", "random2", "random3"},
+                    {"two15", "two20", "two25", "three", "fifty", "random2", "random3",
+                     "phone2", "phone3", "phone10"},
                     "Views: two15/two20/two25 (yaw +-15/20/25), three (yaw -20, 0, 20), fifty "
                     "(10 yaws in [-45, 45] x 5 pitches in [-20, 20]), random2/random3 (two/three "
-                    "views with every condition drawn from the seed, as Synthesizer.randomize)");
+                    "views with every condition drawn from the seed, as Synthesizer.randomize), "
+                    "phone2/phone3/phone10 (2/3/10 drawn 12 MP phone photos: main or 2x lens, "
+                    "JPEG with EXIF focal and Orientation, shot + read noise, room light or "
+                    "flash)");
   manager.Add("Camera.yaws_deg", &options.yaws_deg,
               "Custom views instead of the preset: comma-separated yaws (deg, + = subject's left)");
   manager.Add("Camera.pitches_deg", &options.pitches_deg,
@@ -47,6 +51,9 @@ int RunSynthesizer(int argc, char** argv) {
               "roll) and image (noise, defocus, background, PNG/JPEG, EXIF) from the seed, "
               "recorded in conditions.json; overrides subject, Camera.* except the views, "
               "Subject.expression_max, Render.* except supersampling and threads");
+  manager.Add("Synthesizer.image_scale", &options.image_scale,
+              "Randomised datasets: render at this fraction (0, 1] of the drawn size, focal and "
+              "principal point scaled with it (a quick preview of a phone dataset)");
   manager.Add("Subject.identity_sd", &options.identity_sd,
               "ict: standard deviation of the identity weights (0: mean face)");
   manager.Add("Subject.expression_max", &options.expression_max,
