@@ -149,8 +149,9 @@ PreparedView PrepareView(const TextureView& view, const RowMatrixX3d& vertices,
   for (int v = 0; v < vertices.rows(); ++v) {
     const Eigen::Vector3d x_cam = view.cam_from_world * Eigen::Vector3d(vertices.row(v));
     const Eigen::Vector3d projected = view.K * x_cam;
-    screen[v] = Eigen::Vector3d(projected.x() / projected.z() - 0.5,
-                                projected.y() / projected.z() - 0.5, x_cam.z());
+    screen[v] = Eigen::Vector3d(projected.x() / projected.z() - view.crop_offset_px.x() - 0.5,
+                                projected.y() / projected.z() - view.crop_offset_px.y() - 0.5,
+                                x_cam.z());
   }
   prepared.raster = Rasterize(screen, faces, view.image.cols, view.image.rows);
   // Distance to the nearest pixel outside the silhouette, the image's outside and both sides of
@@ -198,7 +199,8 @@ Observation Observe(const PreparedView& prepared, const Eigen::Vector3d& x_world
   const double cos = n_world.dot(to_camera) / to_camera.norm();
   if (!(cos > min_cos)) return observation;
   const Eigen::Vector3d projected = view.K * x_cam;
-  const double u = projected.x() / projected.z(), v = projected.y() / projected.z();
+  const double u = projected.x() / projected.z() - view.crop_offset_px.x();
+  const double v = projected.y() / projected.z() - view.crop_offset_px.y();
   const int width = prepared.raster.width, height = prepared.raster.height;
   if (!(u >= 0 && v >= 0 && u < width && v < height)) return observation;
   const int col = static_cast<int>(u), row = static_cast<int>(v);

@@ -98,6 +98,10 @@ struct TextureView {
   cv::Mat mask;                                     // CV_8UC1, nonzero = face; empty: all pixels
   Eigen::Matrix3d K = Eigen::Matrix3d::Identity();  // SfM convention (see above)
   Rigid3d cam_from_world;                           // mm
+  // `image` (and `mask`) is the crop of the photo that K maps into whose pixel (0, 0) is the
+  // photo's pixel (x, y) (>= 0; 0, 0: the whole photo). A crop around the face bounds the memory
+  // by the face, not the photo; projections subtract the whole-pixel offset exactly.
+  Eigen::Vector2i crop_offset_px = Eigen::Vector2i::Zero();
 };
 
 struct FaceUvLayout {

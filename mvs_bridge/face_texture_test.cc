@@ -250,6 +250,33 @@ TEST(FaceTexture, KnownSceneColoursVisibilityAndRenderBack) {
   EXPECT_EQ(again.vertex_colors, texture.vertex_colors);
 }
 
+// A view given as the crop of a larger photo (its camera that photo's, crop_offset_px where the
+// crop lies in it) textures as the same view given whole: the crop only bounds the memory.
+TEST(FaceTexture, CroppedViewTexturesAsTheWholeView) {
+  const TriangleMesh scene = Scene();
+  const std::vector<TextureView> views = {LookAtView("left.png", 20), LookAtView("right.png", -20)};
+  std::vector<TextureView> cropped = views;
+  cropped[0].crop_offset_px = Eigen::Vector2i(37, 23);
+  cropped[0].K(0, 2) += 37;
+  cropped[0].K(1, 2) += 23;
+  FaceTextureOptions options;
+  options.atlas_size_px = 512;
+  const FaceUvLayout layout = SceneLayout(scene);
+  const FaceTexture whole = BakeFaceTexture(scene, layout, views, options);
+  const FaceTexture crop = BakeFaceTexture(scene, layout, cropped, options);
+  cv::Mat difference;
+  cv::absdiff(whole.atlas, crop.atlas, difference);
+  EXPECT_LE(cv::norm(difference, cv::NORM_INF), 1);
+  EXPECT_LT(cv::mean(difference)[0], 0.01);
+  EXPECT_EQ(whole.vertex_num_views, crop.vertex_num_views);
+  EXPECT_LE((whole.vertex_colors.cast<int>() - crop.vertex_colors.cast<int>()).cwiseAbs().maxCoeff(), 1);
+  // Without the offset the same pixels would be read 37 px off.
+  cropped[0].crop_offset_px = Eigen::Vector2i::Zero();
+  const FaceTexture shifted = BakeFaceTexture(scene, layout, cropped, options);
+  cv::absdiff(whole.atlas, shifted.atlas, difference);
+  EXPECT_GT(cv::mean(difference)[0], 1);
+}
+
 TEST(FaceTexture, BadInputIsAnInputError) {
   const TriangleMesh scene = Scene();
   std::vector<TextureView> views = {LookAtView("left.png", 20)};

@@ -1,6 +1,14 @@
 # Shared by scripts/benchmark.sh and scripts/benchmark_random.sh (sourced, not run): make a
 # dataset, run the pipeline on it and score its outputs. Needs BIN, OUT (with data/, runs/,
-# eval/, logs/) and SHARED set; EVAL_ITERATIONS=0 skips scoring each FPR iteration's fit.
+# eval/, logs/) and SHARED set (bench_check_inputs sets it); EVAL_ITERATIONS=0 skips scoring
+# each FPR iteration's fit.
+
+bench_check_inputs() {  # script-name: BIN built, SHARED (the shared data's parent) found and set
+  [[ -x "$BIN" ]] || { echo "$1: $BIN not built (run scripts/setup.sh)" >&2; exit 1; }
+  SHARED="${DPFACE_SHARED_DIR:-$ROOT/../shared}"
+  [[ -d "$SHARED/data" ]] || { echo "$1: shared data not found at $SHARED" >&2; exit 1; }
+  export GLOG_logtostderr=1 QT_QPA_PLATFORM=offscreen
+}
 
 synth() {  # name subject seed preset [synthesizer flags...]
   local dir="$OUT/data/$1"

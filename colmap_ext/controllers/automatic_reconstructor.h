@@ -54,6 +54,7 @@
 // (WorkspaceLock).
 
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -103,7 +104,9 @@ class AutomaticReconstructionController {
     std::vector<ImageMatches> pair_matches;
     std::vector<InputPairCheck> input_pairs;  // iteration 0's input checks (probe, fusion)
     double stereo_highpass_sigma_px = 0;      // ChooseStereoHighPass's choice in iteration 0
-    int logged_dense_image_size = 0;          // DenseImageSize logs a new size once
+    // DenseImageSize's choice, made by the first iteration that runs and kept (a warm start
+    // needs the previous maps' size); unset until then.
+    std::optional<int> dense_image_size;
     ResultSelector result;
   };
 

@@ -67,9 +67,11 @@ struct AutomaticReconstructorOptions {
   // Stereo resolution by the face, not the photo: when the faces (larger side of the landmarks'
   // box, median over the views) are larger than this, the dense workspace's images are
   // downscaled so that they are about this size (DenseWorkspace.max_image_size, the smaller of
-  // the two when both are given); <= 0: the photos' resolution. The stereo's time grows with the
-  // pixels; its depth precision on the face with the pixels per millimetre of the face.
-  int max_face_size_px = 0;
+  // the two when both are given), chosen once for the run; <= 0: the photos' resolution. The
+  // stereo's time grows with the pixels; at phone size (faces of 800-1200 px) 320 px faces are
+  // as accurate as the full resolution at a fraction of the time, and a 341 x 512 photo's face
+  // (at most ~290 px) is never downscaled (measured: docs/benchmarks.md).
+  int max_face_size_px = 320;
   // The stereo's high-pass (PatchMatchStereo.highpass_sigma_px) by the shading: when the median
   // over the first pose stage's view pairs of ImageMatches::shading_change exceeds
   // highpass_min_shading_change, every iteration's stereo uses highpass_sigma_px_auto (a user's

@@ -29,21 +29,21 @@ int FaceScaledImageSize(const std::vector<ImagePose>& views, int face_size_px, b
 }
 
 int DenseImageSize(const AutomaticReconstructorOptions& options,
-                   const std::vector<ImagePose>& views, int* logged_size) {
+                   const std::vector<ImagePose>& views, std::optional<int>* chosen_size) {
+  if (chosen_size->has_value()) return **chosen_size;
   const int given = options.dense.max_image_size;
   const int by_face = FaceScaledImageSize(views, options.max_face_size_px);
-  if (by_face <= 0) return given;
-  const int size = given > 0 ? std::min(given, by_face) : by_face;
-  if (*logged_size != size) {
-    LOG(INFO) << "dense images at most " << size << " px (faces of about "
+  *chosen_size = by_face <= 0 ? given : given > 0 ? std::min(given, by_face) : by_face;
+  if (by_face > 0) {
+    LOG(INFO) << "dense images at most " << **chosen_size << " px (faces of about "
               << options.max_face_size_px << " px: DenseWorkspace.max_face_size_px)";
-    *logged_size = size;
   }
-  return size;
+  return **chosen_size;
 }
 
 bool CreateDenseWorkspace(const AutomaticReconstructorOptions& options, const Workspace& workspace,
-                          int k, const std::vector<ImagePose>& views, int* logged_size,
+                          int k, const std::vector<ImagePose>& views,
+                          std::optional<int>* chosen_size,
                           nlohmann::json* stage_seconds) {
   Timer stage;
   const fs::path dense = workspace.Dense();
@@ -59,7 +59,7 @@ bool CreateDenseWorkspace(const AutomaticReconstructorOptions& options, const Wo
     }
   }
   colmap::DenseWorkspaceOptions dense_options = options.dense;
-  dense_options.max_image_size = DenseImageSize(options, views, logged_size);
+  dense_options.max_image_size = DenseImageSize(options, views, chosen_size);
   dense_options.overwrite = options.overwrite;
   dense_options.colmap.log_path = workspace.ColmapLog(k, "image_undistorter");
   colmap::CreateDenseWorkspace(workspace.Sparse(), options.image_path, dense, dense_options);

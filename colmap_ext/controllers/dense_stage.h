@@ -6,6 +6,7 @@
 // dense images are sized by the face, not the photo (DenseWorkspace.max_face_size_px): the
 // stereo's time grows with the pixels, its depth precision with the pixels per millimetre.
 
+#include <optional>
 #include <vector>
 
 #include "colmap_ext/controllers/automatic_reconstructor_options.h"
@@ -21,9 +22,10 @@ int FaceScaledImageSize(const std::vector<ImagePose>& views, int face_size_px,
                         bool largest = false);
 
 // DenseWorkspace.max_image_size for `views`, with max_face_size_px applied (the smaller of the
-// two). A size that differs from *logged_size is logged and kept there.
+// two), chosen once: *chosen_size when it is set, else the choice, logged and kept there (the
+// faces' sizes move a little with each iteration's poses; a warm start needs the maps' size).
 int DenseImageSize(const AutomaticReconstructorOptions& options,
-                   const std::vector<ImagePose>& views, int* logged_size);
+                   const std::vector<ImagePose>& views, std::optional<int>* chosen_size);
 
 // Creates WS/dense for WS/sparse/0 (iteration k; views: its registered views). A changed model
 // makes the dense workspace drop the old depth and normal maps; for k > 0 with
@@ -31,7 +33,8 @@ int DenseImageSize(const AutomaticReconstructorOptions& options,
 // whether they were (the stereo then warm-starts from them). Sets
 // (*stage_seconds)["dense_workspace"].
 bool CreateDenseWorkspace(const AutomaticReconstructorOptions& options, const Workspace& workspace,
-                          int k, const std::vector<ImagePose>& views, int* logged_size,
+                          int k, const std::vector<ImagePose>& views,
+                          std::optional<int>* chosen_size,
                           nlohmann::json* stage_seconds);
 
 }  // namespace dpface

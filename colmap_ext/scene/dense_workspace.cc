@@ -7,6 +7,7 @@
 #include <fstream>
 #include <functional>
 #include <map>
+#include <optional>
 #include <set>
 
 #include <glog/logging.h>
@@ -140,54 +141,105 @@ bool SameFileSystem(const fs::path& a, const fs::path& b) {
   return ::stat(a.c_str(), &sa) == 0 && ::stat(b.c_str(), &sb) == 0 && sa.st_dev == sb.st_dev;
 }
 
-// A finished workspace of the same images can take a new model without colmap image_undistorter
-// when undistorting changes nothing: distortion-free pinhole cameras of unchanged sizes, no
-// downscaling, and the workspace's images still the photos' copies (same size, not older). The
-// undistorter then copies the photos byte for byte and keeps the cameras (checked on COLMAP 3.8),
-// so only the sparse model changes. FPR re-poses the same photos every iteration.
-bool CanUpdateInPlace(const Reconstruction& input, const fs::path& image_dir,
-                      const fs::path& dense_dir, const nlohmann::json& previous_marker,
-                      const DenseWorkspaceOptions& options) {
-  if (previous_marker.is_null() ||
-      previous_marker.value("image_path", "") != fs::absolute(image_dir).string() ||
-      previous_marker.value("max_image_size", 0) != options.max_image_size ||
-      previous_marker.value("principal_point_shift_px", 0.0) != kDensePrincipalPointShiftPx) {
-    return false;
-  }
-  for (const auto& [id, camera] : input.cameras) {
-    if (camera.model != CameraModel::kSimplePinhole && camera.model != CameraModel::kPinhole) {
-      return false;
-    }
-    if (options.max_image_size > 0 &&
-        std::max(camera.width, camera.height) > static_cast<uint64_t>(options.max_image_size)) {
-      return false;
-    }
-  }
+// The image sizes (width, height) by name of the finished workspace's model in dense_dir; none
+// when it is unreadable or has another number of images than `input`.
+std::optional<std::map<std::string, std::pair<uint64_t, uint64_t>>> PreviousImageSizes(
+    const fs::path& dense_dir, const Reconstruction& input) {
   Reconstruction previous;
   try {
     previous.Read(dense_dir / "sparse");
   } catch (const Error&) {
-    return false;
+    return std::nullopt;
   }
-  if (previous.images.size() != input.images.size()) return false;
-  std::map<std::string, std::pair<uint64_t, uint64_t>> previous_size;
+  if (previous.images.size() != input.images.size()) return std::nullopt;
+  std::map<std::string, std::pair<uint64_t, uint64_t>> sizes;
   for (const auto& [id, image] : previous.images) {
     const auto camera = previous.cameras.find(image.camera_id);
-    if (camera == previous.cameras.end()) return false;
-    previous_size[image.name] = {camera->second.width, camera->second.height};
+    if (camera == previous.cameras.end()) return std::nullopt;
+    sizes[image.name] = {camera->second.width, camera->second.height};
   }
+  return sizes;
+}
+
+// Whether the finished workspace's marker (null: none) is of the photos in image_dir at this
+// size and principal point shift.
+bool MarkerOfTheSamePhotos(const nlohmann::json& previous_marker, const fs::path& image_dir,
+                           const DenseWorkspaceOptions& options) {
+  return !previous_marker.is_null() &&
+         previous_marker.value("image_path", "") == fs::absolute(image_dir).string() &&
+         previous_marker.value("max_image_size", 0) == options.max_image_size &&
+         previous_marker.value("principal_point_shift_px", 0.0) == kDensePrincipalPointShiftPx;
+}
+
+// Whether the dense images are the photos downscaled here rather than by colmap
+// image_undistorter: distortion-free pinhole cameras (nothing to undistort), one of them larger
+// than max_image_size.
+bool DownscalesPinholes(const Reconstruction& input, const DenseWorkspaceOptions& options) {
+  if (options.max_image_size <= 0) return false;
+  bool larger = false;
+  for (const auto& [id, camera] : input.cameras) {
+    if (camera.model != CameraModel::kSimplePinhole && camera.model != CameraModel::kPinhole) {
+      return false;
+    }
+    larger |= std::max(camera.width, camera.height) > static_cast<uint64_t>(options.max_image_size);
+  }
+  return larger;
+}
+
+// The size of a w x h image with its larger side at most max_image_size, as colmap
+// image_undistorter sizes it (scaled, truncated, at least 1 px).
+cv::Size DownscaledSize(uint64_t width, uint64_t height, int max_image_size) {
+  const double scale = std::min(
+      1.0, static_cast<double>(max_image_size) / static_cast<double>(std::max(width, height)));
+  return cv::Size(std::max(1, static_cast<int>(scale * static_cast<double>(width))),
+                  std::max(1, static_cast<int>(scale * static_cast<double>(height))));
+}
+
+// A finished workspace of the same photos can keep its images for a new model (FPR re-poses
+// the same photos every iteration) when they are what the new model would give: distortion-free
+// pinhole cameras of unchanged sizes, and either no downscaling and the images still the photos'
+// copies (same size, not older: the undistorter copies such photos byte for byte and keeps the
+// cameras, checked on COLMAP 3.8), or the photos downscaled here (DownscaleIntoWorkspace) to the
+// same size and not older than the photos.
+bool CanKeepImages(const Reconstruction& input, const fs::path& image_dir,
+                   const fs::path& dense_dir, const nlohmann::json& previous_marker,
+                   const DenseWorkspaceOptions& options) {
+  if (!MarkerOfTheSamePhotos(previous_marker, image_dir, options)) return false;
+  const bool downscaled = DownscalesPinholes(input, options);
+  if (previous_marker.value("downscaled_here", false) != downscaled) return false;
+  for (const auto& [id, camera] : input.cameras) {
+    if (camera.model != CameraModel::kSimplePinhole && camera.model != CameraModel::kPinhole) {
+      return false;
+    }
+  }
+  if (!downscaled && options.max_image_size > 0) {
+    for (const auto& [id, camera] : input.cameras) {
+      if (std::max(camera.width, camera.height) > static_cast<uint64_t>(options.max_image_size)) {
+        return false;
+      }
+    }
+  }
+  const std::optional<std::map<std::string, std::pair<uint64_t, uint64_t>>> previous_size =
+      PreviousImageSizes(dense_dir, input);
+  if (!previous_size) return false;
   std::error_code error;
   for (const auto& [id, image] : input.images) {
     const auto found = input.cameras.find(image.camera_id);
     if (found == input.cameras.end()) return false;
     const Camera& camera = found->second;
-    const auto it = previous_size.find(image.name);
-    if (it == previous_size.end() || it->second != std::make_pair(camera.width, camera.height)) {
+    const cv::Size size = downscaled
+                              ? DownscaledSize(camera.width, camera.height, options.max_image_size)
+                              : cv::Size(static_cast<int>(camera.width),
+                                         static_cast<int>(camera.height));
+    const auto it = previous_size->find(image.name);
+    if (it == previous_size->end() ||
+        it->second != std::make_pair(static_cast<uint64_t>(size.width),
+                                     static_cast<uint64_t>(size.height))) {
       return false;
     }
     const fs::path copy = dense_dir / "images" / image.name, photo = image_dir / image.name;
     if (!fs::is_regular_file(copy, error) || !fs::is_regular_file(photo, error) ||
-        fs::file_size(copy) != fs::file_size(photo) ||
+        (!downscaled && fs::file_size(copy) != fs::file_size(photo)) ||
         fs::last_write_time(copy) < fs::last_write_time(photo)) {
       return false;
     }
@@ -208,6 +260,64 @@ void WriteShiftedDenseModel(Reconstruction model, const fs::path& dense_dir) {
   VLOG(1) << "Shifted the principal points of " << model.cameras.size()
             << " cameras (and the points2D) by " << kDensePrincipalPointShiftPx
             << " px: dense pixel (col, row) back-projects through the pixel's centre";
+}
+
+
+// The workspace's model: `input` (with its cameras and points2D scaled to the images in
+// dense_dir/images when `scale_cameras`), shifted (WriteShiftedDenseModel), and the stereo
+// configuration as image_undistorter writes it (every image a reference with 20 automatic
+// sources).
+void WriteDenseModel(Reconstruction input, const fs::path& dense_dir, bool scale_cameras) {
+  std::error_code error;
+  fs::remove_all(dense_dir / "sparse", error);
+  CreateDirectories(dense_dir / "sparse");
+  if (scale_cameras) MatchCamerasToImageSizes(&input, dense_dir / "images");
+  std::vector<PatchMatchConfigEntry> entries;
+  for (const auto& [id, image] : input.images) {
+    PatchMatchConfigEntry entry;
+    entry.reference = image.name;
+    entries.push_back(entry);
+  }
+  WriteShiftedDenseModel(std::move(input), dense_dir);
+  WriteStereoConfigs(dense_dir, entries);
+}
+
+// A new workspace whose images are the photos decoded once (EXIF orientation applied, as
+// dpface's readers apply it), one at a time, and downscaled by pixel-area averaging to
+// max_image_size (DownscalesPinholes: there is nothing to undistort); the cameras follow.
+// Memory: one photo and its dense image at a time.
+void DownscaleIntoWorkspace(const Reconstruction& input, const fs::path& image_dir,
+                            const fs::path& dense_dir, const DenseWorkspaceOptions& options) {
+  std::error_code error;
+  RemoveStaleDenseResults(dense_dir);
+  fs::remove_all(dense_dir / "images", error);
+  for (const char* folder : {"images", "stereo/depth_maps", "stereo/normal_maps",
+                             "stereo/consistency_graphs"}) {
+    CreateDirectories(dense_dir / folder);
+  }
+  for (const auto& [id, image] : input.images) {
+    const Camera& camera = input.cameras.at(image.camera_id);
+    const fs::path photo_path = image_dir / image.name;
+    const cv::Mat photo = cv::imread(photo_path.string(), cv::IMREAD_COLOR);
+    if (photo.empty()) throw InputError(StrCat("cannot decode image ", photo_path.string()));
+    if (static_cast<uint64_t>(photo.cols) != camera.width ||
+        static_cast<uint64_t>(photo.rows) != camera.height) {
+      throw InputError(StrCat("image ", photo_path.string(), " is ", photo.cols, " x ",
+                              photo.rows, " px, its camera ", camera.width, " x ",
+                              camera.height));
+    }
+    const cv::Size size = DownscaledSize(camera.width, camera.height, options.max_image_size);
+    cv::Mat dense_image = photo;
+    if (size != photo.size()) cv::resize(photo, dense_image, size, 0, 0, cv::INTER_AREA);
+    const fs::path dense_path = dense_dir / "images" / image.name;
+    CreateDirectories(dense_path.parent_path());
+    if (!cv::imwrite(dense_path.string(), dense_image, {cv::IMWRITE_JPEG_QUALITY, 100})) {
+      throw InputError(StrCat("cannot write ", dense_path.string(), FullDiskNote(dense_dir)));
+    }
+  }
+  VLOG(1) << input.images.size() << " photos downscaled to at most " << options.max_image_size
+          << " px into " << dense_dir << " (distortion-free cameras: no image_undistorter)";
+  WriteDenseModel(input, dense_dir, true);
 }
 
 }  // namespace
@@ -390,23 +500,14 @@ Reconstruction ReadWorkspaceInput(const fs::path& sparse_dir, const fs::path& im
 }
 
 // The new model replaces the old one in dense_dir, whose images (same photos, distortion-free
-// cameras) are kept; no image_undistorter.
-void UpdateWorkspaceInPlace(const Reconstruction& input, const fs::path& dense_dir) {
-  std::error_code error;
+// cameras; `downscaled`: DownscaleIntoWorkspace's, the cameras scaled to them) are kept; no
+// image_undistorter.
+void UpdateWorkspaceInPlace(const Reconstruction& input, const fs::path& dense_dir,
+                            bool downscaled) {
   RemoveStaleDenseResults(dense_dir);
   VLOG(1) << "Same photos, distortion-free cameras: the new model replaces the old one in "
-            << dense_dir << " (the images are kept; no image_undistorter)";
-  fs::remove_all(dense_dir / "sparse", error);
-  CreateDirectories(dense_dir / "sparse");
-  WriteShiftedDenseModel(input, dense_dir);
-  // As image_undistorter writes them: every image a reference with 20 automatic sources.
-  std::vector<PatchMatchConfigEntry> entries;
-  for (const auto& [id, image] : input.images) {
-    PatchMatchConfigEntry entry;
-    entry.reference = image.name;
-    entries.push_back(entry);
-  }
-  WriteStereoConfigs(dense_dir, entries);
+          << dense_dir << " (the images are kept; no image_undistorter)";
+  WriteDenseModel(input, dense_dir, downscaled);
 }
 
 // The photos for colmap image_undistorter: image_dir itself, or copies in `staging`. COLMAP 3.8
@@ -487,11 +588,14 @@ void UndistortIntoWorkspace(const Reconstruction& input, const fs::path& sparse_
   WriteShiftedDenseModel(std::move(dense), dense_dir);
 }
 
-// dpface_workspace.json: what the workspace was made from and with, for reuse.
+// dpface_workspace.json: what the workspace was made from and with, for reuse (downscaled_here:
+// its images are DownscaleIntoWorkspace's).
 void WriteWorkspaceMarker(const fs::path& marker_path, const fs::path& sparse_dir,
                           const fs::path& image_dir, const std::string& fingerprint,
-                          const DenseWorkspaceOptions& options, const DenseWorkspace& workspace) {
+                          const DenseWorkspaceOptions& options, const DenseWorkspace& workspace,
+                          bool downscaled_here) {
   nlohmann::json marker;
+  marker["downscaled_here"] = downscaled_here;
   marker["input_sparse_path"] = fs::absolute(sparse_dir).string();
   marker["input_fingerprint"] = fingerprint;
   marker["image_path"] = fs::absolute(image_dir).string();
@@ -538,9 +642,12 @@ DenseWorkspace CreateDenseWorkspace(const fs::path& sparse_dir, const fs::path& 
     LOG(INFO) << "Reusing the finished dense workspace in " << dense_dir;
     workspace.reused = true;
   } else if (!options.overwrite &&
-             CanUpdateInPlace(input, image_dir, dense_dir, previous_marker, options)) {
+             CanKeepImages(input, image_dir, dense_dir, previous_marker, options)) {
     fs::remove(marker_path, error);
-    UpdateWorkspaceInPlace(input, dense_dir);
+    UpdateWorkspaceInPlace(input, dense_dir, DownscalesPinholes(input, options));
+  } else if (DownscalesPinholes(input, options)) {
+    fs::remove(marker_path, error);
+    DownscaleIntoWorkspace(input, image_dir, dense_dir, options);
   } else {
     fs::remove(marker_path, error);
     UndistortIntoWorkspace(input, sparse_dir, image_dir, dense_dir, options);
@@ -562,7 +669,8 @@ DenseWorkspace CreateDenseWorkspace(const fs::path& sparse_dir, const fs::path& 
     fs::remove_all(mask_dir, error);  // masks of other options must not limit the fusion
   }
 
-  WriteWorkspaceMarker(marker_path, sparse_dir, image_dir, fingerprint, options, workspace);
+  WriteWorkspaceMarker(marker_path, sparse_dir, image_dir, fingerprint, options, workspace,
+                       DownscalesPinholes(input, options));
   LogElapsed(timer, "Dense workspace");
   return workspace;
 }

@@ -2,7 +2,11 @@
 
 // The COLMAP dense workspace, made and fused by the real `colmap` binary (COLMAP 3.8):
 //
-//   WS/dense/images/<name>                      undistorted images (colmap image_undistorter)
+//   WS/dense/images/<name>                      undistorted images (colmap image_undistorter;
+//                                               distortion-free cameras larger than
+//                                               max_image_size: the photos decoded once, EXIF
+//                                               orientation applied, downscaled by pixel-area
+//                                               averaging, kept while the photos and size are)
 //   WS/dense/sparse/{cameras,images,points3D}.bin   the undistorted model, REWRITTEN by dpface
 //   WS/dense/stereo/{depth_maps,normal_maps,consistency_graphs}/, patch-match.cfg, fusion.cfg
 //   WS/dense/masks/<name>.png                   face masks (dpface; for --StereoFusion.mask_path)

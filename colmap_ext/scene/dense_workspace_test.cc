@@ -3,12 +3,14 @@
 #include "colmap_ext/scene/dense_workspace.h"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <iostream>
 #include <random>
 
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "tests/testing/sphere_scene_test_util.h"
 #include "mvs_bridge/dense_map.h"
@@ -180,30 +182,11 @@ TEST(DenseWorkspace, MaxImageSizeRescalesTheCamerasWithTheImages) {
   }
 }
 
-// A re-posed model of the same photos (FPR) replaces the old one in place: the result equals a
-// fresh workspace made by image_undistorter, and the copied images stay untouched. A changed
-// photo makes the undistorter copy it again.
-TEST(DenseWorkspace, ReposedModelOfTheSamePhotosIsUpdatedInPlace) {
-  testing::TemporaryDirectory directory;
-  const SphereScene scene = WriteSphereScene(directory.path(), 40);
-  const fs::path dense_dir = directory / "dense";
-  CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, dense_dir);
-  const fs::path copy = dense_dir / "images" / "left.png";
-  const auto copied_at = fs::last_write_time(copy);
-  Reconstruction input;
-  input.Read(scene.sparse_dir);
-  input.images.begin()->second.cam_from_world.translation.y() -= 2.0;
-  input.cameras.begin()->second.params[0] *= 1.02;
-  input.WriteBinary(scene.sparse_dir);
-  WriteExactSphereMaps(dense_dir, 0.0);
-
-  EXPECT_FALSE(CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, dense_dir).reused);
-  EXPECT_EQ(fs::last_write_time(copy), copied_at) << "the image was copied again";
-  EXPECT_FALSE(fs::exists(dense_dir / "stereo/depth_maps/left.png.geometric.bin"));
-  CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, directory / "fresh");
+// The workspace `updated` as a fresh one: cameras, poses, points2D and stereo configuration.
+void ExpectSameDenseModels(const fs::path& updated_dir, const fs::path& fresh_dir) {
   Reconstruction updated, fresh;
-  updated.Read(dense_dir / "sparse");
-  fresh.Read(directory / "fresh" / "sparse");
+  updated.Read(updated_dir / "sparse");
+  fresh.Read(fresh_dir / "sparse");
   ASSERT_EQ(updated.cameras.size(), fresh.cameras.size());
   for (const auto& [id, camera] : fresh.cameras) {
     EXPECT_EQ(updated.cameras.at(id).model, camera.model);
@@ -218,17 +201,79 @@ TEST(DenseWorkspace, ReposedModelOfTheSamePhotosIsUpdatedInPlace) {
     EXPECT_LT((other.points2D[0].xy - image.points2D[0].xy).norm(), 1e-9);
   }
   for (const char* path : {"stereo/patch-match.cfg", "stereo/fusion.cfg"}) {
-    EXPECT_EQ(ReadFileToString(dense_dir / path), ReadFileToString(directory / "fresh" / path))
-        << path;
+    EXPECT_EQ(ReadFileToString(updated_dir / path), ReadFileToString(fresh_dir / path)) << path;
   }
+}
+
+// FPR's change to a model: the first image moved 2 mm, the focal length times focal_factor.
+void RePose(const fs::path& sparse_dir, double focal_factor) {
+  Reconstruction input;
+  input.Read(sparse_dir);
+  input.images.begin()->second.cam_from_world.translation.y() -= 2.0;
+  input.cameras.begin()->second.params[0] *= focal_factor;
+  input.WriteBinary(sparse_dir);
+}
+
+// Distortion-free cameras larger than max_image_size: the dense images are the photos averaged
+// down by pixel area (decoded once), and a re-posed model of the same photos keeps them, its
+// cameras scaled to them; a photo newer than its dense image makes the images again.
+TEST(DenseWorkspace, DownscaledImagesAreKeptForAReposedModel) {
+  testing::TemporaryDirectory directory;
+  const SphereScene scene = WriteSphereScene(directory.path(), 40);
+  const fs::path dense_dir = directory / "dense";
+  DenseWorkspaceOptions options;
+  options.max_image_size = 130;
+  CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, dense_dir, options);
+  const fs::path copy = dense_dir / "images" / "left.png";
+  const cv::Mat photo = cv::imread((scene.image_dir / "left.png").string(), cv::IMREAD_COLOR);
+  cv::Mat expected, difference;
+  cv::resize(photo, expected, cv::Size(130, 130), 0, 0, cv::INTER_AREA);
+  cv::absdiff(cv::imread(copy.string(), cv::IMREAD_COLOR), expected, difference);
+  EXPECT_EQ(cv::norm(difference, cv::NORM_INF), 0);
+  const auto written_at = fs::last_write_time(copy);
+
+  RePose(scene.sparse_dir, 1.02);
+  EXPECT_FALSE(CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, dense_dir, options).reused);
+  EXPECT_EQ(fs::last_write_time(copy), written_at) << "the photo was downscaled again";
+  CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, directory / "fresh", options);
+  ExpectSameDenseModels(dense_dir, directory / "fresh");
+  Reconstruction kept;
+  kept.Read(dense_dir / "sparse");
+  const Camera& camera = kept.cameras.begin()->second;
+  EXPECT_EQ(camera.width, 130u);
+  EXPECT_NEAR(camera.FocalLengthX(), 500.0 * 1.02 * 0.65, 1e-9);
+
+  fs::last_write_time(scene.image_dir / "left.png", written_at + std::chrono::seconds(5));
+  RePose(scene.sparse_dir, 1.01);
+  CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, dense_dir, options);
+  EXPECT_NE(fs::last_write_time(copy), written_at) << "a newer photo was not downscaled again";
+}
+
+// A re-posed model of the same photos (FPR) replaces the old one in place: the result equals a
+// fresh workspace made by image_undistorter, and the copied images stay untouched. A changed
+// photo makes the undistorter copy it again.
+TEST(DenseWorkspace, ReposedModelOfTheSamePhotosIsUpdatedInPlace) {
+  testing::TemporaryDirectory directory;
+  const SphereScene scene = WriteSphereScene(directory.path(), 40);
+  const fs::path dense_dir = directory / "dense";
+  CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, dense_dir);
+  const fs::path copy = dense_dir / "images" / "left.png";
+  const auto copied_at = fs::last_write_time(copy);
+  RePose(scene.sparse_dir, 1.02);
+  WriteExactSphereMaps(dense_dir, 0.0);
+
+  EXPECT_FALSE(CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, dense_dir).reused);
+  EXPECT_EQ(fs::last_write_time(copy), copied_at) << "the image was copied again";
+  EXPECT_FALSE(fs::exists(dense_dir / "stereo/depth_maps/left.png.geometric.bin"));
+  CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, directory / "fresh");
+  ExpectSameDenseModels(dense_dir, directory / "fresh");
 
   // A photo replaced by another (newer, other size): copied again by the undistorter.
   const cv::Mat photo = cv::imread((scene.image_dir / "left.png").string());
   cv::Mat brighter = photo + cv::Scalar(40, 40, 40);
   cv::randu(brighter(cv::Rect(0, 0, 8, 8)), 0, 255);
   ASSERT_TRUE(cv::imwrite((scene.image_dir / "left.png").string(), brighter));
-  input.images.begin()->second.cam_from_world.translation.y() += 1.0;
-  input.WriteBinary(scene.sparse_dir);
+  RePose(scene.sparse_dir, 1.0);
   CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, dense_dir);
   EXPECT_EQ(ReadFileToString(copy), ReadFileToString(scene.image_dir / "left.png"));
 }
