@@ -54,7 +54,6 @@ nlohmann::json VectorToJson(const Eigen::VectorXd& vector) {
   return std::vector<double>(vector.data(), vector.data() + vector.size());
 }
 
-
 // The subject: the head scan in 1 of 6, else an ICT identity, expressive in half.
 void DrawSubject(std::mt19937_64& subject, RandomConditions* conditions) {
   const bool scan = Uniform(0, 1)(subject) < 1.0 / 6;
@@ -74,9 +73,8 @@ void DrawViewExposures(std::mt19937_64& lighting, RandomConditions* conditions) 
     const Eigen::Vector3d balance_change(Uniform(0.97, 1.03)(lighting), 1.0,
                                          Uniform(0.97, 1.03)(lighting));
     view.exposure = exposure * (conditions->per_view_exposure ? exposure_change : 1.0);
-    view.white_balance_rgb = conditions->per_view_exposure
-                                 ? white_balance.cwiseProduct(balance_change)
-                                 : white_balance;
+    view.white_balance_rgb =
+        conditions->per_view_exposure ? white_balance.cwiseProduct(balance_change) : white_balance;
   }
 }
 
@@ -125,11 +123,11 @@ void DrawFittingCamera(std::mt19937_64& camera, const std::function<void()>& dra
                        RandomConditions* conditions_out) {
   RandomConditions& conditions = *conditions_out;
   const double short_side = std::min(conditions.width, conditions.height);
-  const Eigen::Vector2d centre =
-      0.5 * Eigen::Vector2d(conditions.width, conditions.height) +
-      conditions.principal_point_offset_px;
+  const Eigen::Vector2d centre = 0.5 * Eigen::Vector2d(conditions.width, conditions.height) +
+                                 conditions.principal_point_offset_px;
   const double room = std::min({centre.x(), conditions.width - centre.x(), centre.y(),
-                                conditions.height - centre.y()}) - 4;
+                                conditions.height - centre.y()}) -
+                      4;
   for (conditions.camera_draws = 1;; ++conditions.camera_draws) {
     draw_camera();
     bool fits = true;
@@ -375,11 +373,14 @@ RandomConditions DrawRandomConditions(int seed, int num_views) {
   conditions.principal_point_offset_px = {Uniform(-6, 6)(camera), Uniform(-6, 6)(camera)};
   DrawViewAngles(camera, Eigen::Vector2d(15, 25), 10, &conditions);
   const double long_side = std::max(conditions.width, conditions.height);
-  DrawFittingCamera(camera, [&]() {
-    conditions.focal_factor = Uniform(0.7, 2.2)(camera);
-    conditions.distance_mm = Uniform(300, 1000)(camera);
-    conditions.focal_px = conditions.focal_factor * long_side;
-  }, &conditions);
+  DrawFittingCamera(
+      camera,
+      [&]() {
+        conditions.focal_factor = Uniform(0.7, 2.2)(camera);
+        conditions.distance_mm = Uniform(300, 1000)(camera);
+        conditions.focal_px = conditions.focal_factor * long_side;
+      },
+      &conditions);
 
   std::mt19937_64 image = RandomStreamOf(seed, kImageStream);
   DrawImageLook(image, Eigen::Vector2d(0.5, 4.0), 0.35, Eigen::Vector2d(0.4, 1.2), &conditions);
@@ -430,10 +431,10 @@ RandomConditions DrawPhoneConditions(int seed, int num_views) {
   const double crop_factor = tele ? Uniform(6, 9)(camera) : Uniform(4.5, 7)(camera);
   conditions.lens = tele ? "2x" : "main";
   conditions.focal_length_35mm = tele ? tele_35mm : main_35mm;
-  conditions.focal_px = conditions.focal_length_35mm *
-                        std::hypot(static_cast<double>(conditions.width),
-                                   static_cast<double>(conditions.height)) /
-                        kFullFrameDiagonalMm;
+  conditions.focal_px =
+      conditions.focal_length_35mm *
+      std::hypot(static_cast<double>(conditions.width), static_cast<double>(conditions.height)) /
+      kFullFrameDiagonalMm;
   conditions.focal_factor = conditions.focal_px / std::max(conditions.width, conditions.height);
   // Phones write FocalLength to a hundredth of a millimetre.
   conditions.exif_focal_length_mm =
@@ -445,9 +446,12 @@ RandomConditions DrawPhoneConditions(int seed, int num_views) {
     const double hold = Uniform(0, 1)(camera);
     view.orientation = landscape ? (hold < 0.8 ? 1 : 3) : (hold < 0.6 ? 6 : hold < 0.75 ? 8 : 1);
   }
-  DrawFittingCamera(camera, [&]() {
-    conditions.distance_mm = tele ? Uniform(700, 1600)(camera) : Uniform(350, 800)(camera);
-  }, &conditions);
+  DrawFittingCamera(
+      camera,
+      [&]() {
+        conditions.distance_mm = tele ? Uniform(700, 1600)(camera) : Uniform(350, 800)(camera);
+      },
+      &conditions);
 
   std::mt19937_64 image = RandomStreamOf(seed, kPhoneImageStream);
   DrawImageLook(image, Eigen::Vector2d(1.0, 2.5), 0.5, Eigen::Vector2d(0.5, 1.2), &conditions);
@@ -475,15 +479,22 @@ cv::Mat StoreOriented(const cv::Mat& upright, int orientation) {
   cv::Mat stored;
   switch (orientation) {
     case 0:
-    case 1: return upright;
+    case 1:
+      return upright;
     // 3: shown turned 180 deg; 6: shown turned 90 deg clockwise, so stored counter-clockwise;
     // 8: the reverse.
-    case 3: cv::rotate(upright, stored, cv::ROTATE_180); return stored;
-    case 6: cv::rotate(upright, stored, cv::ROTATE_90_COUNTERCLOCKWISE); return stored;
-    case 8: cv::rotate(upright, stored, cv::ROTATE_90_CLOCKWISE); return stored;
+    case 3:
+      cv::rotate(upright, stored, cv::ROTATE_180);
+      return stored;
+    case 6:
+      cv::rotate(upright, stored, cv::ROTATE_90_COUNTERCLOCKWISE);
+      return stored;
+    case 8:
+      cv::rotate(upright, stored, cv::ROTATE_90_CLOCKWISE);
+      return stored;
     default:
-      throw UsageError(StrCat("StoreOriented: orientation must be 0, 1, 3, 6 or 8, got ",
-                              orientation));
+      throw UsageError(
+          StrCat("StoreOriented: orientation must be 0, 1, 3, 6 or 8, got ", orientation));
   }
 }
 

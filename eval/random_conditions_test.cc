@@ -89,15 +89,14 @@ TEST(PhoneConditions, ScalingKeepsTheFieldOfViewAndRejectsBadScales) {
   EXPECT_EQ(small.focal_length_35mm, full.focal_length_35mm);
   EXPECT_THROW(ScaleRandomConditions(full, 0), UsageError);
   EXPECT_THROW(ScaleRandomConditions(full, 1.5), UsageError);
-
 }
 
 // The stored pixels with their tag are the upright image again for a reader that applies the
 // tag (OpenCV's IMREAD_COLOR, which the pipeline's decoding uses).
 TEST(PhoneConditions, StoredPixelsAndTagDecodeUpright) {
   cv::Mat upright(48, 64, CV_8UC3, cv::Scalar(40, 40, 40));
-  upright(cv::Rect(0, 0, 16, 16)).setTo(cv::Scalar(250, 250, 250));   // top left
-  upright(cv::Rect(48, 32, 16, 16)).setTo(cv::Scalar(0, 0, 250));     // bottom right
+  upright(cv::Rect(0, 0, 16, 16)).setTo(cv::Scalar(250, 250, 250));  // top left
+  upright(cv::Rect(48, 32, 16, 16)).setTo(cv::Scalar(0, 0, 250));    // bottom right
   for (const int orientation : {1, 3, 6, 8}) {
     const cv::Mat stored = StoreOriented(upright, orientation);
     EXPECT_EQ(stored.cols, orientation >= 5 ? 48 : 64) << orientation;
@@ -173,9 +172,9 @@ TEST(PhoneDataset, StoresTurnedPixelsWithTheirTagsAndUprightCameras) {
     const cv::Mat upright = cv::imread(path.string(), cv::IMREAD_COLOR);
     ASSERT_EQ(upright.cols, drawn.width);
     const DenseMap depth = ReadDenseMap(folder / "depth" / (views[i].name + ".bin"));
-    const Eigen::Vector3d background = 255 * drawn.background_rgb.cwiseProduct(
-                                                 drawn.views[i].exposure *
-                                                 drawn.views[i].white_balance_rgb);
+    const Eigen::Vector3d background =
+        255 * drawn.background_rgb.cwiseProduct(drawn.views[i].exposure *
+                                                drawn.views[i].white_balance_rgb);
     int background_pixels = 0, off = 0, face_pixels = 0;
     for (int row = 0; row < upright.rows; ++row) {
       for (int col = 0; col < upright.cols; ++col) {
@@ -184,10 +183,9 @@ TEST(PhoneDataset, StoresTurnedPixelsWithTheirTagsAndUprightCameras) {
           continue;
         }
         const cv::Vec3b& bgr = upright.at<cv::Vec3b>(row, col);
-        const double difference =
-            std::max({std::abs(bgr[2] - std::min(255.0, background.x())),
-                      std::abs(bgr[1] - std::min(255.0, background.y())),
-                      std::abs(bgr[0] - std::min(255.0, background.z()))});
+        const double difference = std::max({std::abs(bgr[2] - std::min(255.0, background.x())),
+                                            std::abs(bgr[1] - std::min(255.0, background.y())),
+                                            std::abs(bgr[0] - std::min(255.0, background.z()))});
         ++background_pixels;
         off += difference > 30;
       }

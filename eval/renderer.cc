@@ -426,11 +426,10 @@ void AddNoiseAndQuantize(const cv::Mat& exposed, const RenderCamera& camera,
           const cv::Vec3d& rgb = exposed.at<cv::Vec3d>(row, col);
           cv::Vec3b& pixel = result_image.at<cv::Vec3b>(row, col);
           for (int k = 0; k < 3; ++k) {
-            const double sigma =
-                options.shot_noise > 0
-                    ? std::sqrt(options.noise_sigma * options.noise_sigma +
-                                options.shot_noise * std::max(0.0, rgb[2 - k]))
-                    : options.noise_sigma;
+            const double sigma = options.shot_noise > 0
+                                     ? std::sqrt(options.noise_sigma * options.noise_sigma +
+                                                 options.shot_noise * std::max(0.0, rgb[2 - k]))
+                                     : options.noise_sigma;
             const double value = rgb[2 - k] + (sigma > 0 ? sigma * noise(random) : 0.0);
             pixel[k] = static_cast<uint8_t>(std::clamp(std::lround(value), 0L, 255L));
           }

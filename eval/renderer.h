@@ -121,7 +121,8 @@ struct RenderOptions {
   // Standard deviation of the additive Gaussian sensor noise, in 8-bit grey levels (0: none).
   double noise_sigma = 1.5;
   // Signal-dependent (shot) noise: variance per grey level of the exposed value, so that a pixel
-  // of value v gets noise of variance noise_sigma^2 + shot_noise * v (0: none, a phone's ~0.02-0.1).
+  // of value v gets noise of variance noise_sigma^2 + shot_noise * v (0: none, a phone's
+  // ~0.02-0.1).
   double shot_noise = 0;
   // Seed of the noise.
   uint64_t seed = 0;

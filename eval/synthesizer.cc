@@ -435,8 +435,7 @@ void SynthesizerOptions::Check() const {
                             expression_max));
   }
   if (!(image_scale > 0 && image_scale <= 1)) {
-    throw UsageError(StrCat("SynthesizerOptions.image_scale must be in (0, 1], got ",
-                            image_scale));
+    throw UsageError(StrCat("SynthesizerOptions.image_scale must be in (0, 1], got ", image_scale));
   }
   if (image_scale != 1 && !IsRandomized()) {
     throw UsageError(StrCat("SynthesizerOptions.image_scale ", image_scale,
@@ -491,9 +490,10 @@ std::vector<ViewPose> SynthesizerViews(const SynthesizerOptions& options) {
       for (int y = 0; y < 10; ++y) views.push_back({-45.0 + 10.0 * y, -20.0 + 10.0 * p, 0});
     }
   } else {
-    throw UsageError(StrCat("SynthesizerOptions.preset must be two15, two20, two25, three, "
-                            "fifty, random2, random3, phone2, phone3 or phone10, got '",
-                            options.preset, "'"));
+    throw UsageError(
+        StrCat("SynthesizerOptions.preset must be two15, two20, two25, three, "
+               "fifty, random2, random3, phone2, phone3 or phone10, got '",
+               options.preset, "'"));
   }
   if (options.jitter) {
     std::mt19937_64 random(static_cast<uint64_t>(options.seed) * 31ULL + 5);
@@ -524,10 +524,10 @@ void SynthesizeDataset(const SynthesizerOptions& requested, const fs::path& outp
   const std::optional<RandomConditions> conditions = ApplyRandomConditions(&options, &views);
   const SyntheticSubject subject = MakeSyntheticSubject(options);
   const DatasetCamera shared = MakeDatasetCamera(options, conditions);
-  const cv::Mat background = conditions && conditions->background == "texture"
-                                 ? MakeBackgroundTexture(options.width, options.height,
-                                                         options.seed)
-                                 : cv::Mat();
+  const cv::Mat background =
+      conditions && conditions->background == "texture"
+          ? MakeBackgroundTexture(options.width, options.height, options.seed)
+          : cv::Mat();
   const Eigen::Vector3d target = subject.landmarks.colwise().mean().transpose();
 
   CreateDirectories(output / "images");

@@ -149,9 +149,9 @@ PreparedView PrepareView(const TextureView& view, const RowMatrixX3d& vertices,
   for (int v = 0; v < vertices.rows(); ++v) {
     const Eigen::Vector3d x_cam = view.cam_from_world * Eigen::Vector3d(vertices.row(v));
     const Eigen::Vector3d projected = view.K * x_cam;
-    screen[v] = Eigen::Vector3d(projected.x() / projected.z() - view.crop_offset_px.x() - 0.5,
-                                projected.y() / projected.z() - view.crop_offset_px.y() - 0.5,
-                                x_cam.z());
+    screen[v] =
+        Eigen::Vector3d(projected.x() / projected.z() - view.crop_offset_px.x() - 0.5,
+                        projected.y() / projected.z() - view.crop_offset_px.y() - 0.5, x_cam.z());
   }
   prepared.raster = Rasterize(screen, faces, view.image.cols, view.image.rows);
   // Distance to the nearest pixel outside the silhouette, the image's outside and both sides of

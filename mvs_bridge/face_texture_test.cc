@@ -269,7 +269,8 @@ TEST(FaceTexture, CroppedViewTexturesAsTheWholeView) {
   EXPECT_LE(cv::norm(difference, cv::NORM_INF), 1);
   EXPECT_LT(cv::mean(difference)[0], 0.01);
   EXPECT_EQ(whole.vertex_num_views, crop.vertex_num_views);
-  EXPECT_LE((whole.vertex_colors.cast<int>() - crop.vertex_colors.cast<int>()).cwiseAbs().maxCoeff(), 1);
+  EXPECT_LE(
+      (whole.vertex_colors.cast<int>() - crop.vertex_colors.cast<int>()).cwiseAbs().maxCoeff(), 1);
   // Without the offset the same pixels would be read 37 px off.
   cropped[0].crop_offset_px = Eigen::Vector2i::Zero();
   const FaceTexture shifted = BakeFaceTexture(scene, layout, cropped, options);

@@ -174,8 +174,8 @@ bool AutomaticReconstructionController::RunIteration(int k, const StageKey& key,
   }
   // 3. Dense workspace.
   stage_ = StrCat("iteration ", k, ": dense workspace");
-  const bool warm_start = CreateDenseWorkspace(
-      options_, workspace_, k, posed.views, &state->dense_image_size, &record.stage_seconds);
+  const bool warm_start = CreateDenseWorkspace(options_, workspace_, k, posed.views,
+                                               &state->dense_image_size, &record.stage_seconds);
   // 4. Stereo.
   stage_ = StrCat("iteration ", k, ": stereo");
   const std::string input_type = ComputeStereo(

@@ -43,8 +43,7 @@ int DenseImageSize(const AutomaticReconstructorOptions& options,
 
 bool CreateDenseWorkspace(const AutomaticReconstructorOptions& options, const Workspace& workspace,
                           int k, const std::vector<ImagePose>& views,
-                          std::optional<int>* chosen_size,
-                          nlohmann::json* stage_seconds) {
+                          std::optional<int>* chosen_size, nlohmann::json* stage_seconds) {
   Timer stage;
   const fs::path dense = workspace.Dense();
   const fs::path stash = workspace.root() / ".previous_stereo";

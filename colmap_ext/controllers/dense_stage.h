@@ -34,7 +34,6 @@ int DenseImageSize(const AutomaticReconstructorOptions& options,
 // (*stage_seconds)["dense_workspace"].
 bool CreateDenseWorkspace(const AutomaticReconstructorOptions& options, const Workspace& workspace,
                           int k, const std::vector<ImagePose>& views,
-                          std::optional<int>* chosen_size,
-                          nlohmann::json* stage_seconds);
+                          std::optional<int>* chosen_size, nlohmann::json* stage_seconds);
 
 }  // namespace dpface

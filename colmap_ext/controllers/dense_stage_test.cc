@@ -34,7 +34,8 @@ TEST(DenseImageSize, ThePhonesFaceSetsTheSizeOnceAndSmallPhotosKeepTheirs) {
   // Off, and the smaller of the two limits when both are given.
   options.max_face_size_px = 0;
   std::optional<int> off;
-  EXPECT_EQ(DenseImageSize(options, FaceViews(3024, 4032, 800), &off), options.dense.max_image_size);
+  EXPECT_EQ(DenseImageSize(options, FaceViews(3024, 4032, 800), &off),
+            options.dense.max_image_size);
   options.max_face_size_px = 320;
   options.dense.max_image_size = 1200;
   std::optional<int> both;

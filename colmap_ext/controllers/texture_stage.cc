@@ -29,7 +29,8 @@ cv::Rect ProjectedBox(const std::vector<const TriangleMesh*>& meshes, const Eige
       const Eigen::Vector3d x_cam = cam_from_world * Eigen::Vector3d(mesh->vertices.row(v));
       if (!(x_cam.z() > 0)) continue;
       const Eigen::Vector3d projected = K * x_cam;
-      const Eigen::Vector2d pixel = projected.head<2>() / projected.z() - Eigen::Vector2d::Constant(0.5);
+      const Eigen::Vector2d pixel =
+          projected.head<2>() / projected.z() - Eigen::Vector2d::Constant(0.5);
       low = low.cwiseMin(pixel);
       high = high.cwiseMax(pixel);
     }
@@ -64,8 +65,8 @@ std::vector<TextureView> TextureViews(const AutomaticReconstructorOptions& optio
     }
     view.K = CalibrationMatrix(pose);
     view.cam_from_world = pose.cam_from_world;
-    const cv::Rect crop = ProjectedBox(meshes, view.K, view.cam_from_world, photo.cols,
-                                       photo.rows, options.texture.border_falloff_px + 4);
+    const cv::Rect crop = ProjectedBox(meshes, view.K, view.cam_from_world, photo.cols, photo.rows,
+                                       options.texture.border_falloff_px + 4);
     view.image = crop.size() == photo.size() ? photo : photo(crop).clone();
     view.crop_offset_px = Eigen::Vector2i(crop.x, crop.y);
     // SfM pixel convention (centre of the first pixel at 0.5) -> pixel index coordinates.

@@ -20,8 +20,8 @@ int RunSynthesizer(int argc, char** argv) {
                     "../shared/data); canonical: MediaPipe's canonical face (models/ only)");
   manager.Add("seed", &options.seed, "Seed of identity, expressions, jitter and noise");
   manager.AddChoice("preset", &options.preset,
-                    {"two15", "two20", "two25", "three", "fifty", "random2", "random3",
-                     "phone2", "phone3", "phone10"},
+                    {"two15", "two20", "two25", "three", "fifty", "random2", "random3", "phone2",
+                     "phone3", "phone10"},
                     "Views: two15/two20/two25 (yaw +-15/20/25), three (yaw -20, 0, 20), fifty "
                     "(10 yaws in [-45, 45] x 5 pitches in [-20, 20]), random2/random3 (two/three "
                     "views with every condition drawn from the seed, as Synthesizer.randomize), "

@@ -227,14 +227,13 @@ bool CanKeepImages(const Reconstruction& input, const fs::path& image_dir,
     const auto found = input.cameras.find(image.camera_id);
     if (found == input.cameras.end()) return false;
     const Camera& camera = found->second;
-    const cv::Size size = downscaled
-                              ? DownscaledSize(camera.width, camera.height, options.max_image_size)
-                              : cv::Size(static_cast<int>(camera.width),
-                                         static_cast<int>(camera.height));
+    const cv::Size size =
+        downscaled ? DownscaledSize(camera.width, camera.height, options.max_image_size)
+                   : cv::Size(static_cast<int>(camera.width), static_cast<int>(camera.height));
     const auto it = previous_size->find(image.name);
     if (it == previous_size->end() ||
-        it->second != std::make_pair(static_cast<uint64_t>(size.width),
-                                     static_cast<uint64_t>(size.height))) {
+        it->second !=
+            std::make_pair(static_cast<uint64_t>(size.width), static_cast<uint64_t>(size.height))) {
       return false;
     }
     const fs::path copy = dense_dir / "images" / image.name, photo = image_dir / image.name;
@@ -261,7 +260,6 @@ void WriteShiftedDenseModel(Reconstruction model, const fs::path& dense_dir) {
             << " cameras (and the points2D) by " << kDensePrincipalPointShiftPx
             << " px: dense pixel (col, row) back-projects through the pixel's centre";
 }
-
 
 // The workspace's model: `input` (with its cameras and points2D scaled to the images in
 // dense_dir/images when `scale_cameras`), shifted (WriteShiftedDenseModel), and the stereo
@@ -291,8 +289,8 @@ void DownscaleIntoWorkspace(const Reconstruction& input, const fs::path& image_d
   std::error_code error;
   RemoveStaleDenseResults(dense_dir);
   fs::remove_all(dense_dir / "images", error);
-  for (const char* folder : {"images", "stereo/depth_maps", "stereo/normal_maps",
-                             "stereo/consistency_graphs"}) {
+  for (const char* folder :
+       {"images", "stereo/depth_maps", "stereo/normal_maps", "stereo/consistency_graphs"}) {
     CreateDirectories(dense_dir / folder);
   }
   for (const auto& [id, image] : input.images) {
@@ -302,9 +300,8 @@ void DownscaleIntoWorkspace(const Reconstruction& input, const fs::path& image_d
     if (photo.empty()) throw InputError(StrCat("cannot decode image ", photo_path.string()));
     if (static_cast<uint64_t>(photo.cols) != camera.width ||
         static_cast<uint64_t>(photo.rows) != camera.height) {
-      throw InputError(StrCat("image ", photo_path.string(), " is ", photo.cols, " x ",
-                              photo.rows, " px, its camera ", camera.width, " x ",
-                              camera.height));
+      throw InputError(StrCat("image ", photo_path.string(), " is ", photo.cols, " x ", photo.rows,
+                              " px, its camera ", camera.width, " x ", camera.height));
     }
     const cv::Size size = DownscaledSize(camera.width, camera.height, options.max_image_size);
     cv::Mat dense_image = photo;
