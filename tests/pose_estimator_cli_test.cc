@@ -1,5 +1,6 @@
 // Subprocess tests of `dpface pose_estimator`: a good run, and bad inputs that must fail with one
 // clear error line, a non-zero exit and no model written.
+#include <algorithm>
 #include <cmath>
 
 #include <gtest/gtest.h>
@@ -10,6 +11,7 @@
 #include "face_prior/pose_estimation.h"
 #include "tests/testing.h"
 #include "util/math.h"
+#include "util/rigid3d.h"
 
 namespace dpface {
 namespace {
@@ -96,6 +98,66 @@ TEST_F(PoseEstimatorCli, WritesABinaryOrTextModel) {
   const colmap::Image* left = model.FindImageWithName("left.png");
   ASSERT_NE(left, nullptr);
   EXPECT_EQ(left->points2D.size(), 468u);
+}
+
+// Three rendered views, from BundleAdjustment.min_num_views (3) on: pose_estimator writes the
+// automatic reconstructor's iteration-0 model (PnP and the bundle adjustment), camera for camera
+// and pose for pose; with the adjustment off (min_num_views 4) its PnP poses are not those.
+TEST(PoseEstimatorPipeline, WritesTheIterationZeroPoses) {
+  DPFACE_REQUIRE_MODELS();
+  testing::TemporaryDirectory dir;
+  const testing::CommandResult synth =
+      RunDpface("synthesizer --preset three --output_path " + Quote(dir / "data"));
+  ASSERT_EQ(synth.exit_code, 0) << synth.output;
+  const std::string images = Quote(dir / "data" / "images");
+  // A coarse, quick stereo: the poses come before it.
+  const testing::CommandResult pipeline = RunDpface(
+      "automatic_reconstructor --image_path " + images + " --workspace_path " + Quote(dir / "ws") +
+      " --MeshRefiner.enabled 0 --Texture.enabled 0 --ReportPage.enabled 0"
+      " --DenseWorkspace.max_image_size 200 --PatchMatchStereo.num_iterations 1");
+  ASSERT_EQ(pipeline.exit_code, 0) << pipeline.output;
+  ASSERT_TRUE(ReadJson(dir / "ws" / "report.json").at("iterations")[0].at("bundle_adjusted"));
+  colmap::Reconstruction expected;
+  expected.Read(dir / "ws" / "iterations" / "0" / "sparse");
+
+  const auto run = [&](const std::string& output, const std::string& extra) {
+    const testing::CommandResult result =
+        RunDpface("pose_estimator --image_path " + images + " --landmarks_path " +
+                  Quote(dir / "ws" / "landmarks") + " --output_path " + Quote(dir / output) +
+                  " " + extra);
+    EXPECT_EQ(result.exit_code, 0) << result.output;
+    colmap::Reconstruction model;
+    model.Read(dir / output);
+    return model;
+  };
+  // Largest difference of the models' poses (rotation, deg; centre, mm) and focal lengths (px).
+  const auto difference = [&](const colmap::Reconstruction& model) {
+    double max_rotation_deg = 0, max_center_mm = 0, max_focal_px = 0;
+    EXPECT_EQ(model.images.size(), expected.images.size());
+    for (const auto& [id, image] : expected.images) {
+      const colmap::Image* other = model.FindImageWithName(image.name);
+      if (other == nullptr) {
+        ADD_FAILURE() << image.name << " missing";
+        continue;
+      }
+      max_rotation_deg =
+          std::max(max_rotation_deg, RotationDifferenceDeg(image.cam_from_world.rotation,
+                                                           other->cam_from_world.rotation));
+      max_center_mm = std::max(max_center_mm, (ProjectionCenter(image.cam_from_world) -
+                                               ProjectionCenter(other->cam_from_world))
+                                                  .norm());
+      max_focal_px = std::max(max_focal_px,
+                              std::abs(expected.cameras.at(image.camera_id).FocalLengthX() -
+                                       model.cameras.at(other->camera_id).FocalLengthX()));
+    }
+    return Eigen::Vector3d(max_rotation_deg, max_center_mm, max_focal_px);
+  };
+  const colmap::Reconstruction adjusted = run("adjusted", "");
+  EXPECT_LT(difference(adjusted).maxCoeff(), 1e-6) << difference(adjusted).transpose();
+  EXPECT_EQ(adjusted.points3D.size(), expected.points3D.size());
+  const colmap::Reconstruction prior_poses = run("prior_poses", "--BundleAdjustment.min_num_views 4");
+  EXPECT_GT(difference(prior_poses).x(), 0.01) << difference(prior_poses).transpose();
+  EXPECT_EQ(prior_poses.points3D.size(), 468u);
 }
 
 TEST_F(PoseEstimatorCli, FewerThanTwoImagesWithLandmarks) {

@@ -2,7 +2,6 @@
 
 #include <glog/logging.h>
 
-#include "colmap_ext/controllers/bundle_adjustment_stage.h"
 #include "colmap_ext/controllers/dense_stage.h"
 #include "colmap_ext/controllers/fit_stage.h"
 #include "colmap_ext/controllers/fusion_stage.h"
@@ -150,24 +149,20 @@ bool AutomaticReconstructionController::RunIteration(int k, const StageKey& key,
                                                      RefinementState* state) {
   ReconstructionIteration record;
   record.iteration = k;
-  // 2. Poses (iteration 0: checked before anything is written).
+  // 2. Poses (iteration 0: checked before anything is written), 2b. bundle adjustment.
   stage_ = StrCat("iteration ", k, ": pose");
-  const Timer pose_timer;
-  const PoseEstimationSummary poses =
-      SolvePoses(options_, k, landmarks_.detected, known_cameras_, models_->prior,
-                 state->previous_views, state->fitted_landmarks, &state->image_matches, &summary_);
-  if (k == 0) {
-    state->input_pairs =
-        CheckInputs(options_, poses, state->image_matches, models_->prior, &summary_);
+  const PoseInputCheck check_inputs = [&](const PoseEstimationSummary& poses,
+                                          const std::vector<ImageMatches>& image_matches) {
+    state->input_pairs = CheckInputs(options_, poses, image_matches, models_->prior, &summary_);
     state->stereo_highpass_sigma_px = ChooseStereoHighPass(
-        state->image_matches, options_.stereo.stereo.patch_match.highpass_sigma_px,
+        image_matches, options_.stereo.stereo.patch_match.highpass_sigma_px,
         options_.highpass_min_shading_change, options_.highpass_sigma_px_auto);
-  }
-  PoseStageResult posed = RegisterViews(options_, workspace_, k, poses, known_cameras_,
-                                        state->previous_views, pose_timer, &record, &summary_);
-  // 2b. Bundle adjustment.
-  AdjustBundle(options_, workspace_, k, known_cameras_, state->image_matches, &state->pair_matches,
-               &posed.views, &posed.reconstruction, &record, &summary_);
+  };
+  PoseStageResult posed = EstimateIterationPoses(
+      options_, workspace_, k,
+      {landmarks_.detected, known_cameras_, models_->prior, state->previous_views,
+       state->fitted_landmarks},
+      check_inputs, &state->matches, &record, &summary_);
   if (k == 0 && NeedsOverlapProbe(options_, state->input_pairs)) {
     stage_ = "iteration 0: overlap probe";
     ProbeOverlap(options_, workspace_, posed.views, state->input_pairs);

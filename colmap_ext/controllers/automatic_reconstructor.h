@@ -60,6 +60,7 @@
 #include <nlohmann/json.hpp>
 
 #include "colmap_ext/controllers/automatic_reconstructor_options.h"
+#include "colmap_ext/controllers/iteration_poses.h"
 #include "colmap_ext/controllers/iteration_record.h"
 #include "colmap_ext/controllers/landmark_stage.h"
 #include "colmap_ext/controllers/models_stage.h"
@@ -99,8 +100,7 @@ class AutomaticReconstructionController {
     RowMatrixX3d fitted_landmarks;  // its 468 landmarks, world frame (mm)
     // Image matches of the pose stage (iteration 0, again in iteration 1) and of the bundle
     // adjustment's other pairs: computed once, reused by later iterations.
-    std::vector<ImageMatches> image_matches;
-    std::vector<ImageMatches> pair_matches;
+    PoseStageMatches matches;
     std::vector<InputPairCheck> input_pairs;  // iteration 0's input checks (probe, fusion)
     double stereo_highpass_sigma_px = 0;      // ChooseStereoHighPass's choice in iteration 0
     int logged_dense_image_size = 0;          // DenseImageSize logs a new size once

@@ -158,7 +158,7 @@ void TakeAdjustedViews(const colmap::Reconstruction& model, int k, bool refine_f
 }  // namespace
 
 void AdjustBundle(const AutomaticReconstructorOptions& options, const Workspace& workspace, int k,
-                  const colmap::KnownCameras& known_cameras,
+                  const colmap::KnownCameras& known_cameras, const std::string& color_image_path,
                   const std::vector<ImageMatches>& image_matches,
                   std::vector<ImageMatches>* pair_matches, std::vector<ImagePose>* views,
                   colmap::Reconstruction* model, ReconstructionIteration* record,
@@ -187,7 +187,7 @@ void AdjustBundle(const AutomaticReconstructorOptions& options, const Workspace&
   colmap::ColmapRunOptions run_options;
   run_options.log_path = workspace.ColmapLog(k, "bundle_adjustment");
   const colmap::FaceBundleAdjustmentSummary result = colmap::AdjustFaceReconstruction(
-      *model, matches, adjustment, workspace.root() / "bundle_adjustment", options.image_path,
+      *model, matches, adjustment, workspace.root() / "bundle_adjustment", color_image_path,
       &adjusted, run_options);
   LOG(INFO) << result.BriefReport();
   record->bundle_adjustment = result.BriefReport();

@@ -8,6 +8,7 @@
 // as COLMAP's bundle_adjuster with refine_focal_length 0. A failed adjustment keeps the
 // face-prior poses (logged, in the record).
 
+#include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -26,9 +27,9 @@ namespace dpface {
 // and principal points and *model with the adjusted ones and rewrites WS/sparse/0; for k = 0
 // with refined focal lengths, extends summary->focal's history. Fills record's
 // bundle_adjustment, bundle_adjusted, mean_reprojection_error_px and
-// stage_seconds["bundle_adjustment"].
+// stage_seconds["bundle_adjustment"]. COLMAP colours the points from color_image_path unless empty.
 void AdjustBundle(const AutomaticReconstructorOptions& options, const Workspace& workspace, int k,
-                  const colmap::KnownCameras& known_cameras,
+                  const colmap::KnownCameras& known_cameras, const std::string& color_image_path,
                   const std::vector<ImageMatches>& image_matches,
                   std::vector<ImageMatches>* pair_matches, std::vector<ImagePose>* views,
                   colmap::Reconstruction* model, ReconstructionIteration* record,

@@ -219,7 +219,8 @@ PoseEstimationSummary SolvePoses(const AutomaticReconstructorOptions& options, i
 PoseStageResult RegisterViews(const AutomaticReconstructorOptions& options,
                               const Workspace& workspace, int k, const PoseEstimationSummary& poses,
                               const colmap::KnownCameras& known_cameras,
-                              const std::vector<ImagePose>& previous_views, const Timer& timer,
+                              const std::vector<ImagePose>& previous_views,
+                              const std::string& color_image_path, const Timer& timer,
                               ReconstructionIteration* record,
                               AutomaticReconstructorSummary* summary) {
   PoseStageResult result;
@@ -242,7 +243,7 @@ PoseStageResult RegisterViews(const AutomaticReconstructorOptions& options,
   record->num_views = static_cast<int>(result.views.size());
   ReportViews(k, result.views, summary);
   colmap::FaceReconstructionOptions sparse_options = options.sparse;
-  sparse_options.image_path = options.image_path;
+  sparse_options.image_path = color_image_path;
   result.reconstruction = BuildFaceReconstruction(poses, sparse_options, known_cameras.by_image);
   record->mean_reprojection_error_px = MeanReprojectionError(result.reconstruction);
   VLOG(1) << "mean landmark reprojection error " << record->mean_reprojection_error_px

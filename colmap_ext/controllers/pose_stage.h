@@ -59,13 +59,14 @@ struct PoseStageResult {
 
 // Stage 2, the model: the views that have a pose (the others go to summary->images_dropped;
 // InputError when fewer than 2 are left), their change against previous_views for k > 0,
-// summary->views, and the sparse model -> WS/sparse/0. Fills record's num_views, landmark shift,
-// pose change, reprojection error and stage_seconds["pose"] (from `timer`, started before
-// SolvePoses).
+// summary->views, and the sparse model -> WS/sparse/0 (its points coloured from
+// color_image_path unless empty). Fills record's num_views, landmark shift, pose change,
+// reprojection error and stage_seconds["pose"] (from `timer`, started before SolvePoses).
 PoseStageResult RegisterViews(const AutomaticReconstructorOptions& options,
                               const Workspace& workspace, int k, const PoseEstimationSummary& poses,
                               const colmap::KnownCameras& known_cameras,
-                              const std::vector<ImagePose>& previous_views, const Timer& timer,
+                              const std::vector<ImagePose>& previous_views,
+                              const std::string& color_image_path, const Timer& timer,
                               ReconstructionIteration* record,
                               AutomaticReconstructorSummary* summary);
 

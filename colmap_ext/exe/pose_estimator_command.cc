@@ -1,16 +1,17 @@
-// dpface pose_estimator: camera poses by PnP of the 468 landmarks against the face prior, written
-// as a COLMAP sparse model (face_prior/pose_estimation.h, colmap_ext/scene/face_reconstruction.h).
+// dpface pose_estimator: the automatic reconstructor's iteration-0 poses (PnP of the 468 landmarks
+// against the face prior and, from BundleAdjustment.min_num_views views on, COLMAP's
+// triangulation and bundle adjustment from them: colmap_ext/controllers/iteration_poses.h),
+// written as a COLMAP sparse model.
 #include <glog/logging.h>
+#include <unistd.h>
 
 #include <set>
 
+#include "colmap_ext/controllers/iteration_poses.h"
 #include "colmap_ext/controllers/option_groups.h"
-#include "colmap_ext/controllers/pose_stage.h"
 #include "colmap_ext/exe/commands.h"
 #include "colmap_ext/scene/face_reconstruction.h"
-#include "colmap_ext/scene/known_cameras.h"
 #include "face_prior/face_prior_model.h"
-#include "face_prior/image_poses.h"
 #include "face_prior/landmarks.h"
 #include "util/error.h"
 #include "util/file.h"
@@ -18,36 +19,70 @@
 #include "util/timer.h"
 
 namespace dpface {
+namespace {
+
+// A folder under the system's temporary folder for the bundle adjustment's database, models and
+// COLMAP logs, removed with this.
+class ScratchFolder {
+ public:
+  ScratchFolder()
+      : path_(fs::temp_directory_path() / StrCat("dpface_pose_estimator_", getpid())) {
+    std::error_code error;
+    fs::remove_all(path_, error);
+    CreateDirectories(path_);
+  }
+  ~ScratchFolder() {
+    std::error_code error;
+    fs::remove_all(path_, error);
+  }
+  ScratchFolder(const ScratchFolder&) = delete;
+  ScratchFolder& operator=(const ScratchFolder&) = delete;
+  const fs::path& path() const { return path_; }
+
+ private:
+  fs::path path_;
+};
+
+}  // namespace
 
 int RunPoseEstimator(int argc, char** argv) {
-  std::string image_path, landmarks_path, output_path;
+  std::string landmarks_path, output_path;
   std::string output_type = "BIN";
-  std::string prior_spec = "canonical";
-  PoseEstimationOptions options;
-  colmap::FaceReconstructionOptions model_options;
+  // The pipeline's options that its iteration-0 poses depend on: image_path, Models.prior,
+  // ImageReader.*, Camera.*, PoseEstimation.*, FaceMatching.*, FocalEstimation.*, SparseModel.*,
+  // BundleAdjustment.*; PoseEstimation.num_threads is the run's threads.
+  AutomaticReconstructorOptions pipeline;
+  PoseEstimationOptions& options = pipeline.pose;
+  colmap::FaceReconstructionOptions& model_options = pipeline.sparse;
+  std::string& image_path = pipeline.image_path;
   bool color_points = true;
 
   OptionManager manager("pose_estimator",
-                        "Camera poses by PnP of the 468 landmarks against the mean face, written "
-                        "as a COLMAP sparse model (world = the prior's frame, mm: x the "
-                        "subject's left, y up, z out of the face)");
+                        "Camera poses by PnP of the 468 landmarks against the mean face and, from "
+                        "BundleAdjustment.min_num_views views on, COLMAP's bundle adjustment from "
+                        "them (automatic_reconstructor's iteration-0 poses), written as a COLMAP "
+                        "sparse model (world = the prior's frame, mm: x the subject's left, y up, "
+                        "z out of the face)");
   manager.Add("image_path", &image_path, "Folder of the images", true);
   manager.Add("landmarks_path", &landmarks_path,
               "Folder of <image name>.json landmark files (dpface face_detector)", true);
   manager.Add("output_path", &output_path,
               "Model folder to write (e.g. WS/sparse/0): cameras, images, points3D", true);
   manager.AddChoice("output_type", &output_type, {"BIN", "TXT"}, "Binary or text model files");
-  AddFacePriorOption(&manager, &prior_spec);
+  AddFacePriorOption(&manager, &pipeline.prior);
   AddImageReaderOptions(&manager, &options, &model_options);
   AddCameraOptions(&manager, &options);
   AddSparseModelOptions(&manager, &model_options);
   AddPoseEstimationOptions(&manager, &options);
+  AddBundleAdjustmentOptions(&manager, &pipeline.bundle_adjustment);
   manager.Add("color_points", &color_points, "Colour the points3D from the images");
   if (!manager.ParseOrPrintHelp(argc, argv)) return 0;
   manager.Check([&] { options.Check(); },
                 {"ImageReader", "Camera", "PoseEstimation", "FaceMatching", "FocalEstimation"});
   manager.Check([&] { model_options.Check(); }, {"ImageReader", "Camera", "SparseModel"});
+  manager.Check([&] { pipeline.bundle_adjustment.Check(); }, {"BundleAdjustment"});
   CheckKnownIntrinsicsOptions(options, model_options);
+  pipeline.num_threads = options.num_threads;
   manager.Log();
 
   LogHeading("Pose estimation");
@@ -68,8 +103,7 @@ int RunPoseEstimator(int argc, char** argv) {
     }
   }
   std::sort(landmark_files.begin(), landmark_files.end());
-  ImagePosesInput input;
-  input.image_path = image_path;
+  std::vector<ImageObservations> detected;
   for (const fs::path& file : landmark_files) {
     const std::string name = file.stem().string();  // "<image name>.json"
     if (image_names.count(name) == 0) {
@@ -78,34 +112,48 @@ int RunPoseEstimator(int argc, char** argv) {
     }
     ImageObservations observation = ReadImageObservations(file);
     observation.image = name;
-    input.observations.push_back(std::move(observation));
-    LOG(INFO) << "Read landmarks of image " << input.observations.size() << " / "
+    LOG(INFO) << "Read landmarks of image " << detected.size() + 1 << " / "
               << landmark_files.size() << ": " << name;
+    // As the automatic reconstructor's landmark stage: a file without a face is no view.
+    if (observation.faces.empty()) {
+      LOG(WARNING) << name << ": no face in its landmark file; left out";
+      continue;
+    }
+    detected.push_back(std::move(observation));
   }
   for (const std::string& name : image_names) {
     if (!fs::exists(fs::path(landmarks_path) / (name + ".json"))) {
       LOG(WARNING) << name << " has no landmark file; left out";
     }
   }
-  if (input.observations.size() < 2) {
+  if (detected.size() < 2) {
     throw InputError(StrCat("pose_estimator needs landmarks of 2 or more images, found ",
-                            input.observations.size(), " landmark file(s) in ", landmarks_path));
+                            detected.size(), " landmark file(s) with a face in ",
+                            landmarks_path));
   }
 
   // Known cameras: the pose stage sees their pinhole pixels (colmap_ext/scene/known_cameras.h).
   const colmap::KnownCameras known = ResolveKnownCamerasForPoses(
-      model_options, input.observations, options.single_camera_per_image);
-  ApplyKnownCameras(known, /*undistort=*/true, /*read_photos=*/options.image_matches, &input);
-  const FacePriorModel prior = LoadFacePriorModel(prior_spec);
+      model_options, detected, options.single_camera_per_image);
+  const FacePriorModel prior = LoadFacePriorModel(pipeline.prior);
   LOG(INFO) << "Face prior: " << prior.name;
-  const PoseEstimationSummary summary = EstimateImagePoses(input, prior, options);
-  LOG(INFO) << "Poses:\n" << summary.Report();
-  if (color_points) model_options.image_path = image_path;
-  const colmap::Reconstruction model =
-      colmap::BuildFaceReconstruction(summary, model_options, known.by_image);
-  colmap::WriteSparseModel(model, output_path, output_type);
-  LOG(INFO) << "Wrote " << output_path << ": " << model.cameras.size() << " camera(s), "
-            << model.images.size() << " images, " << model.points3D.size() << " points";
+  const ScratchFolder scratch;
+  const Workspace workspace(scratch.path());
+  PoseStageMatches matches;
+  ReconstructionIteration record;
+  AutomaticReconstructorSummary summary;
+  const std::vector<ImagePose> no_previous_views;
+  const RowMatrixX3d no_fitted_landmarks;
+  const PoseStageResult posed = EstimateIterationPoses(
+      pipeline, workspace, 0,
+      {detected, known, prior, no_previous_views, no_fitted_landmarks, color_points}, nullptr,
+      &matches, &record, &summary);
+  colmap::WriteSparseModel(posed.reconstruction, output_path, output_type);
+  LOG(INFO) << "Wrote " << output_path << ": " << posed.reconstruction.cameras.size()
+            << " camera(s), " << posed.reconstruction.images.size() << " images, "
+            << posed.reconstruction.points3D.size() << " points ("
+            << (record.bundle_adjusted ? "bundle-adjusted poses" : "the face prior's poses")
+            << ")";
   LogElapsed(timer, "Pose estimation");
   return 0;
 }
