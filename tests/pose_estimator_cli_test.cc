@@ -34,15 +34,14 @@ class PoseEstimatorCli : public ::testing::Test {
   void AddView(const std::string& name, double yaw_deg, int width, int height) {
     const Eigen::Vector3d target = prior_.points.colwise().mean().transpose();
     const double yaw = DegToRad(yaw_deg);
-    const Rigid3d pose =
-        LookAtCamFromWorld(target + 450.0 * Eigen::Vector3d(std::sin(yaw), 0, std::cos(yaw)),
-                           target);
+    const Rigid3d pose = LookAtCamFromWorld(
+        target + 450.0 * Eigen::Vector3d(std::sin(yaw), 0, std::cos(yaw)), target);
     const PinholeCamera camera{600.0, {width / 2.0, height / 2.0}};
     cv::imwrite((folder_ / "images" / name).string(),
                 cv::Mat(height, width, CV_8UC3, cv::Scalar(100, 110, 120)));
-    WriteImageObservations(folder_ / "landmarks" / (name + ".json"),
-                           MakeImageObservations(name, width, height,
-                                                 ProjectPoints(prior_.points, camera, pose)));
+    WriteImageObservations(
+        folder_ / "landmarks" / (name + ".json"),
+        MakeImageObservations(name, width, height, ProjectPoints(prior_.points, camera, pose)));
   }
 
   std::string Arguments(const std::string& extra = "") const {
@@ -89,8 +88,9 @@ TEST_F(PoseEstimatorCli, WritesABinaryOrTextModel) {
   EXPECT_EQ(model.images.size(), 2u);
   EXPECT_EQ(model.points3D.size(), 468u);
 
-  result = RunDpface(Arguments("--output_type TXT --PoseEstimation.solver sqpnp "
-                               "--Camera.focal_length_px 600"));
+  result =
+      RunDpface(Arguments("--output_type TXT --PoseEstimation.solver sqpnp "
+                          "--Camera.focal_length_px 600"));
   ASSERT_EQ(result.exit_code, 0) << result.output;
   EXPECT_TRUE(fs::exists(Sparse() / "points3D.txt"));
   model.ReadText(Sparse());
@@ -121,10 +121,9 @@ TEST(PoseEstimatorPipeline, WritesTheIterationZeroPoses) {
   expected.Read(dir / "ws" / "iterations" / "0" / "sparse");
 
   const auto run = [&](const std::string& output, const std::string& extra) {
-    const testing::CommandResult result =
-        RunDpface("pose_estimator --image_path " + images + " --landmarks_path " +
-                  Quote(dir / "ws" / "landmarks") + " --output_path " + Quote(dir / output) +
-                  " " + extra);
+    const testing::CommandResult result = RunDpface(
+        "pose_estimator --image_path " + images + " --landmarks_path " +
+        Quote(dir / "ws" / "landmarks") + " --output_path " + Quote(dir / output) + " " + extra);
     EXPECT_EQ(result.exit_code, 0) << result.output;
     colmap::Reconstruction model;
     model.Read(dir / output);
@@ -140,22 +139,23 @@ TEST(PoseEstimatorPipeline, WritesTheIterationZeroPoses) {
         ADD_FAILURE() << image.name << " missing";
         continue;
       }
-      max_rotation_deg =
-          std::max(max_rotation_deg, RotationDifferenceDeg(image.cam_from_world.rotation,
-                                                           other->cam_from_world.rotation));
+      max_rotation_deg = std::max(
+          max_rotation_deg,
+          RotationDifferenceDeg(image.cam_from_world.rotation, other->cam_from_world.rotation));
       max_center_mm = std::max(max_center_mm, (ProjectionCenter(image.cam_from_world) -
                                                ProjectionCenter(other->cam_from_world))
                                                   .norm());
-      max_focal_px = std::max(max_focal_px,
-                              std::abs(expected.cameras.at(image.camera_id).FocalLengthX() -
-                                       model.cameras.at(other->camera_id).FocalLengthX()));
+      max_focal_px =
+          std::max(max_focal_px, std::abs(expected.cameras.at(image.camera_id).FocalLengthX() -
+                                          model.cameras.at(other->camera_id).FocalLengthX()));
     }
     return Eigen::Vector3d(max_rotation_deg, max_center_mm, max_focal_px);
   };
   const colmap::Reconstruction adjusted = run("adjusted", "");
   EXPECT_LT(difference(adjusted).maxCoeff(), 1e-6) << difference(adjusted).transpose();
   EXPECT_EQ(adjusted.points3D.size(), expected.points3D.size());
-  const colmap::Reconstruction prior_poses = run("prior_poses", "--BundleAdjustment.min_num_views 4");
+  const colmap::Reconstruction prior_poses =
+      run("prior_poses", "--BundleAdjustment.min_num_views 4");
   EXPECT_GT(difference(prior_poses).x(), 0.01) << difference(prior_poses).transpose();
   EXPECT_EQ(prior_poses.points3D.size(), 468u);
 }

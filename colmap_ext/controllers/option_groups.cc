@@ -187,7 +187,7 @@ void AddBundleAdjustmentOptions(OptionManager* manager,
   manager->Add("BundleAdjustment.num_neighbours", &options->num_neighbours,
                "candidate pairs: each view with this many nearest views by viewing direction");
   manager->Add("BundleAdjustment.num_rounds", &options->num_rounds,
-               "rounds of colmap point_triangulator + colmap bundle_adjuster");
+               "rounds of colmap point_triangulator + the bundle adjustment (COLMAP's bundle_adjuster, in process)");
   manager->Add("BundleAdjustment.refine_focal_length", &options->refine_focal_length,
                "refine each camera's focal length");
   manager->Add("BundleAdjustment.landmark_tracks", &options->landmark_tracks,

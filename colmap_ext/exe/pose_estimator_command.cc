@@ -25,8 +25,7 @@ namespace {
 // COLMAP logs, removed with this.
 class ScratchFolder {
  public:
-  ScratchFolder()
-      : path_(fs::temp_directory_path() / StrCat("dpface_pose_estimator_", getpid())) {
+  ScratchFolder() : path_(fs::temp_directory_path() / StrCat("dpface_pose_estimator_", getpid())) {
     std::error_code error;
     fs::remove_all(path_, error);
     CreateDirectories(path_);
@@ -90,7 +89,8 @@ int RunPoseEstimator(int argc, char** argv) {
   RequireDirectory(image_path, "--image_path");
   RequireDirectory(landmarks_path, "--landmarks_path");
   std::set<std::string> image_names;
-  for (const fs::path& image : ListImages(image_path)) image_names.insert(image.filename().string());
+  for (const fs::path& image : ListImages(image_path))
+    image_names.insert(image.filename().string());
 
   // Landmark files ("<image name>.json"; a JSON file whose stem has no extension, such as the
   // stage record WS/landmarks/stage.json of automatic_reconstructor, is not one), sorted by image
@@ -112,8 +112,8 @@ int RunPoseEstimator(int argc, char** argv) {
     }
     ImageObservations observation = ReadImageObservations(file);
     observation.image = name;
-    LOG(INFO) << "Read landmarks of image " << detected.size() + 1 << " / "
-              << landmark_files.size() << ": " << name;
+    LOG(INFO) << "Read landmarks of image " << detected.size() + 1 << " / " << landmark_files.size()
+              << ": " << name;
     // As the automatic reconstructor's landmark stage: a file without a face is no view.
     if (observation.faces.empty()) {
       LOG(WARNING) << name << ": no face in its landmark file; left out";
@@ -128,13 +128,12 @@ int RunPoseEstimator(int argc, char** argv) {
   }
   if (detected.size() < 2) {
     throw InputError(StrCat("pose_estimator needs landmarks of 2 or more images, found ",
-                            detected.size(), " landmark file(s) with a face in ",
-                            landmarks_path));
+                            detected.size(), " landmark file(s) with a face in ", landmarks_path));
   }
 
   // Known cameras: the pose stage sees their pinhole pixels (colmap_ext/scene/known_cameras.h).
-  const colmap::KnownCameras known = ResolveKnownCamerasForPoses(
-      model_options, detected, options.single_camera_per_image);
+  const colmap::KnownCameras known =
+      ResolveKnownCamerasForPoses(model_options, detected, options.single_camera_per_image);
   const FacePriorModel prior = LoadFacePriorModel(pipeline.prior);
   LOG(INFO) << "Face prior: " << prior.name;
   const ScratchFolder scratch;
@@ -152,8 +151,7 @@ int RunPoseEstimator(int argc, char** argv) {
   LOG(INFO) << "Wrote " << output_path << ": " << posed.reconstruction.cameras.size()
             << " camera(s), " << posed.reconstruction.images.size() << " images, "
             << posed.reconstruction.points3D.size() << " points ("
-            << (record.bundle_adjusted ? "bundle-adjusted poses" : "the face prior's poses")
-            << ")";
+            << (record.bundle_adjusted ? "bundle-adjusted poses" : "the face prior's poses") << ")";
   LogElapsed(timer, "Pose estimation");
   return 0;
 }

@@ -3,4 +3,4 @@
 # subprocess.
 dpface_library(NAME colmap_scene
   DEPS dpface_util dpface_face_prior dpface_mvs_bridge
-  PRIVATE_DEPS SQLite::SQLite3)
+  PRIVATE_DEPS SQLite::SQLite3 Ceres::ceres)

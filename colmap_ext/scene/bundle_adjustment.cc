@@ -9,6 +9,7 @@
 
 #include <Eigen/Geometry>
 
+#include "colmap_ext/scene/bundle_adjuster.h"
 #include "colmap_ext/scene/database.h"
 #include "colmap_ext/scene/face_reconstruction.h"
 #include "colmap_ext/scene/pinhole_camera.h"
@@ -236,7 +237,7 @@ std::string TriangulateAndAdjust(const FaceBundleAdjustmentOptions& options,
     const double max_error_px =
         round == 0 ? options.first_round_max_reproj_error_px : options.filter_max_reproj_error_px;
     const double angle_error_deg = round == 0 ? options.first_round_max_angle_error_deg : 2.0;
-    ColmapResult result = RunColmap(
+    const ColmapResult result = RunColmap(
         "point_triangulator",
         {{"database_path", database_path.string()},
          {"image_path", colours ? image_path.string() : work_dir.string()},
@@ -261,20 +262,16 @@ std::string TriangulateAndAdjust(const FaceBundleAdjustmentOptions& options,
     if (!result.ok()) {
       return Failure("point_triangulator", result);
     }
-    result = RunColmap(
-        "bundle_adjuster",
-        {{"input_path", triangulated.string()},
-         {"output_path", bundled.string()},
-         {"BundleAdjustment.max_num_iterations", std::to_string(options.max_num_iterations)},
-         {"BundleAdjustment.function_tolerance", StrCat(options.function_tolerance)},
-         {"BundleAdjustment.refine_focal_length", options.refine_focal_length ? "1" : "0"},
-         {"BundleAdjustment.refine_principal_point", "0"},
-         {"BundleAdjustment.refine_extra_params", "0"},
-         {"BundleAdjustment.refine_extrinsics", "1"}},
-        run);
-    if (!result.ok()) {
-      return Failure("bundle_adjuster", result);
-    }
+    Reconstruction model;
+    model.Read(triangulated);
+    BundleAdjusterOptions adjuster;
+    adjuster.max_num_iterations = options.max_num_iterations;
+    adjuster.function_tolerance = options.function_tolerance;
+    adjuster.refine_focal_length = options.refine_focal_length;
+    const BundleAdjusterSummary adjusted = AdjustBundleInProcess(adjuster, &model);
+    LOG(INFO) << adjusted.BriefReport();
+    if (!adjusted.success) return StrCat("the bundle adjustment failed: ", adjusted.message);
+    model.WriteBinary(bundled);
     model_path = bundled;
   }
   return "";

@@ -15,9 +15,10 @@
 //      for every pair;
 //   2. num_rounds times: `colmap point_triangulator` (tracks from the matches, COLMAP's merging,
 //      completion and filtering: Mapper.filter_max_reproj_error, filter_min_tri_angle, looser in
-//      the first round, whose poses are the prior's; cameras and poses held) then `colmap
-//      bundle_adjuster` (poses, focal length per camera, points; COLMAP fixes the gauge with the
-//      first image's pose and one coordinate of the second's position);
+//      the first round, whose poses are the prior's; cameras and poses held) then COLMAP's
+//      bundle_adjuster's problem, solved in process on one thread (bundle_adjuster.h: poses,
+//      focal length per camera, points; the gauge is the first image's pose and one coordinate
+//      of the second's position), so that the same input adjusts to the same bits;
 //   3. the adjusted model has COLMAP's frame and an arbitrary scale: the landmarks are triangulated
 //      with the adjusted cameras (colmap::TriangulateMultiView) and the similarity
 //      (Umeyama, PAMI 1991) from them to the face-prior model's landmark points is applied to the
@@ -48,7 +49,7 @@ struct FaceBundleAdjustmentOptions {
   // Candidate pairs: each view with this many nearest views by the angle between their optical
   // axes (ViewingDirectionPairs), >= 1.
   int num_neighbours = 6;
-  // Rounds of colmap point_triangulator + colmap bundle_adjuster, >= 1.
+  // Rounds of colmap point_triangulator + the bundle adjustment, >= 1.
   int num_rounds = 2;
   // Refine each camera's focal length (COLMAP's BundleAdjustment.refine_focal_length).
   bool refine_focal_length = true;
