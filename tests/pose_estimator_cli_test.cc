@@ -34,14 +34,15 @@ class PoseEstimatorCli : public ::testing::Test {
   void AddView(const std::string& name, double yaw_deg, int width, int height) {
     const Eigen::Vector3d target = prior_.points.colwise().mean().transpose();
     const double yaw = DegToRad(yaw_deg);
-    const Rigid3d pose = LookAtCamFromWorld(
-        target + 450.0 * Eigen::Vector3d(std::sin(yaw), 0, std::cos(yaw)), target);
+    const Rigid3d pose =
+        LookAtCamFromWorld(target + 450.0 * Eigen::Vector3d(std::sin(yaw), 0, std::cos(yaw)),
+                           target);
     const PinholeCamera camera{600.0, {width / 2.0, height / 2.0}};
     cv::imwrite((folder_ / "images" / name).string(),
                 cv::Mat(height, width, CV_8UC3, cv::Scalar(100, 110, 120)));
-    WriteImageObservations(
-        folder_ / "landmarks" / (name + ".json"),
-        MakeImageObservations(name, width, height, ProjectPoints(prior_.points, camera, pose)));
+    WriteImageObservations(folder_ / "landmarks" / (name + ".json"),
+                           MakeImageObservations(name, width, height,
+                                                 ProjectPoints(prior_.points, camera, pose)));
   }
 
   std::string Arguments(const std::string& extra = "") const {
@@ -88,9 +89,8 @@ TEST_F(PoseEstimatorCli, WritesABinaryOrTextModel) {
   EXPECT_EQ(model.images.size(), 2u);
   EXPECT_EQ(model.points3D.size(), 468u);
 
-  result =
-      RunDpface(Arguments("--output_type TXT --PoseEstimation.solver sqpnp "
-                          "--Camera.focal_length_px 600"));
+  result = RunDpface(Arguments("--output_type TXT --PoseEstimation.solver sqpnp "
+                               "--Camera.focal_length_px 600"));
   ASSERT_EQ(result.exit_code, 0) << result.output;
   EXPECT_TRUE(fs::exists(Sparse() / "points3D.txt"));
   model.ReadText(Sparse());

@@ -186,8 +186,14 @@ void AddBundleAdjustmentOptions(OptionManager* manager,
                "many registered views on (fewer: the prior's poses are kept), >= 2");
   manager->Add("BundleAdjustment.num_neighbours", &options->num_neighbours,
                "candidate pairs: each view with this many nearest views by viewing direction");
+  manager->Add("BundleAdjustment.max_matches", &options->max_matches,
+               "all pairs' matches thinned evenly to at most this many (0: all)");
+  manager->Add("BundleAdjustment.pose_match_tracks", &options->pose_match_tracks,
+               "most match tracks in the pose stage's joint refinement where the adjustment "
+               "follows (the smaller with PoseEstimation.max_match_tracks; 0: that one)");
   manager->Add("BundleAdjustment.num_rounds", &options->num_rounds,
-               "rounds of colmap point_triangulator + the bundle adjustment (COLMAP's bundle_adjuster, in process)");
+               "rounds of colmap point_triangulator + the bundle adjustment (COLMAP's "
+               "bundle_adjuster, in process)");
   manager->Add("BundleAdjustment.refine_focal_length", &options->refine_focal_length,
                "refine each camera's focal length");
   manager->Add("BundleAdjustment.landmark_tracks", &options->landmark_tracks,

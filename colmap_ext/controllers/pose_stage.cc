@@ -200,6 +200,16 @@ PoseEstimationSummary SolvePoses(const AutomaticReconstructorOptions& options, i
     solved_against = RefinementInput(options, detected, known_cameras, prior, previous_views,
                                      fitted_landmarks, &input, &fitted_prior);
   }
+  // Where the bundle adjustment follows, the views are matched with the pairs it adjusts (by
+  // viewing direction), each pair once.
+  if (static_cast<int>(input.observations.size()) >= options.bundle_adjustment.min_num_views) {
+    input.viewing_direction_neighbours = options.bundle_adjustment.num_neighbours;
+    const int tracks = options.bundle_adjustment.pose_match_tracks;
+    if (tracks > 0 &&
+        (pose_options.max_match_tracks <= 0 || tracks < pose_options.max_match_tracks)) {
+      pose_options.max_match_tracks = tracks;
+    }
+  }
   // Known cameras stay as given in every iteration (in their pinhole form).
   ApplyKnownCameras(known_cameras, /*undistort=*/k == 0,
                     pose_options.image_matches && image_matches->empty(), &input);

@@ -89,8 +89,7 @@ int RunPoseEstimator(int argc, char** argv) {
   RequireDirectory(image_path, "--image_path");
   RequireDirectory(landmarks_path, "--landmarks_path");
   std::set<std::string> image_names;
-  for (const fs::path& image : ListImages(image_path))
-    image_names.insert(image.filename().string());
+  for (const fs::path& image : ListImages(image_path)) image_names.insert(image.filename().string());
 
   // Landmark files ("<image name>.json"; a JSON file whose stem has no extension, such as the
   // stage record WS/landmarks/stage.json of automatic_reconstructor, is not one), sorted by image

@@ -13,6 +13,7 @@
 #include "colmap_ext/scene/database.h"
 #include "colmap_ext/scene/face_reconstruction.h"
 #include "colmap_ext/scene/pinhole_camera.h"
+#include "face_prior/face_matching.h"
 #include "util/error.h"
 #include "util/timer.h"
 
@@ -108,6 +109,8 @@ void FaceBundleAdjustmentOptions::Check() const {
     fail("function_tolerance", function_tolerance, ">= 0");
   }
   if (min_num_points < 0) fail("min_num_points", min_num_points, ">= 0");
+  if (max_matches < 0) fail("max_matches", max_matches, ">= 0");
+  if (pose_match_tracks < 0) fail("pose_match_tracks", pose_match_tracks, ">= 0");
 }
 
 std::string FaceBundleAdjustmentSummary::BriefReport() const {
@@ -124,25 +127,16 @@ std::string FaceBundleAdjustmentSummary::BriefReport() const {
 std::vector<std::pair<uint32_t, uint32_t>> ViewingDirectionPairs(const Reconstruction& model,
                                                                  int num_neighbours) {
   std::vector<uint32_t> ids;
-  std::vector<Eigen::Vector3d> axes;
+  std::vector<Rigid3d> poses;
   for (const auto& [id, image] : model.images) {
     ids.push_back(id);
-    axes.push_back(image.cam_from_world.rotation.conjugate() * Eigen::Vector3d::UnitZ());
+    poses.push_back(image.cam_from_world);
   }
-  std::set<std::pair<uint32_t, uint32_t>> pairs;
-  for (size_t i = 0; i < ids.size(); ++i) {
-    std::vector<std::pair<double, size_t>> by_angle;
-    for (size_t j = 0; j < ids.size(); ++j) {
-      if (j != i) by_angle.emplace_back(-axes[i].dot(axes[j]), j);
-    }
-    std::sort(by_angle.begin(), by_angle.end());
-    const size_t count = std::min(by_angle.size(), static_cast<size_t>(num_neighbours));
-    for (size_t n = 0; n < count; ++n) {
-      const uint32_t a = ids[i], b = ids[by_angle[n].second];
-      pairs.emplace(std::min(a, b), std::max(a, b));
-    }
+  std::vector<std::pair<uint32_t, uint32_t>> pairs;
+  for (const auto& [a, b] : dpface::ViewingDirectionPairs(poses, num_neighbours)) {
+    pairs.emplace_back(ids[a], ids[b]);
   }
-  return {pairs.begin(), pairs.end()};
+  return pairs;
 }
 
 namespace {
@@ -172,6 +166,18 @@ Database MakeDatabase(const Reconstruction& face_prior, const std::vector<ImageP
   for (const auto& [id, image] : face_prior.images) keypoints.emplace(id, KeypointIndex(image));
   Database database;
   for (const auto& [id, camera] : face_prior.cameras) database.cameras.push_back(camera);
+  size_t total = 0;
+  for (const ImagePairMatches& pair : matches) total += pair.points1_px.size();
+  // The same fraction of every pair, evenly spaced.
+  const double keep_fraction =
+      options.max_matches > 0 && total > static_cast<size_t>(options.max_matches)
+          ? static_cast<double>(options.max_matches) / total
+          : 1.0;
+  if (keep_fraction < 1) {
+    LOG(INFO) << "bundle adjustment: " << total << " matches, " << FixedDigits(keep_fraction, 3)
+              << " of each pair's kept (BundleAdjustment.max_matches " << options.max_matches
+              << ")";
+  }
   for (const ImagePairMatches& pair : matches) {
     if (!keypoints.count(pair.image_id1) || !keypoints.count(pair.image_id2) ||
         pair.image_id1 == pair.image_id2 || pair.points1_px.size() != pair.points2_px.size()) {
@@ -182,7 +188,9 @@ Database MakeDatabase(const Reconstruction& face_prior, const std::vector<ImageP
     stored.image_id1 = pair.image_id1;
     stored.image_id2 = pair.image_id2;
     std::set<std::pair<uint32_t, uint32_t>> seen;
-    for (size_t m = 0; m < pair.points1_px.size(); ++m) {
+    const size_t num_kept = static_cast<size_t>(std::ceil(keep_fraction * pair.points1_px.size()));
+    for (size_t k = 0; k < num_kept; ++k) {
+      const size_t m = k * pair.points1_px.size() / num_kept;
       const uint32_t a = keypoints.at(pair.image_id1).Add(pair.points1_px[m]);
       const uint32_t b = keypoints.at(pair.image_id2).Add(pair.points2_px[m]);
       if (seen.emplace(a, b).second) stored.matches.emplace_back(a, b);

@@ -10,9 +10,9 @@
 // 0..L-1 are the landmarks, points3D their triangulations) and image matches between image pairs:
 //   1. a COLMAP database (colmap_ext/scene/database.h) in work_dir: the model's cameras and images,
 //      keypoints = the L landmarks, then each image's match points (one keypoint per distinct
-//      position), matches and two_view_geometries (config 2, calibrated: the matches passed a
-//      fundamental-matrix RANSAC) per pair; with landmark_tracks also landmark i <-> landmark i
-//      for every pair;
+//      position), matches (thinned to max_matches) and two_view_geometries (config 2,
+//      calibrated: the matches passed a fundamental-matrix RANSAC) per pair; with landmark_tracks
+//      also landmark i <-> landmark i for every pair;
 //   2. num_rounds times: `colmap point_triangulator` (tracks from the matches, COLMAP's merging,
 //      completion and filtering: Mapper.filter_max_reproj_error, filter_min_tri_angle, looser in
 //      the first round, whose poses are the prior's; cameras and poses held) then COLMAP's
@@ -49,6 +49,16 @@ struct FaceBundleAdjustmentOptions {
   // Candidate pairs: each view with this many nearest views by the angle between their optical
   // axes (ViewingDirectionPairs), >= 1.
   int num_neighbours = 6;
+  // The matches of all pairs together thinned to about this many before the tracks are built
+  // (the same fraction of each pair, evenly spaced; 0: all), >= 0. The adjustment's time grows
+  // with the tracks, and 50 views of a face 300 px wide already give ~50k matches; a few views
+  // have a few thousand and are not thinned (measured: docs/benchmarks.md).
+  int max_matches = 50000;
+  // The pose stage's joint refinement with image matches, where this adjustment follows, uses at
+  // most this many match tracks (PoseEstimation.max_match_tracks, the smaller of the two; 0: that
+  // one alone): it only has to bring the focal length and the poses close, the adjustment then
+  // refines them over every pair's matches, >= 0.
+  int pose_match_tracks = 5000;
   // Rounds of colmap point_triangulator + the bundle adjustment, >= 1.
   int num_rounds = 2;
   // Refine each camera's focal length (COLMAP's BundleAdjustment.refine_focal_length).
