@@ -4,7 +4,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <set>
 
 #include <opencv2/calib3d.hpp>
 #include <opencv2/features2d.hpp>
@@ -362,19 +361,6 @@ std::vector<ImageMatches> MatchFaceViews(const std::vector<ImageObservations>& o
                                          const std::vector<cv::Mat>& images, int face_index,
                                          const FaceMatchingOptions& options, int num_threads) {
   options.Check();
-  std::vector<std::pair<size_t, size_t>> pairs;
-  for (size_t a = 0; a < observations.size(); ++a) {
-    const size_t last = std::min(observations.size(), a + 1 + options.num_neighbours);
-    for (size_t b = a + 1; b < last; ++b) pairs.emplace_back(a, b);
-  }
-  return MatchFaceViewPairs(observations, images, face_index, pairs, options, num_threads);
-}
-
-std::vector<ImageMatches> MatchFaceViewPairs(
-    const std::vector<ImageObservations>& observations, const std::vector<cv::Mat>& images,
-    int face_index, const std::vector<std::pair<size_t, size_t>>& candidate_pairs,
-    const FaceMatchingOptions& options, int num_threads) {
-  options.Check();
   DPFACE_CHECK(images.size() == observations.size());
   auto landmarks = [&](size_t i) {
     std::vector<Eigen::Vector2d> points;
@@ -388,24 +374,22 @@ std::vector<ImageMatches> MatchFaceViewPairs(
   std::vector<std::vector<Eigen::Vector2d>> points(observations.size());
   for (size_t i = 0; i < observations.size(); ++i) points[i] = landmarks(i);
   std::vector<std::pair<size_t, size_t>> pairs;
-  for (const auto& [a, b] : candidate_pairs) {
-    DPFACE_CHECK(a < observations.size() && b < observations.size() && a != b);
-    if (!points[a].empty() && !images[a].empty() && !points[b].empty() && !images[b].empty()) {
-      pairs.emplace_back(a, b);
+  for (size_t a = 0; a < observations.size(); ++a) {
+    if (points[a].empty() || images[a].empty()) continue;
+    const size_t last = std::min(observations.size(), a + 1 + options.num_neighbours);
+    for (size_t b = a + 1; b < last; ++b) {
+      if (!points[b].empty() && !images[b].empty()) pairs.emplace_back(a, b);
     }
   }
   // Each pair on its own (OpenCV's RANSAC seeds itself per call): the result does not depend on
   // the threads.
   std::vector<ImageMatches> all(pairs.size());
-  ParallelFor(
-      0, static_cast<int>(pairs.size()),
-      [&](int i) {
-        const auto [a, b] = pairs[i];
-        all[i] = MatchFaceImages(images[a], images[b], points[a], points[b], options);
-        all[i].image_a = observations[a].image;
-        all[i].image_b = observations[b].image;
-      },
-      num_threads);
+  ParallelFor(0, static_cast<int>(pairs.size()), [&](int i) {
+    const auto [a, b] = pairs[i];
+    all[i] = MatchFaceImages(images[a], images[b], points[a], points[b], options);
+    all[i].image_a = observations[a].image;
+    all[i].image_b = observations[b].image;
+  }, num_threads);
   for (const ImageMatches& matches : all) {
     LOG(INFO) << "Face matches " << matches.image_a << " - " << matches.image_b << ": "
               << matches.points_a_px.size() << " of " << matches.num_candidates
@@ -413,29 +397,6 @@ std::vector<ImageMatches> MatchFaceViewPairs(
               << FixedDigits(matches.shading_change, 3);
   }
   return all;
-}
-
-std::vector<std::pair<size_t, size_t>> ViewingDirectionPairs(
-    const std::vector<Rigid3d>& cam_from_world, int num_neighbours) {
-  DPFACE_CHECK(num_neighbours >= 1, num_neighbours);
-  std::vector<Eigen::Vector3d> axes;
-  for (const Rigid3d& pose : cam_from_world) {
-    axes.push_back(pose.rotation.conjugate() * Eigen::Vector3d::UnitZ());
-  }
-  std::set<std::pair<size_t, size_t>> pairs;
-  for (size_t i = 0; i < axes.size(); ++i) {
-    std::vector<std::pair<double, size_t>> by_angle;
-    for (size_t j = 0; j < axes.size(); ++j) {
-      if (j != i) by_angle.emplace_back(-axes[i].dot(axes[j]), j);
-    }
-    std::sort(by_angle.begin(), by_angle.end());
-    const size_t count = std::min(by_angle.size(), static_cast<size_t>(num_neighbours));
-    for (size_t n = 0; n < count; ++n) {
-      const size_t j = by_angle[n].second;
-      pairs.emplace(std::min(i, j), std::max(i, j));
-    }
-  }
-  return {pairs.begin(), pairs.end()};
 }
 
 }  // namespace dpface

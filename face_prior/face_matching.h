@@ -39,14 +39,12 @@
 // the prior's shape.
 
 #include <string>
-#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 
 #include "face_prior/landmarks.h"
-#include "util/rigid3d.h"
 
 namespace dpface {
 
@@ -125,18 +123,5 @@ ImageMatches MatchFaceImages(const cv::Mat& image_a, const cv::Mat& image_b,
 std::vector<ImageMatches> MatchFaceViews(const std::vector<ImageObservations>& observations,
                                          const std::vector<cv::Mat>& images, int face_index,
                                          const FaceMatchingOptions& options, int num_threads = -1);
-
-// MatchFaceViews over the given pairs of indices into `observations` (in their order).
-std::vector<ImageMatches> MatchFaceViewPairs(const std::vector<ImageObservations>& observations,
-                                             const std::vector<cv::Mat>& images, int face_index,
-                                             const std::vector<std::pair<size_t, size_t>>& pairs,
-                                             const FaceMatchingOptions& options,
-                                             int num_threads = -1);
-
-// Pairs of indices (first < second, sorted, unique): each view with its num_neighbours nearest
-// views by the angle between their optical axes (the cameras' z axes in the world frame), >= 1.
-// With num_neighbours + 1 views or fewer, every pair.
-std::vector<std::pair<size_t, size_t>> ViewingDirectionPairs(
-    const std::vector<Rigid3d>& cam_from_world, int num_neighbours);
 
 }  // namespace dpface

@@ -65,30 +65,6 @@ PoseEstimationSummary EstimateImagePoses(const ImagePosesInput& input,
     }
     if (match) photos.push_back(std::move(photo));
   }
-  if (match && input.viewing_direction_neighbours > 0) {
-    const auto match_views = [&](const PoseEstimationSummary& landmark_poses) {
-      Timer timer;
-      std::vector<size_t> registered;
-      std::vector<Rigid3d> poses;
-      for (size_t i = 0; i < landmark_poses.images.size(); ++i) {
-        if (!landmark_poses.images[i].success) continue;
-        registered.push_back(i);
-        poses.push_back(landmark_poses.images[i].cam_from_world);
-      }
-      std::vector<std::pair<size_t, size_t>> pairs;
-      if (poses.size() >= 2) {
-        for (const auto& [a, b] :
-             ViewingDirectionPairs(poses, input.viewing_direction_neighbours)) {
-          pairs.emplace_back(registered[a], registered[b]);
-        }
-      }
-      std::vector<ImageMatches> found = MatchFaceViewPairs(
-          observations, photos, options.face_index, pairs, options.matching, options.num_threads);
-      LogElapsed(timer, StrCat("Face matching (", pairs.size(), " pairs by viewing direction)"), 1);
-      return found;
-    };
-    return EstimatePoses(observations, prior, options, known_focal, match_views, &image_matches);
-  }
   if (match) {
     Timer timer;
     image_matches = MatchFaceViews(observations, photos, options.face_index, options.matching,

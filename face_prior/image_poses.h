@@ -6,8 +6,7 @@
 // For every observation, the photo `image_path / observation.image` is decoded as the landmarker
 // decodes it (cv::IMREAD_COLOR: 8-bit BGR with the EXIF orientation applied) and must have the
 // observation's size; its EXIF focal length becomes a KnownFocal (FocalSource::kExif) when
-// PoseEstimationOptions::use_exif; the face is matched between the photos (MatchFaceViews, or the
-// pairs by viewing direction: ImagePosesInput::viewing_direction_neighbours) when
+// PoseEstimationOptions::use_exif; the face is matched between the photos (MatchFaceViews) when
 // PoseEstimationOptions::image_matches; then EstimatePoses (face_prior/pose_estimation.h).
 
 #include <string>
@@ -35,12 +34,6 @@ struct ImagePosesInput {
   // A caller with distorted cameras passes them undistorted to its pinhole camera, with the
   // observations' landmarks undistorted alike (colmap_ext/scene/known_cameras.h).
   std::vector<cv::Mat> photos;
-  // > 0: the image matches are made between each view and its this many nearest views by viewing
-  // direction, from the landmark-only poses (ViewingDirectionPairs), instead of the next
-  // FaceMatching.num_neighbours views in input order (MatchFaceViews). The automatic
-  // reconstructor asks for it where a bundle adjustment follows, so that the adjustment finds
-  // its pairs matched.
-  int viewing_direction_neighbours = 0;
 };
 
 // Poses of the photos against `prior`. *matches (may be nullptr) holds image matches between the

@@ -289,18 +289,6 @@ PoseEstimationSummary EstimatePoses(const std::vector<ImageObservations>& observ
                                     const PoseEstimationOptions& options,
                                     const std::vector<KnownFocal>& known_focal,
                                     const std::vector<ImageMatches>& matches) {
-  std::vector<ImageMatches> used;
-  return EstimatePoses(
-      observations, prior, options, known_focal,
-      [&](const PoseEstimationSummary&) { return matches; }, &used);
-}
-
-PoseEstimationSummary EstimatePoses(const std::vector<ImageObservations>& observations,
-                                    const FacePriorModel& prior,
-                                    const PoseEstimationOptions& options,
-                                    const std::vector<KnownFocal>& known_focal,
-                                    const MatchViewsFunction& match_views,
-                                    std::vector<ImageMatches>* matches_out) {
   options.Check();
   DPFACE_CHECK(prior.points.rows() == kNumFaceMeshLandmarks);
   DPFACE_CHECK(known_focal.empty() || known_focal.size() == observations.size());
@@ -321,12 +309,11 @@ PoseEstimationSummary EstimatePoses(const std::vector<ImageObservations>& observ
   }
 
   summary.points3D_mm = prior.points;
-  std::vector<ImageMatches>& matches = *matches_out;
-  matches = options.image_matches ? match_views(summary) : std::vector<ImageMatches>();
-  const bool with_matches =
-      options.image_matches && options.match_weight > 0 &&
-      std::any_of(matches.begin(), matches.end(),
-                  [](const ImageMatches& pair) { return !pair.points_a_px.empty(); });
+  const bool with_matches = options.image_matches && options.match_weight > 0 &&
+                            std::any_of(matches.begin(), matches.end(),
+                                        [](const ImageMatches& pair) {
+                                          return !pair.points_a_px.empty();
+                                        });
   if ((options.shape_sigma_mm > 0 || with_matches) && summary.NumRegistered() >= 2) {
     RefinePosesAndShape(prior.points, weights, options,
                         with_matches ? matches : std::vector<ImageMatches>(), &summary);

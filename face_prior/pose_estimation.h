@@ -32,7 +32,6 @@
 // The prior is only a 468 x 3 point set: the pipeline calls this again with new landmarks (Face
 // Pose Refinement) or with the fitted face's 468 embedded points as the prior.
 
-#include <functional>
 #include <string>
 #include <vector>
 
@@ -186,19 +185,5 @@ PoseEstimationSummary EstimatePoses(const std::vector<ImageObservations>& observ
                                     const PoseEstimationOptions& options,
                                     const std::vector<KnownFocal>& known_focal = {},
                                     const std::vector<ImageMatches>& matches = {});
-
-// Makes the image matches from the landmark-only poses (the summary before the joint refinement
-// with image matches): e.g. the pairs by viewing direction (ViewingDirectionPairs).
-using MatchViewsFunction =
-    std::function<std::vector<ImageMatches>(const PoseEstimationSummary& landmark_poses)>;
-
-// EstimatePoses with the matches that `match_views` makes after the landmark-only poses (called
-// once, when options.image_matches), stored in *matches.
-PoseEstimationSummary EstimatePoses(const std::vector<ImageObservations>& observations,
-                                    const FacePriorModel& prior,
-                                    const PoseEstimationOptions& options,
-                                    const std::vector<KnownFocal>& known_focal,
-                                    const MatchViewsFunction& match_views,
-                                    std::vector<ImageMatches>* matches);
 
 }  // namespace dpface

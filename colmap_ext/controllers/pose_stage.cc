@@ -200,10 +200,9 @@ PoseEstimationSummary SolvePoses(const AutomaticReconstructorOptions& options, i
     solved_against = RefinementInput(options, detected, known_cameras, prior, previous_views,
                                      fitted_landmarks, &input, &fitted_prior);
   }
-  // Where the bundle adjustment follows, the views are matched with the pairs it adjusts (by
-  // viewing direction), each pair once.
+  // Where the bundle adjustment follows, the joint refinement with the image matches only brings
+  // the poses and the focal length close (BundleAdjustment.pose_match_tracks).
   if (static_cast<int>(input.observations.size()) >= options.bundle_adjustment.min_num_views) {
-    input.viewing_direction_neighbours = options.bundle_adjustment.num_neighbours;
     const int tracks = options.bundle_adjustment.pose_match_tracks;
     if (tracks > 0 &&
         (pose_options.max_match_tracks <= 0 || tracks < pose_options.max_match_tracks)) {

@@ -41,9 +41,7 @@ void ApplyKnownCameras(const colmap::KnownCameras& known, bool undistort, bool r
 
 // Stage 2, PnP: the poses of iteration k (see above; previous_views and fitted_landmarks are
 // read for k > 0 only). *image_matches: emptied for k <= 1 (the first FPR iteration's landmarks
-// seed the matching better; later ones move them ~0.1 px), computed when empty, else reused;
-// from BundleAdjustment.min_num_views views on, between the viewing-direction neighbours of the
-// landmark-only poses (BundleAdjustment.num_neighbours), the adjustment's pairs.
+// seed the matching better; later ones move them ~0.1 px), computed when empty, else reused.
 // Logs the poses' report; for k = 0 also each camera's focal story, and sets summary->focal.
 PoseEstimationSummary SolvePoses(const AutomaticReconstructorOptions& options, int k,
                                  const std::vector<ImageObservations>& detected,

@@ -13,7 +13,6 @@
 #include "colmap_ext/scene/database.h"
 #include "colmap_ext/scene/face_reconstruction.h"
 #include "colmap_ext/scene/pinhole_camera.h"
-#include "face_prior/face_matching.h"
 #include "util/error.h"
 #include "util/timer.h"
 
@@ -127,16 +126,25 @@ std::string FaceBundleAdjustmentSummary::BriefReport() const {
 std::vector<std::pair<uint32_t, uint32_t>> ViewingDirectionPairs(const Reconstruction& model,
                                                                  int num_neighbours) {
   std::vector<uint32_t> ids;
-  std::vector<Rigid3d> poses;
+  std::vector<Eigen::Vector3d> axes;
   for (const auto& [id, image] : model.images) {
     ids.push_back(id);
-    poses.push_back(image.cam_from_world);
+    axes.push_back(image.cam_from_world.rotation.conjugate() * Eigen::Vector3d::UnitZ());
   }
-  std::vector<std::pair<uint32_t, uint32_t>> pairs;
-  for (const auto& [a, b] : dpface::ViewingDirectionPairs(poses, num_neighbours)) {
-    pairs.emplace_back(ids[a], ids[b]);
+  std::set<std::pair<uint32_t, uint32_t>> pairs;
+  for (size_t i = 0; i < ids.size(); ++i) {
+    std::vector<std::pair<double, size_t>> by_angle;
+    for (size_t j = 0; j < ids.size(); ++j) {
+      if (j != i) by_angle.emplace_back(-axes[i].dot(axes[j]), j);
+    }
+    std::sort(by_angle.begin(), by_angle.end());
+    const size_t count = std::min(by_angle.size(), static_cast<size_t>(num_neighbours));
+    for (size_t n = 0; n < count; ++n) {
+      const uint32_t a = ids[i], b = ids[by_angle[n].second];
+      pairs.emplace(std::min(a, b), std::max(a, b));
+    }
   }
-  return pairs;
+  return {pairs.begin(), pairs.end()};
 }
 
 namespace {
