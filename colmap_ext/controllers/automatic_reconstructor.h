@@ -9,8 +9,8 @@
 //   2. pose        PnP of the landmarks against the prior  -> WS/sparse/0 (COLMAP model)
 //      (iteration 0: the input checks, and an overlap probe when a pair has no image matches)
 //   2b. bundle adjustment (from BundleAdjustment.min_num_views views on): COLMAP's
-//                  point_triangulator + bundle_adjuster from those poses, in the prior's frame
-//                  and scale (colmap_ext/scene/bundle_adjustment.h) -> WS/sparse/0
+//                  point_triangulator + bundle_adjuster (in process) from those poses, in the
+//                  prior's frame and scale (colmap_ext/scene/bundle_adjustment.h) -> WS/sparse/0
 //   3. dense       colmap image_undistorter + face masks   -> WS/dense/{images,sparse,masks}
 //   4. stereo      PatchMatch (cpu | sgbm | colmap)        -> WS/dense/stereo/*_maps/*.bin
 //   5. fusion      colmap stereo_fusion                    -> WS/dense/fused.ply
@@ -61,6 +61,7 @@
 #include <nlohmann/json.hpp>
 
 #include "colmap_ext/controllers/automatic_reconstructor_options.h"
+#include "colmap_ext/controllers/iteration_poses.h"
 #include "colmap_ext/controllers/iteration_record.h"
 #include "colmap_ext/controllers/landmark_stage.h"
 #include "colmap_ext/controllers/models_stage.h"
@@ -100,8 +101,7 @@ class AutomaticReconstructionController {
     RowMatrixX3d fitted_landmarks;  // its 468 landmarks, world frame (mm)
     // Image matches of the pose stage (iteration 0, again in iteration 1) and of the bundle
     // adjustment's other pairs: computed once, reused by later iterations.
-    std::vector<ImageMatches> image_matches;
-    std::vector<ImageMatches> pair_matches;
+    PoseStageMatches matches;
     std::vector<InputPairCheck> input_pairs;  // iteration 0's input checks (probe, fusion)
     double stereo_highpass_sigma_px = 0;      // ChooseStereoHighPass's choice in iteration 0
     // DenseImageSize's choice, made by the first iteration that runs and kept (a warm start

@@ -200,6 +200,15 @@ PoseEstimationSummary SolvePoses(const AutomaticReconstructorOptions& options, i
     solved_against = RefinementInput(options, detected, known_cameras, prior, previous_views,
                                      fitted_landmarks, &input, &fitted_prior);
   }
+  // Where the bundle adjustment follows, the joint refinement with the image matches only brings
+  // the poses and the focal length close (BundleAdjustment.pose_match_tracks).
+  if (static_cast<int>(input.observations.size()) >= options.bundle_adjustment.min_num_views) {
+    const int tracks = options.bundle_adjustment.pose_match_tracks;
+    if (tracks > 0 &&
+        (pose_options.max_match_tracks <= 0 || tracks < pose_options.max_match_tracks)) {
+      pose_options.max_match_tracks = tracks;
+    }
+  }
   // Known cameras stay as given in every iteration (in their pinhole form).
   ApplyKnownCameras(known_cameras, /*undistort=*/k == 0,
                     pose_options.image_matches && image_matches->empty(), &input);
@@ -219,7 +228,8 @@ PoseEstimationSummary SolvePoses(const AutomaticReconstructorOptions& options, i
 PoseStageResult RegisterViews(const AutomaticReconstructorOptions& options,
                               const Workspace& workspace, int k, const PoseEstimationSummary& poses,
                               const colmap::KnownCameras& known_cameras,
-                              const std::vector<ImagePose>& previous_views, const Timer& timer,
+                              const std::vector<ImagePose>& previous_views,
+                              const std::string& color_image_path, const Timer& timer,
                               ReconstructionIteration* record,
                               AutomaticReconstructorSummary* summary) {
   PoseStageResult result;
@@ -242,7 +252,7 @@ PoseStageResult RegisterViews(const AutomaticReconstructorOptions& options,
   record->num_views = static_cast<int>(result.views.size());
   ReportViews(k, result.views, summary);
   colmap::FaceReconstructionOptions sparse_options = options.sparse;
-  sparse_options.image_path = options.image_path;
+  sparse_options.image_path = color_image_path;
   result.reconstruction = BuildFaceReconstruction(poses, sparse_options, known_cameras.by_image);
   record->mean_reprojection_error_px = MeanReprojectionError(result.reconstruction);
   VLOG(1) << "mean landmark reprojection error " << record->mean_reprojection_error_px

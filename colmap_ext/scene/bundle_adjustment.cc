@@ -9,6 +9,7 @@
 
 #include <Eigen/Geometry>
 
+#include "colmap_ext/scene/bundle_adjuster.h"
 #include "colmap_ext/scene/database.h"
 #include "colmap_ext/scene/face_reconstruction.h"
 #include "colmap_ext/scene/pinhole_camera.h"
@@ -107,6 +108,8 @@ void FaceBundleAdjustmentOptions::Check() const {
     fail("function_tolerance", function_tolerance, ">= 0");
   }
   if (min_num_points < 0) fail("min_num_points", min_num_points, ">= 0");
+  if (max_matches < 0) fail("max_matches", max_matches, ">= 0");
+  if (pose_match_tracks < 0) fail("pose_match_tracks", pose_match_tracks, ">= 0");
 }
 
 std::string FaceBundleAdjustmentSummary::BriefReport() const {
@@ -171,6 +174,18 @@ Database MakeDatabase(const Reconstruction& face_prior, const std::vector<ImageP
   for (const auto& [id, image] : face_prior.images) keypoints.emplace(id, KeypointIndex(image));
   Database database;
   for (const auto& [id, camera] : face_prior.cameras) database.cameras.push_back(camera);
+  size_t total = 0;
+  for (const ImagePairMatches& pair : matches) total += pair.points1_px.size();
+  // The same fraction of every pair, evenly spaced.
+  const double keep_fraction =
+      options.max_matches > 0 && total > static_cast<size_t>(options.max_matches)
+          ? static_cast<double>(options.max_matches) / total
+          : 1.0;
+  if (keep_fraction < 1) {
+    LOG(INFO) << "bundle adjustment: " << total << " matches, " << FixedDigits(keep_fraction, 3)
+              << " of each pair's kept (BundleAdjustment.max_matches " << options.max_matches
+              << ")";
+  }
   for (const ImagePairMatches& pair : matches) {
     if (!keypoints.count(pair.image_id1) || !keypoints.count(pair.image_id2) ||
         pair.image_id1 == pair.image_id2 || pair.points1_px.size() != pair.points2_px.size()) {
@@ -181,7 +196,9 @@ Database MakeDatabase(const Reconstruction& face_prior, const std::vector<ImageP
     stored.image_id1 = pair.image_id1;
     stored.image_id2 = pair.image_id2;
     std::set<std::pair<uint32_t, uint32_t>> seen;
-    for (size_t m = 0; m < pair.points1_px.size(); ++m) {
+    const size_t num_kept = static_cast<size_t>(std::ceil(keep_fraction * pair.points1_px.size()));
+    for (size_t k = 0; k < num_kept; ++k) {
+      const size_t m = k * pair.points1_px.size() / num_kept;
       const uint32_t a = keypoints.at(pair.image_id1).Add(pair.points1_px[m]);
       const uint32_t b = keypoints.at(pair.image_id2).Add(pair.points2_px[m]);
       if (seen.emplace(a, b).second) stored.matches.emplace_back(a, b);
@@ -236,7 +253,7 @@ std::string TriangulateAndAdjust(const FaceBundleAdjustmentOptions& options,
     const double max_error_px =
         round == 0 ? options.first_round_max_reproj_error_px : options.filter_max_reproj_error_px;
     const double angle_error_deg = round == 0 ? options.first_round_max_angle_error_deg : 2.0;
-    ColmapResult result = RunColmap(
+    const ColmapResult result = RunColmap(
         "point_triangulator",
         {{"database_path", database_path.string()},
          {"image_path", colours ? image_path.string() : work_dir.string()},
@@ -261,20 +278,16 @@ std::string TriangulateAndAdjust(const FaceBundleAdjustmentOptions& options,
     if (!result.ok()) {
       return Failure("point_triangulator", result);
     }
-    result = RunColmap(
-        "bundle_adjuster",
-        {{"input_path", triangulated.string()},
-         {"output_path", bundled.string()},
-         {"BundleAdjustment.max_num_iterations", std::to_string(options.max_num_iterations)},
-         {"BundleAdjustment.function_tolerance", StrCat(options.function_tolerance)},
-         {"BundleAdjustment.refine_focal_length", options.refine_focal_length ? "1" : "0"},
-         {"BundleAdjustment.refine_principal_point", "0"},
-         {"BundleAdjustment.refine_extra_params", "0"},
-         {"BundleAdjustment.refine_extrinsics", "1"}},
-        run);
-    if (!result.ok()) {
-      return Failure("bundle_adjuster", result);
-    }
+    Reconstruction model;
+    model.Read(triangulated);
+    BundleAdjusterOptions adjuster;
+    adjuster.max_num_iterations = options.max_num_iterations;
+    adjuster.function_tolerance = options.function_tolerance;
+    adjuster.refine_focal_length = options.refine_focal_length;
+    const BundleAdjusterSummary adjusted = AdjustBundleInProcess(adjuster, &model);
+    LOG(INFO) << adjusted.BriefReport();
+    if (!adjusted.success) return StrCat("the bundle adjustment failed: ", adjusted.message);
+    model.WriteBinary(bundled);
     model_path = bundled;
   }
   return "";
