@@ -47,7 +47,7 @@ struct AutomaticReconstructorOptions {
   std::string fpr_prior = "mean";
   // Face prior for PnP: canonical | ict | ict:DIR | PATH (face_prior/face_prior_model.h).
   std::string prior = "canonical";
-  // Morphable model: default | ict | PATH (flame/morphable_model.h).
+  // Morphable model: default | gp | ict | PATH (flame/morphable_model.h).
   std::string model = "default";
   // ICT-FaceKit folder for model/prior "ict" (empty: $DPFACE_ICT_DIR or
   // ../shared/data/ict_facekit).
