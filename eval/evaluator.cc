@@ -17,6 +17,7 @@
 #include "eval/closest_point.h"
 #include "eval/face_regions.h"
 #include "eval/renderer.h"
+#include "flame/mesh_topology.h"
 #include "util/error.h"
 #include "util/mesh_attributes.h"
 #include "util/parallel.h"
@@ -395,7 +396,6 @@ cv::Mat RenderErrorMap(const TriangleMesh& ground_truth, const EvaluationResult&
 // vertex properties (WriteEvaluation).
 void WriteErrorMesh(const fs::path& path, const EvaluationResult& result,
                     const TriangleMesh& ground_truth, const EvaluatorOptions& options) {
-  std::vector<int> new_index(ground_truth.NumVertices(), -1);
   const int n = static_cast<int>(result.cropped_vertices.size());
   TriangleMesh mesh;
   mesh.vertices.resize(n, 3);
@@ -406,9 +406,7 @@ void WriteErrorMesh(const fs::path& path, const EvaluationResult& result,
                                           {"region", true, Eigen::VectorXd(n)}};
   const bool labelled = !result.vertex_rings.empty();
   for (int i = 0; i < n; ++i) {
-    const int v = result.cropped_vertices[i];
-    new_index[v] = i;
-    mesh.vertices.row(i) = ground_truth.vertices.row(v);
+    mesh.vertices.row(i) = ground_truth.vertices.row(result.cropped_vertices[i]);
     const Eigen::Vector3d rgb =
         ErrorColor(result.similarity.errors_mm[i], options.error_map_max_mm);
     for (int c = 0; c < 3; ++c) mesh.colors(i, c) = static_cast<uint8_t>(std::lround(255 * rgb[c]));
@@ -417,15 +415,8 @@ void WriteErrorMesh(const fs::path& path, const EvaluationResult& result,
     scalars[2].values[i] = labelled ? result.vertex_rings[i] : 255;
     scalars[3].values[i] = labelled ? result.vertex_regions[i] : 255;
   }
-  std::vector<Eigen::Vector3i> faces;
-  for (int f = 0; f < ground_truth.NumFaces(); ++f) {
-    const Eigen::Vector3i corners(new_index[ground_truth.faces(f, 0)],
-                                  new_index[ground_truth.faces(f, 1)],
-                                  new_index[ground_truth.faces(f, 2)]);
-    if (corners.minCoeff() >= 0) faces.push_back(corners);
-  }
-  mesh.faces.resize(static_cast<int>(faces.size()), 3);
-  for (size_t f = 0; f < faces.size(); ++f) mesh.faces.row(f) = faces[f].transpose();
+  mesh.faces =
+      SubmeshTriangles(ground_truth.faces, result.cropped_vertices, ground_truth.NumVertices());
   WritePly(path, mesh, scalars);
 }
 
@@ -584,8 +575,7 @@ EvaluationResult EvaluateFace(const TriangleMesh& predicted, const TriangleMesh&
   AddBreakdown(result, &result.similarity);
   AddBreakdown(result, &result.rigid);
   LOG(INFO) << result.Summary();
-  std::istringstream breakdown(result.BreakdownSummary());
-  for (std::string line; std::getline(breakdown, line);) LOG(INFO) << line;
+  for (const std::string& line : result.BreakdownLines()) LOG(INFO) << line;
   LogElapsed(timer, "Evaluation");
   return result;
 }
@@ -603,20 +593,18 @@ std::string EvaluationResult::Summary() const {
   return line.str();
 }
 
-std::string EvaluationResult::BreakdownSummary() const {
-  if (similarity.rings.empty()) return "";
-  std::ostringstream text;
-  text << std::fixed << std::setprecision(3);
-  auto line = [&](const char* title, const std::vector<ErrorGroup>& groups) {
-    text << title;
+std::vector<std::string> EvaluationResult::BreakdownLines() const {
+  if (similarity.rings.empty()) return {};
+  auto line = [](const char* title, const std::vector<ErrorGroup>& groups) {
+    std::ostringstream text;
+    text << std::fixed << std::setprecision(3) << title;
     for (const ErrorGroup& group : groups) {
       text << " " << group.name << " " << group.mean_mm << " (" << group.num_points << ")";
     }
+    return text.str();
   };
-  line("similarity mean per ring of the crop radius, mm (points):", similarity.rings);
-  text << "\n";
-  line("similarity mean per region, mm (points):", similarity.regions);
-  return text.str();
+  return {line("similarity mean per ring of the crop radius, mm (points):", similarity.rings),
+          line("similarity mean per region, mm (points):", similarity.regions)};
 }
 
 nlohmann::json EvaluationResult::ToJson() const {

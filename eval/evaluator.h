@@ -108,8 +108,8 @@ struct EvaluationResult {
 
   // One line: "similarity mean 1.07 median 0.83 M90 2.27 mm | rigid mean ... (N points)".
   std::string Summary() const;
-  // The similarity errors per ring and per region, one line each ("" without GT landmarks).
-  std::string BreakdownSummary() const;
+  // The similarity errors per ring and per region, one line each (none without GT landmarks).
+  std::vector<std::string> BreakdownLines() const;
   nlohmann::json ToJson() const;
 };
 

@@ -289,7 +289,8 @@ TEST(Evaluator, BreaksTheErrorDownByRingAndRegion) {
       EXPECT_LT(group.mean_mm, 0.01) << group.name;
     }
   }
-  EXPECT_NE(result.BreakdownSummary().find("0.85-1.00"), std::string::npos);
+  ASSERT_EQ(result.BreakdownLines().size(), 2u);
+  EXPECT_NE(result.BreakdownLines()[0].find("0.85-1.00"), std::string::npos);
 }
 
 TEST(ErrorColor, BlueToYellow) {

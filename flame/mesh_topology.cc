@@ -97,6 +97,24 @@ std::vector<int> VerticesNear(const RowMatrixX3d& vertices, const std::vector<in
   return near;
 }
 
+RowMatrixX3i SubmeshTriangles(const RowMatrixX3i& faces, const std::vector<int>& vertices,
+                              int num_vertices, std::vector<int>* kept_faces) {
+  std::vector<int> position(num_vertices, -1);
+  for (size_t i = 0; i < vertices.size(); ++i) position[vertices[i]] = static_cast<int>(i);
+  std::vector<int> kept;
+  for (int f = 0; f < faces.rows(); ++f) {
+    if (position[faces(f, 0)] >= 0 && position[faces(f, 1)] >= 0 && position[faces(f, 2)] >= 0) {
+      kept.push_back(f);
+    }
+  }
+  RowMatrixX3i out(kept.size(), 3);
+  for (size_t i = 0; i < kept.size(); ++i) {
+    for (int k = 0; k < 3; ++k) out(i, k) = position[faces(kept[i], k)];
+  }
+  if (kept_faces != nullptr) *kept_faces = std::move(kept);
+  return out;
+}
+
 RowMatrixX3i TrianglesWithin(const RowMatrixX3i& faces, const std::vector<int>& vertex_set,
                              int num_vertices) {
   std::vector<char> inside(num_vertices, 0);

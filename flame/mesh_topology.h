@@ -34,5 +34,10 @@ std::vector<int> VerticesNear(const RowMatrixX3d& vertices, const std::vector<in
 // The triangles whose three vertices are all in `vertex_set` (a sorted or unsorted index list).
 RowMatrixX3i TrianglesWithin(const RowMatrixX3i& faces, const std::vector<int>& vertex_set,
                              int num_vertices);
+// The same triangles with their corners renumbered to positions in `vertices` (distinct indices,
+// in the order of the submesh they make); `kept_faces`, when given, receives each kept triangle's
+// row in `faces`.
+RowMatrixX3i SubmeshTriangles(const RowMatrixX3i& faces, const std::vector<int>& vertices,
+                              int num_vertices, std::vector<int>* kept_faces = nullptr);
 
 }  // namespace dpface

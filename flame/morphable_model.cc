@@ -5,6 +5,7 @@
 
 #include <Eigen/Geometry>
 
+#include "flame/mesh_topology.h"
 #include "util/error.h"
 #include "util/npy.h"
 
@@ -235,17 +236,10 @@ MorphableModel SubsetMorphableModel(const MorphableModel& model, const std::vect
         model.identity_basis.block(3 * kept[i], 0, 3, k_id);
     subset.expression_basis.middleRows(3 * i, 3) = model.expression_basis.middleRows(3 * kept[i], 3);
   }
-  std::vector<int> new_face(static_cast<int>(model.faces.rows()), -1);
-  std::vector<Eigen::Vector3i> faces;
-  for (int f = 0; f < static_cast<int>(model.faces.rows()); ++f) {
-    const Eigen::Vector3i corners(new_index[model.faces(f, 0)], new_index[model.faces(f, 1)],
-                                  new_index[model.faces(f, 2)]);
-    if (corners.minCoeff() < 0) continue;
-    new_face[f] = static_cast<int>(faces.size());
-    faces.push_back(corners);
-  }
-  subset.faces.resize(static_cast<int>(faces.size()), 3);
-  for (size_t f = 0; f < faces.size(); ++f) subset.faces.row(f) = faces[f].transpose();
+  std::vector<int> kept_faces;
+  subset.faces = SubmeshTriangles(model.faces, kept, model.NumVertices(), &kept_faces);
+  std::vector<int> new_face(model.faces.rows(), -1);
+  for (size_t f = 0; f < kept_faces.size(); ++f) new_face[kept_faces[f]] = static_cast<int>(f);
   for (const auto& [name, members] : model.regions) {
     std::vector<int> region;
     for (const int v : members) {

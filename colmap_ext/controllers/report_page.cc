@@ -20,6 +20,7 @@
 #include "mvs_bridge/fused_points.h"
 #include "mvs_bridge/stereo_backend.h"
 #include "util/error.h"
+#include "util/json_matrix.h"
 #include "util/mesh.h"
 #include "util/mesh_attributes.h"
 #include "util/models.h"
@@ -76,6 +77,30 @@ std::string ImageDataUri(cv::Mat image, int max_size, bool png, int interpolatio
 
 // Everything the page needs to know of the workspace, collected part by part; a part that cannot
 // be read becomes a note.
+// A mesh for the page's 3D view: `vertices` (N x 3, world frame) as float32, the triangles as
+// uint32 and the colours when the mesh has them, base64; `path` names the file it came from.
+nlohmann::json MeshJson(const TriangleMesh& mesh, const RowMatrixX3d& vertices,
+                        const std::string& path) {
+  std::vector<float> xyz;
+  xyz.reserve(vertices.size());
+  for (int i = 0; i < vertices.rows(); ++i) {
+    for (int k = 0; k < 3; ++k) xyz.push_back(static_cast<float>(vertices(i, k)));
+  }
+  std::vector<uint32_t> faces;
+  faces.reserve(mesh.faces.size());
+  for (int f = 0; f < mesh.NumFaces(); ++f) {
+    for (int k = 0; k < 3; ++k) faces.push_back(static_cast<uint32_t>(mesh.faces(f, k)));
+  }
+  nlohmann::json json;
+  json["path"] = path;
+  json["vertices"] = Base64(xyz);
+  json["faces"] = Base64(faces);
+  if (mesh.HasColors()) {
+    json["colors"] = Base64(mesh.colors.data(), static_cast<size_t>(mesh.colors.size()));
+  }
+  return json;
+}
+
 class PageBuilder {
  public:
   PageBuilder(const fs::path& workspace, const ReportPageOptions& options)
@@ -310,25 +335,9 @@ void PageBuilder::AddFace() {
   if (!success_ || !fs::exists(face_path)) return;
   Try("the face", [&] {
     const TriangleMesh mesh = ReadMesh(face_path);
-    std::vector<float> vertices;
-    vertices.reserve(mesh.vertices.size());
-    for (int i = 0; i < mesh.NumVertices(); ++i) {
-      for (int k = 0; k < 3; ++k) vertices.push_back(static_cast<float>(mesh.vertices(i, k)));
-    }
-    std::vector<uint32_t> faces;
-    faces.reserve(mesh.faces.size());
-    for (int f = 0; f < mesh.NumFaces(); ++f) {
-      for (int k = 0; k < 3; ++k) faces.push_back(static_cast<uint32_t>(mesh.faces(f, k)));
-    }
-    nlohmann::json json;
-    json["path"] = "face/face.ply";
+    nlohmann::json json = MeshJson(mesh, mesh.vertices, "face/face.ply");
     json["num_vertices"] = mesh.NumVertices();
     json["num_faces"] = mesh.NumFaces();
-    json["vertices"] = Base64(vertices);
-    json["faces"] = Base64(faces);
-    if (mesh.HasColors()) {
-      json["colors"] = Base64(mesh.colors.data(), static_cast<size_t>(mesh.colors.size()));
-    }
     // The texture stage's stereo support per vertex, for the page's "stereo support" colouring.
     for (const PlyVertexScalar& scalar : ReadPlyVertexScalars(face_path)) {
       if (scalar.name != "support_distance_mm") continue;
@@ -350,32 +359,15 @@ void PageBuilder::AddGroundTruthError() {
   Try("the error against ground truth", [&] {
     const nlohmann::json metrics = ReadJson(metrics_path);
     const nlohmann::json& similarity = metrics.at("similarity");
-    Eigen::Matrix3d rotation;
-    for (int r = 0; r < 3; ++r) {
-      for (int c = 0; c < 3; ++c) rotation(r, c) = similarity.at("rotation")[r][c].get<double>();
-    }
+    const Eigen::Matrix3d rotation = Matrix3dFromJson(similarity.at("rotation"));
     const Eigen::Vector3d translation(similarity.at("translation_mm")[0].get<double>(),
                                       similarity.at("translation_mm")[1].get<double>(),
                                       similarity.at("translation_mm")[2].get<double>());
     const double scale = similarity.at("scale").get<double>();
     const TriangleMesh mesh = ReadMesh(mesh_path);
-    std::vector<float> vertices;
-    for (int i = 0; i < mesh.NumVertices(); ++i) {
-      const Eigen::Vector3d world =
-          rotation.transpose() * (mesh.vertices.row(i).transpose() - translation) / scale;
-      for (int k = 0; k < 3; ++k) vertices.push_back(static_cast<float>(world[k]));
-    }
-    std::vector<uint32_t> faces;
-    for (int f = 0; f < mesh.NumFaces(); ++f) {
-      for (int k = 0; k < 3; ++k) faces.push_back(static_cast<uint32_t>(mesh.faces(f, k)));
-    }
-    nlohmann::json json;
-    json["path"] = "eval/error_mesh.ply";
-    json["vertices"] = Base64(vertices);
-    json["faces"] = Base64(faces);
-    if (mesh.HasColors()) {
-      json["colors"] = Base64(mesh.colors.data(), static_cast<size_t>(mesh.colors.size()));
-    }
+    const RowMatrixX3d world =
+        ((mesh.vertices.rowwise() - translation.transpose()) * rotation / scale).eval();
+    nlohmann::json json = MeshJson(mesh, world, "eval/error_mesh.ply");
     json["summary"] = metrics.value("summary", "");
     page_["error_mesh"] = json;
   });

@@ -251,13 +251,18 @@ async function build3d() {
   const box = new THREE.Box3();
   const linear = new Float32Array(256).map((_, v) => new THREE.Color().setRGB(v / 255, v / 255, v / 255, THREE.SRGBColorSpace).r);
   const colourAttribute = (rgb) => new THREE.BufferAttribute(Float32Array.from(rgb, (v) => linear[v]), 3);
-  if (data.mesh) {
+  // A triangle mesh of the page data (vertices, faces, optional colours; MeshJson in report_page.cc).
+  const meshGeometry = (mesh) => {
     const geometry = new THREE.BufferGeometry();
-    geometry.setAttribute('position', new THREE.BufferAttribute(new Float32Array(bytes(data.mesh.vertices).buffer), 3));
-    geometry.setIndex(new THREE.BufferAttribute(new Uint32Array(bytes(data.mesh.faces).buffer), 1));
-    const coloured = !!data.mesh.colors;
-    if (coloured) geometry.setAttribute('color', colourAttribute(bytes(data.mesh.colors)));
+    geometry.setAttribute('position', new THREE.BufferAttribute(new Float32Array(bytes(mesh.vertices).buffer), 3));
+    geometry.setIndex(new THREE.BufferAttribute(new Uint32Array(bytes(mesh.faces).buffer), 1));
+    if (mesh.colors) geometry.setAttribute('color', colourAttribute(bytes(mesh.colors)));
     geometry.computeVertexNormals();
+    return geometry;
+  };
+  if (data.mesh) {
+    const geometry = meshGeometry(data.mesh);
+    const coloured = !!data.mesh.colors;
     const material = new THREE.MeshStandardMaterial({ color: coloured ? 0xffffff : 0xd8b49c, vertexColors: coloured, roughness: 0.85, side: THREE.DoubleSide });
     layers.face = new THREE.Mesh(geometry, material);
     if (data.mesh.support_distance_mm) {
@@ -288,12 +293,7 @@ async function build3d() {
   }
   if (data.error_mesh) {
     // The evaluator's error mesh (eval/error_mesh.ply, already in the world frame): off at first.
-    const geometry = new THREE.BufferGeometry();
-    geometry.setAttribute('position', new THREE.BufferAttribute(new Float32Array(bytes(data.error_mesh.vertices).buffer), 3));
-    geometry.setIndex(new THREE.BufferAttribute(new Uint32Array(bytes(data.error_mesh.faces).buffer), 1));
-    if (data.error_mesh.colors) geometry.setAttribute('color', colourAttribute(bytes(data.error_mesh.colors)));
-    geometry.computeVertexNormals();
-    layers.error = new THREE.Mesh(geometry, new THREE.MeshStandardMaterial({ color: 0xffffff, vertexColors: !!data.error_mesh.colors, roughness: 0.85, side: THREE.DoubleSide }));
+    layers.error = new THREE.Mesh(meshGeometry(data.error_mesh), new THREE.MeshStandardMaterial({ color: 0xffffff, vertexColors: !!data.error_mesh.colors, roughness: 0.85, side: THREE.DoubleSide }));
     layers.error.visible = false;
     caption.textContent += ` \u00b7 error (${data.error_mesh.path}, ground truth coloured blue 0 mm to yellow): ${data.error_mesh.summary}`;
   }
