@@ -28,6 +28,11 @@ namespace dpface {
 struct FacePriorModel {
   std::string name;     // "canonical", "ict", or the file it came from
   RowMatrixX3d points;  // 468 x 3, millimetres, in the frame above
+  // Optional shape modes: 1404 x K, column m the displacement of the 468 points (rows 3i..3i+2
+  // for point i, mm) per unit coefficient, the coefficients ~ N(0, 1) (a morphable model's
+  // identity basis through its landmark embedding). Empty: the prior has none. Used by the joint
+  // refinement (PoseEstimationOptions::shape_modes).
+  Eigen::MatrixXd modes;
 };
 
 // Checks 468 finite points that are not degenerate (spread over a plane at least); throws

@@ -77,6 +77,13 @@ void PoseEstimationOptions::Check() const {
     throw UsageError(StrCat("PoseEstimation.shape_sigma_mm must be >= 0 (got ", shape_sigma_mm,
                             ")"));
   }
+  if (shape_modes < 0) {
+    throw UsageError(StrCat("PoseEstimation.shape_modes must be >= 0 (got ", shape_modes, ")"));
+  }
+  if (!(shape_mode_weight >= 0) || !std::isfinite(shape_mode_weight)) {
+    throw UsageError(StrCat("PoseEstimation.shape_mode_weight must be >= 0 (got ",
+                            shape_mode_weight, ")"));
+  }
   if (face_index < 0) {
     throw UsageError(StrCat("PoseEstimation.face_index must be >= 0 (got ", face_index, ")"));
   }
@@ -315,7 +322,7 @@ PoseEstimationSummary EstimatePoses(const std::vector<ImageObservations>& observ
                                           return !pair.points_a_px.empty();
                                         });
   if ((options.shape_sigma_mm > 0 || with_matches) && summary.NumRegistered() >= 2) {
-    RefinePosesAndShape(prior.points, weights, options,
+    RefinePosesAndShape(prior, weights, options,
                         with_matches ? matches : std::vector<ImageMatches>(), &summary);
   }
   RejectOutlierViews(options, &summary.images);

@@ -107,6 +107,15 @@ struct PoseEstimationOptions {
   // with P_i the prior's points and sigma this value in mm (the prior's expected deviation from
   // the face). Only with 2 or more registered views.
   double shape_sigma_mm = 0;
+  // With shape_sigma_mm > 0 and a prior with modes (FacePriorModel::modes): the points are free
+  // around the span of the prior's leading this many modes instead of around the prior,
+  //   sum_i || (X_i - P_i - M_i a) / sigma ||^2 + shape_mode_weight || a ||^2,
+  // a the mode coefficients (~ N(0, 1)), so the refined shape's relief is a plausible face's, not
+  // the mean's (0: no modes, >= 0).
+  int shape_modes = 0;
+  // Weight of the coefficients' N(0, 1) prior in the costs' units (0.5 px^2 of weighted landmark
+  // residual per unit of a^2), >= 0.
+  double shape_mode_weight = 10.0;
   // Image correspondences in the joint refinement: callers that have the images compute
   // ImageMatches (face_prior/face_matching.h, MatchFaceViews with `matching`) when this is set and
   // pass them to EstimatePoses. Each match is a track with its own free 3-D point, adding

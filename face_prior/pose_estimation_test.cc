@@ -62,6 +62,12 @@ TEST(PoseEstimationOptions, BadValuesNameTheField) {
   pose_options = PoseEstimationOptions();
   pose_options.max_match_tracks = -1;
   EXPECT_THROW(pose_options.Check(), UsageError);
+  pose_options = PoseEstimationOptions();
+  pose_options.shape_modes = -1;
+  EXPECT_THROW(pose_options.Check(), UsageError);
+  pose_options = PoseEstimationOptions();
+  pose_options.shape_mode_weight = -1;
+  EXPECT_THROW(pose_options.Check(), UsageError);
 }
 
 std::vector<ImageObservations> TwoOrThreeViews(const FacePriorModel& prior,
@@ -123,6 +129,27 @@ TEST(EstimatePoses, JointShapeRefinementKeepsExactPosesExact) {
   }
 }
 
+// 512 x 768 views of `face`'s points with 1 px Gaussian noise, view 1's rotated by
+// view1_roll_deg about their centroid first (a detector bias).
+std::vector<ImageObservations> NoisyLandmarkViews(const RowMatrixX3d& face,
+                                                  const PinholeCamera& camera,
+                                                  const std::vector<Rigid3d>& truth,
+                                                  double view1_roll_deg, std::mt19937* random) {
+  std::normal_distribution<double> noise(0, 1.0);
+  std::vector<ImageObservations> views;
+  for (size_t v = 0; v < truth.size(); ++v) {
+    std::vector<Eigen::Vector2d> pixels = ProjectPoints(face, camera, truth[v]);
+    Eigen::Vector2d centroid = Eigen::Vector2d::Zero();
+    for (const Eigen::Vector2d& pixel : pixels) centroid += pixel / pixels.size();
+    const Eigen::Rotation2Dd bias(v == 1 ? DegToRad(view1_roll_deg) : 0.0);
+    for (Eigen::Vector2d& pixel : pixels) {
+      pixel = centroid + bias * (pixel - centroid) + Eigen::Vector2d(noise(*random), noise(*random));
+    }
+    views.push_back(MakeImageObservations(StrCat("view", v, ".png"), 512, 768, pixels));
+  }
+  return views;
+}
+
 // Image matches fix what the landmarks get wrong: the true face is the prior with 15% more depth
 // (the bas-relief mismatch that turns into a yaw error), view 1's landmarks are rotated by 1.5 deg
 // about their centroid (a detector bias that turns into roll) and all carry 1 px noise; the matches
@@ -138,18 +165,8 @@ TEST(EstimatePoses, ImageMatchesFixTheRelativeRotation) {
   const std::vector<Rigid3d> truth = {OrbitCamera(face, -18, 2, 550, 1),
                                       OrbitCamera(face, 19, -2, 560, -2)};
   std::mt19937 random(11);
-  std::normal_distribution<double> noise(0, 1.0);
-  std::vector<ImageObservations> views;
-  for (size_t v = 0; v < truth.size(); ++v) {
-    std::vector<Eigen::Vector2d> pixels = ProjectPoints(face, camera, truth[v]);
-    Eigen::Vector2d centroid = Eigen::Vector2d::Zero();
-    for (const Eigen::Vector2d& pixel : pixels) centroid += pixel / pixels.size();
-    const Eigen::Rotation2Dd bias(v == 1 ? DegToRad(1.5) : 0.0);
-    for (Eigen::Vector2d& pixel : pixels) {
-      pixel = centroid + bias * (pixel - centroid) + Eigen::Vector2d(noise(random), noise(random));
-    }
-    views.push_back(MakeImageObservations(StrCat("view", v, ".png"), 512, 768, pixels));
-  }
+  const std::vector<ImageObservations> views =
+      NoisyLandmarkViews(face, camera, truth, 1.5, &random);
   // 300 points on the true face: blends of three nearby landmarks.
   ImageMatches matches{"view0.png", "view1.png", {}, {}, 0};
   std::uniform_int_distribution<int> pick(0, 467);
@@ -206,6 +223,60 @@ TEST(EstimatePoses, ImageMatchesFixTheRelativeRotation) {
   EXPECT_LT(shape_free.norm(), 1.0);
   LOG(INFO) << "relative rotation error (pitch, yaw, roll) deg: landmarks " << before.transpose()
             << "; with matches " << after.transpose() << "; shape free " << shape_free.transpose();
+}
+
+// Shape modes give the refinement a plausible relief instead of the mean's: the true face is the
+// prior with 15 % more depth, and the prior's one mode is that depth change (0.15 x the depth per
+// unit coefficient: the truth is a = 1). The focal is estimated; the landmarks carry 1 px noise;
+// the matches are exact. With the mode the relief, the focal and the yaw follow the truth
+// (measured: 4.4 -> 0.33 deg, focal 12.8 -> 0.9 %).
+TEST(EstimatePoses, ShapeModesRecoverADeeperFace) {
+  DPFACE_REQUIRE_MODELS();
+  FacePriorModel prior = CanonicalOrSkip();
+  const double mean_z = prior.points.col(2).mean();
+  prior.modes = Eigen::MatrixXd::Zero(3 * prior.points.rows(), 1);
+  for (int i = 0; i < prior.points.rows(); ++i) {
+    prior.modes(3 * i + 2, 0) = 0.15 * (prior.points(i, 2) - mean_z);
+  }
+  RowMatrixX3d face = prior.points;
+  for (int i = 0; i < face.rows(); ++i) face(i, 2) += prior.modes(3 * i + 2, 0);
+  const PinholeCamera camera{1000.0, {256.0, 384.0}};
+  const std::vector<Rigid3d> truth = {OrbitCamera(face, -18, 2, 550, 1),
+                                      OrbitCamera(face, 19, -2, 560, -2)};
+  std::mt19937 random(7);
+  const std::vector<ImageObservations> views = NoisyLandmarkViews(face, camera, truth, 0, &random);
+  ImageMatches matches{"view0.png", "view1.png", {}, {}, 0};
+  for (int i = 0; i < face.rows(); ++i) {
+    matches.points_a_px.push_back(camera.Project(truth[0] * face.row(i).transpose()));
+    matches.points_b_px.push_back(camera.Project(truth[1] * face.row(i).transpose()));
+  }
+  const auto errors = [&](const PoseEstimationSummary& summary) {
+    EXPECT_EQ(summary.NumRegistered(), 2) << summary.Report();
+    const double rotation = RotationDifferenceDeg(
+        summary.images[1].cam_from_world.rotation * summary.images[0].cam_from_world.rotation.inverse(),
+        truth[1].rotation * truth[0].rotation.inverse());
+    const double focal = std::abs(summary.images[0].focal_length_px / 1000.0 - 1);
+    return std::make_pair(rotation, focal);
+  };
+  PoseEstimationOptions options;
+  options.focal_estimation.prior_weight = 0;
+  const auto [fixed_rotation, fixed_focal] = errors(EstimatePoses(views, prior, options, {}, {matches}));
+  options.shape_sigma_mm = 0.5;
+  options.shape_modes = 1;
+  options.shape_mode_weight = 1;
+  const PoseEstimationSummary modal = EstimatePoses(views, prior, options, {}, {matches});
+  const auto [modal_rotation, modal_focal] = errors(modal);
+  // The refined relief is the true one to a few per cent of the change.
+  EXPECT_LT((modal.points3D_mm - face).rowwise().norm().mean(), 0.4);
+  EXPECT_LT(modal_rotation, 0.5 * fixed_rotation);
+  EXPECT_LT(modal_rotation, 0.5);
+  EXPECT_LT(modal_focal, 0.02);
+  LOG(INFO) << "relative rotation error " << fixed_rotation << " -> " << modal_rotation
+            << " deg, focal error " << 100 * fixed_focal << " -> " << 100 * modal_focal << " %";
+  // No modes used: as without them.
+  options.shape_modes = 0;
+  options.shape_sigma_mm = 0;
+  EXPECT_EQ(errors(EstimatePoses(views, prior, options, {}, {matches})).first, fixed_rotation);
 }
 
 // Same input, same poses, bit for bit, with threads: three views with noisy landmarks, an

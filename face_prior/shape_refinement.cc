@@ -10,6 +10,7 @@
 
 #include <Eigen/SVD>
 #include <ceres/ceres.h>
+#include <ceres/normal_prior.h>
 
 #include "face_prior/absolute_pose.h"
 #include "face_prior/camera_poses.h"
@@ -41,21 +42,43 @@ struct FreePointReprojectionCost {
   Eigen::Vector2d principal_point_;
 };
 
-// (X - P) / sigma: the prior as a regulariser of the point X.
-struct ShapePriorCost {
-  ShapePriorCost(const Eigen::Vector3d& prior, double sigma) : prior_(prior), sigma_(sigma) {}
+// (X - P - M a) / sigma: the prior (and its modes M at this point, coefficients a) as a
+// regulariser of the point X. Linear, so its Jacobians are constant; with no modes the one
+// parameter block is X.
+class ShapePriorCost : public ceres::CostFunction {
+ public:
+  ShapePriorCost(const Eigen::Vector3d& prior,
+                 const Eigen::Matrix<double, 3, Eigen::Dynamic>& modes, double sigma)
+      : prior_(prior), modes_(modes), sigma_(sigma) {
+    set_num_residuals(3);
+    mutable_parameter_block_sizes()->push_back(3);
+    if (modes_.cols() > 0) mutable_parameter_block_sizes()->push_back(modes_.cols());
+  }
 
-  template <typename T>
-  bool operator()(const T* point, T* residuals) const {
-    for (int k = 0; k < 3; ++k) residuals[k] = (point[k] - T(prior_[k])) / T(sigma_);
+  bool Evaluate(double const* const* parameters, double* residuals,
+                double** jacobians) const override {
+    Eigen::Map<Eigen::Vector3d> residual(residuals);
+    residual = Eigen::Map<const Eigen::Vector3d>(parameters[0]) - prior_;
+    if (modes_.cols() > 0) {
+      residual -= modes_ * Eigen::Map<const Eigen::VectorXd>(parameters[1], modes_.cols());
+    }
+    residual /= sigma_;
+    if (jacobians == nullptr) return true;
+    if (jacobians[0] != nullptr) {
+      Eigen::Map<Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> jacobian(jacobians[0]);
+      jacobian = Eigen::Matrix3d::Identity() / sigma_;
+    }
+    if (modes_.cols() > 0 && jacobians[1] != nullptr) {
+      Eigen::Map<Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::RowMajor>> jacobian(
+          jacobians[1], 3, modes_.cols());
+      jacobian = -modes_ / sigma_;
+    }
     return true;
   }
 
-  static ceres::CostFunction* Create(const Eigen::Vector3d& prior, double sigma) {
-    return new ceres::AutoDiffCostFunction<ShapePriorCost, 3, 3>(new ShapePriorCost(prior, sigma));
-  }
-
+ private:
   Eigen::Vector3d prior_;
+  Eigen::Matrix<double, 3, Eigen::Dynamic> modes_;
   double sigma_;
 };
 
@@ -145,6 +168,7 @@ std::vector<MatchTrack> MakeMatchTracks(const std::vector<ImageMatches>& matches
 // over them) and what is known per camera group.
 struct JointBlocks {
   RowMatrixX3d points;                            // X_i, mm
+  Eigen::VectorXd mode_coefficients;              // a (empty: no shape modes)
   std::vector<std::array<double, 6>> parameters;  // per image (registered ones only used)
   std::map<int, double> focal_of_group;           // f_g, pixels
   std::map<int, bool> estimated_group;            // f_g is free (estimated, not given)
@@ -152,10 +176,17 @@ struct JointBlocks {
   std::map<int, double> sigma_of_group;           // sigma_f / f after the last usable solve
 };
 
-JointBlocks MakeJointBlocks(const RowMatrixX3d& prior, const PoseEstimationOptions& options,
+// The shape modes the refinement uses: the prior's leading shape_modes ones, with shape_sigma_mm.
+int NumShapeModes(const FacePriorModel& prior, const PoseEstimationOptions& options) {
+  if (options.shape_sigma_mm <= 0) return 0;
+  return std::min(options.shape_modes, static_cast<int>(prior.modes.cols()));
+}
+
+JointBlocks MakeJointBlocks(const FacePriorModel& prior, const PoseEstimationOptions& options,
                             const PoseEstimationSummary& summary) {
   JointBlocks blocks;
-  blocks.points = prior;
+  blocks.points = prior.points;
+  blocks.mode_coefficients = Eigen::VectorXd::Zero(NumShapeModes(prior, options));
   blocks.parameters.resize(summary.images.size());
   for (size_t v = 0; v < summary.images.size(); ++v) {
     const ImagePose& image = summary.images[v];
@@ -217,16 +248,28 @@ void AddMatchResiduals(const PoseEstimationOptions& options, const std::vector<I
 }
 
 // Builds E over `blocks` and `tracks` and solves it; false when Ceres gave no usable solution.
-bool SolveJoint(const RowMatrixX3d& prior, const std::vector<double>& weights,
+bool SolveJoint(const FacePriorModel& prior, const std::vector<double>& weights,
                 const PoseEstimationOptions& options, const std::vector<ImagePose>& images,
                 std::vector<MatchTrack>* tracks, JointBlocks* blocks,
                 ceres::Solver::Summary* solver_summary) {
   ceres::Problem problem;
-  for (int i = 0; i < blocks->points.rows(); ++i) {
-    if (options.shape_sigma_mm > 0) {
+  const int num_modes = static_cast<int>(blocks->mode_coefficients.size());
+  if (options.shape_sigma_mm > 0) {
+    for (int i = 0; i < blocks->points.rows(); ++i) {
+      Eigen::Matrix<double, 3, Eigen::Dynamic> modes(3, num_modes);
+      if (num_modes > 0) modes = prior.modes.block(3 * i, 0, 3, num_modes);
+      std::vector<double*> parameters = {blocks->points.row(i).data()};
+      if (num_modes > 0) parameters.push_back(blocks->mode_coefficients.data());
       problem.AddResidualBlock(
-          ShapePriorCost::Create(prior.row(i).transpose(), options.shape_sigma_mm), nullptr,
-          blocks->points.row(i).data());
+          new ShapePriorCost(prior.points.row(i).transpose(), modes, options.shape_sigma_mm),
+          nullptr, parameters);
+    }
+    if (num_modes > 0) {
+      problem.AddResidualBlock(
+          new ceres::NormalPrior(std::sqrt(options.shape_mode_weight) *
+                                     Eigen::MatrixXd::Identity(num_modes, num_modes),
+                                 Eigen::VectorXd::Zero(num_modes)),
+          nullptr, blocks->mode_coefficients.data());
     }
   }
   AddLandmarkResiduals(weights, options, images, blocks, &problem);
@@ -312,7 +355,7 @@ void ApplyJointSolution(const PoseEstimationOptions& options, const JointBlocks&
 
 }  // namespace
 
-void RefinePosesAndShape(const RowMatrixX3d& prior, const std::vector<double>& weights,
+void RefinePosesAndShape(const FacePriorModel& prior, const std::vector<double>& weights,
                          const PoseEstimationOptions& options,
                          const std::vector<ImageMatches>& matches,
                          PoseEstimationSummary* summary) {
@@ -337,9 +380,10 @@ void RefinePosesAndShape(const RowMatrixX3d& prior, const std::vector<double>& w
     }
   }
   VLOG(1) << "Joint refinement of poses and shape (sigma " << options.shape_sigma_mm
-            << " mm, " << tracks.size() << " image matches): final cost "
-            << solver_summary.final_cost << ", mean point shift "
-            << (blocks.points - prior).rowwise().norm().mean() << " mm";
+            << " mm, " << blocks.mode_coefficients.size() << " shape modes, " << tracks.size()
+            << " image matches): final cost " << solver_summary.final_cost
+            << ", mean point shift " << (blocks.points - prior.points).rowwise().norm().mean()
+            << " mm, mode coefficients' norm " << blocks.mode_coefficients.norm();
   if (!usable) {
     for (const auto& [group, focal] : focal_before) {
       if (blocks.estimated_group.at(group)) {

@@ -7,12 +7,14 @@
 // Energy (Ceres, robust; PoseEstimationOptions::shape_sigma_mm, match_weight,
 // match_loss_scale_px):
 //   E = sum_v sum_i w_i [i inlier in v] rho_l(|| pi_v(X_i) - x_vi ||^2)
-//     + sum_i || (X_i - P_i) / shape_sigma_mm ||^2                         (shape_sigma_mm > 0)
+//     + sum_i || (X_i - P_i - M_i a) / shape_sigma_mm ||^2                  (shape_sigma_mm > 0)
+//     + shape_mode_weight || a ||^2                                        (with shape modes)
 //     + sum_k sum_{v in {a_k, b_k}} match_weight rho_m(|| pi_v(Y_k) - y_kv ||^2)
 //     + sum_{estimated cameras g} P(f_g)
 // with pi_v the pinhole of view v (cam_from_world R_v, t_v; its camera group's focal f_g; its
 // principal point), x_vi its landmarks and w_i their weights (LandmarkWeights), P_i the prior's
-// points, rho_l the Cauchy loss of scale AbsolutePoseOptions::loss_scale_px (as given), rho_m
+// points, M_i its leading PoseEstimationOptions::shape_modes modes at point i (FacePriorModel::
+// modes; none: a = 0) and a their coefficients, rho_l the Cauchy loss of scale AbsolutePoseOptions::loss_scale_px (as given), rho_m
 // that of match_loss_scale_px scaled with the size of view a's face (FaceSizeScale,
 // face_prior/absolute_pose.h), Y_k one free point per match and P(f) the plausible-focal prior
 // with its bracket (face_prior/focal_estimation.h). Focals that were given (user, EXIF, camera
@@ -40,7 +42,7 @@ namespace dpface {
 
 // Minimises E over the registered views of `summary` (updating their poses, focal lengths,
 // uncertainties, inliers and errors, summary->points3D_mm, num_matches_used and focal_history).
-void RefinePosesAndShape(const RowMatrixX3d& prior, const std::vector<double>& weights,
+void RefinePosesAndShape(const FacePriorModel& prior, const std::vector<double>& weights,
                          const PoseEstimationOptions& options,
                          const std::vector<ImageMatches>& matches,
                          PoseEstimationSummary* summary);

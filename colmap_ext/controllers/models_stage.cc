@@ -6,18 +6,52 @@
 
 namespace dpface {
 
+namespace {
+
+fs::path IctFolder(const AutomaticReconstructorOptions& options) {
+  return options.ict_path.empty() ? DefaultIctFolder() : fs::path(options.ict_path);
+}
+
+}  // namespace
+
+FacePriorModel LoadPoseFacePrior(const AutomaticReconstructorOptions& options,
+                                 const MorphableModel* model) {
+  if (options.prior != "model") return LoadFacePriorModel(options.prior);
+  MorphableModel loaded;
+  if (model == nullptr) {
+    loaded = LoadModelByName(options.model, IctFolder(options));
+    model = &loaded;
+  }
+  if (model->mediapipe468.empty()) {
+    throw InputError(StrCat("face prior 'model': model '", model->name,
+                            "' has no MediaPipe-468 landmark embedding"));
+  }
+  FacePriorModel prior =
+      MakeFacePriorModel(StrCat("model ", model->name, " mean"),
+                         EmbedLandmarks(model->mediapipe468, model->mean, model->faces));
+  // The identity modes through the same embedding (PoseEstimationOptions::shape_modes).
+  const LandmarkEmbedding& embedding = model->mediapipe468;
+  prior.modes = Eigen::MatrixXd::Zero(3 * embedding.size(), model->identity_basis.cols());
+  for (int l = 0; l < embedding.size(); ++l) {
+    for (int k = 0; k < 3; ++k) {
+      const int vertex = model->faces(embedding.face_index(l), k);
+      prior.modes.middleRows(3 * l, 3) +=
+          embedding.barycentric(l, k) * model->identity_basis.middleRows(3 * vertex, 3);
+    }
+  }
+  return prior;
+}
+
 std::unique_ptr<const ReconstructionModels> LoadReconstructionModels(
     const AutomaticReconstructorOptions& options) {
   auto models = std::make_unique<ReconstructionModels>();
-  const fs::path ict_dir =
-      options.ict_path.empty() ? DefaultIctFolder() : fs::path(options.ict_path);
-  models->model = LoadModelByName(options.model, ict_dir);
+  models->model = LoadModelByName(options.model, IctFolder(options));
   if (models->model.mediapipe468.face_index.size() == 0) {
     throw InputError(StrCat("model '", options.model,
                             "' has no MediaPipe-468 landmark embedding (needed for Face Pose "
                             "Refinement)"));
   }
-  models->prior = LoadFacePriorModel(options.prior);
+  models->prior = LoadPoseFacePrior(options, &models->model);
   models->fitter = std::make_unique<ModelFitter>(models->model, options.fit.region);
   const MorphableModel& model = models->model;
   LOG(INFO) << "model " << model.name << " (" << model.mean.rows() << " vertices, "

@@ -23,6 +23,14 @@ struct ReconstructionModels {
   ReconstructionModels& operator=(const ReconstructionModels&) = delete;
 };
 
+// The face prior of Models.prior: "model" is the morphable model's mean (Models.morphable_model,
+// loaded here when `model` is null) through its MediaPipe-468 embedding, which needs nothing
+// outside the checkout with the default model; any other spec goes to LoadFacePriorModel
+// (face_prior/face_prior_model.h). Throws InputError for "model" with a model without the
+// embedding, and what the loaders throw.
+FacePriorModel LoadPoseFacePrior(const AutomaticReconstructorOptions& options,
+                                 const MorphableModel* model = nullptr);
+
 // Models.morphable_model (with Models.ict_path), Models.prior and the fitter. Throws InputError
 // for a model without the MediaPipe-468 landmark embedding (Face Pose Refinement needs it) and
 // what the loaders throw.

@@ -6,8 +6,8 @@ namespace dpface {
 
 void AddFacePriorOption(OptionManager* manager, std::string* prior) {
   manager->Add("Models.prior", prior,
-               "face prior for PnP: canonical (MediaPipe), ict (ICT-FaceKit mean), ict:DIR, or a "
-               "468-vertex .ply/.obj/.npy in mm");
+               "face prior for PnP: canonical (MediaPipe), model (the morphable model's mean), ict "
+               "(ICT-FaceKit mean), ict:DIR, or a 468-vertex .ply/.obj/.npy in mm");
 }
 
 void AddMorphableModelOptions(OptionManager* manager, std::string* model, std::string* ict_path) {
@@ -101,6 +101,11 @@ void AddPoseEstimationOptions(OptionManager* manager, PoseEstimationOptions* opt
   manager->Add("PoseEstimation.shape_sigma_mm", &options->shape_sigma_mm,
                "joint refinement of the poses with the prior's shape free under this Gaussian "
                "sigma, mm (0: the prior's shape stays fixed)");
+  manager->Add("PoseEstimation.shape_modes", &options->shape_modes,
+               "... around the span of the prior's leading this many shape modes (the prior "
+               "'model' has the morphable model's identity modes; 0: around the prior)");
+  manager->Add("PoseEstimation.shape_mode_weight", &options->shape_mode_weight,
+               "weight of the shape modes' N(0, 1) prior relative to one landmark");
   manager->Add("PoseEstimation.image_matches", &options->image_matches,
                "match the face between the photos and use the matches in the joint refinement");
   manager->Add("PoseEstimation.match_weight", &options->match_weight,

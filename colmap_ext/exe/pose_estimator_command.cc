@@ -8,6 +8,7 @@
 #include <set>
 
 #include "colmap_ext/controllers/iteration_poses.h"
+#include "colmap_ext/controllers/models_stage.h"
 #include "colmap_ext/controllers/option_groups.h"
 #include "colmap_ext/exe/commands.h"
 #include "colmap_ext/scene/face_reconstruction.h"
@@ -47,9 +48,10 @@ class ScratchFolder {
 int RunPoseEstimator(int argc, char** argv) {
   std::string landmarks_path, output_path;
   std::string output_type = "BIN";
-  // The pipeline's options that its iteration-0 poses depend on: image_path, Models.prior,
-  // ImageReader.*, Camera.*, PoseEstimation.*, FaceMatching.*, FocalEstimation.*, SparseModel.*,
-  // BundleAdjustment.*; PoseEstimation.num_threads is the run's threads.
+  // The pipeline's options that its iteration-0 poses depend on: image_path, Models.prior (with
+  // Models.morphable_model for the prior "model"), ImageReader.*, Camera.*, PoseEstimation.*,
+  // FaceMatching.*, FocalEstimation.*, SparseModel.*, BundleAdjustment.*;
+  // PoseEstimation.num_threads is the run's threads.
   AutomaticReconstructorOptions pipeline;
   PoseEstimationOptions& options = pipeline.pose;
   colmap::FaceReconstructionOptions& model_options = pipeline.sparse;
@@ -69,6 +71,7 @@ int RunPoseEstimator(int argc, char** argv) {
               "Model folder to write (e.g. WS/sparse/0): cameras, images, points3D", true);
   manager.AddChoice("output_type", &output_type, {"BIN", "TXT"}, "Binary or text model files");
   AddFacePriorOption(&manager, &pipeline.prior);
+  AddMorphableModelOptions(&manager, &pipeline.model, &pipeline.ict_path);
   AddImageReaderOptions(&manager, &options, &model_options);
   AddCameraOptions(&manager, &options);
   AddSparseModelOptions(&manager, &model_options);
@@ -133,7 +136,7 @@ int RunPoseEstimator(int argc, char** argv) {
   // Known cameras: the pose stage sees their pinhole pixels (colmap_ext/scene/known_cameras.h).
   const colmap::KnownCameras known =
       ResolveKnownCamerasForPoses(model_options, detected, options.single_camera_per_image);
-  const FacePriorModel prior = LoadFacePriorModel(pipeline.prior);
+  const FacePriorModel prior = LoadPoseFacePrior(pipeline);
   LOG(INFO) << "Face prior: " << prior.name;
   const ScratchFolder scratch;
   const Workspace workspace(scratch.path());
