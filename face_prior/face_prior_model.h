@@ -15,6 +15,8 @@
 //                    The folder is $DPFACE_ICT_DIR, else <checkout>/../shared/data/ict_facekit.
 //   "ict:DIR"        the same from the ICT folder DIR.
 //   PATH             any 468-vertex mesh (.ply, .obj; mm) or a 468 x 3 .npy array (mm).
+// The commands also take "model": the morphable model's mean and identity modes through its
+// MediaPipe-468 embedding (LoadPoseFacePrior, colmap_ext/controllers/models_stage.h).
 // The pipeline also builds priors from fitted faces (MakeFacePriorModel): a prior is only a point
 // set.
 
