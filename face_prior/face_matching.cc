@@ -271,7 +271,36 @@ void MatchSift(const cv::Mat& grey_a, const cv::Mat& grey_b, const cv::Mat& mask
   }
 }
 
+// Median Sampson distance (pixels) of the inlier pairs to `fundamental` (3x3, double, x_b' F x_a
+// = 0); -1 without inliers.
+double MedianInlierSampsonPx(const cv::Mat& fundamental, const std::vector<cv::Point2f>& a,
+                             const std::vector<cv::Point2f>& b,
+                             const std::vector<unsigned char>& inliers) {
+  Eigen::Matrix3d f;
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) f(r, c) = fundamental.at<double>(r, c);
+  }
+  std::vector<double> distances;
+  for (size_t i = 0; i < a.size() && i < inliers.size(); ++i) {
+    if (!inliers[i]) continue;
+    distances.push_back(SampsonDistancePx(f, Eigen::Vector2d(a[i].x, a[i].y),
+                                          Eigen::Vector2d(b[i].x, b[i].y)));
+  }
+  return distances.empty() ? -1 : Median(distances);
+}
+
 }  // namespace
+
+double SampsonDistancePx(const Eigen::Matrix3d& fundamental, const Eigen::Vector2d& a_px,
+                         const Eigen::Vector2d& b_px) {
+  const Eigen::Vector3d x_a(a_px.x(), a_px.y(), 1);
+  const Eigen::Vector3d x_b(b_px.x(), b_px.y(), 1);
+  const Eigen::Vector3d line_b = fundamental * x_a;
+  const Eigen::Vector3d line_a = fundamental.transpose() * x_b;
+  const double denominator = line_b.head<2>().squaredNorm() + line_a.head<2>().squaredNorm();
+  if (!(denominator > 0)) return 0;
+  return std::abs(x_b.dot(line_b)) / std::sqrt(denominator);
+}
 
 void FaceMatchingOptions::Check() const {
   auto fail = [](const std::string& field, double value, const std::string& expected) {
@@ -345,8 +374,10 @@ ImageMatches MatchFaceImages(const cv::Mat& image_a, const cv::Mat& image_b,
   const cv::Mat fundamental =
       cv::findFundamentalMat(kept_a, kept_b, cv::USAC_ACCURATE, options.ransac_max_error_px,
                              options.ransac_confidence, inliers);
-  if (fundamental.empty()) return matches;
+  if (fundamental.empty() || fundamental.rows != 3 || fundamental.cols != 3) return matches;
   const int count = static_cast<int>(std::count(inliers.begin(), inliers.end(), 1));
+  matches.num_inliers = count;
+  matches.inlier_epipolar_px = MedianInlierSampsonPx(fundamental, kept_a, kept_b, inliers);
   if (count < options.min_matches) return matches;
   for (size_t i = 0; i < kept_a.size(); ++i) {
     if (!inliers[i]) continue;

@@ -97,6 +97,12 @@ struct ImageMatches {
   std::vector<Eigen::Vector2d> points_a_px;
   std::vector<Eigen::Vector2d> points_b_px;  // same order
   int num_candidates = 0;                    // before the fundamental-matrix RANSAC
+  // The RANSAC's inliers, also when fewer than FaceMatchingOptions::min_matches left the point
+  // lists empty; 0 when it did not run (fewer candidates than min_matches).
+  int num_inliers = 0;
+  // Median distance of those inliers to their epipolar lines (Sampson distance to the RANSAC's
+  // fundamental matrix), pixels; -1 when the RANSAC did not run or found no matrix.
+  double inlier_epipolar_px = -1;
   // How much the shading differs between the views at the matches: the robust spread (1.4826 x
   // the median absolute deviation) of log(b / a) of the images' brightness (grey, Gaussian blur
   // of 2 px) at the matched points. A gain between the photos (exposure, white balance) shifts
@@ -104,6 +110,11 @@ struct ImageMatches {
   // changes the ratio with the surface normal. 0 without matches.
   double shading_change = 0;
 };
+
+// Sampson distance of the pair (a, b) to the fundamental matrix (x_b^T F x_a = 0), pixels: the
+// first-order distance to the nearest pair that satisfies it exactly.
+double SampsonDistancePx(const Eigen::Matrix3d& fundamental, const Eigen::Vector2d& a_px,
+                         const Eigen::Vector2d& b_px);
 
 // ImageMatches::shading_change of `matches` (its points, SfM pixels) between the 8-bit grey
 // images a and b.

@@ -32,13 +32,8 @@ double LandmarkEpipolarPx(const std::vector<Eigen::Vector2d>& a_px,
   }
   std::vector<double> distances;
   for (size_t i = 0; i < a.size(); ++i) {
-    const Eigen::Vector3d x1(a[i].x, a[i].y, 1);
-    const Eigen::Vector3d x2(b[i].x, b[i].y, 1);
-    const Eigen::Vector3d line2 = fundamental * x1;
-    const Eigen::Vector3d line1 = fundamental.transpose() * x2;
-    const double denominator = line2.head<2>().squaredNorm() + line1.head<2>().squaredNorm();
-    if (!(denominator > 0)) continue;
-    distances.push_back(std::abs(x2.dot(line2)) / std::sqrt(denominator));
+    distances.push_back(SampsonDistancePx(fundamental, Eigen::Vector2d(a[i].x, a[i].y),
+                                          Eigen::Vector2d(b[i].x, b[i].y)));
   }
   return Median(distances);
 }
@@ -56,7 +51,7 @@ const std::string& PhotoBytes(const fs::path& image_path, const std::string& nam
 // The measurements of registered views a and b (InputPairCheck), no verdict yet.
 InputPairCheck MeasurePair(const fs::path& image_path, const ImagePose& a, const ImagePose& b,
                            const std::vector<ImageMatches>& matches,
-                           const Eigen::Vector3d& face_center_mm,
+                           const Eigen::Vector3d& face_center_mm, bool two_views,
                            std::map<std::string, std::string>* bytes_of) {
   InputPairCheck pair;
   pair.image_a = a.image;
@@ -79,18 +74,25 @@ InputPairCheck MeasurePair(const fs::path& image_path, const ImagePose& a, const
       pair.matched = true;
       pair.num_matches = static_cast<int>(found.points_a_px.size());
       pair.num_candidates = found.num_candidates;
+      pair.num_inliers = found.num_inliers;
+      pair.inlier_ratio = found.inlier_epipolar_px >= 0 && found.num_candidates > 0
+                              ? static_cast<double>(found.num_inliers) / found.num_candidates
+                              : -1;
+      pair.inlier_epipolar_px = found.inlier_epipolar_px;
+      pair.shading_change = found.shading_change;
     }
   }
   const double size_a_px = BoundingBoxSize(a.landmarks_px);
   const double size_b_px = BoundingBoxSize(b.landmarks_px);
-  // Only a matched pair without image matches needs it (an LMedS fit, ~8 ms: 10 s over the
-  // 1225 pairs of 50 views).
-  if (pair.matched && pair.num_matches == 0 && !pair.identical_files) {
+  // Two views and a matched pair without image matches need it (an LMedS fit, ~8 ms: 10 s over
+  // the 1225 pairs of 50 views).
+  if (pair.matched && (two_views || pair.num_matches == 0) && !pair.identical_files) {
     const double epipolar_px = LandmarkEpipolarPx(a.landmarks_px, b.landmarks_px);
     pair.landmark_epipolar = epipolar_px >= 0 ? epipolar_px / (0.5 * (size_a_px + size_b_px)) : 0;
   }
   const double residual_a = a.median_error_px / std::max(size_a_px, 1.0);
   const double residual_b = b.median_error_px / std::max(size_b_px, 1.0);
+  pair.landmark_residual = std::max(residual_a, residual_b);
   pair.residual_ratio =
       std::max(residual_a, residual_b) / std::max(std::min(residual_a, residual_b), 1e-9);
   pair.focal_at_bound = a.focal_search_at_bound || b.focal_search_at_bound;
@@ -198,7 +200,7 @@ InputCheckSummary CheckPoseInputs(const fs::path& image_path, const PoseEstimati
       const ImagePose& a = *views[i];
       const ImagePose& b = *views[j];
       const InputPairCheck pair =
-          MeasurePair(image_path, a, b, matches, face_center_mm, &bytes_of);
+          MeasurePair(image_path, a, b, matches, face_center_mm, views.size() == 2, &bytes_of);
       if (pair.identical_files || pair.baseline_deg < options.min_baseline_deg) {
         without_baseline.push_back(StrCat(
             a.image, " and ", b.image,

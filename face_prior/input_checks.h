@@ -76,10 +76,15 @@ struct InputPairCheck {
   bool identical_files = false;
   double baseline_deg = 0;
   bool matched = false;          // the pair was matched (image matches were on)
-  int num_matches = 0;           // after RANSAC
+  int num_matches = 0;           // after RANSAC (0 when fewer than FaceMatching.min_matches)
   int num_candidates = 0;        // before
-  double landmark_epipolar = -1;  // median Sampson distance / face size; -1: not needed (the
-                                  // pair has image matches or was not matched)
+  int num_inliers = 0;           // the RANSAC's inliers, also under FaceMatching.min_matches
+  double inlier_ratio = -1;      // num_inliers / num_candidates; -1: no RANSAC ran
+  double inlier_epipolar_px = -1;  // median Sampson distance of the inliers, px; -1: no RANSAC
+  double shading_change = 0;     // ImageMatches::shading_change (0 without matches)
+  double landmark_epipolar = -1;  // median Sampson distance / face size; -1: not measured (more
+                                  // than two views and the pair has image matches, or unmatched)
+  double landmark_residual = 0;  // the larger of the views' median PnP residuals / face size
   double residual_ratio = 1;     // larger over smaller normalised median residual
   bool focal_at_bound = false;   // either view's estimated focal at an end of its search range
 };

@@ -30,13 +30,30 @@ std::vector<InputPairCheck> CheckInputs(const AutomaticReconstructorOptions& opt
                                     {"baseline_deg", pair.baseline_deg},
                                     {"num_matches", pair.num_matches},
                                     {"num_candidates", pair.num_candidates},
+                                    {"num_inliers", pair.num_inliers},
+                                    {"inlier_ratio", pair.inlier_ratio},
+                                    {"inlier_epipolar_px", pair.inlier_epipolar_px},
+                                    {"shading_change", pair.shading_change},
                                     {"landmark_epipolar", pair.landmark_epipolar},
+                                    {"landmark_residual", pair.landmark_residual},
                                     {"residual_ratio", pair.residual_ratio},
                                     {"focal_at_bound", pair.focal_at_bound}});
-    VLOG(1) << "input check " << pair.image_a << " - " << pair.image_b << ": baseline "
-            << pair.baseline_deg << " deg, " << pair.num_matches << " of " << pair.num_candidates
-            << " matches, landmark epipolar " << pair.landmark_epipolar << ", residual ratio "
-            << pair.residual_ratio << (pair.focal_at_bound ? ", focal at bound" : "");
+    const std::string line = StrCat(
+        "Input check ", pair.image_a, " - ", pair.image_b, ": baseline ",
+        FixedDigits(pair.baseline_deg, 1), " deg, ", pair.num_inliers, " of ",
+        pair.num_candidates, " candidates fit one camera pair (inlier ratio ",
+        FixedDigits(pair.inlier_ratio, 3), ", median epipolar ",
+        FixedDigits(pair.inlier_epipolar_px, 3), " px), shading change ",
+        FixedDigits(pair.shading_change, 3), ", landmark epipolar ",
+        FixedDigits(pair.landmark_epipolar, 4), ", landmark residual ",
+        FixedDigits(pair.landmark_residual, 4), " (ratio ", FixedDigits(pair.residual_ratio, 2),
+        ")", pair.focal_at_bound ? ", focal at bound" : "");
+    // One line for a pair of photos; with more views, a line per pair only at -v 1.
+    if (checked.pairs.size() == 1) {
+      LOG(INFO) << line;
+    } else {
+      VLOG(1) << line;
+    }
   }
   for (const std::string& warning : checked.warnings) AddWarning(warning, summary);
   if (!checked.ok()) throw InputError(checked.error);
