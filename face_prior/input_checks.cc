@@ -38,6 +38,9 @@ double LandmarkEpipolarPx(const std::vector<Eigen::Vector2d>& a_px,
   return Median(distances);
 }
 
+// "34 %" of a ratio in [0, 1].
+std::string Percent(double ratio) { return StrCat(std::lround(100 * ratio), " %"); }
+
 // The bytes of photo `name`, read once (only asked for when two photos' sizes agree).
 const std::string& PhotoBytes(const fs::path& image_path, const std::string& name,
                               std::map<std::string, std::string>* bytes_of) {
@@ -161,7 +164,37 @@ void CheckUnmatchedViews(const std::vector<const ImagePose*>& views,
   }
 }
 
+// The two views' pair without image-match evidence against one face: a warning when its RANSAC
+// kept few candidates (views far apart overlap little), else none.
+void WarnOfLittleOverlap(const InputPairCheck& pair, const InputCheckOptions& options,
+                         InputCheckSummary* summary) {
+  if (pair.inlier_ratio < 0 || pair.inlier_ratio >= options.min_inlier_ratio) return;
+  summary->warnings.push_back(StrCat(
+      "only ", Percent(pair.inlier_ratio), " of the ", pair.num_candidates,
+      " image-match candidates between ", pair.image_a, " and ", pair.image_b,
+      " fit one camera pair (one face seen from nearby directions: >= ",
+      Percent(options.min_inlier_ratio), "), with the inliers close to their epipolar lines "
+      "(median ", FixedDigits(pair.inlier_epipolar_px, 2),
+      " px): the views overlap little, the face rests more on the prior"));
+}
+
 }  // namespace
+
+std::string NotOneFaceEvidence(const InputPairCheck& pair, double ransac_max_error_px,
+                               const InputCheckOptions& options) {
+  if (pair.inlier_ratio < 0 || pair.identical_files) return "";
+  const double epipolar_limit_px = options.min_inlier_epipolar * ransac_max_error_px;
+  if (pair.inlier_ratio >= options.min_inlier_ratio ||
+      pair.inlier_epipolar_px <= epipolar_limit_px) {
+    return "";
+  }
+  return StrCat("only ", Percent(pair.inlier_ratio), " of the ", pair.num_candidates,
+                " image-match candidates fit one camera pair (one face gives >= ",
+                Percent(options.min_inlier_ratio), ") and those lie ",
+                FixedDigits(pair.inlier_epipolar_px, 2),
+                " px from their epipolar lines (median; one face: <= ",
+                FixedDigits(epipolar_limit_px, 2), " px)");
+}
 
 void InputCheckOptions::Check() const {
   if (!(min_baseline_deg >= 0) || !std::isfinite(min_baseline_deg)) {
@@ -176,6 +209,14 @@ void InputCheckOptions::Check() const {
     throw UsageError(StrCat("InputCheck.max_residual_ratio must be > 1 (got ", max_residual_ratio,
                             ")"));
   }
+  if (!(min_inlier_ratio >= 0 && min_inlier_ratio <= 1)) {
+    throw UsageError(StrCat("InputCheck.min_inlier_ratio must be in [0, 1] (got ",
+                            min_inlier_ratio, ")"));
+  }
+  if (!(min_inlier_epipolar > 0 && min_inlier_epipolar <= 1)) {
+    throw UsageError(StrCat("InputCheck.min_inlier_epipolar must be in (0, 1] (got ",
+                            min_inlier_epipolar, ")"));
+  }
   if (min_fused_points < 0) {
     throw UsageError(StrCat("InputCheck.min_fused_points must be >= 0 (got ", min_fused_points,
                             ")"));
@@ -185,7 +226,7 @@ void InputCheckOptions::Check() const {
 InputCheckSummary CheckPoseInputs(const fs::path& image_path, const PoseEstimationSummary& poses,
                                   const std::vector<ImageMatches>& matches,
                                   const Eigen::Vector3d& face_center_mm,
-                                  const InputCheckOptions& options) {
+                                  double ransac_max_error_px, const InputCheckOptions& options) {
   options.Check();
   InputCheckSummary summary;
   if (!options.enabled) return summary;
@@ -227,6 +268,21 @@ InputCheckSummary CheckPoseInputs(const fs::path& image_path, const PoseEstimati
       summary.warnings.push_back(
           StrCat("no baseline between ", without_baseline[i], ": that pair adds no depth"));
     }
+  }
+  // Two photos: their image matches say whether they show one face (with more views a pair
+  // may overlap little, and another view links them).
+  if (two_views && !summary.pairs.front().identical_files) {
+    const InputPairCheck& pair = summary.pairs.front();
+    const std::string evidence = NotOneFaceEvidence(pair, ransac_max_error_px, options);
+    if (!evidence.empty()) {
+      summary.error = StrCat(pair.image_a, " and ", pair.image_b,
+                             " do not look like one face: ", evidence,
+                             " (two people, or one face photographed apart: another expression, "
+                             "camera or light; expected two or more photos of one face from "
+                             "nearby directions; --InputCheck.enabled 0 goes on)");
+      return summary;
+    }
+    WarnOfLittleOverlap(pair, options, &summary);
   }
   CheckUnmatchedViews(views, options, &summary);
   return summary;

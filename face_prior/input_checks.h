@@ -56,6 +56,16 @@ struct InputCheckOptions {
   // Ratio of two views' median landmark residuals (each over its face size) above which one
   // view's landmarks are far from what the prior explains in the other, > 1.
   double max_residual_ratio = 2.0;
+  // Two photos of one rigid face: the fundamental-matrix RANSAC keeps most image-match
+  // candidates (the landmark-warped Lucas-Kanade tracks land on the same skin in both) and its
+  // inliers lie close to their epipolar lines; for two faces it keeps fewer, spread over the
+  // whole band it accepts. A pair of photos (two views) whose RANSAC kept fewer than
+  // min_inlier_ratio of the candidates and whose inliers' median Sampson distance exceeds
+  // min_inlier_epipolar x FaceMatching.ransac_max_error_px is refused; fewer inliers alone warn
+  // (views far apart overlap little). In [0, 1]; 0: never refused so.
+  double min_inlier_ratio = 0.7;
+  // See min_inlier_ratio, a fraction of FaceMatching.ransac_max_error_px, in (0, 1].
+  double min_inlier_epipolar = 0.33;
   // Fewer fused points than this in the first reconstruction warn that the face rests on the
   // prior (the views barely overlap), and refuse the photos when a pair of them also has no
   // image matches (FusionError), >= 0. Checked by the pipeline after fusion.
@@ -103,7 +113,15 @@ struct InputCheckSummary {
 InputCheckSummary CheckPoseInputs(const fs::path& image_path, const PoseEstimationSummary& poses,
                                   const std::vector<ImageMatches>& matches,
                                   const Eigen::Vector3d& face_center_mm,
-                                  const InputCheckOptions& options);
+                                  double ransac_max_error_px, const InputCheckOptions& options);
+
+// The verdict on one pair of photos from its image matches (min_inlier_ratio and
+// min_inlier_epipolar; a pair whose RANSAC did not run, inlier_ratio < 0, is left to the checks
+// for pairs without image matches): "" when it may show one face, else the evidence against it
+// as a phrase ("only 34 % of the 150 image-match candidates fit one camera pair ..."), without
+// the images' names. `ransac_max_error_px` is FaceMatchingOptions::ransac_max_error_px.
+std::string NotOneFaceEvidence(const InputPairCheck& pair, double ransac_max_error_px,
+                               const InputCheckOptions& options);
 
 // The verdict on the first reconstruction's fusion, given the pose stage's pairs: the error, or
 // "" to go on. Refused:

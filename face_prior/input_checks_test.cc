@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include "util/error.h"
+
 namespace dpface {
 namespace {
 
@@ -13,6 +15,60 @@ InputPairCheck Pair(const std::string& a, const std::string& b, int matches, int
   pair.num_matches = matches;
   pair.num_candidates = candidates;
   return pair;
+}
+
+// A two-view pair whose RANSAC kept `inlier_ratio` of 200 candidates, their median Sampson
+// distance `epipolar_px`.
+InputPairCheck Matched(double inlier_ratio, double epipolar_px) {
+  InputPairCheck pair = Pair("a.png", "b.png", static_cast<int>(200 * inlier_ratio), 200);
+  pair.num_inliers = pair.num_matches;
+  pair.inlier_ratio = inlier_ratio;
+  pair.inlier_epipolar_px = epipolar_px;
+  return pair;
+}
+
+TEST(InputCheckOptions, DefaultsAreValid) { EXPECT_NO_THROW(InputCheckOptions().Check()); }
+
+TEST(InputCheckOptions, OutOfRangeInlierLimitsNameTheField) {
+  InputCheckOptions options;
+  options.min_inlier_ratio = 1.5;
+  try {
+    options.Check();
+    FAIL() << "no error";
+  } catch (const UsageError& error) {
+    EXPECT_NE(std::string(error.what()).find("InputCheck.min_inlier_ratio"), std::string::npos);
+  }
+  options = InputCheckOptions();
+  options.min_inlier_epipolar = 0;
+  EXPECT_THROW(options.Check(), UsageError);
+}
+
+// One face: most candidates fit, the inliers hug their epipolar lines (renders: 80-100 %,
+// 0.1-0.3 px). Two faces: fewer fit, spread over the RANSAC's band (the real photos of two people:
+// 29-48 %, 0.3-0.5 px). Either sign alone is a one-face pair that overlaps little, or a tight
+// pair of few candidates.
+TEST(NotOneFaceEvidence, FewInliersSpreadOverTheBandAreNotOneFace) {
+  const InputCheckOptions options;  // 0.7, 0.33 of a 1 px RANSAC threshold
+  const double threshold_px = 1.0;
+  EXPECT_EQ(NotOneFaceEvidence(Matched(0.95, 0.15), threshold_px, options), "");
+  EXPECT_EQ(NotOneFaceEvidence(Matched(0.43, 0.21), threshold_px, options), "")
+      << "a wide baseline: few inliers, but tight";
+  EXPECT_EQ(NotOneFaceEvidence(Matched(0.80, 0.35), threshold_px, options), "")
+      << "spread, but most candidates fit";
+  const std::string evidence = NotOneFaceEvidence(Matched(0.34, 0.42), threshold_px, options);
+  EXPECT_NE(evidence.find("only 34 % of the 200 image-match candidates fit one camera pair"),
+            std::string::npos)
+      << evidence;
+  EXPECT_NE(evidence.find("0.42 px"), std::string::npos) << evidence;
+  // The epipolar limit scales with the RANSAC's threshold.
+  EXPECT_EQ(NotOneFaceEvidence(Matched(0.34, 0.42), 2.0, options), "");
+  // No RANSAC (too few candidates): left to the checks for pairs without image matches.
+  InputPairCheck few = Pair("a.png", "b.png", 0, 15);
+  EXPECT_EQ(NotOneFaceEvidence(few, threshold_px, options), "");
+  // Off.
+  InputCheckOptions off = options;
+  off.min_inlier_ratio = 0;
+  EXPECT_EQ(NotOneFaceEvidence(Matched(0.34, 0.42), threshold_px, off), "");
 }
 
 TEST(FusionError, APairWithoutImageMatchesAndFewFusedPointsIsRefusedNamingIt) {

@@ -7,7 +7,7 @@ the Lee Perry-Smith head scan in 1 of 6), of `--preset phone2` renders (12 MP JP
 the two-view cases of ../shared/data/dev_cases (converted by scripts/dev_case_to_dataset.py).
 Different-person pairs: one view of a render with the other view of a render of another
 identity from the same split (seed s with s + 1 and with s + 7; two head-scan renders are one
-person and are not paired), and every pair of two different people among the real photos of
+person and are not paired), view 0 of each ICT dev case with view 1 of the next, and every pair of two different people among the real photos of
 ../shared/reference/images (its README says who is who: the two Willis photos are one person and
 are a one-person pair here).
 
@@ -19,7 +19,7 @@ inlier epipolar residual, shading change, landmark epipolar, landmark residual a
 baseline) and, for runs that got that far, the first fusion's point count and fit residual.
 
 Usage: scripts/bench_one_face.py [--out DIR] [--dev N] [--test N] [--phone N] [--bin DPFACE]
-                                 [--only-summary] [-- automatic_reconstructor flags...]
+                                 [--only REGEX] [--only-summary] [-- automatic_reconstructor flags...]
   defaults: DIR bench_out_one_face/ (git-ignored), 50 dev + 50 test random2 seeds, 2 + 2 phone2
   seeds; DPFACE_BIN or --bin picks the binary (copy it before a long run).
 Output: DIR/evidence.json (one record per pair), DIR/summary.md (counts, refusals per class and
@@ -30,6 +30,7 @@ import argparse
 import itertools
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -51,6 +52,9 @@ REAL_PEOPLE = {
     "voc2008_002470_man.png": "voc2008_002470_man",
     "voc2009_004587_man.png": "voc2009_004587_man",
 }
+# InputCheckOptions' defaults (min_inlier_ratio; min_inlier_epipolar x the 1 px RANSAC threshold).
+RULE_RATIO = 0.7
+RULE_EPIPOLAR_PX = 0.33
 FEATURES = ["inlier_ratio", "num_inliers", "num_candidates", "inlier_epipolar_px",
             "shading_change", "landmark_epipolar", "landmark_residual", "residual_ratio",
             "baseline_deg", "num_fused_points", "fit_median_residual_mm", "seconds"]
@@ -190,6 +194,15 @@ def build_pairs(args, binary):
                     split=split.replace("_phone", ""), kind=kind,
                     photos=[(a, f"s{seed}_{os.path.basename(a)}"),
                             (b, f"s{other_seed}_{os.path.basename(b)}")]))
+    # Different people among the dev cases' ICT identities (341 x 512): view 0 of one with view 1
+    # of the next.
+    ict_cases = [p for p in pairs if p["kind"] == "dev_case" and "_ict_s3" in p["name"]]
+    for case, other in zip(ict_cases, ict_cases[1:] + ict_cases[:1]):
+        a, b = case["photos"][0][0], other["photos"][1][0]
+        pairs.append(dict(name=f"two_{case['name']}_{other['name'][len('devcase_dev_ict_'):]}",
+                          label="two", split="dev", kind="dev_case",
+                          photos=[(a, case["name"][len("devcase_dev_ict_"):] + "_view00.png"),
+                                  (b, other["name"][len("devcase_dev_ict_"):] + "_view01.png")]))
     real = os.path.join(SHARED, "reference", "images")
     for a, b in itertools.combinations(sorted(REAL_PEOPLE), 2):
         label = "one" if REAL_PEOPLE[a] == REAL_PEOPLE[b] else "two"
@@ -201,6 +214,42 @@ def build_pairs(args, binary):
 
 def refused(result):
     return result.get("exit_code", 0) != 0
+
+
+def rule_refuses(result, ratio, epipolar_px):
+    """The pose-stage rule of face_prior/input_checks.h (NotOneFaceEvidence) on a record."""
+    return (0 <= result.get("inlier_ratio", -1) < ratio and
+            result.get("inlier_epipolar_px", -1) > epipolar_px)
+
+
+def rule_lines(results, ratio, epipolar_px):
+    """Per class and split: how many pairs the rule refuses, and its margins."""
+    lines = ["", f"The rule: refused when inlier_ratio < {ratio} and inlier_epipolar_px > "
+             f"{epipolar_px} (pairs without a RANSAC are left to the checks for pairs without "
+             "image matches).", "",
+             "| class | split | pairs with a RANSAC | refused by the rule | margin: ratio | "
+             "margin: epipolar px |", "|---|---|---|---|---|---|"]
+    for label in ("one", "two"):
+        for split in ("dev", "test", "real"):
+            items = [r for r in results if r["label"] == label and r["split"] == split and
+                     r.get("inlier_ratio", -1) >= 0]
+            if not items:
+                continue
+            hit = [r for r in items if rule_refuses(r, ratio, epipolar_px)]
+            if label == "one":  # nearest one-face pair to each threshold
+                ratio_margin = min(r["inlier_ratio"] - ratio for r in items)
+                epipolar_margin = min(epipolar_px - r["inlier_epipolar_px"] for r in items)
+            else:  # nearest refused two-face pair to each threshold
+                ratio_margin = min((ratio - r["inlier_ratio"] for r in hit), default=float("nan"))
+                epipolar_margin = min((r["inlier_epipolar_px"] - epipolar_px for r in hit),
+                                      default=float("nan"))
+            lines.append(f"| {label} | {split} | {len(items)} | {len(hit)} | "
+                         f"{ratio_margin:+.3f} | {epipolar_margin:+.3f} |")
+    lines.append("")
+    lines.append("One-person margins are the nearest example to each threshold on its own side "
+                 "(negative: past it; the pair is kept by the other feature); two-person margins "
+                 "are those of the refused pairs.")
+    return lines
 
 
 def summary(results):
@@ -228,6 +277,7 @@ def summary(results):
                 cells.append(f"{min(values):.4g} / {max(values):.4g} ({len(values)})"
                              if values else "-")
         lines.append(f"| {feature} | " + " | ".join(cells) + " |")
+    lines += rule_lines(results, RULE_RATIO, RULE_EPIPOLAR_PX)
     lines += ["", "Wrongly decided:", ""]
     for r in results:
         if (r["label"] == "one") == refused(r):
@@ -252,6 +302,9 @@ def main():
                                                         os.path.join(ROOT, "build", "dpface")))
     parser.add_argument("--only-summary", action="store_true",
                         help="summarise DIR/evidence.json again without running anything")
+    parser.add_argument("--only", default="",
+                        help="run only the pairs whose name matches this regular expression and "
+                             "replace their records in DIR/evidence.json")
     parser.add_argument("flags", nargs="*", help="after --: automatic_reconstructor flags")
     args = parser.parse_args()
     os.environ.setdefault("GLOG_logtostderr", "1")
@@ -265,6 +318,12 @@ def main():
         print(f"bench_one_face: {len(pairs)} pairs ready after {time.time() - start:.0f} s",
               flush=True)
         results = []
+        if args.only:
+            pairs = [p for p in pairs if re.search(args.only, p["name"])]
+            if os.path.exists(evidence):
+                with open(evidence) as f:
+                    names = {p["name"] for p in pairs}
+                    results = [r for r in json.load(f) if r["name"] not in names]
         for i, pair in enumerate(pairs):
             results.append(record(args.bin, args.out, pair, args.flags))
             r = results[-1]

@@ -1,8 +1,9 @@
-// Input sanity of `dpface automatic_reconstructor` on real photos (../shared/reference/images):
-// the same photo twice is refused in the pose stage, before stereo; photos of two people are
-// refused after the stereo, naming both; two unrelated photos of one person run with one warning
-// that the face rests on the prior. And the log of the bundled
-// example: short, one glog line per message.
+// Input sanity of `dpface automatic_reconstructor` on real photos (../shared/reference/images)
+// and renders: the same photo twice is refused in the pose stage, before stereo; two rendered
+// people whose image matches fit no one camera pair are refused there too, naming both; photos
+// of two people without image matches are refused after the stereo, naming both; two unrelated
+// photos of one person run with warnings that the face rests on the prior. And the log of the
+// bundled example: short, one glog line per message.
 #include <gtest/gtest.h>
 
 #include <regex>
@@ -28,14 +29,12 @@ struct ReconstructorRun {
   nlohmann::json report;
 };
 
-// Runs the reconstructor on copies of `photos` (file names as given) in a fresh workspace, with a
-// fast stereo (CPU PatchMatch at 320 px: SGBM needs views of one size).
-ReconstructorRun Reconstruct(const testing::TemporaryDirectory& dir,
-                             const std::vector<std::pair<std::string, std::string>>& photos) {
+// Runs the reconstructor on copies of `photos` (source file, name in the image folder) in a fresh
+// workspace, with a fast stereo (CPU PatchMatch at 320 px: SGBM needs views of one size).
+ReconstructorRun ReconstructFiles(const testing::TemporaryDirectory& dir,
+                                  const std::vector<std::pair<fs::path, std::string>>& photos) {
   CreateDirectories(dir / "images");
-  for (const auto& [source, name] : photos) {
-    fs::copy_file(ReferenceImage(source), dir / "images" / name);
-  }
+  for (const auto& [source, name] : photos) fs::copy_file(source, dir / "images" / name);
   ReconstructorRun run;
   run.result = RunDpface("automatic_reconstructor --image_path " + Quote(dir / "images") +
                          " --workspace_path " + Quote(dir / "ws") +
@@ -43,6 +42,14 @@ ReconstructorRun Reconstruct(const testing::TemporaryDirectory& dir,
                          " 320 --PatchMatchStereo.num_iterations 3 --MeshRefiner.enabled 0");
   if (fs::exists(dir / "ws" / "report.json")) run.report = ReadJson(dir / "ws" / "report.json");
   return run;
+}
+
+// ReconstructFiles on reference photos (../shared/reference/images/<source>, copied as <name>).
+ReconstructorRun Reconstruct(const testing::TemporaryDirectory& dir,
+                             const std::vector<std::pair<std::string, std::string>>& photos) {
+  std::vector<std::pair<fs::path, std::string>> files;
+  for (const auto& [source, name] : photos) files.emplace_back(ReferenceImage(source), name);
+  return ReconstructFiles(dir, files);
 }
 
 // "Early" is where, not how long (a time bound fails under a sanitizer's 10x): the run fails in
@@ -91,6 +98,55 @@ TEST(InputChecks, TwoPeopleAreRefusedAtStereoNamingBothImages) {
   }
 }
 
+// Renders `dpface synthesizer --preset random2 --seed <seed>` (the seed draws the identity, light
+// and camera) into dir/<seed>; a fatal failure when it fails.
+void Render(const fs::path& dir, int seed) {
+  const testing::CommandResult synth = RunDpface(
+      StrCat("synthesizer --preset random2 --subject ict --seed ", seed, " --Subject.data_path ",
+             Quote(testing::SharedDir() / "data"), " --output_path ", Quote(dir / "render")));
+  ASSERT_EQ(synth.exit_code, 0) << synth.output;
+}
+
+// Two rendered people (ICT-FaceKit identities of seeds 1035 and 1036, the set's dev seeds): the
+// RANSAC keeps 54 % of the candidates, spread 0.49 px from their epipolar lines. Refused in the
+// pose stage, before anything is written, naming both photos, with the report page; the same
+// render's own two views are one face and run on.
+TEST(InputChecks, TwoRenderedPeopleAreRefusedInThePoseStageAndOnePersonIsNot) {
+  DPFACE_REQUIRE_MODELS();
+  DPFACE_REQUIRE_SHARED_DATA();
+  testing::TemporaryDirectory renders;
+  ASSERT_NO_FATAL_FAILURE(Render(renders / "1035", 1035));
+  ASSERT_NO_FATAL_FAILURE(Render(renders / "1036", 1036));
+  const fs::path a = renders / "1035" / "render" / "images";
+  const fs::path b = renders / "1036" / "render" / "images";
+  {
+    testing::TemporaryDirectory dir;
+    const ReconstructorRun run =
+        ReconstructFiles(dir, {{a / "view_00.jpg", "anna.jpg"}, {b / "view_01.jpg", "ben.jpg"}});
+    EXPECT_NE(run.result.exit_code, 0) << run.result.output;
+    const std::string error = ErrorLine(run.result.output);
+    EXPECT_NE(error.find("anna.jpg and ben.jpg do not look like one face: only "),
+              std::string::npos)
+        << run.result.output;
+    EXPECT_NE(error.find("fit one camera pair"), std::string::npos) << error;
+    ASSERT_FALSE(run.report.is_null()) << "no report.json for the failed run";
+    ExpectRefusedInThePoseStage(dir / "ws", run.report);
+    EXPECT_TRUE(fs::exists(dir / "ws" / "report.html")) << "no report page for the failed run";
+    ASSERT_EQ(run.report.at("input_pairs").size(), 1u);
+    const nlohmann::json& pair = run.report.at("input_pairs")[0];
+    EXPECT_LT(pair.at("inlier_ratio").get<double>(), 0.7);
+    EXPECT_GT(pair.at("inlier_epipolar_px").get<double>(), 0.33);
+  }
+  testing::TemporaryDirectory dir;
+  const ReconstructorRun run =
+      ReconstructFiles(dir, {{a / "view_00.jpg", "view_00.jpg"}, {a / "view_01.jpg", "view_01.jpg"}});
+  ASSERT_EQ(run.result.exit_code, 0) << run.result.output;
+  EXPECT_TRUE(run.report.at("success").get<bool>());
+  const nlohmann::json& pair = run.report.at("input_pairs")[0];
+  EXPECT_GT(pair.at("inlier_ratio").get<double>(), 0.9);
+  EXPECT_LT(pair.at("inlier_epipolar_px").get<double>(), 0.2);
+}
+
 TEST(InputChecks, TheSamePhotoTwiceHasNoBaseline) {
   DPFACE_REQUIRE_MODELS();
   DPFACE_REQUIRE_SHARED_DATA();
@@ -106,10 +162,11 @@ TEST(InputChecks, TheSamePhotoTwiceHasNoBaseline) {
   EXPECT_NE(run.report.at("message").get<std::string>().find("no baseline"), std::string::npos);
 }
 
-// The two Willis photos (other camera, expression and light): a few dozen image matches, and the
-// stereo fuses a few hundred points, under InputCheck.min_fused_points. The run finishes on the
-// face prior and says so in one warning; it does not crash and is not refused.
-TEST(InputChecks, UnrelatedPhotosOfOnePersonGiveAFaceThatRestsOnThePriorWithOneWarning) {
+// The two Willis photos (other camera, expression and light): a third of the image-match
+// candidates fit one camera pair, but close to their epipolar lines, and the stereo fuses a few
+// hundred points, under InputCheck.min_fused_points. The run finishes on the face prior and says
+// so in two warnings (little overlap, few fused points); it does not crash and is not refused.
+TEST(InputChecks, UnrelatedPhotosOfOnePersonGiveAFaceThatRestsOnThePriorWithTwoWarnings) {
   DPFACE_REQUIRE_MODELS();
   DPFACE_REQUIRE_SHARED_DATA();
   testing::TemporaryDirectory dir;
@@ -123,12 +180,18 @@ TEST(InputChecks, UnrelatedPhotosOfOnePersonGiveAFaceThatRestsOnThePriorWithOneW
   EXPECT_GT(num_fused, 0);
   EXPECT_LT(num_fused, 2000);  // InputCheck.min_fused_points
   const nlohmann::json& warnings = run.report.at("warnings");
-  ASSERT_EQ(warnings.size(), 1u) << warnings.dump();
-  EXPECT_EQ(warnings[0].get<std::string>(),
+  ASSERT_EQ(warnings.size(), 2u) << warnings.dump();
+  EXPECT_NE(warnings[0].get<std::string>().find(
+                "image-match candidates between willis_phone.png and willis_smile.png fit one "
+                "camera pair"),
+            std::string::npos)
+      << warnings[0];
+  EXPECT_NE(warnings[0].get<std::string>().find("the views overlap little"), std::string::npos);
+  EXPECT_EQ(warnings[1].get<std::string>(),
             StrCat("stereo fusion gave only ", num_fused,
                    " points (InputCheck.min_fused_points 2000): the views barely overlap, the face "
                    "rests on the prior"));
-  EXPECT_NE(run.result.output.find("Warnings: 1 (in report.json)"), std::string::npos)
+  EXPECT_NE(run.result.output.find("Warnings: 2 (in report.json)"), std::string::npos)
       << run.result.output;
 }
 

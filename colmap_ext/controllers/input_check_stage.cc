@@ -21,7 +21,8 @@ std::vector<InputPairCheck> CheckInputs(const AutomaticReconstructorOptions& opt
                                         AutomaticReconstructorSummary* summary) {
   const Eigen::Vector3d face_center = prior.points.colwise().mean().transpose();
   const InputCheckSummary checked =
-      CheckPoseInputs(options.image_path, poses, image_matches, face_center, options.input_check);
+      CheckPoseInputs(options.image_path, poses, image_matches, face_center,
+                      options.pose.matching.ransac_max_error_px, options.input_check);
   summary->input_pairs = nlohmann::json::array();
   for (const InputPairCheck& pair : checked.pairs) {
     summary->input_pairs.push_back({{"image_a", pair.image_a},

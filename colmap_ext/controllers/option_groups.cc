@@ -502,6 +502,13 @@ void AddInputCheckOptions(OptionManager* manager, InputCheckOptions* options) {
   manager->Add("InputCheck.max_residual_ratio", &options->max_residual_ratio,
                "ratio of two views' median landmark residuals above which one view is far from "
                "what fits the other (> 1)");
+  manager->Add("InputCheck.min_inlier_ratio", &options->min_inlier_ratio,
+               "two photos whose fundamental-matrix RANSAC keeps fewer of the image-match "
+               "candidates and whose inliers lie farther than min_inlier_epipolar from their "
+               "epipolar lines are refused as not one face; fewer alone warn ([0, 1])");
+  manager->Add("InputCheck.min_inlier_epipolar", &options->min_inlier_epipolar,
+               "see min_inlier_ratio: the inliers' median Sampson distance, a fraction of "
+               "FaceMatching.ransac_max_error_px ((0, 1])");
   manager->Add("InputCheck.probe_face_size_px", &options->probe_face_size_px,
                "when a pair has no image matches, first a quick stereo with faces of about this "
                "size, px, that refuses the photos when it fuses nothing (<= 0: no probe)");
