@@ -164,8 +164,8 @@ void CheckUnmatchedViews(const std::vector<const ImagePose*>& views,
   }
 }
 
-// The two views' pair without image-match evidence against one face: a warning when its RANSAC
-// kept few candidates (views far apart overlap little), else none.
+// A pair of photos that NotOneFaceEvidence lets through: a warning when its RANSAC kept few
+// candidates (their inliers are tight: views far apart overlap little).
 void WarnOfLittleOverlap(const InputPairCheck& pair, const InputCheckOptions& options,
                          InputCheckSummary* summary) {
   if (pair.inlier_ratio < 0 || pair.inlier_ratio >= options.min_inlier_ratio) return;
@@ -189,7 +189,7 @@ std::string NotOneFaceEvidence(const InputPairCheck& pair, double ransac_max_err
     return "";
   }
   return StrCat("only ", Percent(pair.inlier_ratio), " of the ", pair.num_candidates,
-                " image-match candidates fit one camera pair (one face gives >= ",
+                " image-match candidates fit one camera pair (one face from nearby directions: >= ",
                 Percent(options.min_inlier_ratio), ") and those lie ",
                 FixedDigits(pair.inlier_epipolar_px, 2),
                 " px from their epipolar lines (median; one face: <= ",
@@ -277,9 +277,9 @@ InputCheckSummary CheckPoseInputs(const fs::path& image_path, const PoseEstimati
     if (!evidence.empty()) {
       summary.error = StrCat(pair.image_a, " and ", pair.image_b,
                              " do not look like one face: ", evidence,
-                             " (two people, or one face photographed apart: another expression, "
-                             "camera or light; expected two or more photos of one face from "
-                             "nearby directions; --InputCheck.enabled 0 goes on)");
+                             " (two people, or one person photographed apart: another "
+                             "expression, camera or light; expected two or more photos of one "
+                             "face from nearby directions; --InputCheck.enabled 0 goes on)");
       return summary;
     }
     WarnOfLittleOverlap(pair, options, &summary);

@@ -8,19 +8,24 @@
 //   - baseline_deg: the angle at the face centre (the prior's centroid, world frame) between the
 //     two projection centres; identical files give 0;
 //   - matches: the image matches after the fundamental-matrix RANSAC (face_prior/face_matching.h)
-//     and the candidates before it;
-//   - landmark_epipolar (matched pairs without image matches): the median Sampson distance of
-//     the 468 landmark pairs to the fundamental matrix fitted to them by least median of squares
-//     (cv::findFundamentalMat, FM_LMEDS), as a fraction of the mean face size (larger side of the landmarks' box). One
-//     rigid face seen twice gives the landmark noise (~0.002-0.004); a different face has no F
-//     that fits its landmark shape;
-//   - the ratio of the views' median landmark residuals (PnP against the prior), each as a
-//     fraction of its face size.
+//     and the candidates before it; the RANSAC's inliers over the candidates (inlier_ratio) and
+//     their median Sampson distance (inlier_epipolar_px), the shading change between the views;
+//   - landmark_epipolar (every pair of two views, and matched pairs without image matches): the
+//     median Sampson distance of the 468 landmark pairs to the fundamental matrix fitted to them
+//     by least median of squares (cv::findFundamentalMat, FM_LMEDS), as a fraction of the mean
+//     face size (larger side of the landmarks' box). One rigid face seen twice gives the
+//     landmark noise (~0.001-0.003); MediaPipe's landmarks of two people mostly fit one too
+//     (they are drawn towards a mean shape), so it is only a second sign for unmatched pairs;
+//   - the views' median landmark residuals (PnP against the prior), each as a fraction of its
+//     face size: the larger one and their ratio.
 // Per camera group (estimated focal): whether the focal search ended at an end of its range.
 //
 // Verdicts (CheckPoseInputs):
 //   - every pair without baseline (all files identical, or baseline_deg < min_baseline_deg):
 //     error "no baseline";
+//   - two views whose RANSAC ran: NotOneFaceEvidence (few inliers, spread over the RANSAC's
+//     band): error "a and b do not look like one face" with the evidence; few inliers close to
+//     their epipolar lines: a warning that the views overlap little;
 //   - a view without image matches to every view it was matched with (for two views: the pair
 //     has none), and one of those pairs with at least one more sign that the photos are not of
 //     one face (landmark_epipolar > max_landmark_epipolar, the focal at an end of its search

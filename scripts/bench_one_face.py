@@ -198,11 +198,11 @@ def build_pairs(args, binary):
     # of the next.
     ict_cases = [p for p in pairs if p["kind"] == "dev_case" and "_ict_s3" in p["name"]]
     for case, other in zip(ict_cases, ict_cases[1:] + ict_cases[:1]):
-        a, b = case["photos"][0][0], other["photos"][1][0]
-        pairs.append(dict(name=f"two_{case['name']}_{other['name'][len('devcase_dev_ict_'):]}",
-                          label="two", split="dev", kind="dev_case",
-                          photos=[(a, case["name"][len("devcase_dev_ict_"):] + "_view00.png"),
-                                  (b, other["name"][len("devcase_dev_ict_"):] + "_view01.png")]))
+        (a, name_a), (b, name_b) = case["photos"][0], other["photos"][1]
+        short_a, short_b = case["name"].split("_s3")[-1], other["name"].split("_s3")[-1]
+        pairs.append(dict(name=f"two_{case['name']}_s3{short_b}", label="two", split="dev",
+                          kind="dev_case", photos=[(a, f"s3{short_a}_{name_a}"),
+                                                   (b, f"s3{short_b}_{name_b}")]))
     real = os.path.join(SHARED, "reference", "images")
     for a, b in itertools.combinations(sorted(REAL_PEOPLE), 2):
         label = "one" if REAL_PEOPLE[a] == REAL_PEOPLE[b] else "two"
