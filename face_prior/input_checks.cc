@@ -32,16 +32,14 @@ double LandmarkEpipolarPx(const std::vector<Eigen::Vector2d>& a_px,
   }
   std::vector<double> distances;
   for (size_t i = 0; i < a.size(); ++i) {
-    const Eigen::Vector3d x1(a[i].x, a[i].y, 1);
-    const Eigen::Vector3d x2(b[i].x, b[i].y, 1);
-    const Eigen::Vector3d line2 = fundamental * x1;
-    const Eigen::Vector3d line1 = fundamental.transpose() * x2;
-    const double denominator = line2.head<2>().squaredNorm() + line1.head<2>().squaredNorm();
-    if (!(denominator > 0)) continue;
-    distances.push_back(std::abs(x2.dot(line2)) / std::sqrt(denominator));
+    distances.push_back(SampsonDistancePx(fundamental, Eigen::Vector2d(a[i].x, a[i].y),
+                                          Eigen::Vector2d(b[i].x, b[i].y)));
   }
   return Median(distances);
 }
+
+// "34 %" of a ratio in [0, 1].
+std::string Percent(double ratio) { return StrCat(std::lround(100 * ratio), " %"); }
 
 // The bytes of photo `name`, read once (only asked for when two photos' sizes agree).
 const std::string& PhotoBytes(const fs::path& image_path, const std::string& name,
@@ -56,7 +54,7 @@ const std::string& PhotoBytes(const fs::path& image_path, const std::string& nam
 // The measurements of registered views a and b (InputPairCheck), no verdict yet.
 InputPairCheck MeasurePair(const fs::path& image_path, const ImagePose& a, const ImagePose& b,
                            const std::vector<ImageMatches>& matches,
-                           const Eigen::Vector3d& face_center_mm,
+                           const Eigen::Vector3d& face_center_mm, bool two_views,
                            std::map<std::string, std::string>* bytes_of) {
   InputPairCheck pair;
   pair.image_a = a.image;
@@ -79,18 +77,25 @@ InputPairCheck MeasurePair(const fs::path& image_path, const ImagePose& a, const
       pair.matched = true;
       pair.num_matches = static_cast<int>(found.points_a_px.size());
       pair.num_candidates = found.num_candidates;
+      pair.num_inliers = found.num_inliers;
+      pair.inlier_ratio = found.inlier_epipolar_px >= 0 && found.num_candidates > 0
+                              ? static_cast<double>(found.num_inliers) / found.num_candidates
+                              : -1;
+      pair.inlier_epipolar_px = found.inlier_epipolar_px;
+      pair.shading_change = found.shading_change;
     }
   }
   const double size_a_px = BoundingBoxSize(a.landmarks_px);
   const double size_b_px = BoundingBoxSize(b.landmarks_px);
-  // Only a matched pair without image matches needs it (an LMedS fit, ~8 ms: 10 s over the
-  // 1225 pairs of 50 views).
-  if (pair.matched && pair.num_matches == 0 && !pair.identical_files) {
+  // Two views and a matched pair without image matches need it (an LMedS fit, ~8 ms: 10 s over
+  // the 1225 pairs of 50 views).
+  if (pair.matched && (two_views || pair.num_matches == 0) && !pair.identical_files) {
     const double epipolar_px = LandmarkEpipolarPx(a.landmarks_px, b.landmarks_px);
     pair.landmark_epipolar = epipolar_px >= 0 ? epipolar_px / (0.5 * (size_a_px + size_b_px)) : 0;
   }
   const double residual_a = a.median_error_px / std::max(size_a_px, 1.0);
   const double residual_b = b.median_error_px / std::max(size_b_px, 1.0);
+  pair.landmark_residual = std::max(residual_a, residual_b);
   pair.residual_ratio =
       std::max(residual_a, residual_b) / std::max(std::min(residual_a, residual_b), 1e-9);
   pair.focal_at_bound = a.focal_search_at_bound || b.focal_search_at_bound;
@@ -159,7 +164,37 @@ void CheckUnmatchedViews(const std::vector<const ImagePose*>& views,
   }
 }
 
+// A pair of photos that NotOneFaceEvidence lets through: a warning when its RANSAC kept few
+// candidates (their inliers are tight: views far apart overlap little).
+void WarnOfLittleOverlap(const InputPairCheck& pair, const InputCheckOptions& options,
+                         InputCheckSummary* summary) {
+  if (pair.inlier_ratio < 0 || pair.inlier_ratio >= options.min_inlier_ratio) return;
+  summary->warnings.push_back(StrCat(
+      "only ", Percent(pair.inlier_ratio), " of the ", pair.num_candidates,
+      " image-match candidates between ", pair.image_a, " and ", pair.image_b,
+      " fit one camera pair (one face seen from nearby directions: >= ",
+      Percent(options.min_inlier_ratio), "), with the inliers close to their epipolar lines "
+      "(median ", FixedDigits(pair.inlier_epipolar_px, 2),
+      " px): the views overlap little, the face rests more on the prior"));
+}
+
 }  // namespace
+
+std::string NotOneFaceEvidence(const InputPairCheck& pair, double ransac_max_error_px,
+                               const InputCheckOptions& options) {
+  if (pair.inlier_ratio < 0 || pair.identical_files) return "";
+  const double epipolar_limit_px = options.min_inlier_epipolar * ransac_max_error_px;
+  if (pair.inlier_ratio >= options.min_inlier_ratio ||
+      pair.inlier_epipolar_px <= epipolar_limit_px) {
+    return "";
+  }
+  return StrCat("only ", Percent(pair.inlier_ratio), " of the ", pair.num_candidates,
+                " image-match candidates fit one camera pair (one face from nearby directions: >= ",
+                Percent(options.min_inlier_ratio), ") and those lie ",
+                FixedDigits(pair.inlier_epipolar_px, 2),
+                " px from their epipolar lines (median; one face: <= ",
+                FixedDigits(epipolar_limit_px, 2), " px)");
+}
 
 void InputCheckOptions::Check() const {
   if (!(min_baseline_deg >= 0) || !std::isfinite(min_baseline_deg)) {
@@ -174,6 +209,14 @@ void InputCheckOptions::Check() const {
     throw UsageError(StrCat("InputCheck.max_residual_ratio must be > 1 (got ", max_residual_ratio,
                             ")"));
   }
+  if (!(min_inlier_ratio >= 0 && min_inlier_ratio <= 1)) {
+    throw UsageError(StrCat("InputCheck.min_inlier_ratio must be in [0, 1] (got ",
+                            min_inlier_ratio, ")"));
+  }
+  if (!(min_inlier_epipolar > 0 && min_inlier_epipolar <= 1)) {
+    throw UsageError(StrCat("InputCheck.min_inlier_epipolar must be in (0, 1] (got ",
+                            min_inlier_epipolar, ")"));
+  }
   if (min_fused_points < 0) {
     throw UsageError(StrCat("InputCheck.min_fused_points must be >= 0 (got ", min_fused_points,
                             ")"));
@@ -183,7 +226,7 @@ void InputCheckOptions::Check() const {
 InputCheckSummary CheckPoseInputs(const fs::path& image_path, const PoseEstimationSummary& poses,
                                   const std::vector<ImageMatches>& matches,
                                   const Eigen::Vector3d& face_center_mm,
-                                  const InputCheckOptions& options) {
+                                  double ransac_max_error_px, const InputCheckOptions& options) {
   options.Check();
   InputCheckSummary summary;
   if (!options.enabled) return summary;
@@ -198,7 +241,7 @@ InputCheckSummary CheckPoseInputs(const fs::path& image_path, const PoseEstimati
       const ImagePose& a = *views[i];
       const ImagePose& b = *views[j];
       const InputPairCheck pair =
-          MeasurePair(image_path, a, b, matches, face_center_mm, &bytes_of);
+          MeasurePair(image_path, a, b, matches, face_center_mm, views.size() == 2, &bytes_of);
       if (pair.identical_files || pair.baseline_deg < options.min_baseline_deg) {
         without_baseline.push_back(StrCat(
             a.image, " and ", b.image,
@@ -225,6 +268,21 @@ InputCheckSummary CheckPoseInputs(const fs::path& image_path, const PoseEstimati
       summary.warnings.push_back(
           StrCat("no baseline between ", without_baseline[i], ": that pair adds no depth"));
     }
+  }
+  // Two photos: their image matches say whether they show one face (with more views a pair
+  // may overlap little, and another view links them).
+  if (two_views && !summary.pairs.front().identical_files) {
+    const InputPairCheck& pair = summary.pairs.front();
+    const std::string evidence = NotOneFaceEvidence(pair, ransac_max_error_px, options);
+    if (!evidence.empty()) {
+      summary.error = StrCat(pair.image_a, " and ", pair.image_b,
+                             " do not look like one face: ", evidence,
+                             " (two people, or one person photographed apart: another "
+                             "expression, camera or light; expected two or more photos of one "
+                             "face from nearby directions; --InputCheck.enabled 0 goes on)");
+      return summary;
+    }
+    WarnOfLittleOverlap(pair, options, &summary);
   }
   CheckUnmatchedViews(views, options, &summary);
   return summary;

@@ -8,19 +8,24 @@
 //   - baseline_deg: the angle at the face centre (the prior's centroid, world frame) between the
 //     two projection centres; identical files give 0;
 //   - matches: the image matches after the fundamental-matrix RANSAC (face_prior/face_matching.h)
-//     and the candidates before it;
-//   - landmark_epipolar (matched pairs without image matches): the median Sampson distance of
-//     the 468 landmark pairs to the fundamental matrix fitted to them by least median of squares
-//     (cv::findFundamentalMat, FM_LMEDS), as a fraction of the mean face size (larger side of the landmarks' box). One
-//     rigid face seen twice gives the landmark noise (~0.002-0.004); a different face has no F
-//     that fits its landmark shape;
-//   - the ratio of the views' median landmark residuals (PnP against the prior), each as a
-//     fraction of its face size.
+//     and the candidates before it; the RANSAC's inliers over the candidates (inlier_ratio) and
+//     their median Sampson distance (inlier_epipolar_px), the shading change between the views;
+//   - landmark_epipolar (every pair of two views, and matched pairs without image matches): the
+//     median Sampson distance of the 468 landmark pairs to the fundamental matrix fitted to them
+//     by least median of squares (cv::findFundamentalMat, FM_LMEDS), as a fraction of the mean
+//     face size (larger side of the landmarks' box). One rigid face seen twice gives the
+//     landmark noise (~0.001-0.003); MediaPipe's landmarks of two people mostly fit one too
+//     (they are drawn towards a mean shape), so it is only a second sign for unmatched pairs;
+//   - the views' median landmark residuals (PnP against the prior), each as a fraction of its
+//     face size: the larger one and their ratio.
 // Per camera group (estimated focal): whether the focal search ended at an end of its range.
 //
 // Verdicts (CheckPoseInputs):
 //   - every pair without baseline (all files identical, or baseline_deg < min_baseline_deg):
 //     error "no baseline";
+//   - two views whose RANSAC ran: NotOneFaceEvidence (few inliers, spread over the RANSAC's
+//     band): error "a and b do not look like one face" with the evidence; few inliers close to
+//     their epipolar lines: a warning that the views overlap little;
 //   - a view without image matches to every view it was matched with (for two views: the pair
 //     has none), and one of those pairs with at least one more sign that the photos are not of
 //     one face (landmark_epipolar > max_landmark_epipolar, the focal at an end of its search
@@ -56,6 +61,16 @@ struct InputCheckOptions {
   // Ratio of two views' median landmark residuals (each over its face size) above which one
   // view's landmarks are far from what the prior explains in the other, > 1.
   double max_residual_ratio = 2.0;
+  // Two photos of one rigid face: the fundamental-matrix RANSAC keeps most image-match
+  // candidates (the landmark-warped Lucas-Kanade tracks land on the same skin in both) and its
+  // inliers lie close to their epipolar lines; for two faces it keeps fewer, spread over the
+  // whole band it accepts. A pair of photos (two views) whose RANSAC kept fewer than
+  // min_inlier_ratio of the candidates and whose inliers' median Sampson distance exceeds
+  // min_inlier_epipolar x FaceMatching.ransac_max_error_px is refused; fewer inliers alone warn
+  // (views far apart overlap little). In [0, 1]; 0: never refused so.
+  double min_inlier_ratio = 0.7;
+  // See min_inlier_ratio, a fraction of FaceMatching.ransac_max_error_px, in (0, 1].
+  double min_inlier_epipolar = 0.33;
   // Fewer fused points than this in the first reconstruction warn that the face rests on the
   // prior (the views barely overlap), and refuse the photos when a pair of them also has no
   // image matches (FusionError), >= 0. Checked by the pipeline after fusion.
@@ -76,10 +91,15 @@ struct InputPairCheck {
   bool identical_files = false;
   double baseline_deg = 0;
   bool matched = false;          // the pair was matched (image matches were on)
-  int num_matches = 0;           // after RANSAC
+  int num_matches = 0;           // after RANSAC (0 when fewer than FaceMatching.min_matches)
   int num_candidates = 0;        // before
-  double landmark_epipolar = -1;  // median Sampson distance / face size; -1: not needed (the
-                                  // pair has image matches or was not matched)
+  int num_inliers = 0;           // the RANSAC's inliers, also under FaceMatching.min_matches
+  double inlier_ratio = -1;      // num_inliers / num_candidates; -1: no RANSAC ran
+  double inlier_epipolar_px = -1;  // median Sampson distance of the inliers, px; -1: no RANSAC
+  double shading_change = 0;     // ImageMatches::shading_change (0 without matches)
+  double landmark_epipolar = -1;  // median Sampson distance / face size; -1: not measured (more
+                                  // than two views and the pair has image matches, or unmatched)
+  double landmark_residual = 0;  // the larger of the views' median PnP residuals / face size
   double residual_ratio = 1;     // larger over smaller normalised median residual
   bool focal_at_bound = false;   // either view's estimated focal at an end of its search range
 };
@@ -98,7 +118,15 @@ struct InputCheckSummary {
 InputCheckSummary CheckPoseInputs(const fs::path& image_path, const PoseEstimationSummary& poses,
                                   const std::vector<ImageMatches>& matches,
                                   const Eigen::Vector3d& face_center_mm,
-                                  const InputCheckOptions& options);
+                                  double ransac_max_error_px, const InputCheckOptions& options);
+
+// The verdict on one pair of photos from its image matches (min_inlier_ratio and
+// min_inlier_epipolar; a pair whose RANSAC did not run, inlier_ratio < 0, is left to the checks
+// for pairs without image matches): "" when it may show one face, else the evidence against it
+// as a phrase ("only 34 % of the 150 image-match candidates fit one camera pair ..."), without
+// the images' names. `ransac_max_error_px` is FaceMatchingOptions::ransac_max_error_px.
+std::string NotOneFaceEvidence(const InputPairCheck& pair, double ransac_max_error_px,
+                               const InputCheckOptions& options);
 
 // The verdict on the first reconstruction's fusion, given the pose stage's pairs: the error, or
 // "" to go on. Refused:
