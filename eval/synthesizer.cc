@@ -14,6 +14,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "eval/exif_writer.h"
+#include "eval/synthetic_marker.h"
 #include "face_prior/exif.h"
 #include "face_prior/landmarks.h"
 #include "mvs_bridge/dense_map.h"
@@ -112,6 +113,26 @@ cv::Mat DistortImage(const cv::Mat& pinhole, const Eigen::Matrix3d& K, double k1
   return distorted;
 }
 
+// The subject scaled by `scale` about its landmarks' centroid.
+void ScaleSubject(double scale, SyntheticSubject* subject) {
+  if (scale == 1) return;
+  const Eigen::RowVector3d centre = subject->landmarks.colwise().mean();
+  const auto scaled = [&](RowMatrixX3d* points) {
+    *points = ((points->rowwise() - centre) * scale).rowwise() + centre;
+  };
+  scaled(&subject->render_mesh.vertices);
+  scaled(&subject->gt_mesh.vertices);
+  scaled(&subject->landmarks);
+}
+
+// The subject's scale: the options', or drawn from the seed's own stream.
+double SubjectScale(const SynthesizerOptions& options) {
+  if (!options.random_subject_scale) return options.subject_scale;
+  std::seed_seq sequence{static_cast<uint32_t>(options.seed), 202u, 0x5EEDu};
+  std::mt19937_64 random(sequence);
+  return std::uniform_real_distribution<double>(0.93, 1.07)(random);
+}
+
 // The shared camera of a dataset's views: its focal length and (unless randomised, where each
 // view has its own) the distance to the target.
 struct DatasetCamera {
@@ -192,13 +213,19 @@ RenderCamera ViewCamera(const SynthesizerOptions& options,
 // distortion when there is one.
 RenderResult RenderView(const SyntheticSubject& subject, const SynthesizerOptions& options,
                         const std::optional<RandomConditions>& conditions,
-                        const cv::Mat& background, const RenderCamera& camera, size_t i) {
+                        const cv::Mat& background, const RenderCamera& camera, size_t i,
+                        const std::optional<SyntheticMarker>& marker) {
   RenderOptions render_options = options.render;
   if (conditions) {
     render_options = RandomRenderOptions(*conditions, i, camera, background, options.render);
   }
   render_options.seed = static_cast<uint64_t>(options.seed) * 1000ULL + i;
-  RenderResult render = Render(subject.render_mesh, camera, render_options);
+  const bool shows_marker =
+      marker && std::find(marker->views.begin(), marker->views.end(), static_cast<int>(i)) !=
+                    marker->views.end();
+  RenderResult render = Render(shows_marker ? WithMarker(subject.render_mesh, *marker)
+                                            : subject.render_mesh,
+                               camera, render_options);
   if (IsDistorted(options)) {
     render.image = DistortImage(render.image, camera.K, options.radial_k1, options.radial_k2,
                                 cv::INTER_LINEAR);
@@ -441,6 +468,17 @@ void SynthesizerOptions::Check() const {
     throw UsageError(StrCat("SynthesizerOptions.image_scale ", image_scale,
                             " applies to randomised datasets only (set width and height)"));
   }
+  if (!(subject_scale > 0.5 && subject_scale <= 2)) {
+    throw UsageError(StrCat("SynthesizerOptions.subject_scale must be in (0.5, 2], got ",
+                            subject_scale));
+  }
+  if (marker != "none" && marker != "aruco") {
+    throw UsageError(StrCat("SynthesizerOptions.marker must be none or aruco, got '", marker, "'"));
+  }
+  if (!(marker_size_mm >= 10 && marker_size_mm <= 300)) {
+    throw UsageError(StrCat("SynthesizerOptions.marker_size_mm must be in [10, 300], got ",
+                            marker_size_mm));
+  }
   if (IsRandomized() && jitter) {
     throw UsageError("SynthesizerOptions.randomize (or a random preset) and .jitter exclude each "
                      "other (randomize draws the whole camera)");
@@ -522,7 +560,9 @@ void SynthesizeDataset(const SynthesizerOptions& requested, const fs::path& outp
   SynthesizerOptions options = requested;
   std::vector<ViewPose> views = SynthesizerViews(options);
   const std::optional<RandomConditions> conditions = ApplyRandomConditions(&options, &views);
-  const SyntheticSubject subject = MakeSyntheticSubject(options);
+  SyntheticSubject subject = MakeSyntheticSubject(options);
+  const double subject_scale = SubjectScale(options);
+  ScaleSubject(subject_scale, &subject);
   const DatasetCamera shared = MakeDatasetCamera(options, conditions);
   const cv::Mat background =
       conditions && conditions->background == "texture"
@@ -547,6 +587,17 @@ void SynthesizeDataset(const SynthesizerOptions& requested, const fs::path& outp
                             {"images", nlohmann::json::array()}};
   std::vector<double> exif_focals;  // px, what face_prior/exif.h reads from each JPEG (0: none)
   std::string colmap_cameras;       // the cameras.txt line of the views' camera
+  std::vector<RenderCamera> view_cameras;
+  for (size_t i = 0; i < views.size(); ++i) {
+    view_cameras.push_back(ViewCamera(options, conditions, shared, views[i], i, target));
+  }
+  std::optional<SyntheticMarker> marker;
+  if (options.marker == "aruco") {
+    marker = DrawSyntheticMarker(options.seed, subject.landmarks, view_cameras,
+                                 options.marker_size_mm);
+    LOG(INFO) << "marker: " << marker->ToJson().dump();
+    if (!marker->in_frame) LOG(WARNING) << "the marker's card leaves the frame of a view";
+  }
   for (size_t i = 0; i < views.size(); ++i) {
     const ViewPose& view = views[i];
     char name_buffer[32];
@@ -555,8 +606,9 @@ void SynthesizeDataset(const SynthesizerOptions& requested, const fs::path& outp
     const std::string name = name_buffer;
     LOG(INFO) << "image " << i + 1 << " / " << views.size() << ": " << name << " yaw "
               << view.yaw_deg << " pitch " << view.pitch_deg << " roll " << view.roll_deg;
-    const RenderCamera camera = ViewCamera(options, conditions, shared, view, i, target);
-    const RenderResult render = RenderView(subject, options, conditions, background, camera, i);
+    const RenderCamera& camera = view_cameras[i];
+    const RenderResult render =
+        RenderView(subject, options, conditions, background, camera, i, marker);
     WriteViewImage(output, name, render.image, options, conditions, i, &exif_focals);
     WriteViewDepth(output, name, render.depth, options);
     WriteImageObservations(output / "landmarks_gt" / (name + ".json"),
@@ -572,8 +624,10 @@ void SynthesizeDataset(const SynthesizerOptions& requested, const fs::path& outp
                          colmap_cameras, "\n"));
   RemoveOtherImages(output, cameras);
 
-  const nlohmann::json description = DescribeDataset(subject, options, views.size(), shared,
-                                                     target, conditions.has_value());
+  nlohmann::json description = DescribeDataset(subject, options, views.size(), shared, target,
+                                               conditions.has_value());
+  description["scale"] = subject_scale;
+  if (marker) description["marker"] = marker->ToJson();
   WriteConditions(output, conditions, description, cameras, exif_focals);
   WriteJson(output / "subject.json", description);
   LOG(INFO) << "wrote " << views.size() << " views of subject '" << options.subject << "' to "

@@ -22,7 +22,9 @@
 //                                 by the views): SIMPLE_PINHOLE f, cx, cy, or with radial
 //                                 distortion RADIAL f, cx, cy, k1, k2 (also in cameras.json as
 //                                 "radial_k1", "radial_k2"), 17 significant digits
-//   subject.json                  what was rendered: subject, seed, coefficients, cameras, credit
+//   subject.json                  what was rendered: subject, seed, coefficients, cameras, credit,
+//                                 "scale" (subject_scale) and, with a marker, "marker"
+//                                 (SyntheticMarker::ToJson: size, corners, the views showing it)
 //   conditions.json               randomised datasets only (SynthesizerOptions::randomize): every
 //                                 draw (RandomConditions::ToJson); images are then view_XX.png or
 //                                 view_XX.jpg
@@ -109,6 +111,16 @@ struct SynthesizerOptions {
   // length, principal point offset and defocus scaled with it (ScaleRandomConditions): a quick
   // preview of a 12 MP phone dataset.
   double image_scale = 1;
+  // The subject scaled about its landmarks' centroid by this (images and ground truth alike): a
+  // head larger or smaller than the model's, in (0.5, 2].
+  double subject_scale = 1;
+  // Draw subject_scale ~ U[0.93, 1.07] from the seed instead (its own stream).
+  bool random_subject_scale = false;
+  // A reference marker held near the face (eval/synthetic_marker.h): "none" or "aruco" (a
+  // DICT_4X4_50 marker whose black square is marker_size_mm wide on a white card), drawn from
+  // the seed; subject.json "marker" has its size and corners.
+  std::string marker = "none";
+  double marker_size_mm = 50;
   // Rendering; its seed is replaced by `seed` * 1000 + view index.
   RenderOptions render;
 

@@ -15,6 +15,7 @@
 #include "eval/closest_point.h"
 #include "face_prior/exif.h"
 #include "face_prior/landmarks.h"
+#include "face_prior/reference_marker.h"
 #include "mvs_bridge/dense_map.h"
 #include "tests/testing.h"
 #include "util/error.h"
@@ -256,6 +257,52 @@ TEST(Synthesizer, CanonicalTwoViewDatasetShowsItsMeshAndRepeatsBitwise) {
   testing::TemporaryDirectory again;
   SynthesizeDataset(options, again.path());
   ExpectSameFiles(folder.path(), again.path());
+}
+
+// The marker is rendered where subject.json says, in the views it names, and ArUco finds it
+// there; the subject's scale moves its ground truth with it.
+TEST(Synthesizer, MarkerIsWhereTheGroundTruthSays) {
+  DPFACE_REQUIRE_MODELS();
+  testing::TemporaryDirectory folder;
+  SynthesizerOptions options;
+  options.subject = "canonical";
+  options.preset = "two20";
+  options.marker = "aruco";
+  options.subject_scale = 0.94;
+  SynthesizeDataset(options, folder.path());
+  const nlohmann::json subject = ReadJson(folder / "subject.json");
+  EXPECT_DOUBLE_EQ(subject.at("scale").get<double>(), 0.94);
+  const nlohmann::json& marker = subject.at("marker");
+  EXPECT_EQ(marker.at("size_mm").get<double>(), 50);
+  EXPECT_TRUE(marker.at("in_frame").get<bool>());
+  const std::vector<int> views = marker.at("views").get<std::vector<int>>();
+  const std::vector<SyntheticView> cameras = ReadSyntheticCameras(folder.path());
+  for (size_t v = 0; v < cameras.size(); ++v) {
+    const cv::Mat image = cv::imread((folder / "images" / cameras[v].name).string());
+    const std::vector<MarkerDetection> found = DetectMarkers(image, "DICT_4X4_50");
+    if (std::find(views.begin(), views.end(), static_cast<int>(v)) == views.end()) {
+      EXPECT_TRUE(found.empty()) << v;
+      continue;
+    }
+    ASSERT_EQ(found.size(), 1u) << v;
+    EXPECT_EQ(found[0].id, marker.at("id").get<int>());
+    for (int c = 0; c < 4; ++c) {
+      const Eigen::Vector3d corner(marker.at("corners_mm")[c][0].get<double>(),
+                                   marker.at("corners_mm")[c][1].get<double>(),
+                                   marker.at("corners_mm")[c][2].get<double>());
+      EXPECT_LT((found[0].corners_px[c] - cameras[v].camera.Project(corner)).norm(), 0.5)
+          << "view " << v << " corner " << c;
+    }
+  }
+  // The ground truth is the scaled subject: its landmarks 0.94 times as far from their centroid.
+  options.marker = "none";
+  options.subject_scale = 1;
+  testing::TemporaryDirectory unscaled;
+  SynthesizeDataset(options, unscaled.path());
+  const RowMatrixX3d small = ReadLandmarks3d(folder / "gt_landmarks3d.json");
+  const RowMatrixX3d large = ReadLandmarks3d(unscaled / "gt_landmarks3d.json");
+  EXPECT_NEAR((small.row(152) - small.row(10)).norm() / (large.row(152) - large.row(10)).norm(),
+              0.94, 1e-9);
 }
 
 TEST(SynthesizerRandom, ConditionsAreAFunctionOfTheSeed) {

@@ -325,4 +325,12 @@ PoseEstimationSummary EstimatePoses(const std::vector<ImageObservations>& observ
   return summary;
 }
 
+Eigen::Matrix3d CalibrationMatrix(const ImagePose& view) {
+  Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
+  K(0, 0) = K(1, 1) = view.focal_length_px;
+  K(0, 2) = view.principal_point_px.x();
+  K(1, 2) = view.principal_point_px.y();
+  return K;
+}
+
 }  // namespace dpface

@@ -160,6 +160,10 @@ struct ImagePose {
   double median_error_px = 0;
 };
 
+// The view's pinhole calibration: focal_length_px on the diagonal, principal_point_px (SfM
+// pixel convention).
+Eigen::Matrix3d CalibrationMatrix(const ImagePose& view);
+
 struct PoseEstimationSummary {
   std::vector<ImagePose> images;  // in input order
   // The 468 points after the joint refinement with shape_sigma_mm > 0 (else the prior's), mm.

@@ -81,4 +81,19 @@ FusedPoints ReadFusedPoints(const fs::path& ply_path) {
   return fused;
 }
 
+void WriteFusedPoints(const fs::path& ply_path, const FusedPoints& points) {
+  TriangleMesh mesh;
+  mesh.vertices = points.points;
+  mesh.normals = points.normals;
+  mesh.colors = points.colors;
+  WritePly(ply_path, mesh);
+  const fs::path visibility_path = ply_path.string() + ".vis";
+  if (!points.visibility.empty()) {
+    WritePointsVisibility(visibility_path, points.visibility);
+  } else {
+    std::error_code error;
+    fs::remove(visibility_path, error);
+  }
+}
+
 }  // namespace dpface

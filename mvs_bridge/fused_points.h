@@ -31,6 +31,9 @@ struct FusedPoints {
 // Reads `ply_path` and, if it exists, `<ply_path>.vis`. Throws InputError naming the file if
 // either is malformed, or if the visibility's point count differs from the PLY's.
 FusedPoints ReadFusedPoints(const fs::path& ply_path);
+// Writes `ply_path` (x, y, z and, when present, normals and colours) and, when the points have a
+// visibility, `<ply_path>.vis` (else an earlier one is removed); both atomically.
+void WriteFusedPoints(const fs::path& ply_path, const FusedPoints& points);
 
 // COLMAP's visibility file (see above). Reading throws InputError naming the file when it is
 // truncated or has bytes left over; writing is atomic.

@@ -19,6 +19,11 @@
 #   FLAGS after --: passed to every automatic_reconstructor run (e.g. a cap to compare)
 #   --repeats K: every case run K times, identically (workspaces ours, repeat2 .. repeatK); the
 #   report adds the run-to-run spread of the face error and how many faces were bitwise equal
+#   --marker: the datasets show an ArUco marker (--Synthesizer.marker aruco, 50 mm, subjects
+#   scaled by U[0.93, 1.07]: --Subject.random_scale 1) and the runs use it (--Scale.reference
+#   aruco:DICT_4X4_50:50); cases are named *_marker and the dev cases are left out
+# Every run's metric scale against the truth (with or without --marker): DIR/scale.md
+# (scripts/bench_scale_report.py).
 # Default DIR: bench_out_random/ (git-ignored).
 # Output: DIR/tables.md, DIR/results.json, DIR/index.html; the tables are printed.
 set -euo pipefail
@@ -32,6 +37,7 @@ PRESET=random2
 DEV_CASES=1
 FLAGS=()
 REPEATS=1
+MARKER=0
 while (($#)); do
   case "$1" in
     --quick) NUM_DEV=6; NUM_TEST=6 ;;
@@ -41,6 +47,7 @@ while (($#)); do
     --preset) PRESET="$2"; shift ;;
     --no_dev_cases) DEV_CASES=0 ;;
     --repeats) REPEATS="$2"; shift ;;
+    --marker) MARKER=1; DEV_CASES=0 ;;
     --out) OUT="$2"; shift ;;
     --) shift; FLAGS=("$@"); break ;;
     *) echo "benchmark_random: unknown argument $1" >&2; exit 2 ;;
@@ -63,13 +70,20 @@ source "$ROOT/scripts/bench_common.sh"
 START=$(date +%s)
 
 CASES=()
+SYNTH_FLAGS=()
+SUFFIX=""
+if ((MARKER)); then
+  SYNTH_FLAGS=(--Synthesizer.marker aruco --Synthesizer.marker_size_mm 50 --Subject.random_scale 1)
+  FLAGS=(--Scale.reference aruco:DICT_4X4_50:50 "${FLAGS[@]}")
+  SUFFIX="_marker"
+fi
 for ((i = 0; i < NUM_DEV; i++)); do
-  seed=$((1000 + i)); name="dev_${seed}_$PRESET"
-  synth "$name" ict "$seed" "$PRESET" && CASES+=("$name")
+  seed=$((1000 + i)); name="dev_${seed}_$PRESET$SUFFIX"
+  synth "$name" ict "$seed" "$PRESET" "${SYNTH_FLAGS[@]}" && CASES+=("$name")
 done
 for ((i = 0; i < NUM_TEST; i++)); do
-  seed=$((2000 + i)); name="test_${seed}_$PRESET"
-  synth "$name" ict "$seed" "$PRESET" && CASES+=("$name")
+  seed=$((2000 + i)); name="test_${seed}_$PRESET$SUFFIX"
+  synth "$name" ict "$seed" "$PRESET" "${SYNTH_FLAGS[@]}" && CASES+=("$name")
 done
 if ((DEV_CASES)) && [[ -d "$SHARED/data/dev_cases" ]]; then
   for dir in "$SHARED"/data/dev_cases/$DEV_CASE_GLOB/; do
@@ -93,3 +107,4 @@ done
 TOTAL=$(($(date +%s) - START))
 echo "benchmark_random: runs finished after $TOTAL s"
 /usr/bin/python3 "$ROOT/scripts/benchmark_report.py" --out "$OUT" --seconds "$TOTAL" --random 1
+/usr/bin/python3 "$ROOT/scripts/bench_scale_report.py" "$OUT" | tee "$OUT/scale.md"

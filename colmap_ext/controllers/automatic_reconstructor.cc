@@ -10,6 +10,7 @@
 #include "colmap_ext/controllers/pose_stage.h"
 #include "colmap_ext/controllers/report_page.h"
 #include "colmap_ext/controllers/result_stage.h"
+#include "colmap_ext/controllers/scale_stage.h"
 #include "colmap_ext/controllers/stereo_stage.h"
 #include "colmap_ext/controllers/texture_stage.h"
 #include "util/error.h"
@@ -224,8 +225,13 @@ bool AutomaticReconstructionController::StopsAfterBundleAdjustment(int k) const 
 }
 
 void AutomaticReconstructionController::WriteResult(const RefinementState& state) {
+  // 8a. The metric scale: the result stages see the result in millimetres.
+  stage_ = "scale";
+  const ScaleStageResult scale = EstimateMetricScale(options_, models_->model, state.result.best());
+  summary_.scale = scale.report;
+  const ResultCandidate best = ScaledCandidate(state.result.best(), scale.scale);
   // 8. The result iteration's face, deformed.
-  const ResultCandidate& best = state.result.best();
+  stage_ = "result";
   const ResultFaces faces = WriteResultFaces(options_, workspace_, *models_, best, &summary_);
   // 9. Texture.
   if (options_.texture.enabled) {
@@ -236,11 +242,20 @@ void AutomaticReconstructionController::WriteResult(const RefinementState& state
     WriteFaceGlb(workspace_.Face(), "face_fitted", faces.fitted, nullptr, nullptr, best.views);
     WriteFaceGlb(workspace_.Face(), "face", faces.result, nullptr, nullptr, best.views);
   }
+  WriteScaledModels(workspace_, LastFinishedIteration(), scale.scale);
   summary_.images_used.clear();
   for (const ImagePose& view : state.previous_views) summary_.images_used.push_back(view.image);
   summary_.success = true;
   summary_.message = StrCat("face of ", summary_.images_used.size(), " views after ",
                             summary_.iterations.size() - 1, " FPR iterations");
+}
+
+int AutomaticReconstructionController::LastFinishedIteration() const {
+  int last = 0;
+  for (const ReconstructionIteration& record : summary_.iterations) {
+    if (record.fit_success) last = record.iteration;
+  }
+  return last;
 }
 
 void AutomaticReconstructionController::GiveUp(const ReconstructionIteration& record,

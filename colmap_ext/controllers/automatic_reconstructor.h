@@ -21,6 +21,10 @@
 //                  landmarks are solved against the fitted face's 468 points (fpr_prior =
 //                  "fitted"). Stages 2-6 then repeat, num_fpr_iterations times or until the mean
 //                  landmark shift falls below fpr_min_landmark_shift_px.
+//   8a. scale      the metric scale from a marker in the photos (Scale.reference) or the prior's
+//                  size with its uncertainty; the result below is rescaled by it, and WS/sparse/0
+//                  and WS/dense/fused.ply are the last finished iteration's, rescaled
+//                  (scale_stage.h)
 //   8. result      the result iteration's face -> WS/face/face_fitted.{ply,obj}; with
 //                  MeshRefiner.enabled, its non-rigid deformation towards the fused points ->
 //                  face_deformed.ply = face.ply (MeshRefiner.enabled 0: face.ply is the fitted
@@ -42,7 +46,8 @@
 // (deg, mm) and fit residual (mm), and the resolved options.
 //
 // World frame: the prior's (face_prior/face_prior_model.h): millimetres, x the subject's left,
-// y up, z out of the face. The face is metric because the prior is.
+// y up, z out of the face. The face is metric because the prior is, or a marker of known size
+// in the photos (stage 8a) rescales it.
 //
 // Resume (colmap_ext/controllers/workspace.h): the landmarks stage reuses the landmark file of a
 // photo that has not changed when the detection options are the ones that made it
@@ -120,8 +125,10 @@ class AutomaticReconstructionController {
   // After iteration k: whether FPR is skipped because the bundle adjustment replaced iteration
   // 0's poses (FacePoseRefinement.with_bundle_adjustment off).
   bool StopsAfterBundleAdjustment(int k) const;
-  // Stages 8-9 from the result iteration.
+  // Stages 8a-10 from the result iteration.
   void WriteResult(const RefinementState& state);
+  // The last iteration that finished (its fit succeeded), kept in WS/iterations/<k>.
+  int LastFinishedIteration() const;
   // Records a failed iteration: throws InputError(reason) when there is no result yet, else
   // logs that the refinement stops and keeps the record.
   void GiveUp(const ReconstructionIteration& record, const std::string& reason,

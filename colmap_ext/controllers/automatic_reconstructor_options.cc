@@ -55,6 +55,12 @@ void AutomaticReconstructorOptions::Check() const {
   fit.Check();
   refiner.Check();
   nostrils.Check();
+  ParseReferenceSpec(scale_reference);
+  marker_scale.Check();
+  if (!(prior_scale_sigma_inflation > 0) || !std::isfinite(prior_scale_sigma_inflation)) {
+    throw UsageError(StrCat("--Scale.prior_sigma_inflation must be > 0, got ",
+                            prior_scale_sigma_inflation));
+  }
   report_page.Check();
   texture.Check();
 }
@@ -80,6 +86,7 @@ nlohmann::json IterationStageOptions(const AutomaticReconstructorOptions& option
   const nlohmann::json all = options.ToJson();
   for (const auto& [name, value] : all.items()) {
     if (IsRunWideOption(name) || HasGroup(name, "MeshRefiner") || HasGroup(name, "Nostrils") ||
+        HasGroup(name, "Scale") ||
         HasGroup(name, "ReportPage") || HasGroup(name, "Texture") ||
         name == "FacePoseRefinement.num_iterations" ||
         name == "FacePoseRefinement.min_landmark_shift_px" ||
@@ -161,6 +168,8 @@ void AddAutomaticReconstructorOptions(OptionManager* manager,
   manager->Add("MeshRefiner.enabled", &options->refine,
                "deform the fitted face towards the fused points (face_deformed.ply = face.ply)");
   AddNostrilOptions(manager, &options->nostrils);
+  AddScaleOptions(manager, &options->scale_reference, &options->marker_scale,
+                  &options->prior_scale_sigma_inflation);
   AddTextureOptions(manager, &options->texture);
   manager->Add("ReportPage.enabled", &options->write_report_page,
                "write WS/report.html at the end of the run (a failed one too)");
@@ -182,6 +191,7 @@ void CheckAutomaticReconstructorOptions(const OptionManager& manager,
   manager.Check([&] { options.fit.Check(); }, {"ModelFit"});
   manager.Check([&] { options.refiner.Check(); }, {"MeshRefiner"});
   manager.Check([&] { options.nostrils.Check(); }, {"Nostrils"});
+  manager.Check([&] { options.marker_scale.Check(); }, {"Scale"});
   manager.Check([&] { options.report_page.Check(); }, {"ReportPage"});
   manager.Check([&] { options.texture.Check(); }, {"Texture"});
   manager.Check([&] { options.Check(); });

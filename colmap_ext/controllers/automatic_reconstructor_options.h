@@ -15,6 +15,7 @@
 #include "colmap_ext/scene/stereo_workspace.h"
 #include "face_prior/face_landmarker.h"
 #include "face_prior/input_checks.h"
+#include "face_prior/marker_scale.h"
 #include "face_prior/pose_estimation.h"
 #include "flame/mesh_refiner.h"
 #include "flame/model_fitter.h"
@@ -120,6 +121,13 @@ struct AutomaticReconstructorOptions {
   // is the built-in default, whose canonical mesh closes the nose bottom (ICT and FLAME model
   // their own); depth_mm 0: none. face_fitted.ply stays the model fit.
   NostrilOptions nostrils;
+  // The metric scale's reference (face_prior/reference_marker.h): aruco:DICT:SIZE_MM, auto (look
+  // for a DICT_4X4_50 marker and say so; the size is the prior's) or none (scale_stage.h).
+  std::string scale_reference = "auto";
+  MarkerScaleOptions marker_scale;
+  // Without a marker, the reported scale uncertainty is the model's spread of face size
+  // (flame/face_size.h) times this (> 0): what the pipeline adds to the prior's spread.
+  double prior_scale_sigma_inflation = 1.0;
   // WS/report.html at the end of the run, a failed one too (controllers/report_page.h).
   bool write_report_page = true;
   ReportPageOptions report_page;
@@ -153,7 +161,8 @@ void CheckAutomaticReconstructorOptions(const OptionManager& manager,
 nlohmann::json LandmarkStageOptions(const AutomaticReconstructorOptions& options);
 // What iteration k's result depends on, beyond the photos and their landmarks: every option except
 // the run-wide ones (workspace_path, overwrite, the thread counts, log_level, InputCheck.*), those
-// of the stages after the iterations (MeshRefiner.*, Nostrils.*, ReportPage.*, Texture.*), how
+// of the stages after the iterations (Scale.*, MeshRefiner.*, Nostrils.*, ReportPage.*,
+// Texture.*), how
 // many iterations run (FacePoseRefinement.num_iterations, min_landmark_shift_px,
 // with_bundle_adjustment) and, for k = 0, the other FacePoseRefinement.* options.
 nlohmann::json IterationStageOptions(const AutomaticReconstructorOptions& options, int k);

@@ -80,7 +80,8 @@ TEST(AutomaticReconstructorOptions, ResumeKeysFollowEveryOption) {
                           (name.size() > 12 && name.substr(name.size() - 12) == ".num_threads");
     const bool after_iterations =
         StartsWith(name, "MeshRefiner.") || StartsWith(name, "Nostrils.") ||
-        StartsWith(name, "ReportPage.") || StartsWith(name, "Texture.");
+        StartsWith(name, "Scale.") || StartsWith(name, "ReportPage.") ||
+        StartsWith(name, "Texture.");
     const bool iteration_count = name == "FacePoseRefinement.num_iterations" ||
                                  name == "FacePoseRefinement.min_landmark_shift_px" ||
                                  name == "FacePoseRefinement.with_bundle_adjustment";

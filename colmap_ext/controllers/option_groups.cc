@@ -445,6 +445,34 @@ void AddMeshRefinerOptions(OptionManager* manager, MeshRefinerOptions* options) 
   manager->Add("MeshRefiner.num_threads", &options->num_threads, "threads (-1: all)");
 }
 
+void AddScaleOptions(OptionManager* manager, std::string* reference, MarkerScaleOptions* options,
+                     double* prior_sigma_inflation) {
+  manager->Add("Scale.reference", reference,
+               "the metric scale's reference: aruco:DICT:SIZE_MM (an ArUco marker of OpenCV's "
+               "dictionary DICT, its black square SIZE_MM wide), auto (look for a DICT_4X4_50 "
+               "marker and say so) or none (the size is the prior's)");
+  manager->Add("Scale.max_reprojection_error_px", &options->max_reprojection_error_px,
+               "largest RMS corner error of a photo's marker PnP and of the triangulated "
+               "corners, px");
+  manager->Add("Scale.min_border_distance_px", &options->min_border_distance_px,
+               "a marker with a corner nearer the image border is left out, px");
+  manager->Add("Scale.min_side_px", &options->min_side_px,
+               "a marker whose shortest side is shorter in the image is left out, px");
+  manager->Add("Scale.single_view_offset_sigma_mm", &options->single_view_offset_sigma_mm,
+               "a marker in one photo only: spread of its depth off the chin's plane, mm");
+  manager->Add("Scale.max_view_disagreement", &options->max_view_disagreement,
+               "a photo whose own marker scale differs from the triangulation's by more "
+               "(relative) widens the uncertainty to that difference, with a warning");
+  manager->Add("Scale.min_relative_sigma", &options->min_relative_sigma,
+               "the marker scale's uncertainty floor (relative)");
+  manager->Add("Scale.max_prior_sigmas", &options->max_prior_sigmas,
+               "refuse a marker scale further from the prior's size than this many of the "
+               "face sizes' sigmas");
+  manager->Add("Scale.prior_sigma_inflation", prior_sigma_inflation,
+               "without a marker: the reported uncertainty is the model's face-size spread "
+               "times this");
+}
+
 void AddNostrilOptions(OptionManager* manager, NostrilOptions* options) {
   manager->Add("Nostrils.depth_mm", &options->depth_mm,
                "depth of the nostrils carved into the default model's final face, mm (0: none)");

@@ -9,7 +9,7 @@
 //
 // Groups: InputCheck, FaceDetection, ImageReader, Camera, PoseEstimation, FaceMatching,
 // FocalEstimation, SparseModel, BundleAdjustment, DenseWorkspace, PatchMatchStereo, Sgbm,
-// StereoFusion, ModelFit, MeshRefiner, Nostrils, Texture, Models, ReportPage (and
+// StereoFusion, ModelFit, MeshRefiner, Nostrils, Scale, Texture, Models, ReportPage (and
 // FacePoseRefinement, the automatic reconstructor's own). Paths and run-wide settings
 // (image_path, workspace_path, overwrite, num_threads) have no group, as in COLMAP.
 
@@ -22,6 +22,7 @@
 #include "colmap_ext/scene/stereo_workspace.h"
 #include "face_prior/face_landmarker.h"
 #include "face_prior/input_checks.h"
+#include "face_prior/marker_scale.h"
 #include "face_prior/pose_estimation.h"
 #include "flame/mesh_refiner.h"
 #include "flame/model_fitter.h"
@@ -76,6 +77,9 @@ void AddModelFitOptions(OptionManager* manager, FitOptions* options);
 void AddMeshRefinerOptions(OptionManager* manager, MeshRefinerOptions* options);
 // Nostrils.*.
 void AddNostrilOptions(OptionManager* manager, NostrilOptions* options);
+// Scale.*: the metric scale's reference, the marker's checks, the prior's uncertainty.
+void AddScaleOptions(OptionManager* manager, std::string* reference, MarkerScaleOptions* options,
+                     double* prior_sigma_inflation);
 // ReportPage.* (the page's image sizes, points, three.js).
 void AddReportPageOptions(OptionManager* manager, ReportPageOptions* options);
 // Texture.* (mvs_bridge/face_texture.h).

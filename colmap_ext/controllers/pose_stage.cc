@@ -263,14 +263,6 @@ PoseStageResult RegisterViews(const AutomaticReconstructorOptions& options,
   return result;
 }
 
-Eigen::Matrix3d CalibrationMatrix(const ImagePose& view) {
-  Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
-  K(0, 0) = K(1, 1) = view.focal_length_px;
-  K(0, 2) = view.principal_point_px.x();
-  K(1, 2) = view.principal_point_px.y();
-  return K;
-}
-
 double MeanReprojectionError(const colmap::Reconstruction& model) {
   double sum = 0;
   int count = 0;

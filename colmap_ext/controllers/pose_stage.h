@@ -70,10 +70,6 @@ PoseStageResult RegisterViews(const AutomaticReconstructorOptions& options,
                               ReconstructionIteration* record,
                               AutomaticReconstructorSummary* summary);
 
-// The view's pinhole calibration: focal_length_px on the diagonal, principal_point_px (SfM
-// pixel convention, face_prior/pose_estimation.h).
-Eigen::Matrix3d CalibrationMatrix(const ImagePose& view);
-
 // Mean reprojection error of the model's points (those with an error), px; 0 without any.
 double MeanReprojectionError(const colmap::Reconstruction& model);
 

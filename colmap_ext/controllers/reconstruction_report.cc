@@ -21,6 +21,7 @@ nlohmann::json AutomaticReconstructorSummary::ToJson() const {
   json["result_iteration"] = result_iteration;
   if (!focal.is_null()) json["focal"] = focal;
   if (!texture.is_null()) json["texture"] = texture;
+  if (!scale.is_null()) json["scale"] = scale;
   json["iterations"] = nlohmann::json::array();
   for (const ReconstructionIteration& it : iterations) {
     json["iterations"].push_back({{"iteration", it.iteration},

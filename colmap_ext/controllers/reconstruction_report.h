@@ -44,6 +44,9 @@ struct AutomaticReconstructorSummary {
   // Per textured face ("face", "face_fitted"): atlas, unseen shares, render-back per view,
   // support; and the stage's seconds. Null when Texture.enabled is 0.
   nlohmann::json texture;
+  // report.json's "scale": the metric scale stage's (scale_stage.h) reference, scale, its
+  // uncertainty and, with a marker, the photos that showed it. Null before that stage ran.
+  nlohmann::json scale;
   double seconds = 0;
   // report.json's "focal": the initial reconstruction's focal length per view with its source
   // (user, exif, estimated, default) and relative uncertainty (sigma_f / f, estimated focals

@@ -127,6 +127,9 @@ class PageBuilder {
   ReportPageOptions options_;
   nlohmann::json report_;
   bool success_ = false;
+  // report.json's scale.scale: the result iteration's cameras and points (WS/iterations/<k>) are
+  // in the reconstruction's frame, the face in the result's.
+  double result_scale_ = 1;
   fs::file_time_type run_start_;
   fs::path image_dir_;
   std::vector<std::string> notes_;
@@ -165,6 +168,10 @@ nlohmann::json PageBuilder::Build() {
   run_start_ = fs::last_write_time(report_path) -
                std::chrono::duration_cast<fs::file_time_type::duration>(
                    std::chrono::duration<double>(seconds + 2.0));
+  if (success_ && report_.contains("scale") && report_["scale"].is_object() &&
+      report_["scale"].contains("scale") && report_["scale"]["scale"].is_number()) {
+    result_scale_ = report_["scale"]["scale"].get<double>();
+  }
   page_["workspace"] = root_.string();
   nlohmann::json report = report_;
   if (report.contains("options")) {
@@ -288,7 +295,9 @@ void PageBuilder::AddCameras(nlohmann::json* views) {
       const colmap::Image* image = model.FindImageWithName(view["name"].get<std::string>());
       if (image == nullptr || model.cameras.count(image->camera_id) == 0) continue;
       const colmap::Camera& camera = model.cameras.at(image->camera_id);
-      const Rigid3d world_from_cam = image->cam_from_world.Inverse();
+      Rigid3d cam_from_world = image->cam_from_world;
+      if (sparse != root_ / "sparse" / "0") cam_from_world.translation *= result_scale_;
+      const Rigid3d world_from_cam = cam_from_world.Inverse();
       const Eigen::Matrix3d rotation = world_from_cam.RotationMatrix();
       nlohmann::json json;
       json["model"] = colmap::CameraModelName(camera.model);
@@ -307,7 +316,7 @@ void PageBuilder::AddCameras(nlohmann::json* views) {
       if (landmarks.rows() == 0) continue;
       std::vector<float> flat;
       for (int i = 0; i < landmarks.rows(); ++i) {
-        const Eigen::Vector3d in_cam = image->cam_from_world * landmarks.row(i).transpose();
+        const Eigen::Vector3d in_cam = cam_from_world * landmarks.row(i).transpose();
         if (!(in_cam.z() > 0)) {
           flat.clear();
           break;
@@ -385,13 +394,14 @@ void PageBuilder::AddPoints() {
   Try("the fused points", [&] {
     const FusedPoints points = ReadFusedPoints(points_path);
     if (points.size() == 0) return;
+    const double points_scale = points_path == root_ / "dense" / "fused.ply" ? 1 : result_scale_;
     const int stride = (points.size() + options_.max_points - 1) / options_.max_points;
     std::vector<float> xyz;
     std::vector<uint8_t> rgb;
     const bool has_colors = points.colors.rows() == points.points.rows();
     for (int i = 0; i < points.size(); i += stride) {
       for (int k = 0; k < 3; ++k) {
-        xyz.push_back(static_cast<float>(points.points(i, k)));
+        xyz.push_back(static_cast<float>(points.points(i, k) * points_scale));
         if (has_colors) rgb.push_back(points.colors(i, k));
       }
     }

@@ -12,4 +12,12 @@ void ResultSelector::Offer(int k, int num_fused_points, const RowMatrixX3d& vert
   best_.views = views;
 }
 
+ResultCandidate ScaledCandidate(ResultCandidate candidate, double scale) {
+  candidate.vertices *= scale;
+  candidate.landmarks *= scale;
+  for (ImagePose& view : candidate.views) view.cam_from_world.translation *= scale;
+  candidate.scale *= scale;
+  return candidate;
+}
+
 }  // namespace dpface

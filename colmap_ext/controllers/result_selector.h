@@ -17,7 +17,15 @@ struct ResultCandidate {
   RowMatrixX3d vertices;         // the fitted face, world frame (mm)
   RowMatrixX3d landmarks;        // its 468 landmarks, world frame (mm)
   std::vector<ImagePose> views;  // the iteration's views (its poses)
+  // The factor from the iteration's frame (the prior's size) to the result's: the scale stage's
+  // (scale_stage.h), by which vertices, landmarks and the views' translations are multiplied;
+  // the iteration's files on disk (fused points, sparse model) are not.
+  double scale = 1;
 };
+
+// `candidate` with its vertices, landmarks and views' translations multiplied by `scale` (its
+// scale field too): the same scene in other units.
+ResultCandidate ScaledCandidate(ResultCandidate candidate, double scale);
 
 class ResultSelector {
  public:

@@ -16,10 +16,11 @@ namespace {
 // The fitted face deformed towards the result iteration's fused points; false (logged) when the
 // refinement failed.
 bool DeformTowardsPoints(const AutomaticReconstructorOptions& options, const Workspace& workspace,
-                         int result_iteration, const TriangleMesh& face, TriangleMesh* deformed) {
+                         const ResultCandidate& best, const TriangleMesh& face,
+                         TriangleMesh* deformed) {
   Timer stage;
   LogHeading("Mesh refinement (non-rigid deformation towards the fused points)");
-  const FusedPoints points = ReadFusedPoints(ResultPointsPath(workspace, result_iteration));
+  const FusedPoints points = ReadResultPoints(workspace, best);
   MeshRefinerOptions refiner = options.refiner;
   refiner.num_threads = options.num_threads;
   const RefineSummary refined = RefineMesh(face, points.points, points.normals, refiner, deformed);
@@ -37,6 +38,12 @@ bool DeformTowardsPoints(const AutomaticReconstructorOptions& options, const Wor
 fs::path ResultPointsPath(const Workspace& workspace, int result_iteration) {
   const fs::path result_points = workspace.Iteration(result_iteration) / "fused.ply";
   return fs::exists(result_points) ? result_points : workspace.Dense() / "fused.ply";
+}
+
+FusedPoints ReadResultPoints(const Workspace& workspace, const ResultCandidate& best) {
+  FusedPoints points = ReadFusedPoints(ResultPointsPath(workspace, best.iteration));
+  points.points *= best.scale;
+  return points;
 }
 
 ResultFaces WriteResultFaces(const AutomaticReconstructorOptions& options,
@@ -73,7 +80,7 @@ ResultFaces WriteResultFaces(const AutomaticReconstructorOptions& options,
   fs::remove(face_dir / "face_deformed.ply", error);  // of an earlier run
   TriangleMesh deformed;
   if (options.refine &&
-      DeformTowardsPoints(options, workspace, best.iteration, faces.fitted, &deformed)) {
+      DeformTowardsPoints(options, workspace, best, faces.fitted, &deformed)) {
     faces.result = std::move(deformed);
     summary->deformed_face_path = face_dir / "face_deformed.ply";
   }

@@ -15,6 +15,7 @@
 #include "colmap_ext/controllers/reconstruction_report.h"
 #include "colmap_ext/controllers/result_selector.h"
 #include "colmap_ext/controllers/workspace.h"
+#include "mvs_bridge/fused_points.h"
 #include "util/mesh.h"
 
 namespace dpface {
@@ -28,6 +29,8 @@ struct ResultFaces {
 // The result iteration's fused points (WS/iterations/<k>/fused.ply; WS/dense/fused.ply when an
 // earlier version of the workspace has none).
 fs::path ResultPointsPath(const Workspace& workspace, int result_iteration);
+// Those points in the result's frame: multiplied by best.scale.
+FusedPoints ReadResultPoints(const Workspace& workspace, const ResultCandidate& best);
 
 // Writes WS/face (the list above) but face.{ply,obj}'s final version, which the texture stage or
 // WriteUntexturedFaces writes; sets summary's result_iteration, face_path and, when the face was

@@ -111,7 +111,7 @@ nlohmann::json TextureFaces(const AutomaticReconstructorOptions& options,
             << " mm of a fused point; poses of iteration " << best.iteration;
   const std::vector<TextureView> views =
       TextureViews(options, best.views, {&faces.fitted, &faces.result});
-  const FusedPoints points = ReadFusedPoints(ResultPointsPath(workspace, best.iteration));
+  const FusedPoints points = ReadResultPoints(workspace, best);
   nlohmann::json report = nlohmann::json::object();
   const std::pair<const char*, const TriangleMesh*> meshes[] = {{"face_fitted", &faces.fitted},
                                                                 {"face", &faces.result}};

@@ -54,6 +54,17 @@ int RunSynthesizer(int argc, char** argv) {
   manager.Add("Synthesizer.image_scale", &options.image_scale,
               "Randomised datasets: render at this fraction (0, 1] of the drawn size, focal and "
               "principal point scaled with it (a quick preview of a phone dataset)");
+  manager.AddChoice("Synthesizer.marker", &options.marker, {"none", "aruco"},
+                    "A reference marker held near the face (at the chin, the forehead or in "
+                    "front; in every view or one), drawn from the seed: aruco (DICT_4X4_50 on a "
+                    "white card); subject.json \"marker\" has its true size and corners");
+  manager.Add("Synthesizer.marker_size_mm", &options.marker_size_mm,
+              "The marker's black square side (mm)");
+  manager.Add("Subject.scale", &options.subject_scale,
+              "Scale the subject about its landmarks' centroid (a head larger or smaller than "
+              "the model's), (0.5, 2]");
+  manager.Add("Subject.random_scale", &options.random_subject_scale,
+              "Draw Subject.scale in [0.93, 1.07] from the seed");
   manager.Add("Subject.identity_sd", &options.identity_sd,
               "ict: standard deviation of the identity weights (0: mean face)");
   manager.Add("Subject.expression_max", &options.expression_max,

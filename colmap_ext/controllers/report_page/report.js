@@ -143,6 +143,37 @@ const views = data.views || [];
   }
 }
 
+// Metric scale: where the face's size came from and how sure it is; the marker per photo.
+{
+  const node = section('Metric scale', 'scale');
+  const scale = report.scale;
+  if (!scale) {
+    node.append(el('p', { class: 'muted' }, 'not estimated in this run'));
+  } else {
+    const k = scale.interval_sigmas || 2;
+    const percent = (100 * k * scale.relative_sigma).toFixed(1);
+    const mm = (k * scale.sigma_mm).toFixed(1);
+    const from = scale.source === 'marker'
+      ? 'the ArUco marker (' + scale.reference + ', id ' + scale.marker_id + ', ' +
+        (scale.method === 'single_view' ? 'one photo: its PnP depth against the chin\'s plane' : 'its corners triangulated') + ')'
+      : 'the prior (the morphable model\'s spread of face sizes; reference ' + scale.reference + ')';
+    node.append(el('p', {}, 'Scale ' + fmt(scale.scale) + ' from ' + from + ': face width ' +
+      fmt(scale.face_width_mm) + ' mm \u00b1 ' + mm + ' mm (\u00b1' + percent + ' %, ' + k + ' sigma).'));
+    if (scale.message) node.append(el('p', { class: 'note' }, scale.message));
+    if (Array.isArray(scale.images)) {
+      node.append(tableOf(scale.images.map((i) => ({
+        image: i.image,
+        marker: i.detected ? (i.used ? 'used' : 'left out: ' + i.reason) : (i.mirrored ? 'mirrored' : '\u2014'),
+        'side (px)': i.side_px,
+        'PnP error (px)': i.pnp_error_px,
+        'reprojection error (px)': i.reprojection_error_px,
+        'its own scale': i.scale,
+      }))));
+      node.append(el('p', {}, 'Corner reprojection error ' + fmt(scale.reprojection_error_px) + ' px (RMS).'));
+    }
+  }
+}
+
 // Photos with the detected and final landmarks.
 {
   const node = section('Photos and landmarks', 'photos');
@@ -219,7 +250,7 @@ view3d.append(caption);
 
 // Whatever else report.json holds.
 {
-  const known = new Set(['success', 'message', 'failed_stage', 'iterations', 'warnings', 'focal', 'seconds', 'images_used',
+  const known = new Set(['success', 'message', 'failed_stage', 'iterations', 'warnings', 'focal', 'scale', 'seconds', 'images_used',
                          'images_dropped', 'result_iteration', 'face_path', 'deformed_face_path']);
   const rest = Object.entries(report).filter(([key]) => !known.has(key));
   if (rest.length) {
