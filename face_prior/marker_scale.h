@@ -57,7 +57,7 @@ struct MarkerScaleOptions {
   // The uncertainty's floor (relative).
   double min_relative_sigma = 0.003;
   // Refuse a scale further than this many prior sigmas from 1.
-  double max_prior_sigmas = 5;
+  double max_prior_sigmas = 4;
 
   // Throws UsageError naming the field and value.
   void Check() const;

@@ -1,5 +1,6 @@
 #include "face_prior/reference_marker.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <sstream>
@@ -45,18 +46,35 @@ cv::Ptr<cv::aruco::Dictionary> Dictionary(const std::string& name) {
                           "DICT_ARUCO_ORIGINAL)"));
 }
 
-// The markers of one image as ArUco finds them, corners in SfM pixels.
-std::vector<MarkerDetection> Detect(const cv::Mat& grey, const cv::Ptr<cv::aruco::Dictionary>& dictionary) {
+// Larger images are searched downscaled to this long side and the corners refined at full
+// resolution: ArUco's search takes ~0.5 s on a 12 MP photo, ~0.1 s at this size.
+constexpr int kMaxSearchSidePx = 1600;
+
+// The markers of one grey image as ArUco finds them, corners in SfM pixels.
+std::vector<MarkerDetection> Detect(const cv::Mat& grey,
+                                    const cv::Ptr<cv::aruco::Dictionary>& dictionary) {
   const cv::Ptr<cv::aruco::DetectorParameters> parameters = cv::aruco::DetectorParameters::create();
   parameters->cornerRefinementMethod = cv::aruco::CORNER_REFINE_SUBPIX;
+  const double scale =
+      std::min(1.0, static_cast<double>(kMaxSearchSidePx) / std::max(grey.cols, grey.rows));
+  cv::Mat searched = grey;
+  if (scale < 1) cv::resize(grey, searched, cv::Size(), scale, scale, cv::INTER_AREA);
   std::vector<std::vector<cv::Point2f>> corners;
   std::vector<int> ids;
-  cv::aruco::detectMarkers(grey, dictionary, corners, ids, parameters);
+  cv::aruco::detectMarkers(searched, dictionary, corners, ids, parameters);
   std::vector<MarkerDetection> detections;
   for (size_t m = 0; m < ids.size(); ++m) {
+    if (scale < 1) {
+      // OpenCV puts the centre of the top-left pixel at (0, 0): x_full + 0.5 = (x + 0.5) / scale.
+      for (cv::Point2f& corner : corners[m]) {
+        corner = (corner + cv::Point2f(0.5f, 0.5f)) / scale - cv::Point2f(0.5f, 0.5f);
+      }
+      const int window = static_cast<int>(std::ceil(1.5 / scale));
+      cv::cornerSubPix(grey, corners[m], cv::Size(window, window), cv::Size(-1, -1),
+                       cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 30, 0.01));
+    }
     MarkerDetection detection;
     detection.id = ids[m];
-    // OpenCV puts the centre of the top-left pixel at (0, 0).
     for (int c = 0; c < 4; ++c) {
       detection.corners_px[c] = Eigen::Vector2d(corners[m][c].x + 0.5, corners[m][c].y + 0.5);
     }

@@ -51,9 +51,10 @@ struct MarkerDetection {
 };
 
 // The markers of `dictionary` in an 8-bit BGR or grey image, corners refined to subpixel
-// (cv::aruco::CORNER_SUBPIX). When there is none, the image mirrored left to right is searched
-// too, and what is found there comes back with `mirrored` set. Throws UsageError on an unknown
-// dictionary.
+// (cv::aruco::CORNER_REFINE_SUBPIX; an image larger than 1600 px is searched downscaled and its
+// corners refined at full resolution, cv::cornerSubPix). When there is none, the image mirrored
+// left to right is searched too, and what is found there comes back with `mirrored` set. Throws
+// UsageError on an unknown dictionary.
 std::vector<MarkerDetection> DetectMarkers(const cv::Mat& image, const std::string& dictionary);
 
 // The marker `id` of `dictionary` as an 8-bit grey image of side `side_px` whose black square

@@ -44,6 +44,19 @@ TEST(DetectMarkers, FindsADrawnMarkerAtItsCorners) {
   }
 }
 
+// A photo larger than the search size: found downscaled, its corners refined at full size.
+TEST(DetectMarkers, CornersOfALargePhotoAreRefinedAtFullSize) {
+  cv::Mat image(3000, 2200, CV_8UC1, cv::Scalar(128));
+  DrawMarkerImage("DICT_4X4_50", 11, 600, 100).copyTo(image(cv::Rect(700, 1900, 600, 600)));
+  const std::vector<MarkerDetection> found = DetectMarkers(image, "DICT_4X4_50");
+  ASSERT_EQ(found.size(), 1u);
+  EXPECT_EQ(found[0].id, 11);
+  const Eigen::Vector2d expected[4] = {{800, 2000}, {1200, 2000}, {1200, 2400}, {800, 2400}};
+  for (int c = 0; c < 4; ++c) {
+    EXPECT_LT((found[0].corners_px[c] - expected[c]).norm(), 0.6) << c;
+  }
+}
+
 TEST(DetectMarkers, AMirroredMarkerIsFoundAsMirrored) {
   cv::Mat image(240, 320, CV_8UC1, cv::Scalar(128));
   DrawMarkerImage("DICT_4X4_50", 7, 120, 20).copyTo(image(cv::Rect(100, 60, 120, 120)));

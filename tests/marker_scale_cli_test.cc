@@ -35,7 +35,7 @@ void ExpectScaledModels(const fs::path& ws, int last_iteration, double scale) {
 
 // Seed 0 holds the marker below the chin in both views: the face comes out at its true size
 // (the evaluator's similarity scale within 1 %), while a marker size that would make the face
-// 30 % smaller is refused with one line, and none goes back to the prior's size.
+// 44 % smaller is refused with one line, and none goes back to the prior's size.
 TEST(MarkerScaleCli, MarkerGivesTheTrueSizeAndAWrongSizeIsRefused) {
   const testing::TemporaryDirectory dir;
   ASSERT_NO_FATAL_FAILURE(testing::SynthesizeCanonicalTwoViews(
@@ -77,9 +77,9 @@ TEST(MarkerScaleCli, MarkerGivesTheTrueSizeAndAWrongSizeIsRefused) {
   EXPECT_NEAR(metrics.at("similarity").at("scale").get<double>(), 1.0, 0.01);
 
   // The same workspace: the iterations are reused, the scale stage runs again.
-  const testing::CommandResult wrong = RunDpface(run + "aruco:DICT_4X4_50:35");
+  const testing::CommandResult wrong = RunDpface(run + "aruco:DICT_4X4_50:30");
   testing::ExpectCleanError(wrong, 1,
-                            "--Scale.reference aruco:DICT_4X4_50:35: the marker (id 28): it makes "
+                            "--Scale.reference aruco:DICT_4X4_50:30: the marker (id 28): it makes "
                             "the face ");
   EXPECT_NE(testing::ErrorLine(wrong.output).find("is SIZE_MM the marker's side?"),
             std::string::npos)

@@ -126,8 +126,10 @@ struct AutomaticReconstructorOptions {
   std::string scale_reference = "auto";
   MarkerScaleOptions marker_scale;
   // Without a marker, the reported scale uncertainty is the model's spread of face size
-  // (flame/face_size.h) times this (> 0): what the pipeline adds to the prior's spread.
-  double prior_scale_sigma_inflation = 1.0;
+  // (flame/face_size.h) times this (> 0): the pipeline (the focal length above all) adds to the
+  // prior's spread. 1.6 covers 90 % of the dev cases' size errors at 2 sigma (measured:
+  // docs/benchmarks.md).
+  double prior_scale_sigma_inflation = 1.6;
   // WS/report.html at the end of the run, a failed one too (controllers/report_page.h).
   bool write_report_page = true;
   ReportPageOptions report_page;

@@ -102,9 +102,9 @@ nlohmann::json MarkerReport(const std::vector<ImagePose>& views,
 ScaleStageResult EstimateMetricScale(const AutomaticReconstructorOptions& options,
                                      const MorphableModel& model, const ResultCandidate& best) {
   Timer timer;
-  LogHeading("Metric scale");
+  LogHeading("Metric scale", 1);
   const ReferenceSpec spec = ParseReferenceSpec(options.scale_reference);
-  LOG(INFO) << "reference " << spec.ToString() << " (Scale.max_reprojection_error_px "
+  VLOG(1) << "reference " << spec.ToString() << " (Scale.max_reprojection_error_px "
             << options.marker_scale.max_reprojection_error_px << ", min_border_distance_px "
             << options.marker_scale.min_border_distance_px << ", max_prior_sigmas "
             << options.marker_scale.max_prior_sigmas << ")";
@@ -175,7 +175,7 @@ ScaleStageResult EstimateMetricScale(const AutomaticReconstructorOptions& option
   report["relative_sigma"] = relative_sigma;
   report["face_width_mm"] = face_width_mm * result.scale;
   report["sigma_mm"] = face_width_mm * result.scale * relative_sigma;
-  LOG(INFO) << "scale " << result.scale << " from the " << report["source"].get<std::string>()
+  LOG(INFO) << "metric scale " << result.scale << " from the " << report["source"].get<std::string>()
             << (report.contains("method") ? StrCat(" (", report["method"].get<std::string>(), ")")
                                           : "")
             << ": face width " << face_width_mm * result.scale << " mm +- "
