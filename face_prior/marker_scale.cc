@@ -171,7 +171,7 @@ void ScaleFromTriangulation(const std::vector<ImagePose>& views, double size_mm,
   estimate->relative_sigma = std::sqrt(corner_term / (n * n) +
                                        std::pow(StdDev(sides) / side / 2, 2) +
                                        std::pow(StdDev(view_scales) / estimate->scale, 2) / n +
-                                       std::pow(options.min_relative_sigma, 2));
+                                       std::pow(options.face_size_sigma, 2));
   estimate->method = "triangulation";
   estimate->success = true;
   if (disagreement > options.max_view_disagreement) {
@@ -217,7 +217,7 @@ void ScaleFromSingleView(const std::vector<ImagePose>& views, const Eigen::Vecto
   estimate->relative_sigma =
       std::sqrt(std::pow(options.single_view_offset_sigma_mm / marker->pnp_depth_mm, 2) +
                 std::pow(std::max(marker->pnp_error_px, 0.1) / marker->side_px, 2) +
-                std::pow(options.min_relative_sigma, 2));
+                std::pow(options.face_size_sigma, 2));
   estimate->method = "single_view";
   estimate->success = true;
 }
@@ -234,10 +234,10 @@ void MarkerScaleOptions::Check() const {
   positive(single_view_offset_sigma_mm, "single_view_offset_sigma_mm");
   positive(max_view_disagreement, "max_view_disagreement");
   positive(max_prior_sigmas, "max_prior_sigmas");
-  if (!(min_border_distance_px >= 0) || !(min_side_px >= 0) || !(min_relative_sigma >= 0)) {
+  if (!(min_border_distance_px >= 0) || !(min_side_px >= 0) || !(face_size_sigma >= 0)) {
     throw UsageError(StrCat("MarkerScaleOptions.min_border_distance_px, min_side_px and "
-                            "min_relative_sigma must be >= 0, got ",
-                            min_border_distance_px, ", ", min_side_px, ", ", min_relative_sigma));
+                            "face_size_sigma must be >= 0, got ",
+                            min_border_distance_px, ", ", min_side_px, ", ", face_size_sigma));
   }
 }
 

@@ -28,7 +28,7 @@
 // Uncertainty (1 sigma, relative): in quadrature, the corners' reprojection error over the
 // marker's side in pixels (per view, / sqrt(views)), the spread of the 4 triangulated sides
 // (/ 2), the spread of the views' own scales (/ sqrt(views)), the single-view term, and
-// min_relative_sigma. A scale that puts the face further than max_prior_sigmas times
+// face_size_sigma (the face's own size error against an exact scale). A scale that puts the face further than max_prior_sigmas times
 // `prior_relative_sigma` from the prior's size is refused: a wrong SIZE_MM, or another object.
 
 #include <array>
@@ -54,8 +54,12 @@ struct MarkerScaleOptions {
   // A view whose own scale differs from the triangulation's by more than this (relative) flags
   // the estimate.
   double max_view_disagreement = 0.04;
-  // The uncertainty's floor (relative).
-  double min_relative_sigma = 0.003;
+  // The fitted face's own size error against its cameras, relative, in quadrature: a marker that
+  // gives the cameras' scale exactly still leaves the face's size as far off as the stereo and the
+  // fit put it. 0.01: the RMS of the dev runs' scale errors beyond the marker's other terms
+  // (dev seeds 1000-1007 with --Synthesizer.marker aruco, the outlier 1007 left out; measured:
+  // docs/benchmarks.md, "Metric scale from a marker").
+  double face_size_sigma = 0.01;
   // Refuse a scale further than this many prior sigmas from 1.
   double max_prior_sigmas = 4;
 

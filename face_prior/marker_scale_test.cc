@@ -82,8 +82,9 @@ TEST(EstimateMarkerScale, TwoViewsRecoverTheScale) {
   EXPECT_FALSE(estimate.flagged);
   ASSERT_EQ(estimate.views.size(), 2u);
   for (const MarkerView& view : estimate.views) EXPECT_NEAR(view.scale, true_scale, 1e-6);
-  EXPECT_GE(estimate.relative_sigma, MarkerScaleOptions().min_relative_sigma);
-  EXPECT_LT(estimate.relative_sigma, 0.01);
+  // Exact corners: the uncertainty is the face's own size error, little more.
+  EXPECT_GE(estimate.relative_sigma, MarkerScaleOptions().face_size_sigma);
+  EXPECT_LT(estimate.relative_sigma, MarkerScaleOptions().face_size_sigma + 0.003);
 }
 
 // A marker of another size than the one given gives a face no head has: refused.

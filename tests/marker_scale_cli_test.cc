@@ -54,7 +54,7 @@ TEST(MarkerScaleCli, MarkerGivesTheTrueSizeAndAWrongSizeIsRefused) {
   EXPECT_FALSE(scale.at("flagged").get<bool>());
   EXPECT_LT(scale.at("reprojection_error_px").get<double>(), 0.5);
   EXPECT_GT(scale.at("relative_sigma").get<double>(), 0);
-  EXPECT_LT(scale.at("relative_sigma").get<double>(), 0.01);
+  EXPECT_LT(scale.at("relative_sigma").get<double>(), 0.015);  // 1 % of it the face's own
   EXPECT_NEAR(scale.at("sigma_mm").get<double>(),
               scale.at("face_width_mm").get<double>() * scale.at("relative_sigma").get<double>(),
               1e-9);

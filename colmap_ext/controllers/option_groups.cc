@@ -468,8 +468,9 @@ void AddScaleOptions(OptionManager* manager, std::string* reference, MarkerScale
   manager->Add("Scale.max_view_disagreement", &options->max_view_disagreement,
                "a photo whose own marker scale differs from the triangulation's by more "
                "(relative) widens the uncertainty to that difference, with a warning");
-  manager->Add("Scale.min_relative_sigma", &options->min_relative_sigma,
-               "the marker scale's uncertainty floor (relative)");
+  manager->Add("Scale.face_size_sigma", &options->face_size_sigma,
+               "the face's own size error at an exact marker scale (relative), added in "
+               "quadrature to the marker scale's uncertainty");
   manager->Add("Scale.max_prior_sigmas", &options->max_prior_sigmas,
                "refuse a marker scale further from the prior's size than this many of the "
                "face sizes' sigmas");
