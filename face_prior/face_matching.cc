@@ -11,6 +11,7 @@
 #include <opencv2/video/tracking.hpp>
 
 #include "face_prior/image_filter.h"
+#include "face_prior/image_resolution.h"
 #include "util/error.h"
 #include "util/mesh.h"
 #include "util/parallel.h"
@@ -307,17 +308,80 @@ void FaceMatchingOptions::Check() const {
     fail("ransac_confidence", ransac_confidence, "in (0, 1)");
   }
   if (min_matches < 8) fail("min_matches", min_matches, ">= 8");
+  if (max_face_size_px < 0) fail("max_face_size_px", max_face_size_px, ">= 0");
   if (num_neighbours < 1) fail("num_neighbours", num_neighbours, ">= 1");
 }
 
-ImageMatches MatchFaceImages(const cv::Mat& image_a, const cv::Mat& image_b,
-                             const std::vector<Eigen::Vector2d>& landmarks_a_px,
-                             const std::vector<Eigen::Vector2d>& landmarks_b_px,
-                             const FaceMatchingOptions& options) {
-  options.Check();
-  DPFACE_CHECK(landmarks_a_px.size() == landmarks_b_px.size() && !landmarks_a_px.empty());
+namespace {
+
+// A grey image at the matching's working resolution (step 0) and its landmarks there.
+struct WorkingImage {
+  cv::Mat grey;
+  std::vector<Eigen::Vector2d> landmarks_px;
+  // input = offset + working .* input_from_working (SfM pixels).
+  Eigen::Vector2d offset_px = Eigen::Vector2d::Zero();
+  Eigen::Vector2d input_from_working = Eigen::Vector2d::Ones();
+
+  Eigen::Vector2d ToInput(const Eigen::Vector2d& point) const {
+    return offset_px + point.cwiseProduct(input_from_working);
+  }
+};
+
+// Working pixels kept around the landmarks' box when the image is averaged down: the local
+// normalisation's window (4 sigma) and Lucas-Kanade's window on its coarsest level fit in it, so
+// the crop changes no match.
+constexpr int kWorkingMarginPx = 40;
+
+WorkingImage ToWorkingResolution(const cv::Mat& image,
+                                 const std::vector<Eigen::Vector2d>& landmarks_px,
+                                 int max_face_size_px) {
+  WorkingImage working;
+  working.landmarks_px = landmarks_px;
+  const int long_side = FaceScaledLongSide(image.cols, image.rows, BoundingBoxSize(landmarks_px),
+                                           max_face_size_px);
+  if (long_side <= 0) {
+    working.grey = Grey(image);
+    return working;
+  }
+  // Only the face's box (and a margin) is averaged down: the rest of a phone photo is never read.
+  const cv::Size size = DownscaledSize(image.cols, image.rows, long_side);
+  const double scale_x = static_cast<double>(size.width) / image.cols;
+  const double scale_y = static_cast<double>(size.height) / image.rows;
+  Eigen::Vector2d low = landmarks_px.front(), high = low;
+  for (const Eigen::Vector2d& point : landmarks_px) {
+    low = low.cwiseMin(point);
+    high = high.cwiseMax(point);
+  }
+  const double margin_x = kWorkingMarginPx / scale_x, margin_y = kWorkingMarginPx / scale_y;
+  const cv::Rect box =
+      cv::Rect(cv::Point(static_cast<int>(std::floor(low.x() - margin_x)),
+                         static_cast<int>(std::floor(low.y() - margin_y))),
+               cv::Point(static_cast<int>(std::ceil(high.x() + margin_x)),
+                         static_cast<int>(std::ceil(high.y() + margin_y)))) &
+      cv::Rect(0, 0, image.cols, image.rows);
+  if (box.empty()) {
+    working.grey = Grey(image);
+    return working;
+  }
+  const cv::Size box_size(std::max(1, static_cast<int>(std::lround(box.width * scale_x))),
+                          std::max(1, static_cast<int>(std::lround(box.height * scale_y))));
+  working.grey = DownscaleImage(Grey(image(box)), box_size);
+  working.offset_px = Eigen::Vector2d(box.x, box.y);
+  const Eigen::Vector2d working_from_input(static_cast<double>(box_size.width) / box.width,
+                                           static_cast<double>(box_size.height) / box.height);
+  working.input_from_working = working_from_input.cwiseInverse();
+  for (Eigen::Vector2d& point : working.landmarks_px) {
+    point = (point - working.offset_px).cwiseProduct(working_from_input);
+  }
+  return working;
+}
+
+// Steps 1-4 on images already at their working resolution.
+ImageMatches MatchWorkingImages(const cv::Mat& grey_a, const cv::Mat& grey_b,
+                                const std::vector<Eigen::Vector2d>& landmarks_a_px,
+                                const std::vector<Eigen::Vector2d>& landmarks_b_px,
+                                const FaceMatchingOptions& options) {
   ImageMatches matches;
-  const cv::Mat grey_a = Grey(image_a), grey_b = Grey(image_b);
   const cv::Mat mask_a = HullMask(landmarks_a_px, grey_a.size(), options.hull_shrink);
   const cv::Mat mask_b = HullMask(landmarks_b_px, grey_b.size(), options.hull_shrink);
   const LandmarkPredictor predict(landmarks_a_px, landmarks_b_px);
@@ -354,6 +418,23 @@ ImageMatches MatchFaceImages(const cv::Mat& image_a, const cv::Mat& image_b,
     matches.points_b_px.emplace_back(kept_b[i].x, kept_b[i].y);
   }
   matches.shading_change = ShadingChange(grey_a, grey_b, matches);
+  return matches;
+}
+
+}  // namespace
+
+ImageMatches MatchFaceImages(const cv::Mat& image_a, const cv::Mat& image_b,
+                             const std::vector<Eigen::Vector2d>& landmarks_a_px,
+                             const std::vector<Eigen::Vector2d>& landmarks_b_px,
+                             const FaceMatchingOptions& options) {
+  options.Check();
+  DPFACE_CHECK(landmarks_a_px.size() == landmarks_b_px.size() && !landmarks_a_px.empty());
+  const WorkingImage a = ToWorkingResolution(image_a, landmarks_a_px, options.max_face_size_px);
+  const WorkingImage b = ToWorkingResolution(image_b, landmarks_b_px, options.max_face_size_px);
+  ImageMatches matches =
+      MatchWorkingImages(a.grey, b.grey, a.landmarks_px, b.landmarks_px, options);
+  for (Eigen::Vector2d& point : matches.points_a_px) point = a.ToInput(point);
+  for (Eigen::Vector2d& point : matches.points_b_px) point = b.ToInput(point);
   return matches;
 }
 

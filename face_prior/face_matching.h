@@ -8,6 +8,12 @@
 // by +0.5 on the way out.
 //
 // MatchFaceImages, for images a and b with their 468 landmarks:
+//   0. working resolution: an image whose face (larger side of its landmarks' box) is larger than
+//      max_face_size_px is cropped to that box (and a margin) and averaged down to that face size
+//      (face_prior/image_resolution.h), its landmarks mapped alike; the steps below run there, so
+//      their pixel sizes (windows, corner distance, RANSAC threshold) mean the same share of the
+//      face in a phone photo as in a small one, and the matches are mapped back to the input's
+//      pixels (the crop's corner plus the position times the crop's scale per axis);
 //   1. masks: the convex hull of each view's landmarks, shrunk towards its centroid by
 //      hull_shrink (the jaw line and forehead edge border the background and self-occlude);
 //   2. candidates, by `method`:
@@ -82,6 +88,9 @@ struct FaceMatchingOptions {
   double ransac_confidence = 0.999;
   // Fewer inliers than this: no matches for the pair (the geometry is not trusted), >= 8.
   int min_matches = 30;
+  // Faces larger than this (larger side of the landmarks' box, pixels) are matched on the image
+  // averaged down to this face size (step 0 above); 0: always at the input's resolution. >= 0.
+  int max_face_size_px = 320;
   // MatchFaceViews pairs each view with the next this many views in input order (all pairs for up
   // to this + 1 views), >= 1.
   int num_neighbours = 4;

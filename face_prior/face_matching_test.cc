@@ -84,6 +84,12 @@ TEST(FaceMatchingOptions, DefaultsAreValidAndBadValuesNameTheField) {
   options.normalization_sigma_px = 0;
   EXPECT_THROW(options.Check(), UsageError);
   options = FaceMatchingOptions();
+  options.max_face_size_px = -1;
+  EXPECT_THROW(options.Check(), UsageError);
+  options = FaceMatchingOptions();
+  options.max_face_size_px = 0;
+  EXPECT_NO_THROW(options.Check());
+  options = FaceMatchingOptions();
   options.window_size_px = 20;
   try {
     options.Check();
@@ -105,6 +111,46 @@ TEST_P(FaceMatchingTest, MatchesFollowTheKnownWarp) {
   const std::vector<double> errors = WarpErrors(pair, matches);
   EXPECT_LT(errors[errors.size() / 2], 0.1);
   EXPECT_LT(errors[errors.size() * 9 / 10], 0.5);
+}
+
+// MakeWarpedPair's pair, its images upsampled 3x (a face box of 540 px, like a phone photo's):
+// matched at a working resolution of a 180 px face (step 0), the matches come back in the input's
+// pixels and follow the warp within a pixel, as the matches at the full resolution do.
+TEST(MatchFaceImages, WorkingResolutionMatchesFollowTheWarpInTheInputsPixels) {
+  const WarpedPair small = MakeWarpedPair();
+  constexpr double kScale = 3.0;
+  WarpedPair pair;
+  cv::resize(small.a, pair.a, cv::Size(), kScale, kScale, cv::INTER_CUBIC);
+  cv::resize(small.b, pair.b, cv::Size(), kScale, kScale, cv::INTER_CUBIC);
+  for (const Eigen::Vector2d& point : small.landmarks_a) pair.landmarks_a.push_back(kScale * point);
+  for (const Eigen::Vector2d& point : small.landmarks_b) pair.landmarks_b.push_back(kScale * point);
+  pair.b_from_a = small.b_from_a;
+  pair.b_from_a.col(2) *= kScale;
+  FaceMatchingOptions full;
+  full.max_face_size_px = 0;
+  FaceMatchingOptions working;
+  working.max_face_size_px = 180;
+  const ImageMatches at_full =
+      MatchFaceImages(pair.a, pair.b, pair.landmarks_a, pair.landmarks_b, full);
+  const ImageMatches at_working =
+      MatchFaceImages(pair.a, pair.b, pair.landmarks_a, pair.landmarks_b, working);
+  ASSERT_GT(at_full.points_a_px.size(), 100u);
+  ASSERT_GT(at_working.points_a_px.size(), 100u);
+  for (const Eigen::Vector2d& point : at_working.points_a_px) {
+    EXPECT_TRUE(point.x() > 0 && point.y() > 0 && point.x() < pair.a.cols &&
+                point.y() < pair.a.rows);
+  }
+  const std::vector<double> full_errors = WarpErrors(pair, at_full);
+  const std::vector<double> working_errors = WarpErrors(pair, at_working);
+  EXPECT_LT(full_errors[full_errors.size() * 9 / 10], 1.0);
+  EXPECT_LT(working_errors[working_errors.size() / 2], 0.3);
+  EXPECT_LT(working_errors[working_errors.size() * 9 / 10], 1.0);
+  // The working resolution is the small pair's: the same matches, 3x in position.
+  const ImageMatches at_small =
+      MatchFaceImages(small.a, small.b, small.landmarks_a, small.landmarks_b, full);
+  EXPECT_NEAR(static_cast<double>(at_working.points_a_px.size()),
+              static_cast<double>(at_small.points_a_px.size()),
+              0.2 * static_cast<double>(at_small.points_a_px.size()));
 }
 
 // The second view under other lighting: the locally normalised images still match along the

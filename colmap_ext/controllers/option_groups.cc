@@ -145,6 +145,9 @@ void AddPoseEstimationOptions(OptionManager* manager, PoseEstimationOptions* opt
                "a pair with fewer matches after RANSAC gives none");
   manager->Add("FaceMatching.num_neighbours", &matching.num_neighbours,
                "each view is matched with its next this many views");
+  manager->Add("FaceMatching.max_face_size_px", &matching.max_face_size_px,
+               "larger faces are matched on the photo averaged down to this face size, px "
+               "(0: at the photo's resolution)");
 
   FocalEstimationOptions& focal = options->focal_estimation;
   manager->Add("FocalEstimation.min_focal_factor", &focal.min_focal_factor,

@@ -15,6 +15,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "face_prior/exif.h"
+#include "face_prior/image_resolution.h"
 #include "mvs_bridge/patch_match_config.h"
 #include "util/error.h"
 #include "util/mesh.h"
@@ -186,15 +187,6 @@ bool DownscalesPinholes(const Reconstruction& input, const DenseWorkspaceOptions
   return larger;
 }
 
-// The size of a w x h image with its larger side at most max_image_size, as colmap
-// image_undistorter sizes it (scaled, truncated, at least 1 px).
-cv::Size DownscaledSize(uint64_t width, uint64_t height, int max_image_size) {
-  const double scale = std::min(
-      1.0, static_cast<double>(max_image_size) / static_cast<double>(std::max(width, height)));
-  return cv::Size(std::max(1, static_cast<int>(scale * static_cast<double>(width))),
-                  std::max(1, static_cast<int>(scale * static_cast<double>(height))));
-}
-
 // A finished workspace of the same photos can keep its images for a new model (FPR re-poses
 // the same photos every iteration) when they are what the new model would give: distortion-free
 // pinhole cameras of unchanged sizes, and either no downscaling and the images still the photos'
@@ -228,8 +220,8 @@ bool CanKeepImages(const Reconstruction& input, const fs::path& image_dir,
     if (found == input.cameras.end()) return false;
     const Camera& camera = found->second;
     const cv::Size size =
-        downscaled ? DownscaledSize(camera.width, camera.height, options.max_image_size)
-                   : cv::Size(static_cast<int>(camera.width), static_cast<int>(camera.height));
+        DownscaledSize(static_cast<int>(camera.width), static_cast<int>(camera.height),
+                       downscaled ? options.max_image_size : -1);
     const auto it = previous_size->find(image.name);
     if (it == previous_size->end() ||
         it->second !=
@@ -303,9 +295,8 @@ void DownscaleIntoWorkspace(const Reconstruction& input, const fs::path& image_d
       throw InputError(StrCat("image ", photo_path.string(), " is ", photo.cols, " x ", photo.rows,
                               " px, its camera ", camera.width, " x ", camera.height));
     }
-    const cv::Size size = DownscaledSize(camera.width, camera.height, options.max_image_size);
-    cv::Mat dense_image = photo;
-    if (size != photo.size()) cv::resize(photo, dense_image, size, 0, 0, cv::INTER_AREA);
+    const cv::Mat dense_image = DownscaleImage(
+        photo, DownscaledSize(photo.cols, photo.rows, options.max_image_size));
     const fs::path dense_path = dense_dir / "images" / image.name;
     CreateDirectories(dense_path.parent_path());
     if (!cv::imwrite(dense_path.string(), dense_image, {cv::IMWRITE_JPEG_QUALITY, 100})) {
