@@ -327,10 +327,11 @@ struct WorkingImage {
   }
 };
 
-// Working pixels kept around the landmarks' box when the image is averaged down: the local
-// normalisation's window (4 sigma) and Lucas-Kanade's window on its coarsest level fit in it, so
-// the crop changes no match.
-constexpr int kWorkingMarginPx = 40;
+// Working pixels kept around the landmarks' box: the local normalisation's window (4 sigma) and
+// Lucas-Kanade's window on its coarsest level fit in it, so the crop changes no match; the crop's
+// corner on a multiple of kCropAlignPx keeps the Lucas-Kanade pyramid's pixel grid the image's.
+constexpr int kWorkingMarginPx = 48;
+constexpr int kCropAlignPx = 8;
 
 WorkingImage ToWorkingResolution(const cv::Mat& image,
                                  const std::vector<Eigen::Vector2d>& landmarks_px,
@@ -339,11 +340,6 @@ WorkingImage ToWorkingResolution(const cv::Mat& image,
   working.landmarks_px = landmarks_px;
   const int long_side = FaceScaledLongSide(image.cols, image.rows, BoundingBoxSize(landmarks_px),
                                            max_face_size_px);
-  if (long_side <= 0) {
-    working.grey = Grey(image);
-    return working;
-  }
-  // Only the face's box (and a margin) is averaged down: the rest of a phone photo is never read.
   const cv::Size size = DownscaledSize(image.cols, image.rows, long_side);
   const double scale_x = static_cast<double>(size.width) / image.cols;
   const double scale_y = static_cast<double>(size.height) / image.rows;
@@ -353,22 +349,27 @@ WorkingImage ToWorkingResolution(const cv::Mat& image,
     high = high.cwiseMax(point);
   }
   const double margin_x = kWorkingMarginPx / scale_x, margin_y = kWorkingMarginPx / scale_y;
+  auto aligned = [](double value) {
+    return kCropAlignPx * static_cast<int>(std::floor(value / kCropAlignPx));
+  };
   const cv::Rect box =
-      cv::Rect(cv::Point(static_cast<int>(std::floor(low.x() - margin_x)),
-                         static_cast<int>(std::floor(low.y() - margin_y))),
+      cv::Rect(cv::Point(aligned(low.x() - margin_x), aligned(low.y() - margin_y)),
                cv::Point(static_cast<int>(std::ceil(high.x() + margin_x)),
                          static_cast<int>(std::ceil(high.y() + margin_y)))) &
       cv::Rect(0, 0, image.cols, image.rows);
-  if (box.empty()) {
+  // A face that fills much of the image is matched on all of it, as it is (a small photo's).
+  const bool crop = !box.empty() && 4.0 * box.area() < static_cast<double>(image.total());
+  if (long_side <= 0 && !crop) {
     working.grey = Grey(image);
     return working;
   }
-  const cv::Size box_size(std::max(1, static_cast<int>(std::lround(box.width * scale_x))),
-                          std::max(1, static_cast<int>(std::lround(box.height * scale_y))));
-  working.grey = DownscaleImage(Grey(image(box)), box_size);
-  working.offset_px = Eigen::Vector2d(box.x, box.y);
-  const Eigen::Vector2d working_from_input(static_cast<double>(box_size.width) / box.width,
-                                           static_cast<double>(box_size.height) / box.height);
+  const cv::Rect kept = crop ? box : cv::Rect(0, 0, image.cols, image.rows);
+  const cv::Size kept_size(std::max(1, static_cast<int>(std::lround(kept.width * scale_x))),
+                           std::max(1, static_cast<int>(std::lround(kept.height * scale_y))));
+  working.grey = DownscaleImage(Grey(image(kept)), kept_size);
+  working.offset_px = Eigen::Vector2d(kept.x, kept.y);
+  const Eigen::Vector2d working_from_input(static_cast<double>(kept_size.width) / kept.width,
+                                           static_cast<double>(kept_size.height) / kept.height);
   working.input_from_working = working_from_input.cwiseInverse();
   for (Eigen::Vector2d& point : working.landmarks_px) {
     point = (point - working.offset_px).cwiseProduct(working_from_input);

@@ -8,12 +8,14 @@
 // by +0.5 on the way out.
 //
 // MatchFaceImages, for images a and b with their 468 landmarks:
-//   0. working resolution: an image whose face (larger side of its landmarks' box) is larger than
-//      max_face_size_px is cropped to that box (and a margin) and averaged down to that face size
-//      (face_prior/image_resolution.h), its landmarks mapped alike; the steps below run there, so
-//      their pixel sizes (windows, corner distance, RANSAC threshold) mean the same share of the
-//      face in a phone photo as in a small one, and the matches are mapped back to the input's
-//      pixels (the crop's corner plus the position times the crop's scale per axis);
+//   0. working image: a face whose box (and a margin) holds less than a quarter of the image is
+//      matched on that crop only (a phone photo's face: the rest is never read); a face larger
+//      than max_face_size_px (larger side of its landmarks' box) is also averaged down to that
+//      size (face_prior/image_resolution.h). The landmarks are mapped alike, the steps below run
+//      there, and the matches are mapped back to the input's pixels (the crop's corner plus the
+//      position times the scale per axis). The crop leaves the matches as they are; the
+//      downscale makes the pixel sizes below (windows, corner distance, RANSAC threshold) a share
+//      of the face instead, and coarser (measured on phone photos: docs/benchmarks.md);
 //   1. masks: the convex hull of each view's landmarks, shrunk towards its centroid by
 //      hull_shrink (the jaw line and forehead edge border the background and self-occlude);
 //   2. candidates, by `method`:
@@ -89,8 +91,11 @@ struct FaceMatchingOptions {
   // Fewer inliers than this: no matches for the pair (the geometry is not trusted), >= 8.
   int min_matches = 30;
   // Faces larger than this (larger side of the landmarks' box, pixels) are matched on the image
-  // averaged down to this face size (step 0 above); 0: always at the input's resolution. >= 0.
-  int max_face_size_px = 320;
+  // averaged down to this face size (step 0 above); 0: at the input's resolution. >= 0. Off by
+  // default: on 12 MP photos without EXIF a 320 px face moved the focal length the matches give
+  // away from the true one (measured: docs/benchmarks.md), and the crop alone makes the matching
+  // cheap.
+  int max_face_size_px = 0;
   // MatchFaceViews pairs each view with the next this many views in input order (all pairs for up
   // to this + 1 views), >= 1.
   int num_neighbours = 4;

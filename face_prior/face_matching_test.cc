@@ -153,6 +153,36 @@ TEST(MatchFaceImages, WorkingResolutionMatchesFollowTheWarpInTheInputsPixels) {
               0.2 * static_cast<double>(at_small.points_a_px.size()));
 }
 
+// MakeWarpedPair's pair pasted into a 1200 x 1000 photo (the face's box a small part of it, as in
+// a phone photo): the matching reads only the crop around the landmarks, and its matches are the
+// small pair's, moved by the paste's offset.
+TEST(MatchFaceImages, AFaceInALargePhotoIsMatchedOnItsCropAsIs) {
+  const WarpedPair small = MakeWarpedPair();
+  const cv::Point offset(344, 416);  // the crop's alignment: a multiple of 8
+  cv::Mat canvas_a(1000, 1200, CV_8U, cv::Scalar(90)), canvas_b = canvas_a.clone();
+  small.a.copyTo(canvas_a(cv::Rect(offset, small.a.size())));
+  small.b.copyTo(canvas_b(cv::Rect(offset, small.b.size())));
+  std::vector<Eigen::Vector2d> landmarks_a, landmarks_b;
+  const Eigen::Vector2d shift(offset.x, offset.y);
+  for (const Eigen::Vector2d& point : small.landmarks_a) landmarks_a.push_back(point + shift);
+  for (const Eigen::Vector2d& point : small.landmarks_b) landmarks_b.push_back(point + shift);
+  const FaceMatchingOptions options;
+  const ImageMatches in_photo =
+      MatchFaceImages(canvas_a, canvas_b, landmarks_a, landmarks_b, options);
+  const ImageMatches alone =
+      MatchFaceImages(small.a, small.b, small.landmarks_a, small.landmarks_b, options);
+  ASSERT_GT(alone.points_a_px.size(), 100u);
+  EXPECT_NEAR(static_cast<double>(in_photo.points_a_px.size()),
+              static_cast<double>(alone.points_a_px.size()), 3.0);
+  const size_t count = std::min(in_photo.points_a_px.size(), alone.points_a_px.size());
+  size_t same = 0;
+  for (size_t k = 0; k < count; ++k) {
+    same += (in_photo.points_a_px[k] - shift - alone.points_a_px[k]).norm() < 1e-3 &&
+            (in_photo.points_b_px[k] - shift - alone.points_b_px[k]).norm() < 1e-3;
+  }
+  EXPECT_GE(same, count * 95 / 100);
+}
+
 // The second view under other lighting: the locally normalised images still match along the
 // warp; the raw ones, which assume equal brightness, find fewer matches or worse ones.
 TEST(MatchFaceImages, LocalNormalizationSurvivesAGainBiasAndShadingChange) {
