@@ -1,5 +1,6 @@
 #include "mvs_bridge/dense_map.h"
 
+#include <algorithm>
 #include <cstring>
 
 #include "util/error.h"
@@ -53,6 +54,27 @@ void WriteDenseMap(const fs::path& path, const DenseMap& map) {
   out.resize(header + map.data().size() * sizeof(float));
   std::memcpy(out.data() + header, map.data().data(), map.data().size() * sizeof(float));
   AtomicWriteFile(path, out);
+}
+
+DenseMap ResampleDenseMap(const DenseMap& map, int width, int height) {
+  DPFACE_CHECK(!map.empty() && width > 0 && height > 0);
+  if (map.width() == width && map.height() == height) return map;
+  std::vector<int> cols(width), rows(height);
+  for (int col = 0; col < width; ++col) {
+    cols[col] = std::min(map.width() - 1, static_cast<int>((col + 0.5) * map.width() / width));
+  }
+  for (int row = 0; row < height; ++row) {
+    rows[row] = std::min(map.height() - 1, static_cast<int>((row + 0.5) * map.height() / height));
+  }
+  DenseMap resampled(width, height, map.channels());
+  for (int c = 0; c < map.channels(); ++c) {
+    for (int row = 0; row < height; ++row) {
+      for (int col = 0; col < width; ++col) {
+        resampled.at(row, col, c) = map.at(rows[row], cols[col], c);
+      }
+    }
+  }
+  return resampled;
 }
 
 }  // namespace dpface

@@ -56,4 +56,11 @@ DenseMap ReadDenseMap(const fs::path& path);
 // Writes atomically in COLMAP's format.
 void WriteDenseMap(const fs::path& path, const DenseMap& map);
 
+// `map` at width x height, each pixel the value of the input pixel under its centre (nearest; the
+// image corners stay where they are: output pixel (col, row) reads input pixel
+// floor((col + 0.5) * W_in / width), floor((row + 0.5) * H_in / height)). Depth (camera z) and
+// normals (camera frame) do not change when a camera's image is rescaled, so a map of one size
+// resampled this way is a map of the other (a warm start's; its detail is the input's).
+DenseMap ResampleDenseMap(const DenseMap& map, int width, int height);
+
 }  // namespace dpface

@@ -68,5 +68,23 @@ TEST(DenseMap, ImpossibleHeadersAreInputErrors) {
   EXPECT_NE(error("4&4&").find("channels"), std::string::npos);
 }
 
+TEST(ResampleDenseMap, NearestPixelUnderEachCentreKeepsTheCorners) {
+  DenseMap map(2, 2, 3);
+  for (int c = 0; c < 3; ++c) {
+    for (int row = 0; row < 2; ++row) {
+      for (int col = 0; col < 2; ++col) map.at(row, col, c) = static_cast<float>(100 * c + 10 * row + col);
+    }
+  }
+  const DenseMap up = ResampleDenseMap(map, 4, 4);
+  ASSERT_EQ(up.width(), 4);
+  ASSERT_EQ(up.channels(), 3);
+  EXPECT_EQ(up.at(0, 0, 0), 0.0f);
+  EXPECT_EQ(up.at(0, 1, 0), 0.0f);
+  EXPECT_EQ(up.at(0, 2, 0), 1.0f);
+  EXPECT_EQ(up.at(3, 3, 2), 211.0f);
+  const DenseMap down = ResampleDenseMap(up, 2, 2);
+  EXPECT_EQ(down.data(), map.data());
+}
+
 }  // namespace
 }  // namespace dpface

@@ -29,12 +29,24 @@ DenseMap ReadChecked(const fs::path& path, int width, int height, int channels) 
 }
 
 // Whether usable maps of `view` exist; a map of the wrong size or a corrupt one is logged and
-// counts as missing, so it is recomputed.
-bool HasUsable(const StereoMapStore& store, const StereoView& view, StereoPass pass) {
+// counts as missing, so it is recomputed. *any_size (may be null) receives readable maps of any
+// size (a warm start resamples them; maps that are recomputed anyway), and their size is then not
+// worth a warning.
+bool HasUsable(const StereoMapStore& store, const StereoView& view, StereoPass pass,
+               DepthNormalMaps* any_size = nullptr) {
   if (!store.Has(view.name, pass)) return false;
   try {
-    store.Read(view.name, pass, view.width(), view.height());
-    return true;
+    DepthNormalMaps maps = store.ReadAnySize(view.name, pass);
+    const bool same_size =
+        maps.depth.width() == view.width() && maps.depth.height() == view.height();
+    if (!same_size && any_size == nullptr) {
+      LOG(WARNING) << store.DepthMapPath(view.name, pass).string() << " is "
+                   << maps.depth.width() << "x" << maps.depth.height() << ", expected "
+                   << view.width() << "x" << view.height()
+                   << " (a map of another image size? rerun with --overwrite 1): recomputed";
+    }
+    if (any_size != nullptr) *any_size = std::move(maps);
+    return same_size;
   } catch (const InputError& error) {
     LOG(WARNING) << error.what() << ": recomputed";
     return false;
@@ -97,6 +109,17 @@ DepthNormalMaps StereoMapStore::Read(const std::string& image, StereoPass pass, 
   DepthNormalMaps maps;
   maps.depth = ReadChecked(DepthMapPath(image, pass), width, height, 1);
   maps.normal = ReadChecked(NormalMapPath(image, pass), width, height, 3);
+  return maps;
+}
+
+DepthNormalMaps StereoMapStore::ReadAnySize(const std::string& image, StereoPass pass) const {
+  DepthNormalMaps maps;
+  maps.depth = ReadDenseMap(DepthMapPath(image, pass));
+  maps.normal = ReadChecked(NormalMapPath(image, pass), maps.depth.width(), maps.depth.height(), 3);
+  if (maps.depth.channels() != 1) {
+    throw InputError(StrCat(DepthMapPath(image, pass).string(), " has ", maps.depth.channels(),
+                            " channels, expected 1"));
+  }
   return maps;
 }
 
@@ -279,7 +302,13 @@ void RunPatchMatchStereo(const DenseStereoProblem& problem, const StereoOptions&
     for (int i = 0; i < n; ++i) {
       const StereoView& view = problem.views[i];
       StereoViewReport& report = summary.views[i];
-      const bool exists = HasUsable(store, view, pass);
+      // A warm start reads the previous maps at whatever size they have (FPR iterations at a
+      // smaller working resolution before the last): resampled to this view's below.
+      const bool resample = pass == StereoPass::kPhotometric && patch_match.warm_start &&
+                            options.overwrite;
+      // Maps that are recomputed anyway (overwrite) may have any size without a warning.
+      DepthNormalMaps stored;
+      const bool exists = HasUsable(store, view, pass, options.overwrite ? &stored : nullptr);
       if (exists && !options.overwrite) {
         ++summary.num_kept;
         report.status = "kept";
@@ -325,7 +354,14 @@ void RunPatchMatchStereo(const DenseStereoProblem& problem, const StereoOptions&
         }
         for (const DenseMap& depth : source_depths) source_pointers.push_back(&depth);
       } else if (patch_match.warm_start && exists) {
-        initial = store.Read(view.name, pass, view.width(), view.height());
+        initial = resample ? std::move(stored) : store.Read(view.name, pass, view.width(),
+                                                            view.height());
+      } else if (resample && !stored.empty()) {
+        VLOG(1) << view.name << ": warm start from " << stored.depth.width() << "x"
+                << stored.depth.height() << " maps, resampled to " << view.width() << "x"
+                << view.height();
+        initial.depth = ResampleDenseMap(stored.depth, view.width(), view.height());
+        initial.normal = ResampleDenseMap(stored.normal, view.width(), view.height());
       }
       VLOG(1) << StereoPassName(pass) << " view " << i + 1 << " / " << n << " (" << view.name
                 << ", " << view.source_indices.size() << " sources"

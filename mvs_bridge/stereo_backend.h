@@ -62,6 +62,9 @@ class StereoMapStore {
   // Reads both maps; throws InputError when a file is corrupt or either map is not
   // width x height (x 1 and x 3 channels).
   DepthNormalMaps Read(const std::string& image, StereoPass pass, int width, int height) const;
+  // Reads both maps at the size they have (depth W x H x 1, normals W x H x 3); throws InputError
+  // when a file is corrupt or the two disagree.
+  DepthNormalMaps ReadAnySize(const std::string& image, StereoPass pass) const;
   // Reads the depth map only (same checks).
   DenseMap ReadDepth(const std::string& image, StereoPass pass, int width, int height) const;
   // Creates the folders, then writes normal map, consistency graph, depth map (atomically each).

@@ -71,16 +71,9 @@ AutomaticReconstructorSummary AutomaticReconstructionController::Run() {
                         k == 0 ? " (initial reconstruction)" : " (Face Pose Refinement)"));
       const StageKey key =
           IterationKey(options_, k, landmarks_.key, landmarks_.photo_stamps, known_cameras_);
-      if (!ResumeIteration(k, key, &state)) {
-        if (!RunIteration(k, key, &state)) break;
-        const double shift = summary_.iterations.back().landmark_shift_px;
-        if (k > 0 && shift < options_.fpr_min_landmark_shift_px) {
-          LOG(INFO) << "landmark shift " << shift << " px below "
-                    << options_.fpr_min_landmark_shift_px << " px: refinement converged";
-          break;
-        }
-      }
-      if (StopsAfterBundleAdjustment(k)) break;
+      const bool resumed = ResumeIteration(k, key, &state);
+      if (!resumed && !RunIteration(k, key, &state)) break;
+      if (EndsRefinement(k, summary_.iterations.back(), /*log=*/true)) break;
     }
     stage_ = "result";
     WriteResult(state);
@@ -137,7 +130,9 @@ bool AutomaticReconstructionController::ResumeIteration(int k, const StageKey& k
   state->stereo_highpass_sigma_px = done.stereo_highpass_sigma_px;
   LOG(INFO) << "iteration " << k << " is finished: reused " << workspace_.Iteration(k);
   state->result.Offer(k, done.num_fused_points, finished->fit.vertices, finished->fitted_landmarks,
-                      done.views);
+                      done.views,
+                      AtResultSize(options_, done.views, EndsRefinement(k, reused, /*log=*/false),
+                                   &state->dense_image_sizes));
   summary_.iterations.push_back(reused);
   state->previous_views = done.views;
   state->fit = std::move(finished->fit);
@@ -167,10 +162,13 @@ bool AutomaticReconstructionController::RunIteration(int k, const StageKey& key,
     stage_ = "iteration 0: overlap probe";
     ProbeOverlap(options_, workspace_, posed.views, state->input_pairs);
   }
-  // 3. Dense workspace.
+  // 3. Dense workspace (the last iteration's at the result's resolution).
   stage_ = StrCat("iteration ", k, ": dense workspace");
-  const bool warm_start = CreateDenseWorkspace(options_, workspace_, k, posed.views,
-                                               &state->dense_image_size, &record.stage_seconds);
+  const bool last = EndsRefinement(k, record, /*log=*/false);
+  const bool warm_start = CreateDenseWorkspace(options_, workspace_, k, posed.views, last,
+                                               &state->dense_image_sizes, &record.stage_seconds);
+  const bool at_result_size =
+      AtResultSize(options_, posed.views, last, &state->dense_image_sizes);
   // 4. Stereo.
   stage_ = StrCat("iteration ", k, ": stereo");
   const std::string input_type = ComputeStereo(
@@ -205,7 +203,7 @@ bool AutomaticReconstructionController::RunIteration(int k, const StageKey& key,
   finished.fitted_landmarks = std::move(fitted.fitted_landmarks);
   SaveIteration(workspace_, k, key, finished, posed.reconstruction, fitted.face, fused.ply_path);
   state->result.Offer(k, record.num_fused_points, finished.fit.vertices, finished.fitted_landmarks,
-                      posed.views);
+                      posed.views, at_result_size);
   summary_.iterations.push_back(record);
   state->previous_views = std::move(posed.views);
   state->fit = std::move(finished.fit);
@@ -213,14 +211,20 @@ bool AutomaticReconstructionController::RunIteration(int k, const StageKey& key,
   return true;
 }
 
-bool AutomaticReconstructionController::StopsAfterBundleAdjustment(int k) const {
-  if (k != 0 || options_.num_fpr_iterations == 0 || options_.fpr_with_bundle_adjustment ||
-      summary_.iterations.empty() || !summary_.iterations.back().bundle_adjusted) {
-    return false;
+bool AutomaticReconstructionController::EndsRefinement(int k, const ReconstructionIteration& record,
+                                                       bool log) const {
+  if (k >= options_.num_fpr_iterations) return true;
+  if (k > 0 && !record.reused && record.landmark_shift_px < options_.fpr_min_landmark_shift_px) {
+    LOG_IF(INFO, log) << "landmark shift " << record.landmark_shift_px << " px below "
+                      << options_.fpr_min_landmark_shift_px << " px: refinement converged";
+    return true;
   }
-  LOG(INFO) << "No Face Pose Refinement: the bundle adjustment refined the poses "
-            << "(FacePoseRefinement.with_bundle_adjustment 1 refines them further)";
-  return true;
+  if (k == 0 && !options_.fpr_with_bundle_adjustment && record.bundle_adjusted) {
+    LOG_IF(INFO, log) << "No Face Pose Refinement: the bundle adjustment refined the poses "
+                      << "(FacePoseRefinement.with_bundle_adjustment 1 refines them further)";
+    return true;
+  }
+  return false;
 }
 
 void AutomaticReconstructionController::WriteResult(const RefinementState& state) {

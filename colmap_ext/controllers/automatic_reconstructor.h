@@ -61,6 +61,7 @@
 #include <nlohmann/json.hpp>
 
 #include "colmap_ext/controllers/automatic_reconstructor_options.h"
+#include "colmap_ext/controllers/dense_stage.h"
 #include "colmap_ext/controllers/iteration_poses.h"
 #include "colmap_ext/controllers/iteration_record.h"
 #include "colmap_ext/controllers/landmark_stage.h"
@@ -104,9 +105,9 @@ class AutomaticReconstructionController {
     PoseStageMatches matches;
     std::vector<InputPairCheck> input_pairs;  // iteration 0's input checks (probe, fusion)
     double stereo_highpass_sigma_px = 0;      // ChooseStereoHighPass's choice in iteration 0
-    // DenseImageSize's choice, made by the first iteration that runs and kept (a warm start
-    // needs the previous maps' size); unset until then.
-    std::optional<int> dense_image_size;
+    // The dense sizes (DenseImageSize, RefinementImageSize), each chosen by the first iteration
+    // that needs it and kept (a warm start needs the previous maps' size); unset until then.
+    DenseImageSizes dense_image_sizes;
     ResultSelector result;
   };
 
@@ -117,9 +118,12 @@ class AutomaticReconstructionController {
   // Stages 2-6 of iteration k, kept in WS/iterations/<k>. False when the fusion or the fit
   // failed in an FPR iteration (the refinement stops; iteration 0's failure throws).
   bool RunIteration(int k, const StageKey& key, RefinementState* state);
-  // After iteration k: whether FPR is skipped because the bundle adjustment replaced iteration
-  // 0's poses (FacePoseRefinement.with_bundle_adjustment off).
-  bool StopsAfterBundleAdjustment(int k) const;
+  // Whether iteration k, whose poses `record` holds, is the run's last: k is the last FPR
+  // iteration, its landmark shift is below FacePoseRefinement.min_landmark_shift_px (converged),
+  // or FPR is skipped because the bundle adjustment replaced iteration 0's poses
+  // (FacePoseRefinement.with_bundle_adjustment off). Known before its stereo, which runs at the
+  // result's resolution then. `log`: say why the refinement stops.
+  bool EndsRefinement(int k, const ReconstructionIteration& record, bool log) const;
   // Stages 8-9 from the result iteration.
   void WriteResult(const RefinementState& state);
   // Records a failed iteration: throws InputError(reason) when there is no result yet, else

@@ -39,6 +39,10 @@ void AutomaticReconstructorOptions::Check() const {
     throw UsageError(StrCat("--FacePoseRefinement.min_landmark_shift_px: expected >= 0, got ",
                             fpr_min_landmark_shift_px));
   }
+  if (fpr_max_face_size_px < 0) {
+    throw UsageError(StrCat("--FacePoseRefinement.max_face_size_px: expected >= 0, got ",
+                            fpr_max_face_size_px));
+  }
   if (fpr_prior != "mean" && fpr_prior != "fitted") {
     throw UsageError(
         StrCat("--FacePoseRefinement.prior: expected mean or fitted, got '", fpr_prior, "'"));
@@ -84,7 +88,9 @@ nlohmann::json IterationStageOptions(const AutomaticReconstructorOptions& option
         name == "FacePoseRefinement.num_iterations" ||
         name == "FacePoseRefinement.min_landmark_shift_px" ||
         name == "FacePoseRefinement.with_bundle_adjustment" ||
-        (k == 0 && HasGroup(name, "FacePoseRefinement"))) {
+        // Iteration 0's stereo runs at the refinement's working resolution when it is not the last.
+        (k == 0 && HasGroup(name, "FacePoseRefinement") &&
+         name != "FacePoseRefinement.max_face_size_px")) {
       continue;
     }
     stage[name] = value;
@@ -135,6 +141,9 @@ void AddAutomaticReconstructorOptions(OptionManager* manager,
                      "paper) or of the detected landmarks against the fitted face (fitted)");
   manager->Add("FacePoseRefinement.warm_start", &options->fpr_warm_start,
                "warm-start each iteration's stereo from the previous iteration's maps");
+  manager->Add("FacePoseRefinement.max_face_size_px", &options->fpr_max_face_size_px,
+               "where the faces are larger than DenseWorkspace.max_face_size_px, the iterations "
+               "before the last run at this face size, px (0: all at the dense cap)");
   manager->Add("FacePoseRefinement.fit_iterations", &options->fpr_fit_iterations,
                "outer iterations of an iteration's fit, started from the previous fit (<= 0: a "
                "full fit from scratch)");

@@ -72,6 +72,14 @@ struct AutomaticReconstructorOptions {
   // as accurate as the full resolution at a fraction of the time, and a 341 x 512 photo's face
   // (at most ~290 px) is never downscaled (measured: docs/benchmarks.md).
   int max_face_size_px = 320;
+  // The working resolution of the iterations before the last where the photos' faces are larger
+  // than max_face_size_px (phone photos): their dense images are downscaled so that the faces are
+  // about this size (when it is smaller than max_face_size_px), chosen once like it; the last
+  // iteration, the run's result, is at max_face_size_px, warm-started from the smaller maps.
+  // Those iterations only move the poses (their fits feed the next iteration's landmarks), and
+  // at phone size the poses they give barely depend on the stereo's resolution (measured:
+  // docs/benchmarks.md). 0: every iteration at max_face_size_px. >= 0.
+  int fpr_max_face_size_px = 160;
   // The stereo's high-pass (PatchMatchStereo.highpass_sigma_px) by the shading: when the median
   // over the first pose stage's view pairs of ImageMatches::shading_change exceeds
   // highpass_min_shading_change, every iteration's stereo uses highpass_sigma_px_auto (a user's

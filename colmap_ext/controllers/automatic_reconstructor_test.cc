@@ -39,19 +39,32 @@ TEST(AutomaticReconstructorOptions, DefaultsAreValid) {
   EXPECT_NO_THROW(options.Check());
 }
 
+void ExpectUsageErrorNaming(const AutomaticReconstructorOptions& options, const std::string& flag) {
+  try {
+    options.Check();
+    ADD_FAILURE() << "accepted";
+  } catch (const UsageError& error) {
+    EXPECT_NE(std::string(error.what()).find(flag), std::string::npos) << error.what();
+  }
+}
+
+TEST(AutomaticReconstructorOptions, TheRefinementFaceSizeIsCheckedAndNamed) {
+  AutomaticReconstructorOptions options;
+  options.image_path = "images";
+  options.workspace_path = "ws";
+  EXPECT_EQ(options.fpr_max_face_size_px, 160);
+  options.fpr_max_face_size_px = 0;
+  EXPECT_NO_THROW(options.Check());
+  options.fpr_max_face_size_px = -1;
+  ExpectUsageErrorNaming(options, "--FacePoseRefinement.max_face_size_px");
+}
+
 TEST(AutomaticReconstructorOptions, RangeErrorsNameTheFlag) {
   AutomaticReconstructorOptions options;
   options.image_path = "images";
   options.workspace_path = "ws";
   options.num_fpr_iterations = 99;
-  try {
-    options.Check();
-    ADD_FAILURE() << "accepted";
-  } catch (const UsageError& error) {
-    EXPECT_NE(std::string(error.what()).find("--FacePoseRefinement.num_iterations"),
-              std::string::npos)
-        << error.what();
-  }
+  ExpectUsageErrorNaming(options, "--FacePoseRefinement.num_iterations");
 }
 
 // Every option of the command line reaches ToJson under its name, and each stage's key follows
@@ -84,7 +97,8 @@ TEST(AutomaticReconstructorOptions, ResumeKeysFollowEveryOption) {
     const bool iteration_count = name == "FacePoseRefinement.num_iterations" ||
                                  name == "FacePoseRefinement.min_landmark_shift_px" ||
                                  name == "FacePoseRefinement.with_bundle_adjustment";
-    const bool refinement_only = StartsWith(name, "FacePoseRefinement.") && !iteration_count;
+    const bool refinement_only = StartsWith(name, "FacePoseRefinement.") && !iteration_count &&
+                                 name != "FacePoseRefinement.max_face_size_px";
     const bool affects_iterations = !run_wide && !after_iterations && !iteration_count;
 
     EXPECT_EQ(LandmarkStageOptions(options) != landmarks0, StartsWith(name, "FaceDetection."));

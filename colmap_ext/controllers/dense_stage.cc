@@ -41,9 +41,35 @@ int DenseImageSize(const AutomaticReconstructorOptions& options,
   return **chosen_size;
 }
 
+int RefinementImageSize(const AutomaticReconstructorOptions& options,
+                        const std::vector<ImagePose>& views, int result_size,
+                        std::optional<int>* chosen_size) {
+  if (chosen_size->has_value()) return **chosen_size;
+  const int face_px = options.fpr_max_face_size_px;
+  int by_face = -1;
+  if (face_px > 0 && face_px < options.max_face_size_px &&
+      FaceScaledImageSize(views, options.max_face_size_px) > 0) {
+    by_face = FaceScaledImageSize(views, face_px);
+  }
+  *chosen_size = by_face <= 0 ? result_size : result_size > 0 ? std::min(result_size, by_face)
+                                                              : by_face;
+  if (**chosen_size != result_size) {
+    LOG(INFO) << "dense images of the iterations before the last at most " << **chosen_size
+              << " px (faces of about " << face_px << " px: FacePoseRefinement.max_face_size_px)";
+  }
+  return **chosen_size;
+}
+
+bool AtResultSize(const AutomaticReconstructorOptions& options,
+                  const std::vector<ImagePose>& views, bool last, DenseImageSizes* sizes) {
+  if (last) return true;
+  const int result_size = DenseImageSize(options, views, &sizes->result);
+  return RefinementImageSize(options, views, result_size, &sizes->refinement) == result_size;
+}
+
 bool CreateDenseWorkspace(const AutomaticReconstructorOptions& options, const Workspace& workspace,
-                          int k, const std::vector<ImagePose>& views,
-                          std::optional<int>* chosen_size, nlohmann::json* stage_seconds) {
+                          int k, const std::vector<ImagePose>& views, bool at_result_size,
+                          DenseImageSizes* sizes, nlohmann::json* stage_seconds) {
   Timer stage;
   const fs::path dense = workspace.Dense();
   const fs::path stash = workspace.root() / ".previous_stereo";
@@ -58,7 +84,10 @@ bool CreateDenseWorkspace(const AutomaticReconstructorOptions& options, const Wo
     }
   }
   colmap::DenseWorkspaceOptions dense_options = options.dense;
-  dense_options.max_image_size = DenseImageSize(options, views, chosen_size);
+  const int result_size = DenseImageSize(options, views, &sizes->result);
+  dense_options.max_image_size =
+      at_result_size ? result_size
+                     : RefinementImageSize(options, views, result_size, &sizes->refinement);
   dense_options.overwrite = options.overwrite;
   dense_options.colmap.log_path = workspace.ColmapLog(k, "image_undistorter");
   colmap::CreateDenseWorkspace(workspace.Sparse(), options.image_path, dense, dense_options);

@@ -27,13 +27,33 @@ int FaceScaledImageSize(const std::vector<ImagePose>& views, int face_size_px,
 int DenseImageSize(const AutomaticReconstructorOptions& options,
                    const std::vector<ImagePose>& views, std::optional<int>* chosen_size);
 
-// Creates WS/dense for WS/sparse/0 (iteration k; views: its registered views). A changed model
-// makes the dense workspace drop the old depth and normal maps; for k > 0 with
-// FacePoseRefinement.warm_start they are kept aside and put back, and the return value says
-// whether they were (the stereo then warm-starts from them). Sets
-// (*stage_seconds)["dense_workspace"].
+// The dense size of the iterations before the last (FacePoseRefinement.max_face_size_px), chosen
+// once like DenseImageSize (*chosen_size): FaceScaledImageSize for that face size, where the faces
+// are larger than DenseWorkspace.max_face_size_px and that size is smaller; else result_size (the
+// last iteration's, DenseImageSize's).
+int RefinementImageSize(const AutomaticReconstructorOptions& options,
+                        const std::vector<ImagePose>& views, int result_size,
+                        std::optional<int>* chosen_size);
+
+// The dense sizes of a run, each chosen once (the faces' sizes move a little with the poses).
+struct DenseImageSizes {
+  std::optional<int> result;      // the last iteration's (DenseImageSize)
+  std::optional<int> refinement;  // the iterations' before it (RefinementImageSize)
+};
+
+// Whether an iteration with `views` is at the result's dense size: the last one (`last`), or one
+// whose refinement size is the result's (sizes chosen as above and kept in *sizes).
+bool AtResultSize(const AutomaticReconstructorOptions& options,
+                  const std::vector<ImagePose>& views, bool last, DenseImageSizes* sizes);
+
+// Creates WS/dense for WS/sparse/0 (iteration k; views: its registered views; at_result_size: the
+// run's last iteration, else one at the refinement's size). A changed model makes the dense
+// workspace drop the old depth and normal maps; for k > 0 with FacePoseRefinement.warm_start they
+// are kept aside and put back (of another size when the size changed: the stereo resamples
+// them), and the return value says whether they were (the stereo then warm-starts from them).
+// Sets (*stage_seconds)["dense_workspace"].
 bool CreateDenseWorkspace(const AutomaticReconstructorOptions& options, const Workspace& workspace,
-                          int k, const std::vector<ImagePose>& views,
-                          std::optional<int>* chosen_size, nlohmann::json* stage_seconds);
+                          int k, const std::vector<ImagePose>& views, bool at_result_size,
+                          DenseImageSizes* sizes, nlohmann::json* stage_seconds);
 
 }  // namespace dpface

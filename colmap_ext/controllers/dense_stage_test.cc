@@ -42,5 +42,26 @@ TEST(DenseImageSize, ThePhonesFaceSetsTheSizeOnceAndSmallPhotosKeepTheirs) {
   EXPECT_EQ(DenseImageSize(options, FaceViews(3024, 4032, 800), &both), 1200);
 }
 
+TEST(RefinementImageSize, PhoneFacesRefineAtTheSmallerSizeAndSmallPhotosAtTheResults) {
+  AutomaticReconstructorOptions options;
+  ASSERT_EQ(options.fpr_max_face_size_px, 160);
+  DenseImageSizes phone;
+  const std::vector<ImagePose> views = FaceViews(3024, 4032, 800);
+  EXPECT_FALSE(AtResultSize(options, views, /*last=*/false, &phone));
+  EXPECT_EQ(*phone.result, 1613);
+  EXPECT_EQ(*phone.refinement, 806);
+  EXPECT_TRUE(AtResultSize(options, views, /*last=*/true, &phone));
+  // Chosen once: the next iteration's faces move a little, the size stays.
+  EXPECT_EQ(RefinementImageSize(options, FaceViews(3024, 4032, 790), 1613, &phone.refinement), 806);
+  // A 341 x 512 photo's face is under the dense cap: every iteration at the photo's size.
+  DenseImageSizes small;
+  EXPECT_TRUE(AtResultSize(options, FaceViews(341, 512, 290), false, &small));
+  EXPECT_EQ(*small.refinement, *small.result);
+  // Off.
+  options.fpr_max_face_size_px = 0;
+  DenseImageSizes off;
+  EXPECT_TRUE(AtResultSize(options, views, false, &off));
+}
+
 }  // namespace
 }  // namespace dpface

@@ -87,5 +87,21 @@ TEST(ResultSelector, TheMostFusedPointsWinTheFirstOfEquals) {
   EXPECT_EQ(selector.best().views[0].image, "b.png");
 }
 
+// An iteration at a smaller working resolution has fewer fused points by its size alone: it is
+// the result only until one at the result's resolution is offered.
+TEST(ResultSelector, AnIterationAtTheResultsSizeBeatsOnesAtTheRefinementsSize) {
+  ResultSelector selector;
+  const RowMatrixX3d a = RowMatrixX3d::Constant(2, 3, 1.0);
+  selector.Offer(0, 9000, a, a, {}, /*at_result_size=*/false);
+  selector.Offer(1, 9500, a, a, {}, false);
+  EXPECT_EQ(selector.best().iteration, 1);
+  selector.Offer(2, 4000, a, a, {}, true);
+  EXPECT_EQ(selector.best().iteration, 2);
+  selector.Offer(3, 9900, a, a, {}, false);
+  EXPECT_EQ(selector.best().iteration, 2);
+  selector.Offer(4, 4100, a, a, {}, true);
+  EXPECT_EQ(selector.best().iteration, 4);
+}
+
 }  // namespace
 }  // namespace dpface

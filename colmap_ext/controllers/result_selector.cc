@@ -3,9 +3,12 @@
 namespace dpface {
 
 void ResultSelector::Offer(int k, int num_fused_points, const RowMatrixX3d& vertices,
-                           const RowMatrixX3d& landmarks, const std::vector<ImagePose>& views) {
-  if (num_fused_points <= best_.num_fused_points) return;
+                           const RowMatrixX3d& landmarks, const std::vector<ImagePose>& views,
+                           bool at_result_size) {
+  const bool same_size = !HasResult() || at_result_size == best_.at_result_size;
+  if (same_size ? num_fused_points <= best_.num_fused_points : !at_result_size) return;
   best_.iteration = k;
+  best_.at_result_size = at_result_size;
   best_.num_fused_points = num_fused_points;
   best_.vertices = vertices;
   best_.landmarks = landmarks;

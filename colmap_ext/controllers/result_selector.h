@@ -2,7 +2,9 @@
 
 // Which iteration is the run's result: the one whose stereo is most self-consistent, i.e. the
 // most fused points (the first of equals): FPR iterations that move the poses the wrong way lose
-// fused points (measured: docs/benchmarks.md).
+// fused points (measured: docs/benchmarks.md). Fused points are only comparable at one dense
+// resolution: an iteration at a smaller working resolution (FacePoseRefinement.max_face_size_px)
+// is the result only while no iteration at the result's resolution is.
 
 #include <vector>
 
@@ -14,6 +16,7 @@ namespace dpface {
 struct ResultCandidate {
   int iteration = -1;  // -1: none yet
   int num_fused_points = -1;
+  bool at_result_size = true;    // false: an iteration at a smaller working resolution
   RowMatrixX3d vertices;         // the fitted face, world frame (mm)
   RowMatrixX3d landmarks;        // its 468 landmarks, world frame (mm)
   std::vector<ImagePose> views;  // the iteration's views (its poses)
@@ -21,9 +24,11 @@ struct ResultCandidate {
 
 class ResultSelector {
  public:
-  // Keeps iteration k as the result when it has more fused points than the result so far.
+  // Keeps iteration k as the result when it has more fused points than the result so far at the
+  // same resolution, or when it is at the result's resolution (at_result_size) and that is not.
   void Offer(int k, int num_fused_points, const RowMatrixX3d& vertices,
-             const RowMatrixX3d& landmarks, const std::vector<ImagePose>& views);
+             const RowMatrixX3d& landmarks, const std::vector<ImagePose>& views,
+             bool at_result_size = true);
   bool HasResult() const { return best_.iteration >= 0; }
   const ResultCandidate& best() const { return best_; }
 
