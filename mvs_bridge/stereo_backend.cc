@@ -297,6 +297,9 @@ void RunPatchMatchStereo(const DenseStereoProblem& problem, const StereoOptions&
   std::vector<StereoPass> passes = {StereoPass::kPhotometric};
   if (patch_match.geom_consistency) passes.push_back(StereoPass::kGeometric);
   std::vector<char> has_photometric(n, 0);
+  // Views whose photometric pass warm-started from maps of another size: those carry the coarser
+  // resolution's detail and get more iterations than a warm start between nearby poses.
+  std::vector<char> resampled(n, 0);
   for (StereoPass pass : passes) {
     LogHeading(StrCat("PatchMatch ", StereoPassName(pass), " pass"), 1);
     for (int i = 0; i < n; ++i) {
@@ -337,7 +340,7 @@ void RunPatchMatchStereo(const DenseStereoProblem& problem, const StereoOptions&
         // The photometric result is converged: the geometric pass refines it, for half the
         // cold iterations, or as briefly as a warm-started photometric pass did.
         view_options.warm_start_num_iterations = std::max(1, patch_match.num_iterations / 2);
-        if (patch_match.warm_start && patch_match.warm_start_num_iterations > 0) {
+        if (patch_match.warm_start && patch_match.warm_start_num_iterations > 0 && !resampled[i]) {
           view_options.warm_start_num_iterations = std::min(
               view_options.warm_start_num_iterations, patch_match.warm_start_num_iterations);
         }
@@ -362,6 +365,9 @@ void RunPatchMatchStereo(const DenseStereoProblem& problem, const StereoOptions&
                 << view.height();
         initial.depth = ResampleDenseMap(stored.depth, view.width(), view.height());
         initial.normal = ResampleDenseMap(stored.normal, view.width(), view.height());
+        resampled[i] = 1;
+        view_options.warm_start_num_iterations =
+            std::max(patch_match.warm_start_num_iterations, patch_match.num_iterations / 2 + 1);
       }
       VLOG(1) << StereoPassName(pass) << " view " << i + 1 << " / " << n << " (" << view.name
                 << ", " << view.source_indices.size() << " sources"

@@ -16,7 +16,10 @@
 // (pass: photometric | geometric; formats in mvs_bridge/dense_map.h). Each file is written
 // atomically, the depth map last: a view is finished when its depth and normal maps exist. A
 // killed run therefore resumes from the finished views; existing maps are recomputed only with
-// overwrite (and, with PatchMatchOptions::warm_start, serve as the starting point).
+// overwrite (and, with PatchMatchOptions::warm_start, serve as the starting point: maps of
+// another size are resampled to the view's (ResampleDenseMap), and their photometric pass runs
+// num_iterations / 2 + 1 iterations, their geometric pass num_iterations / 2, as they carry a
+// coarser resolution's detail).
 
 #include <string>
 #include <vector>
