@@ -84,6 +84,12 @@ TEST(FaceMatchingOptions, DefaultsAreValidAndBadValuesNameTheField) {
   options.normalization_sigma_px = 0;
   EXPECT_THROW(options.Check(), UsageError);
   options = FaceMatchingOptions();
+  options.max_face_size_px = -1;
+  EXPECT_THROW(options.Check(), UsageError);
+  options = FaceMatchingOptions();
+  options.max_face_size_px = 0;
+  EXPECT_NO_THROW(options.Check());
+  options = FaceMatchingOptions();
   options.window_size_px = 20;
   try {
     options.Check();
@@ -105,6 +111,76 @@ TEST_P(FaceMatchingTest, MatchesFollowTheKnownWarp) {
   const std::vector<double> errors = WarpErrors(pair, matches);
   EXPECT_LT(errors[errors.size() / 2], 0.1);
   EXPECT_LT(errors[errors.size() * 9 / 10], 0.5);
+}
+
+// MakeWarpedPair's pair, its images upsampled 3x (a face box of 540 px, like a phone photo's):
+// matched at a working resolution of a 180 px face (step 0), the matches come back in the input's
+// pixels and follow the warp within a pixel, as the matches at the full resolution do.
+TEST(MatchFaceImages, WorkingResolutionMatchesFollowTheWarpInTheInputsPixels) {
+  const WarpedPair small = MakeWarpedPair();
+  constexpr double kScale = 3.0;
+  WarpedPair pair;
+  cv::resize(small.a, pair.a, cv::Size(), kScale, kScale, cv::INTER_CUBIC);
+  cv::resize(small.b, pair.b, cv::Size(), kScale, kScale, cv::INTER_CUBIC);
+  for (const Eigen::Vector2d& point : small.landmarks_a) pair.landmarks_a.push_back(kScale * point);
+  for (const Eigen::Vector2d& point : small.landmarks_b) pair.landmarks_b.push_back(kScale * point);
+  pair.b_from_a = small.b_from_a;
+  pair.b_from_a.col(2) *= kScale;
+  FaceMatchingOptions full;
+  full.max_face_size_px = 0;
+  FaceMatchingOptions working;
+  working.max_face_size_px = 180;
+  const ImageMatches at_full =
+      MatchFaceImages(pair.a, pair.b, pair.landmarks_a, pair.landmarks_b, full);
+  const ImageMatches at_working =
+      MatchFaceImages(pair.a, pair.b, pair.landmarks_a, pair.landmarks_b, working);
+  ASSERT_GT(at_full.points_a_px.size(), 100u);
+  ASSERT_GT(at_working.points_a_px.size(), 100u);
+  for (const Eigen::Vector2d& point : at_working.points_a_px) {
+    EXPECT_TRUE(point.x() > 0 && point.y() > 0 && point.x() < pair.a.cols &&
+                point.y() < pair.a.rows);
+  }
+  const std::vector<double> full_errors = WarpErrors(pair, at_full);
+  const std::vector<double> working_errors = WarpErrors(pair, at_working);
+  EXPECT_LT(full_errors[full_errors.size() * 9 / 10], 1.0);
+  EXPECT_LT(working_errors[working_errors.size() / 2], 0.3);
+  EXPECT_LT(working_errors[working_errors.size() * 9 / 10], 1.0);
+  // The working resolution is the small pair's: the same matches, 3x in position.
+  const ImageMatches at_small =
+      MatchFaceImages(small.a, small.b, small.landmarks_a, small.landmarks_b, full);
+  EXPECT_NEAR(static_cast<double>(at_working.points_a_px.size()),
+              static_cast<double>(at_small.points_a_px.size()),
+              0.2 * static_cast<double>(at_small.points_a_px.size()));
+}
+
+// MakeWarpedPair's pair pasted into a 1200 x 1000 photo (the face's box a small part of it, as in
+// a phone photo): the matching reads only the crop around the landmarks, and its matches are the
+// small pair's, moved by the paste's offset.
+TEST(MatchFaceImages, AFaceInALargePhotoIsMatchedOnItsCropAsIs) {
+  const WarpedPair small = MakeWarpedPair();
+  const cv::Point offset(344, 416);  // the crop's alignment: a multiple of 8
+  cv::Mat canvas_a(1000, 1200, CV_8U, cv::Scalar(90)), canvas_b = canvas_a.clone();
+  small.a.copyTo(canvas_a(cv::Rect(offset, small.a.size())));
+  small.b.copyTo(canvas_b(cv::Rect(offset, small.b.size())));
+  std::vector<Eigen::Vector2d> landmarks_a, landmarks_b;
+  const Eigen::Vector2d shift(offset.x, offset.y);
+  for (const Eigen::Vector2d& point : small.landmarks_a) landmarks_a.push_back(point + shift);
+  for (const Eigen::Vector2d& point : small.landmarks_b) landmarks_b.push_back(point + shift);
+  const FaceMatchingOptions options;
+  const ImageMatches in_photo =
+      MatchFaceImages(canvas_a, canvas_b, landmarks_a, landmarks_b, options);
+  const ImageMatches alone =
+      MatchFaceImages(small.a, small.b, small.landmarks_a, small.landmarks_b, options);
+  ASSERT_GT(alone.points_a_px.size(), 100u);
+  EXPECT_NEAR(static_cast<double>(in_photo.points_a_px.size()),
+              static_cast<double>(alone.points_a_px.size()), 3.0);
+  const size_t count = std::min(in_photo.points_a_px.size(), alone.points_a_px.size());
+  size_t same = 0;
+  for (size_t k = 0; k < count; ++k) {
+    same += (in_photo.points_a_px[k] - shift - alone.points_a_px[k]).norm() < 1e-3 &&
+            (in_photo.points_b_px[k] - shift - alone.points_b_px[k]).norm() < 1e-3;
+  }
+  EXPECT_GE(same, count * 95 / 100);
 }
 
 // The second view under other lighting: the locally normalised images still match along the

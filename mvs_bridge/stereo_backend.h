@@ -16,7 +16,10 @@
 // (pass: photometric | geometric; formats in mvs_bridge/dense_map.h). Each file is written
 // atomically, the depth map last: a view is finished when its depth and normal maps exist. A
 // killed run therefore resumes from the finished views; existing maps are recomputed only with
-// overwrite (and, with PatchMatchOptions::warm_start, serve as the starting point).
+// overwrite (and, with PatchMatchOptions::warm_start, serve as the starting point: maps of
+// another size are resampled to the view's (ResampleDenseMap), and their photometric pass runs
+// num_iterations / 2 + 1 iterations, their geometric pass num_iterations / 2, as they carry a
+// coarser resolution's detail).
 
 #include <string>
 #include <vector>
@@ -62,6 +65,9 @@ class StereoMapStore {
   // Reads both maps; throws InputError when a file is corrupt or either map is not
   // width x height (x 1 and x 3 channels).
   DepthNormalMaps Read(const std::string& image, StereoPass pass, int width, int height) const;
+  // Reads both maps at the size they have (depth W x H x 1, normals W x H x 3); throws InputError
+  // when a file is corrupt or the two disagree.
+  DepthNormalMaps ReadAnySize(const std::string& image, StereoPass pass) const;
   // Reads the depth map only (same checks).
   DenseMap ReadDepth(const std::string& image, StereoPass pass, int width, int height) const;
   // Creates the folders, then writes normal map, consistency graph, depth map (atomically each).
