@@ -22,20 +22,21 @@ double FaceWidthMm(const RowMatrixX3d& landmarks) {
 }
 
 FaceSizeSpread ModelFaceSizeSpread(const MorphableModel& model) {
-  const bool embedded = model.mediapipe468.face_index.size() > 0;
-  const auto points = [&](const RowMatrixX3d& vertices) {
-    return embedded ? EmbedLandmarks(model.mediapipe468, vertices, model.faces) : vertices;
-  };
-  const RowMatrixX3d mean_points = points(model.mean);
+  const bool embedded = !model.mediapipe468.empty();
+  // The size's points and the identity modes' displacements of them.
+  const RowMatrixX3d mean_points =
+      embedded ? EmbedLandmarks(model.mediapipe468, model.mean, model.faces) : model.mean;
+  const Eigen::MatrixXd modes =
+      embedded ? EmbedBasis(model.mediapipe468, model.identity_basis, model.faces)
+               : model.identity_basis;
   const double radius = RmsRadius(mean_points);
   double variance = 0;
-  const Eigen::Index n = model.mean.rows();
-  for (int k = 0; k < model.NumIdentity(); ++k) {
-    const Eigen::VectorXd column = model.identity_basis.col(k);
+  for (int k = 0; k < modes.cols(); ++k) {
+    const Eigen::VectorXd column = modes.col(k);
     const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>> mode(
-        column.data(), n, 3);
-    const double plus = RmsRadius(points(model.mean + mode));
-    const double minus = RmsRadius(points(model.mean - mode));
+        column.data(), mean_points.rows(), 3);
+    const double plus = RmsRadius(mean_points + mode);
+    const double minus = RmsRadius(mean_points - mode);
     variance += std::pow((plus - minus) / 2, 2);
   }
   FaceSizeSpread spread;

@@ -37,33 +37,63 @@ Eigen::Matrix3d AxisAngleToMatrix(const Eigen::Vector3d& axis_angle) {
 
 }  // namespace
 
-RowMatrixX3d EmbedLandmarks(const LandmarkEmbedding& embedding, const RowMatrixX3d& vertices,
-                            const RowMatrixX3i& faces) {
+namespace {
+
+// Throws InputError when `embedding` does not fit a mesh of `num_vertices` vertices and `faces`.
+void CheckEmbedding(const LandmarkEmbedding& embedding, Eigen::Index num_vertices,
+                    const RowMatrixX3i& faces) {
   if (embedding.barycentric.rows() != embedding.face_index.size() ||
       (embedding.size() > 0 && embedding.barycentric.cols() != 3)) {
     throw InputError(StrCat("landmark embedding: ", embedding.face_index.size(),
                             " face indices but barycentric is ", embedding.barycentric.rows(),
                             " x ", embedding.barycentric.cols(), " (expected L x 3)"));
   }
-  RowMatrixX3d points(embedding.size(), 3);
   for (int l = 0; l < embedding.size(); ++l) {
     const int face = embedding.face_index(l);
     if (face < 0 || face >= faces.rows()) {
       throw InputError(StrCat("landmark embedding: landmark ", l, " uses triangle ", face,
                               " but the mesh has ", faces.rows()));
     }
-    Eigen::RowVector3d point = Eigen::RowVector3d::Zero();
     for (int k = 0; k < 3; ++k) {
       const int vertex = faces(face, k);
-      if (vertex < 0 || vertex >= vertices.rows()) {
+      if (vertex < 0 || vertex >= num_vertices) {
         throw InputError(StrCat("landmark embedding: triangle ", face, " uses vertex ", vertex,
-                                " but the mesh has ", vertices.rows()));
+                                " but the mesh has ", num_vertices));
       }
-      point += embedding.barycentric(l, k) * vertices.row(vertex);
     }
-    points.row(l) = point;
+  }
+}
+
+}  // namespace
+
+RowMatrixX3d EmbedLandmarks(const LandmarkEmbedding& embedding, const RowMatrixX3d& vertices,
+                            const RowMatrixX3i& faces) {
+  CheckEmbedding(embedding, vertices.rows(), faces);
+  RowMatrixX3d points = RowMatrixX3d::Zero(embedding.size(), 3);
+  for (int l = 0; l < embedding.size(); ++l) {
+    for (int k = 0; k < 3; ++k) {
+      points.row(l) += embedding.barycentric(l, k) *
+                       vertices.row(faces(embedding.face_index(l), k));
+    }
   }
   return points;
+}
+
+Eigen::MatrixXd EmbedBasis(const LandmarkEmbedding& embedding, const Eigen::MatrixXd& basis,
+                           const RowMatrixX3i& faces) {
+  if (basis.rows() % 3 != 0) {
+    throw InputError(StrCat("landmark embedding: a basis of ", basis.rows(),
+                            " rows (expected 3 per vertex)"));
+  }
+  CheckEmbedding(embedding, basis.rows() / 3, faces);
+  Eigen::MatrixXd embedded = Eigen::MatrixXd::Zero(3 * embedding.size(), basis.cols());
+  for (int l = 0; l < embedding.size(); ++l) {
+    for (int k = 0; k < 3; ++k) {
+      embedded.middleRows(3 * l, 3) +=
+          embedding.barycentric(l, k) * basis.middleRows(3 * faces(embedding.face_index(l), k), 3);
+    }
+  }
+  return embedded;
 }
 
 RowMatrixX3d MorphableModel::Evaluate(const Eigen::VectorXd& identity,

@@ -50,6 +50,10 @@ struct LandmarkEmbedding {
 // Throws InputError when an index is out of range or the arrays disagree in size.
 RowMatrixX3d EmbedLandmarks(const LandmarkEmbedding& embedding, const RowMatrixX3d& vertices,
                             const RowMatrixX3i& faces);
+// The same for a basis (3N x K, rows 3v..3v+2 vertex v, as MorphableModel's): 3L x K, column k
+// the landmarks' displacement under column k's. Throws as EmbedLandmarks.
+Eigen::MatrixXd EmbedBasis(const LandmarkEmbedding& embedding, const Eigen::MatrixXd& basis,
+                           const RowMatrixX3i& faces);
 
 // FLAME's kinematic tree for linear blend skinning (Loper et al., "SMPL", SIGGRAPH Asia 2015;
 // FLAME, Li et al., SIGGRAPH Asia 2017). Empty (num_joints() == 0) for models without one.

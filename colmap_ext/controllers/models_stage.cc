@@ -30,15 +30,7 @@ FacePriorModel LoadPoseFacePrior(const AutomaticReconstructorOptions& options,
       MakeFacePriorModel(StrCat("model ", model->name, " mean"),
                          EmbedLandmarks(model->mediapipe468, model->mean, model->faces));
   // The identity modes through the same embedding (PoseEstimationOptions::shape_modes).
-  const LandmarkEmbedding& embedding = model->mediapipe468;
-  prior.modes = Eigen::MatrixXd::Zero(3 * embedding.size(), model->identity_basis.cols());
-  for (int l = 0; l < embedding.size(); ++l) {
-    for (int k = 0; k < 3; ++k) {
-      const int vertex = model->faces(embedding.face_index(l), k);
-      prior.modes.middleRows(3 * l, 3) +=
-          embedding.barycentric(l, k) * model->identity_basis.middleRows(3 * vertex, 3);
-    }
-  }
+  prior.modes = EmbedBasis(model->mediapipe468, model->identity_basis, model->faces);
   return prior;
 }
 
