@@ -146,7 +146,7 @@ class PatchMatcher {
             std::exp(-(dx * dx + dy * dy) / (2.0f * sigma_spatial * sigma_spatial)));
       }
     }
-    window_cols_ = 2 * (radius / options.window_step) + 1;
+    window_cols_ = 2 * radius / options.window_step + 1;  // the dx values of the loop above
     const float sigma_color = static_cast<float>(options.sigma_color);
     color_weight_.resize(1025);
     for (int i = 0; i <= 1024; ++i) {

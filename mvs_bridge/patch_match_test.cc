@@ -142,6 +142,30 @@ TEST_F(PatchMatchSphere, TwoViewPhotometricAndGeometric) {
   EXPECT_EQ(geometric.consistency_graph[3], 1);
 }
 
+// A window sampled every other pixel (window_step 2: 6 x 6 of the 11 x 11 samples) matches the
+// sphere nearly as well as every pixel. It used to sample 5 of its 6 columns and lose the pair.
+TEST_F(PatchMatchSphere, WindowStepTwoMatchesLikeEveryPixel) {
+  DenseStereoProblem problem = scene_->problem;
+  problem.views.resize(2);
+  problem.views[0].source_indices = {1};
+  problem.views[1].source_indices = {0};
+  PatchMatchOptions options = TestOptions();
+  const DepthErrorStats dense = CompareDepth(
+      RunPatchMatch(problem, 0, options, StereoPass::kPhotometric).depth, scene_->true_depth[0],
+      problem.views[0].mask);
+  options.window_step = 2;
+  const DepthErrorStats strided = CompareDepth(
+      RunPatchMatch(problem, 0, options, StereoPass::kPhotometric).depth, scene_->true_depth[0],
+      problem.views[0].mask);
+  LOG(INFO) << "window step 1: completeness " << dense.completeness << " median "
+            << dense.median_mm << " p90 " << dense.p90_mm << "; step 2: completeness "
+            << strided.completeness << " median " << strided.median_mm << " p90 "
+            << strided.p90_mm;
+  EXPECT_GT(strided.completeness, dense.completeness - 0.05);
+  EXPECT_LT(strided.median_mm, dense.median_mm + 0.1);
+  EXPECT_LT(strided.p90_mm, 1.5 * dense.p90_mm);
+}
+
 // Two-view photometric depth of view 0 with view 1's grey image relit by `relight(x, y, grey)`.
 DepthErrorStats DepthErrorWithRelitSource(const SyntheticStereoScene& scene,
                                           double highpass_sigma_px,
