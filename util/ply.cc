@@ -16,36 +16,71 @@
 namespace dpface {
 namespace {
 
-int PlyTypeSize(const std::string& type) {
-  if (type == "char" || type == "uchar" || type == "int8" || type == "uint8") return 1;
-  if (type == "short" || type == "ushort" || type == "int16" || type == "uint16") return 2;
-  if (type == "int" || type == "uint" || type == "int32" || type == "uint32" || type == "float" ||
-      type == "float32")
-    return 4;
-  if (type == "double" || type == "float64") return 8;
+// A PLY scalar type, resolved from its name once per header (kUnknown: not a PLY type).
+enum class PlyType { kUnknown, kInt8, kUint8, kInt16, kUint16, kInt32, kUint32, kFloat32, kFloat64 };
+
+PlyType PlyTypeFromName(const std::string& type) {
+  if (type == "char" || type == "int8") return PlyType::kInt8;
+  if (type == "uchar" || type == "uint8") return PlyType::kUint8;
+  if (type == "short" || type == "int16") return PlyType::kInt16;
+  if (type == "ushort" || type == "uint16") return PlyType::kUint16;
+  if (type == "int" || type == "int32") return PlyType::kInt32;
+  if (type == "uint" || type == "uint32") return PlyType::kUint32;
+  if (type == "float" || type == "float32") return PlyType::kFloat32;
+  if (type == "double" || type == "float64") return PlyType::kFloat64;
+  return PlyType::kUnknown;
+}
+
+int PlyTypeSize(PlyType type) {
+  switch (type) {
+    case PlyType::kInt8:
+    case PlyType::kUint8: return 1;
+    case PlyType::kInt16:
+    case PlyType::kUint16: return 2;
+    case PlyType::kInt32:
+    case PlyType::kUint32:
+    case PlyType::kFloat32: return 4;
+    case PlyType::kFloat64: return 8;
+    case PlyType::kUnknown: break;
+  }
   return 0;
 }
 
-double ReadPlyBinaryValue(const char* data, const std::string& type) {
+double ReadPlyBinaryValue(const char* data, PlyType type) {
   auto read = [data](auto value) {
     std::memcpy(&value, data, sizeof(value));
     return static_cast<double>(value);
   };
-  if (type == "char" || type == "int8") return read(int8_t{});
-  if (type == "uchar" || type == "uint8") return read(uint8_t{});
-  if (type == "short" || type == "int16") return read(int16_t{});
-  if (type == "ushort" || type == "uint16") return read(uint16_t{});
-  if (type == "int" || type == "int32") return read(int32_t{});
-  if (type == "uint" || type == "uint32") return read(uint32_t{});
-  if (type == "float" || type == "float32") return read(float{});
-  return read(double{});
+  switch (type) {
+    case PlyType::kInt8: return read(int8_t{});
+    case PlyType::kUint8: return read(uint8_t{});
+    case PlyType::kInt16: return read(int16_t{});
+    case PlyType::kUint16: return read(uint16_t{});
+    case PlyType::kInt32: return read(int32_t{});
+    case PlyType::kUint32: return read(uint32_t{});
+    case PlyType::kFloat32: return read(float{});
+    default: return read(double{});
+  }
+}
+
+// What a vertex property fills: a TriangleMesh field (x y z, nx ny nz, red green blue) or, for
+// any other name, the next PlyVertexScalar.
+enum class PlyRole { kX, kY, kZ, kNx, kNy, kNz, kRed, kGreen, kBlue, kScalar };
+
+PlyRole PlyRoleFromName(const std::string& name) {
+  static const char* const kCore[] = {"x", "y", "z", "nx", "ny", "nz", "red", "green", "blue"};
+  for (int k = 0; k < 9; ++k) {
+    if (name == kCore[k]) return static_cast<PlyRole>(k);
+  }
+  return PlyRole::kScalar;
 }
 
 struct PlyProperty {
   std::string name;
-  std::string type;
+  PlyType type = PlyType::kUnknown;
   bool is_list = false;
-  std::string count_type;
+  PlyType count_type = PlyType::kUnknown;
+  PlyRole role = PlyRole::kScalar;
 };
 
 struct PlyElement {
@@ -56,8 +91,7 @@ struct PlyElement {
 
 // The vertex properties TriangleMesh has fields for; any other is a PlyVertexScalar.
 bool IsPlyVertexCoreProperty(const std::string& name) {
-  return name == "x" || name == "y" || name == "z" || name == "nx" || name == "ny" ||
-         name == "nz" || name == "red" || name == "green" || name == "blue";
+  return PlyRoleFromName(name) != PlyRole::kScalar;
 }
 
 // ReadPly, and the extra vertex properties into `scalars` when not null.
@@ -92,17 +126,18 @@ TriangleMesh ReadPlyWithScalars(const fs::path& path, std::vector<PlyVertexScala
     } else if (keyword == "property") {
       if (elements.empty()) throw InputError(what + ": PLY property before any element");
       PlyProperty property;
-      std::string type;
+      std::string type, count_type;
       words >> type;
       if (type == "list") {
         property.is_list = true;
-        words >> property.count_type >> property.type >> property.name;
-      } else {
-        property.type = type;
-        words >> property.name;
+        words >> count_type >> type;
+        property.count_type = PlyTypeFromName(count_type);
       }
-      if (PlyTypeSize(property.type) == 0 ||
-          (property.is_list && PlyTypeSize(property.count_type) == 0)) {
+      words >> property.name;
+      property.type = PlyTypeFromName(type);
+      property.role = PlyRoleFromName(property.name);
+      if (property.type == PlyType::kUnknown ||
+          (property.is_list && property.count_type == PlyType::kUnknown)) {
         throw InputError(StrCat(what, ": unknown PLY property type in '", line, "'"));
       }
       elements.back().properties.push_back(property);
@@ -116,7 +151,7 @@ TriangleMesh ReadPlyWithScalars(const fs::path& path, std::vector<PlyVertexScala
   TriangleMesh mesh;
   size_t position = data_start;
   std::istringstream ascii(binary ? std::string() : bytes.substr(data_start));
-  auto next_value = [&](const std::string& type) -> double {
+  auto next_value = [&](PlyType type) -> double {
     if (binary) {
       const int size = PlyTypeSize(type);
       if (position + size > bytes.size()) throw InputError(what + ": truncated PLY data");
@@ -141,6 +176,7 @@ TriangleMesh ReadPlyWithScalars(const fs::path& path, std::vector<PlyVertexScala
     return static_cast<uint8_t>(std::isfinite(value) ? std::clamp(value, 0.0, 255.0) : 0.0);
   };
   std::vector<Eigen::Vector3i> triangles;
+  std::vector<int> indices;  // of one list property
   for (const PlyElement& element : elements) {
     const bool is_vertex = element.name == "vertex";
     const bool is_face = element.name == "face";
@@ -155,10 +191,10 @@ TriangleMesh ReadPlyWithScalars(const fs::path& path, std::vector<PlyVertexScala
       if (has_normals) mesh.normals.setZero(element.count, 3);
       if (has_colors) mesh.colors.setZero(element.count, 3);
       for (const PlyProperty& p : element.properties) {
-        if (!scalars || p.is_list || IsPlyVertexCoreProperty(p.name)) continue;
+        if (!scalars || p.is_list || p.role != PlyRole::kScalar) continue;
         PlyVertexScalar scalar;
         scalar.name = p.name;
-        scalar.is_uchar = p.type == "uchar" || p.type == "uint8";
+        scalar.is_uchar = p.type == PlyType::kUint8;
         scalar.values.setZero(element.count);
         scalars->push_back(std::move(scalar));
       }
@@ -169,7 +205,7 @@ TriangleMesh ReadPlyWithScalars(const fs::path& path, std::vector<PlyVertexScala
         if (p.is_list) {
           const int count = ToInt(next_value(p.count_type), 0, static_cast<double>(bytes.size()),
                                   "list length");
-          std::vector<int> indices(count);
+          indices.resize(count);
           for (int k = 0; k < count; ++k) {
             indices[k] = ToInt(next_value(p.type), std::numeric_limits<int>::min(),
                                std::numeric_limits<int>::max(), "vertex index");
@@ -183,16 +219,20 @@ TriangleMesh ReadPlyWithScalars(const fs::path& path, std::vector<PlyVertexScala
         }
         const double value = next_value(p.type);
         if (!is_vertex) continue;
-        if (p.name == "x") mesh.vertices(i, 0) = value;
-        if (p.name == "y") mesh.vertices(i, 1) = value;
-        if (p.name == "z") mesh.vertices(i, 2) = value;
-        if (p.name == "nx") mesh.normals(i, 0) = value;
-        if (p.name == "ny") mesh.normals(i, 1) = value;
-        if (p.name == "nz") mesh.normals(i, 2) = value;
-        if (p.name == "red") mesh.colors(i, 0) = ToColor(value);
-        if (p.name == "green") mesh.colors(i, 1) = ToColor(value);
-        if (p.name == "blue") mesh.colors(i, 2) = ToColor(value);
-        if (scalars && !IsPlyVertexCoreProperty(p.name)) (*scalars)[scalar++].values(i) = value;
+        switch (p.role) {
+          case PlyRole::kX: mesh.vertices(i, 0) = value; break;
+          case PlyRole::kY: mesh.vertices(i, 1) = value; break;
+          case PlyRole::kZ: mesh.vertices(i, 2) = value; break;
+          case PlyRole::kNx: mesh.normals(i, 0) = value; break;
+          case PlyRole::kNy: mesh.normals(i, 1) = value; break;
+          case PlyRole::kNz: mesh.normals(i, 2) = value; break;
+          case PlyRole::kRed: mesh.colors(i, 0) = ToColor(value); break;
+          case PlyRole::kGreen: mesh.colors(i, 1) = ToColor(value); break;
+          case PlyRole::kBlue: mesh.colors(i, 2) = ToColor(value); break;
+          case PlyRole::kScalar:
+            if (scalars) (*scalars)[scalar++].values(i) = value;
+            break;
+        }
       }
     }
   }
