@@ -34,8 +34,10 @@ struct AutomaticReconstructorOptions {
   // them) used as given instead of detecting: e.g. ground-truth landmarks. They are copied into
   // WS/landmarks.
   std::string landmarks_path;
-  // Face Pose Refinement iterations after the first reconstruction (>= 0; the paper uses 3).
-  int num_fpr_iterations = 3;
+  // Face Pose Refinement iterations after the first reconstruction (>= 0). The paper uses ~3; a
+  // third changed no face on 30 dev and 14 test two-view cases (docs/benchmarks.md, "Face Pose
+  // Refinement: two iterations") and costs ~1 s of a 341 x 512 pair's ~6.5 s.
+  int num_fpr_iterations = 2;
   // Stop refining when the mean landmark shift of an iteration is below this (px, >= 0).
   double fpr_min_landmark_shift_px = 0.05;
   // Refine also when the bundle adjustment replaced the first poses (from
