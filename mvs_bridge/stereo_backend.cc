@@ -306,7 +306,8 @@ void RunPatchMatchStereo(const DenseStereoProblem& problem, const StereoOptions&
       const StereoView& view = problem.views[i];
       StereoViewReport& report = summary.views[i];
       // A warm start reads the previous maps at whatever size they have (FPR iterations at a
-      // smaller working resolution before the last): resampled to this view's below.
+      // smaller working resolution before the last): resampled to this view's below, which is
+      // right for maps of the same field of view (the same crop of the photo; see the header).
       const bool resample = pass == StereoPass::kPhotometric && patch_match.warm_start &&
                             options.overwrite;
       // Maps that are recomputed anyway (overwrite) may have any size without a warning.

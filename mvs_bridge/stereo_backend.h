@@ -17,7 +17,9 @@
 // atomically, the depth map last: a view is finished when its depth and normal maps exist. A
 // killed run therefore resumes from the finished views; existing maps are recomputed only with
 // overwrite (and, with PatchMatchOptions::warm_start, serve as the starting point: maps of
-// another size are resampled to the view's (ResampleDenseMap), and their photometric pass runs
+// another size are resampled to the view's (ResampleDenseMap: they must cover the same field of
+// view, as the dense workspace's images of one photo and crop at two sizes do; the caller drops
+// maps of another crop), and their photometric pass runs
 // num_iterations / 2 + 1 iterations, their geometric pass num_iterations / 2, as they carry a
 // coarser resolution's detail).
 

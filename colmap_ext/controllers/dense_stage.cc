@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "colmap_ext/scene/dense_workspace.h"
+#include "mvs_bridge/stereo_backend.h"
 #include "util/statistics.h"
 #include "util/timer.h"
 
@@ -90,10 +91,18 @@ bool CreateDenseWorkspace(const AutomaticReconstructorOptions& options, const Wo
                      : RefinementImageSize(options, views, result_size, &sizes->refinement);
   dense_options.overwrite = options.overwrite;
   dense_options.colmap.log_path = workspace.ColmapLog(k, "image_undistorter");
-  colmap::CreateDenseWorkspace(workspace.Sparse(), options.image_path, dense, dense_options);
+  const colmap::DenseWorkspace made =
+      colmap::CreateDenseWorkspace(workspace.Sparse(), options.image_path, dense, dense_options);
   colmap::LimitStereoReferences(dense, options.max_stereo_references);
   bool warm_start = false;
   if (k > 0) {
+    const StereoMapStore stashed(stash);
+    for (const std::string& name : made.recropped) {
+      for (const StereoPass pass : {StereoPass::kPhotometric, StereoPass::kGeometric}) {
+        fs::remove(stashed.DepthMapPath(name, pass), error);
+        fs::remove(stashed.NormalMapPath(name, pass), error);
+      }
+    }
     for (const char* folder : {"depth_maps", "normal_maps"}) {
       if (!fs::is_directory(stash / folder)) continue;
       fs::remove_all(dense / "stereo" / folder, error);
@@ -101,6 +110,9 @@ bool CreateDenseWorkspace(const AutomaticReconstructorOptions& options, const Wo
       warm_start = !error;
     }
     fs::remove_all(stash, error);
+    if (!made.recropped.empty()) {
+      LOG(INFO) << made.recropped.size() << " view(s) cropped again: no warm start for them";
+    }
   }
   (*stage_seconds)["dense_workspace"] = stage.ElapsedSeconds();
   return warm_start;

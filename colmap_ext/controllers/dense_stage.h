@@ -49,8 +49,10 @@ bool AtResultSize(const AutomaticReconstructorOptions& options,
 // Creates WS/dense for WS/sparse/0 (iteration k; views: its registered views; at_result_size: the
 // run's last iteration, else one at the refinement's size). A changed model makes the dense
 // workspace drop the old depth and normal maps; for k > 0 with FacePoseRefinement.warm_start they
-// are kept aside and put back (of another size when the size changed: the stereo resamples
-// them), and the return value says whether they were (the stereo then warm-starts from them).
+// are kept aside and put back (of another size when the size changed: they cover the same
+// rectangle of the photo, which the stereo resamples them to), except those of the images whose
+// face crop was made again (DenseWorkspace::recropped: they cover another rectangle), and the
+// return value says whether any were (the stereo then warm-starts from them).
 // Sets (*stage_seconds)["dense_workspace"].
 bool CreateDenseWorkspace(const AutomaticReconstructorOptions& options, const Workspace& workspace,
                           int k, const std::vector<ImagePose>& views, bool at_result_size,

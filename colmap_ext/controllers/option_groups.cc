@@ -236,6 +236,12 @@ void AddDenseWorkspaceOptions(OptionManager* manager, colmap::DenseWorkspaceOpti
                "dilation of the face-mask hull, px (>= 0)");
   manager->Add("DenseWorkspace.mask_scale", &options->mask_scale,
                "scale of the face-mask hull about its centre before the dilation (>= 1)");
+  manager->Add("DenseWorkspace.crop_to_face", &options->crop_to_face,
+               "crop the dense images of distortion-free cameras to the face (the box of each "
+               "image's points2D, kept over the FPR iterations while the mask fits)");
+  manager->Add("DenseWorkspace.crop_margin", &options->crop_margin,
+               "margin of the face crop on every side, fraction of the landmark box's larger "
+               "side (>= 0; the mask and the stereo window always fit)");
 }
 
 void AddStereoHighPassOptions(OptionManager* manager, double* min_shading_change,

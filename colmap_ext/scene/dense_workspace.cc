@@ -55,6 +55,129 @@ void ShiftPrincipalPoint(Camera* camera, double shift_px) {
   }
 }
 
+bool IsPinhole(const Camera& camera) {
+  return camera.model == CameraModel::kSimplePinhole || camera.model == CameraModel::kPinhole;
+}
+
+// The convex hull of `points` scaled by `scale` about its vertex centroid; empty when it has
+// fewer than 3 vertices. Shared by the face mask and the face crop that must hold it.
+std::vector<cv::Point2f> ScaledHull(const std::vector<Eigen::Vector2d>& points_px, double scale) {
+  if (points_px.size() < 3) return {};
+  std::vector<cv::Point2f> points;
+  points.reserve(points_px.size());
+  for (const Eigen::Vector2d& point : points_px) {
+    points.emplace_back(static_cast<float>(point.x()), static_cast<float>(point.y()));
+  }
+  std::vector<cv::Point2f> hull;
+  cv::convexHull(points, hull);
+  if (hull.size() < 3) return {};
+  cv::Point2f centroid(0, 0);
+  for (const cv::Point2f& p : hull) centroid += p;
+  centroid *= 1.0f / static_cast<float>(hull.size());
+  for (cv::Point2f& p : hull) p = centroid + static_cast<float>(scale) * (p - centroid);
+  return hull;
+}
+
+cv::Rect WholePhoto(const Camera& camera) {
+  return cv::Rect(0, 0, static_cast<int>(camera.width), static_cast<int>(camera.height));
+}
+
+// Dense pixels per photo pixel, per axis: the whole photo at DownscaledSize.
+Eigen::Vector2d DenseScale(const Camera& camera, int max_image_size) {
+  const cv::Size size = DownscaledSize(static_cast<int>(camera.width),
+                                       static_cast<int>(camera.height), max_image_size);
+  return {static_cast<double>(size.width) / static_cast<double>(camera.width),
+          static_cast<double>(size.height) / static_cast<double>(camera.height)};
+}
+
+// The size of the dense image of `crop` (photo pixels): the whole photo's DownscaledSize, a part
+// of it at the same scale rounded to whole pixels (at least 1).
+cv::Size DenseCropSize(const cv::Rect& crop, const Camera& camera, int max_image_size) {
+  if (crop == WholePhoto(camera)) {
+    return DownscaledSize(static_cast<int>(camera.width), static_cast<int>(camera.height),
+                          max_image_size);
+  }
+  const Eigen::Vector2d scale = DenseScale(camera, max_image_size);
+  return cv::Size(std::max(1, static_cast<int>(std::lround(crop.width * scale.x()))),
+                  std::max(1, static_cast<int>(std::lround(crop.height * scale.y()))));
+}
+
+// The box (photo pixels, SfM convention) that the image's face mask covers at the dense scale
+// `scale`, grown by kCropBorderPx dense pixels; none when its points2D span no area. The hull and
+// its scaling about the vertex centroid commute with the crop's shift and per-axis scale, so
+// the box is the mask's in any crop.
+std::optional<cv::Rect2d> MaskBoxInPhoto(const Image& image, const Eigen::Vector2d& scale,
+                                         const DenseWorkspaceOptions& options) {
+  std::vector<Eigen::Vector2d> points;
+  for (const Point2D& point : image.points2D) points.push_back(point.xy);
+  const std::vector<cv::Point2f> hull = ScaledHull(points, options.mask_scale);
+  if (hull.empty()) return std::nullopt;
+  cv::Point2d low(hull[0]), high(hull[0]);
+  for (const cv::Point2f& p : hull) {
+    low = cv::Point2d(std::min<double>(low.x, p.x), std::min<double>(low.y, p.y));
+    high = cv::Point2d(std::max<double>(high.x, p.x), std::max<double>(high.y, p.y));
+  }
+  const double grow = options.mask_margin_px + kCropBorderPx;
+  const double grow_x = grow / scale.x(), grow_y = grow / scale.y();
+  return cv::Rect2d(low.x - grow_x, low.y - grow_y, high.x - low.x + 2 * grow_x,
+                    high.y - low.y + 2 * grow_y);
+}
+
+// The whole-pixel box holding `box`, within the photo.
+cv::Rect OutwardInPhoto(const cv::Rect2d& box, const Camera& camera) {
+  const int x0 = static_cast<int>(std::floor(box.x)), y0 = static_cast<int>(std::floor(box.y));
+  const int x1 = static_cast<int>(std::ceil(box.x + box.width));
+  const int y1 = static_cast<int>(std::ceil(box.y + box.height));
+  return cv::Rect(x0, y0, x1 - x0, y1 - y0) & WholePhoto(camera);
+}
+
+// Whether `crop` holds the image's face mask with kCropBorderPx to spare (where the photo has
+// them). Without a mask (too few points2D) only the whole photo does.
+bool CropHoldsMask(const cv::Rect& crop, const Image& image, const Camera& camera,
+                   const DenseWorkspaceOptions& options) {
+  const std::optional<cv::Rect2d> mask =
+      MaskBoxInPhoto(image, DenseScale(camera, options.max_image_size), options);
+  if (!mask) return crop == WholePhoto(camera);
+  const cv::Rect needed = OutwardInPhoto(*mask, camera);
+  return needed.empty() || (crop & needed) == needed;
+}
+
+// A new face crop (photo pixels): the box of the image's points2D grown by crop_margin times its
+// larger side, and at least the mask's box (MaskBoxInPhoto); the whole photo without crop_to_face
+// or when the points2D span no area.
+cv::Rect FaceCrop(const Image& image, const Camera& camera, const DenseWorkspaceOptions& options) {
+  const cv::Rect whole = WholePhoto(camera);
+  if (!options.crop_to_face) return whole;
+  const std::optional<cv::Rect2d> mask =
+      MaskBoxInPhoto(image, DenseScale(camera, options.max_image_size), options);
+  if (!mask) return whole;
+  Eigen::Vector2d low = image.points2D[0].xy, high = low;
+  for (const Point2D& point : image.points2D) {
+    low = low.cwiseMin(point.xy);
+    high = high.cwiseMax(point.xy);
+  }
+  const double margin = options.crop_margin * (high - low).maxCoeff();
+  const cv::Rect2d grown(low.x() - margin, low.y() - margin, high.x() - low.x() + 2 * margin,
+                         high.y() - low.y() + 2 * margin);
+  const cv::Rect crop = OutwardInPhoto(grown | *mask, camera);
+  return crop.empty() ? whole : crop;
+}
+
+// The crops (photo pixels, by image name) stored in a workspace marker; none when it has none.
+std::map<std::string, cv::Rect> MarkerCrops(const nlohmann::json& marker) {
+  std::map<std::string, cv::Rect> crops;
+  if (!marker.is_object() || !marker.contains("crops") || !marker["crops"].is_object()) {
+    return crops;
+  }
+  for (const auto& [name, box] : marker["crops"].items()) {
+    if (box.is_array() && box.size() == 4) {
+      crops[name] = cv::Rect(box[0].get<int>(), box[1].get<int>(), box[2].get<int>(),
+                             box[3].get<int>());
+    }
+  }
+  return crops;
+}
+
 // COLMAP 3.8's image_undistorter with max_image_size downscales the images of cameras that are
 // already distortion-free pinholes but writes their cameras unchanged (colmap/colmap#4508, fixed
 // after 3.8): each such camera is rescaled here to its images' size, per axis (a SIMPLE_PINHOLE
@@ -162,55 +285,109 @@ std::optional<std::map<std::string, std::pair<uint64_t, uint64_t>>> PreviousImag
   return sizes;
 }
 
-// Whether the finished workspace's marker (null: none) is of the photos in image_dir at this
-// size and principal point shift.
-bool MarkerOfTheSamePhotos(const nlohmann::json& previous_marker, const fs::path& image_dir,
-                           const DenseWorkspaceOptions& options) {
-  return !previous_marker.is_null() &&
-         previous_marker.value("image_path", "") == fs::absolute(image_dir).string() &&
-         previous_marker.value("max_image_size", 0) == options.max_image_size &&
-         previous_marker.value("principal_point_shift_px", 0.0) == kDensePrincipalPointShiftPx;
+// Whether the marker's crops were chosen with these options.
+// (The crops hold the mask: with crop_to_face, the mask's options are the crops' too.)
+bool SameCropOptions(const nlohmann::json& marker, const DenseWorkspaceOptions& options) {
+  if (marker.value("crop_to_face", false) != options.crop_to_face) return false;
+  return !options.crop_to_face ||
+         (marker.value("crop_margin", -1.0) == options.crop_margin &&
+          marker.value("mask_margin_px", -2.0) ==
+              (options.write_masks ? options.mask_margin_px : -1.0) &&
+          marker.value("mask_scale", -2.0) == (options.write_masks ? options.mask_scale : -1.0));
 }
 
-// Whether the dense images are the photos downscaled here rather than by colmap
-// image_undistorter: distortion-free pinhole cameras (nothing to undistort), one of them larger
-// than max_image_size.
-bool DownscalesPinholes(const Reconstruction& input, const DenseWorkspaceOptions& options) {
-  if (options.max_image_size <= 0) return false;
+bool MarkerOfThePhotos(const nlohmann::json& marker, const fs::path& image_dir) {
+  return marker.is_object() && marker.value("image_path", "") == fs::absolute(image_dir).string();
+}
+
+// Each image's crop (photo pixels): the previous workspace's where it is of the same photos with
+// the same crop options and still holds the image's mask (CropHoldsMask), else a new one
+// (FaceCrop).
+std::map<std::string, cv::Rect> ChooseCrops(const Reconstruction& input, const fs::path& image_dir,
+                                            const nlohmann::json& previous_marker,
+                                            const DenseWorkspaceOptions& options) {
+  std::map<std::string, cv::Rect> previous;
+  if (MarkerOfThePhotos(previous_marker, image_dir) && SameCropOptions(previous_marker, options)) {
+    previous = MarkerCrops(previous_marker);
+  }
+  std::map<std::string, cv::Rect> crops;
+  for (const auto& [id, image] : input.images) {
+    const Camera& camera = input.cameras.at(image.camera_id);
+    const auto kept = previous.find(image.name);
+    if (kept != previous.end() && (kept->second & WholePhoto(camera)) == kept->second &&
+        CropHoldsMask(kept->second, image, camera, options)) {
+      crops[image.name] = kept->second;
+      continue;
+    }
+    crops[image.name] = FaceCrop(image, camera, options);
+    if (kept != previous.end() && kept->second != crops[image.name]) {
+      LOG(INFO) << "The face in " << image.name << " left its crop: cropped again ("
+                << crops[image.name].width << "x" << crops[image.name].height << " px at ("
+                << crops[image.name].x << ", " << crops[image.name].y << ") of the photo)";
+    }
+  }
+  return crops;
+}
+
+// The images whose dense image covers another rectangle of the photo (`crops`, or the whole
+// photo where it has none) than in the previous workspace of the same photos (its marker's).
+std::vector<std::string> Recropped(const Reconstruction& input, const fs::path& image_dir,
+                                   const nlohmann::json& previous_marker,
+                                   const std::map<std::string, cv::Rect>& crops) {
+  if (!MarkerOfThePhotos(previous_marker, image_dir)) return {};
+  const std::map<std::string, cv::Rect> previous = MarkerCrops(previous_marker);
+  std::vector<std::string> recropped;
+  for (const auto& [id, image] : input.images) {
+    const cv::Rect whole = WholePhoto(input.cameras.at(image.camera_id));
+    const auto now = crops.find(image.name), before = previous.find(image.name);
+    if ((now == crops.end() ? whole : now->second) !=
+        (before == previous.end() ? whole : before->second)) {
+      recropped.push_back(image.name);
+    }
+  }
+  return recropped;
+}
+
+// Whether the finished workspace's marker (null: none) is of the photos in image_dir at this
+// size, principal point shift and crop options.
+bool MarkerOfTheSamePhotos(const nlohmann::json& previous_marker, const fs::path& image_dir,
+                           const DenseWorkspaceOptions& options) {
+  return MarkerOfThePhotos(previous_marker, image_dir) &&
+         previous_marker.value("max_image_size", 0) == options.max_image_size &&
+         previous_marker.value("principal_point_shift_px", 0.0) == kDensePrincipalPointShiftPx &&
+         SameCropOptions(previous_marker, options);
+}
+
+// Whether the dense images are made here (MakeImagesIntoWorkspace) rather than by colmap
+// image_undistorter: distortion-free pinhole cameras (nothing to undistort), cropped to the face
+// or one of them larger than max_image_size.
+bool ImagesMadeHere(const Reconstruction& input, const DenseWorkspaceOptions& options) {
   bool larger = false;
   for (const auto& [id, camera] : input.cameras) {
-    if (camera.model != CameraModel::kSimplePinhole && camera.model != CameraModel::kPinhole) {
-      return false;
-    }
-    larger |= std::max(camera.width, camera.height) > static_cast<uint64_t>(options.max_image_size);
+    if (!IsPinhole(camera)) return false;
+    larger |= options.max_image_size > 0 &&
+              std::max(camera.width, camera.height) > static_cast<uint64_t>(options.max_image_size);
   }
-  return larger;
+  return options.crop_to_face || larger;
 }
 
 // A finished workspace of the same photos can keep its images for a new model (FPR re-poses
 // the same photos every iteration) when they are what the new model would give: distortion-free
-// pinhole cameras of unchanged sizes, and either no downscaling and the images still the photos'
-// copies (same size, not older: the undistorter copies such photos byte for byte and keeps the
-// cameras, checked on COLMAP 3.8), or the photos downscaled here (DownscaleIntoWorkspace) to the
-// same size and not older than the photos.
+// pinhole cameras of unchanged sizes, and either the images made here (MakeImagesIntoWorkspace)
+// of the same `crops` at the same size and not older than the photos, or (not made here: no
+// crop, no downscaling) the images still the photos' copies (same size, not older: the
+// undistorter copies such photos byte for byte and keeps the cameras, checked on COLMAP 3.8).
 bool CanKeepImages(const Reconstruction& input, const fs::path& image_dir,
                    const fs::path& dense_dir, const nlohmann::json& previous_marker,
-                   const DenseWorkspaceOptions& options) {
+                   const DenseWorkspaceOptions& options,
+                   const std::map<std::string, cv::Rect>& crops) {
   if (!MarkerOfTheSamePhotos(previous_marker, image_dir, options)) return false;
-  const bool downscaled = DownscalesPinholes(input, options);
-  if (previous_marker.value("downscaled_here", false) != downscaled) return false;
+  const bool made_here = ImagesMadeHere(input, options);
+  if (previous_marker.value("images_made_here", false) != made_here) return false;
   for (const auto& [id, camera] : input.cameras) {
-    if (camera.model != CameraModel::kSimplePinhole && camera.model != CameraModel::kPinhole) {
-      return false;
-    }
+    if (!IsPinhole(camera)) return false;
   }
-  if (!downscaled && options.max_image_size > 0) {
-    for (const auto& [id, camera] : input.cameras) {
-      if (std::max(camera.width, camera.height) > static_cast<uint64_t>(options.max_image_size)) {
-        return false;
-      }
-    }
-  }
+  const std::map<std::string, cv::Rect> previous_crops = MarkerCrops(previous_marker);
   const std::optional<std::map<std::string, std::pair<uint64_t, uint64_t>>> previous_size =
       PreviousImageSizes(dense_dir, input);
   if (!previous_size) return false;
@@ -219,9 +396,16 @@ bool CanKeepImages(const Reconstruction& input, const fs::path& image_dir,
     const auto found = input.cameras.find(image.camera_id);
     if (found == input.cameras.end()) return false;
     const Camera& camera = found->second;
-    const cv::Size size =
-        DownscaledSize(static_cast<int>(camera.width), static_cast<int>(camera.height),
-                       downscaled ? options.max_image_size : -1);
+    cv::Size size(static_cast<int>(camera.width), static_cast<int>(camera.height));
+    if (made_here) {
+      const auto crop = crops.find(image.name);
+      const auto previous_crop = previous_crops.find(image.name);
+      if (crop == crops.end() || previous_crop == previous_crops.end() ||
+          previous_crop->second != crop->second) {
+        return false;
+      }
+      size = DenseCropSize(crop->second, camera, options.max_image_size);
+    }
     const auto it = previous_size->find(image.name);
     if (it == previous_size->end() ||
         it->second !=
@@ -230,7 +414,7 @@ bool CanKeepImages(const Reconstruction& input, const fs::path& image_dir,
     }
     const fs::path copy = dense_dir / "images" / image.name, photo = image_dir / image.name;
     if (!fs::is_regular_file(copy, error) || !fs::is_regular_file(photo, error) ||
-        (!downscaled && fs::file_size(copy) != fs::file_size(photo)) ||
+        (!made_here && fs::file_size(copy) != fs::file_size(photo)) ||
         fs::last_write_time(copy) < fs::last_write_time(photo)) {
       return false;
     }
@@ -253,15 +437,50 @@ void WriteShiftedDenseModel(Reconstruction model, const fs::path& dense_dir) {
             << " px: dense pixel (col, row) back-projects through the pixel's centre";
 }
 
-// The workspace's model: `input` (with its cameras and points2D scaled to the images in
-// dense_dir/images when `scale_cameras`), shifted (WriteShiftedDenseModel), and the stereo
-// configuration as image_undistorter writes it (every image a reference with 20 automatic
-// sources).
-void WriteDenseModel(Reconstruction input, const fs::path& dense_dir, bool scale_cameras) {
+// The cameras of dense images made here (MakeImagesIntoWorkspace): one per image (its id the
+// image's), the photo's camera seen through the image's crop (photo pixels) at its dense size:
+// the principal point moved by the crop's offset, then everything scaled per axis by (dense
+// size) / (crop size), the image's points2D alike. A SIMPLE_PINHOLE whose two scales differ
+// becomes the PINHOLE that is exact for the resampled pixels.
+void CropCameras(Reconstruction* model, const std::map<std::string, cv::Rect>& crops,
+                 int max_image_size) {
+  std::map<uint32_t, Camera> cameras;
+  for (auto& [id, image] : model->images) {
+    Camera camera = model->cameras.at(image.camera_id);
+    const cv::Rect& crop = crops.at(image.name);
+    const cv::Size size = DenseCropSize(crop, camera, max_image_size);
+    const double scale_x = static_cast<double>(size.width) / crop.width;
+    const double scale_y = static_cast<double>(size.height) / crop.height;
+    const double cx = (camera.PrincipalPointX() - crop.x) * scale_x;
+    const double cy = (camera.PrincipalPointY() - crop.y) * scale_y;
+    if (camera.model == CameraModel::kSimplePinhole && scale_x == scale_y) {
+      camera.params = {camera.FocalLengthX() * scale_x, cx, cy};
+    } else {
+      camera.params = {camera.FocalLengthX() * scale_x, camera.FocalLengthY() * scale_y, cx, cy};
+      camera.model = CameraModel::kPinhole;
+    }
+    camera.camera_id = id;
+    camera.width = static_cast<uint64_t>(size.width);
+    camera.height = static_cast<uint64_t>(size.height);
+    cameras[id] = camera;
+    image.camera_id = id;
+    for (Point2D& point : image.points2D) {
+      point.xy = Eigen::Vector2d((point.xy.x() - crop.x) * scale_x,
+                                 (point.xy.y() - crop.y) * scale_y);
+    }
+  }
+  model->cameras = std::move(cameras);
+}
+
+// The workspace's model: `input` (seen through `crops` when the images are made here,
+// CropCameras), shifted (WriteShiftedDenseModel), and the stereo configuration as
+// image_undistorter writes it (every image a reference with 20 automatic sources).
+void WriteDenseModel(Reconstruction input, const fs::path& dense_dir,
+                     const std::map<std::string, cv::Rect>* crops, int max_image_size) {
   std::error_code error;
   fs::remove_all(dense_dir / "sparse", error);
   CreateDirectories(dense_dir / "sparse");
-  if (scale_cameras) MatchCamerasToImageSizes(&input, dense_dir / "images");
+  if (crops != nullptr) CropCameras(&input, *crops, max_image_size);
   std::vector<PatchMatchConfigEntry> entries;
   for (const auto& [id, image] : input.images) {
     PatchMatchConfigEntry entry;
@@ -273,11 +492,12 @@ void WriteDenseModel(Reconstruction input, const fs::path& dense_dir, bool scale
 }
 
 // A new workspace whose images are the photos decoded once (EXIF orientation applied, as
-// dpface's readers apply it), one at a time, and downscaled by pixel-area averaging to
-// max_image_size (DownscalesPinholes: there is nothing to undistort); the cameras follow.
-// Memory: one photo and its dense image at a time.
-void DownscaleIntoWorkspace(const Reconstruction& input, const fs::path& image_dir,
-                            const fs::path& dense_dir, const DenseWorkspaceOptions& options) {
+// dpface's readers apply it), one at a time, cropped to `crops` (photo pixels) and averaged down
+// by pixel area to the scale of max_image_size (ImagesMadeHere: there is nothing to undistort);
+// the cameras follow (CropCameras). Memory: one photo and its dense image at a time.
+void MakeImagesIntoWorkspace(const Reconstruction& input, const fs::path& image_dir,
+                             const fs::path& dense_dir, const std::map<std::string, cv::Rect>& crops,
+                             const DenseWorkspaceOptions& options) {
   std::error_code error;
   RemoveStaleDenseResults(dense_dir);
   fs::remove_all(dense_dir / "images", error);
@@ -295,17 +515,19 @@ void DownscaleIntoWorkspace(const Reconstruction& input, const fs::path& image_d
       throw InputError(StrCat("image ", photo_path.string(), " is ", photo.cols, " x ", photo.rows,
                               " px, its camera ", camera.width, " x ", camera.height));
     }
-    const cv::Mat dense_image = DownscaleImage(
-        photo, DownscaledSize(photo.cols, photo.rows, options.max_image_size));
+    const cv::Rect& crop = crops.at(image.name);
+    const cv::Mat dense_image =
+        DownscaleImage(photo(crop), DenseCropSize(crop, camera, options.max_image_size));
     const fs::path dense_path = dense_dir / "images" / image.name;
     CreateDirectories(dense_path.parent_path());
     if (!cv::imwrite(dense_path.string(), dense_image, {cv::IMWRITE_JPEG_QUALITY, 100})) {
       throw InputError(StrCat("cannot write ", dense_path.string(), FullDiskNote(dense_dir)));
     }
   }
-  VLOG(1) << input.images.size() << " photos downscaled to at most " << options.max_image_size
-          << " px into " << dense_dir << " (distortion-free cameras: no image_undistorter)";
-  WriteDenseModel(input, dense_dir, true);
+  VLOG(1) << input.images.size() << " photos " << (options.crop_to_face ? "cropped, " : "")
+          << "at most " << options.max_image_size << " px into " << dense_dir
+          << " (distortion-free cameras: no image_undistorter)";
+  WriteDenseModel(input, dense_dir, &crops, options.max_image_size);
 }
 
 }  // namespace
@@ -329,6 +551,9 @@ void DenseWorkspaceOptions::Check() const {
   }
   if (!(mask_margin_px >= 0) || !std::isfinite(mask_margin_px)) {
     throw UsageError(StrCat("mask_margin_px = ", mask_margin_px, " (expected >= 0)"));
+  }
+  if (!(crop_margin >= 0) || !std::isfinite(crop_margin)) {
+    throw UsageError(StrCat("crop_margin = ", crop_margin, " (expected >= 0)"));
   }
   colmap.Check();
 }
@@ -367,19 +592,8 @@ void StereoFusionOptions::Check() const {
 cv::Mat FaceMaskFromPoints(const std::vector<Eigen::Vector2d>& points_px, int width, int height,
                            double margin_px, double scale) {
   cv::Mat mask(height, width, CV_8UC1, cv::Scalar(0));
-  if (points_px.size() < 3) return mask;
-  std::vector<cv::Point2f> points;
-  points.reserve(points_px.size());
-  for (const Eigen::Vector2d& point : points_px) {
-    points.emplace_back(static_cast<float>(point.x()), static_cast<float>(point.y()));
-  }
-  std::vector<cv::Point2f> hull;
-  cv::convexHull(points, hull);
-  if (hull.size() < 3) return mask;
-  cv::Point2f centroid(0, 0);
-  for (const cv::Point2f& p : hull) centroid += p;
-  centroid *= 1.0f / static_cast<float>(hull.size());
-  for (cv::Point2f& p : hull) p = centroid + static_cast<float>(scale) * (p - centroid);
+  const std::vector<cv::Point2f> hull = ScaledHull(points_px, scale);
+  if (hull.empty()) return mask;
   const cv::Rect2f box = cv::boundingRect(hull);
   const int col_begin = std::max(0, static_cast<int>(std::floor(box.x - margin_px)));
   const int row_begin = std::max(0, static_cast<int>(std::floor(box.y - margin_px)));
@@ -488,14 +702,14 @@ Reconstruction ReadWorkspaceInput(const fs::path& sparse_dir, const fs::path& im
 }
 
 // The new model replaces the old one in dense_dir, whose images (same photos, distortion-free
-// cameras; `downscaled`: DownscaleIntoWorkspace's, the cameras scaled to them) are kept; no
-// image_undistorter.
+// cameras; `crops`: MakeImagesIntoWorkspace's of these crops, null: the undistorter's copies)
+// are kept; no image_undistorter.
 void UpdateWorkspaceInPlace(const Reconstruction& input, const fs::path& dense_dir,
-                            bool downscaled) {
+                            const std::map<std::string, cv::Rect>* crops, int max_image_size) {
   RemoveStaleDenseResults(dense_dir);
   VLOG(1) << "Same photos, distortion-free cameras: the new model replaces the old one in "
           << dense_dir << " (the images are kept; no image_undistorter)";
-  WriteDenseModel(input, dense_dir, downscaled);
+  WriteDenseModel(input, dense_dir, crops, max_image_size);
 }
 
 // The photos for colmap image_undistorter: image_dir itself, or copies in `staging`. COLMAP 3.8
@@ -576,14 +790,23 @@ void UndistortIntoWorkspace(const Reconstruction& input, const fs::path& sparse_
   WriteShiftedDenseModel(std::move(dense), dense_dir);
 }
 
-// dpface_workspace.json: what the workspace was made from and with, for reuse (downscaled_here:
-// its images are DownscaleIntoWorkspace's).
+// dpface_workspace.json: what the workspace was made from and with, for reuse
+// (images_made_here: its images are MakeImagesIntoWorkspace's, of `crops`: by image name the
+// rectangle [x, y, width, height] of the photo, in photo pixels, that its dense image covers).
 void WriteWorkspaceMarker(const fs::path& marker_path, const fs::path& sparse_dir,
                           const fs::path& image_dir, const std::string& fingerprint,
                           const DenseWorkspaceOptions& options, const DenseWorkspace& workspace,
-                          bool downscaled_here) {
+                          const std::map<std::string, cv::Rect>* crops) {
   nlohmann::json marker;
-  marker["downscaled_here"] = downscaled_here;
+  marker["images_made_here"] = crops != nullptr;
+  marker["crop_to_face"] = options.crop_to_face;
+  marker["crop_margin"] = options.crop_margin;
+  if (crops != nullptr) {
+    marker["crops"] = nlohmann::json::object();
+    for (const auto& [name, crop] : *crops) {
+      marker["crops"][name] = {crop.x, crop.y, crop.width, crop.height};
+    }
+  }
   marker["input_sparse_path"] = fs::absolute(sparse_dir).string();
   marker["input_fingerprint"] = fingerprint;
   marker["image_path"] = fs::absolute(image_dir).string();
@@ -619,26 +842,36 @@ DenseWorkspace CreateDenseWorkspace(const fs::path& sparse_dir, const fs::path& 
     previous_marker = ReadJson(marker_path);
     reuse = previous_marker.value("input_fingerprint", "") == fingerprint &&
             previous_marker.value("max_image_size", 0) == options.max_image_size &&
-            previous_marker.value("principal_point_shift_px", 0.0) == kDensePrincipalPointShiftPx;
+            previous_marker.value("principal_point_shift_px", 0.0) == kDensePrincipalPointShiftPx &&
+            previous_marker.value("images_made_here", false) == ImagesMadeHere(input, options) &&
+            SameCropOptions(previous_marker, options);
     if (!reuse) {
       VLOG(1) << "The dense workspace in " << dense_dir
                 << " was made from another model or with other options: redoing it";
     }
   }
 
+  const bool made_here = ImagesMadeHere(input, options);
+  std::map<std::string, cv::Rect> crops;  // made here: of each image, in photo pixels
   if (reuse) {
     LOG(INFO) << "Reusing the finished dense workspace in " << dense_dir;
     workspace.reused = true;
-  } else if (!options.overwrite &&
-             CanKeepImages(input, image_dir, dense_dir, previous_marker, options)) {
-    fs::remove(marker_path, error);
-    UpdateWorkspaceInPlace(input, dense_dir, DownscalesPinholes(input, options));
-  } else if (DownscalesPinholes(input, options)) {
-    fs::remove(marker_path, error);
-    DownscaleIntoWorkspace(input, image_dir, dense_dir, options);
+    crops = MarkerCrops(previous_marker);
   } else {
+    if (made_here) crops = ChooseCrops(input, image_dir, previous_marker, options);
+    workspace.recropped = Recropped(input, image_dir, previous_marker, crops);
+    const bool keep_images =
+        !options.overwrite &&
+        CanKeepImages(input, image_dir, dense_dir, previous_marker, options, crops);
     fs::remove(marker_path, error);
-    UndistortIntoWorkspace(input, sparse_dir, image_dir, dense_dir, options);
+    if (keep_images) {
+      UpdateWorkspaceInPlace(input, dense_dir, made_here ? &crops : nullptr,
+                             options.max_image_size);
+    } else if (made_here) {
+      MakeImagesIntoWorkspace(input, image_dir, dense_dir, crops, options);
+    } else {
+      UndistortIntoWorkspace(input, sparse_dir, image_dir, dense_dir, options);
+    }
   }
 
   Reconstruction dense;
@@ -658,7 +891,7 @@ DenseWorkspace CreateDenseWorkspace(const fs::path& sparse_dir, const fs::path& 
   }
 
   WriteWorkspaceMarker(marker_path, sparse_dir, image_dir, fingerprint, options, workspace,
-                       DownscalesPinholes(input, options));
+                       made_here ? &crops : nullptr);
   LogElapsed(timer, "Dense workspace");
   return workspace;
 }

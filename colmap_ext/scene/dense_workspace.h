@@ -3,10 +3,8 @@
 // The COLMAP dense workspace, made and fused by the real `colmap` binary (COLMAP 3.8):
 //
 //   WS/dense/images/<name>                      undistorted images (colmap image_undistorter;
-//                                               distortion-free cameras larger than
-//                                               max_image_size: the photos decoded once, EXIF
-//                                               orientation applied, downscaled by pixel-area
-//                                               averaging, kept while the photos and size are)
+//                                               distortion-free cameras: made here, see "Face
+//                                               crops", kept while the photos, size and crop are)
 //   WS/dense/sparse/{cameras,images,points3D}.bin   the undistorted model, REWRITTEN by dpface
 //   WS/dense/stereo/{depth_maps,normal_maps,consistency_graphs}/, patch-match.cfg, fusion.cfg
 //   WS/dense/masks/<name>.png                   face masks (dpface; for --StereoFusion.mask_path)
@@ -23,6 +21,22 @@
 // centre of pixel (col, row) is at (col, row), and K'^-1 [col, row, 1] is the ray through that
 // centre. Every depth map in the dense workspace is therefore "the camera-z depth (mm) of the
 // surface seen through the centre of pixel (col, row)", and fusion puts its points there.
+//
+// Face crops. For distortion-free pinhole cameras (SIMPLE_PINHOLE, PINHOLE) with crop_to_face,
+// or larger than max_image_size, the dense images are made here, not by image_undistorter: each
+// photo is decoded once (EXIF orientation applied, as dpface's readers apply it), cropped to the
+// box of its points2D grown by crop_margin (whole-pixel offsets in the PHOTO; the mask's box
+// plus kCropBorderPx always inside), and the crop averaged down by pixel area to the scale
+// max_image_size gives the whole photo. Each image gets its own camera: the photo's with the
+// principal point moved by the crop's offset, then scaled per axis by (dense crop size) / (photo
+// crop size) (a SIMPLE_PINHOLE whose two scales differ becomes the PINHOLE exact for the pixels),
+// points2D alike. The crop (in photo pixels) is stored in the marker and kept by the next
+// workspace of the same photos (the next FPR iteration, at any max_image_size) as long as the
+// new points2D's mask still fits in it with kCropBorderPx to spare; so a dense image of either
+// size covers the same rectangle of the photo, corners on corners, and a depth map of one size
+// resampled to the other (ResampleDenseMap) stays exact. A crop that no longer fits is made
+// again; DenseWorkspace::recropped names those images (their older maps do not fit). An image
+// with fewer than 3 points2D is not cropped.
 //
 // Face masks: for each image, the convex hull of its points2D in WS/dense/sparse (dpface's sparse
 // model gives every image the 468 FaceMesh landmarks as its points2D), dilated by
@@ -47,6 +61,11 @@ namespace dpface::colmap {
 // The shift applied to the principal points and points2D of WS/dense/sparse (see above).
 constexpr double kDensePrincipalPointShiftPx = -0.5;
 
+// Dense pixels a face crop keeps beyond the face mask's box on every side (where the photo has
+// them): PatchMatch's window (radius 5 px) and the high-pass blur (sigma up to 2 px) of a
+// masked pixel read no further out.
+constexpr double kCropBorderPx = 12.0;
+
 struct DenseWorkspaceOptions {
   // Largest side of the undistorted images in px (image_undistorter --max_image_size); -1 keeps
   // the input size.
@@ -60,6 +79,13 @@ struct DenseWorkspaceOptions {
   // ~25 mm beyond the FaceMesh outline; a larger mask lets stereo see that band, but it barely
   // changes the error for much more stereo time (measured: docs/benchmarks.md).
   double mask_scale = 1.0;
+  // Crop the dense images of distortion-free cameras to the face (see "Face crops" above); with
+  // false they are the whole photos.
+  bool crop_to_face = true;
+  // Margin of a face crop on every side, as a fraction of the larger side of the box of the
+  // image's points2D (>= 0). It holds the face's movement between FPR iterations, which keep
+  // the crop while the mask (and kCropBorderPx) fit inside.
+  double crop_margin = 0.3;
   // Redo a workspace that is already finished (dpface_workspace.json exists); otherwise it is
   // reused as is, so a pipeline resumes without undistorting again.
   bool overwrite = false;
@@ -75,9 +101,13 @@ struct DenseWorkspace {
   std::vector<std::string> images;   // image names, in WS/dense/sparse's (ascending id) order
   fs::path mask_path;                // WS/dense/masks, empty if no masks were written
   bool reused = false;               // true if an existing finished workspace was kept
+  // Images whose dense image covers another rectangle of the photo than in the workspace that
+  // was there before (a crop made again): depth maps made before for them do not fit its pixels.
+  std::vector<std::string> recropped;
 };
 
-// Runs `colmap image_undistorter --output_type COLMAP` from `sparse_dir` (a sparse model) and
+// Makes the dense images (cropped, see "Face crops"; or by `colmap image_undistorter
+// --output_type COLMAP` for cameras with distortion) from `sparse_dir` (a sparse model) and
 // `image_dir` into `dense_dir`, shifts the principal points (see the file comment), writes the
 // masks and the marker. Throws InputError for a missing/empty sparse model, an image of the model
 // missing from image_dir, or a path that is a file where a folder is expected.

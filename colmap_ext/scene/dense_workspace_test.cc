@@ -118,8 +118,10 @@ TEST(DenseWorkspace, DefaultOptionsAreValid) {
 TEST(DenseWorkspace, UndistorterOutputWithShiftedPrincipalPoint) {
   testing::TemporaryDirectory directory;
   const SphereScene scene = WriteSphereScene(directory.path(), 40);
+  DenseWorkspaceOptions options;
+  options.crop_to_face = false;  // whole photos of a distortion-free camera: the undistorter's
   const DenseWorkspace workspace =
-      CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, directory / "dense");
+      CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, directory / "dense", options);
   EXPECT_FALSE(workspace.reused);
   ASSERT_EQ(workspace.images, (std::vector<std::string>{"left.png", "right.png"}));
   for (const char* path : {"images/left.png", "stereo/fusion.cfg", "stereo/patch-match.cfg",
@@ -143,28 +145,31 @@ TEST(DenseWorkspace, UndistorterOutputWithShiftedPrincipalPoint) {
                 1e-6);
   }
   // A second call reuses it; a changed input model redoes it and drops stale depth maps.
-  EXPECT_TRUE(CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, directory / "dense").reused);
+  EXPECT_TRUE(
+      CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, directory / "dense", options).reused);
   WriteExactSphereMaps(directory / "dense", 0.0);
   input.images.begin()->second.cam_from_world.translation.x() += 1.0;
   input.WriteBinary(scene.sparse_dir);
-  EXPECT_FALSE(CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, directory / "dense").reused);
+  EXPECT_FALSE(
+      CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, directory / "dense", options).reused);
   EXPECT_FALSE(fs::exists(directory / "dense/stereo/depth_maps/left.png.geometric.bin"));
   dense.Read(directory / "dense" / "sparse");
   EXPECT_NEAR(dense.cameras.begin()->second.PrincipalPointX(), kSize / 2.0 - 0.5, 1e-9)
       << "shifted once, not twice";
 }
 
-// max_image_size: the cameras are rescaled with the images (COLMAP 3.8 downscales the images of
-// distortion-free cameras but keeps their cameras), and the model stays consistent.
+// max_image_size without crops: the cameras (one per image) are rescaled with the images, and
+// the model stays consistent.
 TEST(DenseWorkspace, MaxImageSizeRescalesTheCamerasWithTheImages) {
   testing::TemporaryDirectory directory;
   const SphereScene scene = WriteSphereScene(directory.path(), 40);
   DenseWorkspaceOptions options;
   options.max_image_size = 130;
+  options.crop_to_face = false;
   CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, directory / "dense", options);
   Reconstruction dense;
   dense.Read(directory / "dense" / "sparse");
-  ASSERT_EQ(dense.cameras.size(), 1u);
+  ASSERT_EQ(dense.cameras.size(), 2u);
   const Camera& camera = dense.cameras.begin()->second;
   const cv::Mat image = cv::imread((directory / "dense" / "images" / "left.png").string());
   ASSERT_EQ(image.cols, 130);
@@ -223,6 +228,7 @@ TEST(DenseWorkspace, DownscaledImagesAreKeptForAReposedModel) {
   const fs::path dense_dir = directory / "dense";
   DenseWorkspaceOptions options;
   options.max_image_size = 130;
+  options.crop_to_face = false;
   CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, dense_dir, options);
   const fs::path copy = dense_dir / "images" / "left.png";
   const cv::Mat photo = cv::imread((scene.image_dir / "left.png").string(), cv::IMREAD_COLOR);
@@ -256,16 +262,18 @@ TEST(DenseWorkspace, ReposedModelOfTheSamePhotosIsUpdatedInPlace) {
   testing::TemporaryDirectory directory;
   const SphereScene scene = WriteSphereScene(directory.path(), 40);
   const fs::path dense_dir = directory / "dense";
-  CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, dense_dir);
+  DenseWorkspaceOptions options;
+  options.crop_to_face = false;  // whole photos: the undistorter's copies
+  CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, dense_dir, options);
   const fs::path copy = dense_dir / "images" / "left.png";
   const auto copied_at = fs::last_write_time(copy);
   RePose(scene.sparse_dir, 1.02);
   WriteExactSphereMaps(dense_dir, 0.0);
 
-  EXPECT_FALSE(CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, dense_dir).reused);
+  EXPECT_FALSE(CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, dense_dir, options).reused);
   EXPECT_EQ(fs::last_write_time(copy), copied_at) << "the image was copied again";
   EXPECT_FALSE(fs::exists(dense_dir / "stereo/depth_maps/left.png.geometric.bin"));
-  CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, directory / "fresh");
+  CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, directory / "fresh", options);
   ExpectSameDenseModels(dense_dir, directory / "fresh");
 
   // A photo replaced by another (newer, other size): copied again by the undistorter.
@@ -274,7 +282,7 @@ TEST(DenseWorkspace, ReposedModelOfTheSamePhotosIsUpdatedInPlace) {
   cv::randu(brighter(cv::Rect(0, 0, 8, 8)), 0, 255);
   ASSERT_TRUE(cv::imwrite((scene.image_dir / "left.png").string(), brighter));
   RePose(scene.sparse_dir, 1.0);
-  CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, dense_dir);
+  CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, dense_dir, options);
   EXPECT_EQ(ReadFileToString(copy), ReadFileToString(scene.image_dir / "left.png"));
 }
 
@@ -327,6 +335,7 @@ TEST(DenseWorkspace, FaceMasksLimitTheFusion) {
   DenseWorkspaceOptions options;
   options.mask_margin_px = 2;
   options.mask_scale = 1;
+  options.crop_to_face = false;  // the unmasked fusion sees the whole sphere
   const fs::path dense_dir = directory / "dense";
   const DenseWorkspace workspace =
       CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, dense_dir, options);
@@ -423,6 +432,131 @@ TEST(DenseWorkspace, LimitStereoReferencesSpreadsTheKeptViews) {
   EXPECT_EQ(written[1].reference, "view_4.png");
   EXPECT_EQ(written[1].num_auto_sources, 20);
   EXPECT_EQ(ReadFileToString(dense_dir / "stereo" / "fusion.cfg"), "view_0.png\nview_4.png\nview_8.png\n");
+}
+
+// The crop of `name` that the marker of dense_dir stores (photo pixels).
+cv::Rect MarkerCrop(const fs::path& dense_dir, const std::string& name) {
+  const nlohmann::json box = ReadJson(dense_dir / "dpface_workspace.json").at("crops").at(name);
+  return cv::Rect(box[0].get<int>(), box[1].get<int>(), box[2].get<int>(), box[3].get<int>());
+}
+
+// A face crop at the photo's size and downscaled: the dense image is the photo's rectangle (the
+// very pixels without downscaling), the crop's camera back-projects every landmark (and the
+// crop's corners) along the photo camera's ray, and the crop holds the mask with about
+// kCropBorderPx to spare.
+TEST(DenseWorkspace, FaceCropSeesTheLandmarksAlongThePhotosRays) {
+  testing::TemporaryDirectory directory;
+  const SphereScene scene = WriteSphereScene(directory.path(), 15);  // well inside the photos
+  Reconstruction input;
+  input.Read(scene.sparse_dir);
+  const Camera& photo_camera = input.cameras.at(1);
+  for (const int max_image_size : {-1, 130}) {
+    SCOPED_TRACE(max_image_size);
+    DenseWorkspaceOptions options;
+    options.max_image_size = max_image_size;
+    const fs::path dense_dir = directory / ("dense" + std::to_string(max_image_size));
+    CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, dense_dir, options);
+    Reconstruction dense;
+    dense.Read(dense_dir / "sparse");
+    ASSERT_EQ(dense.cameras.size(), 2u);
+    for (const auto& [id, image] : dense.images) {
+      SCOPED_TRACE(image.name);
+      const Camera& camera = dense.cameras.at(image.camera_id);
+      const cv::Rect crop = MarkerCrop(dense_dir, image.name);
+      EXPECT_LT(crop.area(), kSize * kSize * 8 / 10);
+      EXPECT_GT(crop.x, 0);
+      const cv::Mat pixels = cv::imread((dense_dir / "images" / image.name).string());
+      ASSERT_EQ(pixels.cols, static_cast<int>(camera.width));
+      ASSERT_EQ(pixels.rows, static_cast<int>(camera.height));
+      const double scale = max_image_size > 0 ? 130.0 / kSize : 1.0;
+      EXPECT_EQ(pixels.cols, std::lround(crop.width * scale));
+      if (max_image_size < 0) {
+        const cv::Mat photo = cv::imread((scene.image_dir / image.name).string());
+        EXPECT_EQ(cv::norm(pixels, photo(crop), cv::NORM_INF), 0) << "the photo's very pixels";
+      }
+      const Image& photo_image = input.images.at(id);
+      ASSERT_EQ(image.points2D.size(), photo_image.points2D.size());
+      for (size_t i = 0; i < image.points2D.size(); ++i) {
+        EXPECT_LT((camera.CamFromImg(image.points2D[i].xy) -
+                   photo_camera.CamFromImg(photo_image.points2D[i].xy))
+                      .norm(),
+                  1e-12);
+      }
+      // The crop's corners: pixel index (-0.5, -0.5) and (w - 0.5, h - 0.5).
+      EXPECT_LT((camera.CamFromImg(Eigen::Vector2d(-0.5, -0.5)) -
+                 photo_camera.CamFromImg(Eigen::Vector2d(crop.x, crop.y)))
+                    .norm(),
+                1e-12);
+      EXPECT_LT((camera.CamFromImg(Eigen::Vector2d(camera.width - 0.5, camera.height - 0.5)) -
+                 photo_camera.CamFromImg(Eigen::Vector2d(crop.br().x, crop.br().y)))
+                    .norm(),
+                1e-12);
+      const cv::Mat mask = cv::imread((dense_dir / "masks" / (image.name + ".png")).string(),
+                                      cv::IMREAD_GRAYSCALE);
+      ASSERT_EQ(mask.size(), pixels.size());
+      const cv::Rect face = cv::boundingRect(mask);
+      EXPECT_GT(face.area(), mask.total() / 4);
+      // A mask pixel's centre is within the margin of the hull, the crop's edge kCropBorderPx
+      // beyond the margin: kCropBorderPx - 0.5 whole pixels, less the rounding of the size.
+      const int border = static_cast<int>(kCropBorderPx) - 1;
+      EXPECT_GE(face.x, border);
+      EXPECT_GE(face.y, border);
+      EXPECT_LE(face.br().x, mask.cols - border);
+      EXPECT_LE(face.br().y, mask.rows - border);
+    }
+  }
+}
+
+// Moves the points2D of the image named `name` in the sparse model by `shift_px`.
+void MovePoints2D(const fs::path& sparse_dir, const std::string& name,
+                  const Eigen::Vector2d& shift_px) {
+  Reconstruction model;
+  model.Read(sparse_dir);
+  for (auto& [id, image] : model.images) {
+    if (image.name != name) continue;
+    for (Point2D& point : image.points2D) point.xy += shift_px;
+  }
+  model.WriteBinary(sparse_dir);
+}
+
+// FPR re-makes the workspace with new poses and slightly moved points2D, and the last iteration at
+// another size: the crops (and the dense images at one size) are kept; points2D that leave a
+// crop make that image's crop again, and DenseWorkspace::recropped names it.
+TEST(DenseWorkspace, FaceCropIsKeptForSlightlyMovedPoints) {
+  testing::TemporaryDirectory directory;
+  const SphereScene scene = WriteSphereScene(directory.path(), 30);
+  const fs::path dense_dir = directory / "dense";
+  DenseWorkspaceOptions options;
+  options.max_image_size = 130;
+  CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, dense_dir, options);
+  const cv::Rect left = MarkerCrop(dense_dir, "left.png");
+  const cv::Rect right = MarkerCrop(dense_dir, "right.png");
+  const fs::path copy = dense_dir / "images" / "left.png";
+  const auto written_at = fs::last_write_time(copy);
+
+  RePose(scene.sparse_dir, 1.01);
+  MovePoints2D(scene.sparse_dir, "left.png", Eigen::Vector2d(3, -2));
+  DenseWorkspace workspace =
+      CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, dense_dir, options);
+  EXPECT_FALSE(workspace.reused);
+  EXPECT_TRUE(workspace.recropped.empty());
+  EXPECT_EQ(MarkerCrop(dense_dir, "left.png"), left);
+  EXPECT_EQ(fs::last_write_time(copy), written_at) << "the image was made again";
+
+  options.max_image_size = -1;  // the last iteration at the photo's size: the same rectangles
+  workspace = CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, dense_dir, options);
+  EXPECT_TRUE(workspace.recropped.empty());
+  EXPECT_EQ(MarkerCrop(dense_dir, "left.png"), left);
+  EXPECT_EQ(MarkerCrop(dense_dir, "right.png"), right);
+  EXPECT_EQ(cv::imread(copy.string()).cols, left.width);
+
+  MovePoints2D(scene.sparse_dir, "left.png", Eigen::Vector2d(-40, 0));
+  workspace = CreateDenseWorkspace(scene.sparse_dir, scene.image_dir, dense_dir, options);
+  EXPECT_EQ(workspace.recropped, std::vector<std::string>{"left.png"});
+  const cv::Rect moved = MarkerCrop(dense_dir, "left.png");
+  EXPECT_LT(moved.x, left.x);
+  EXPECT_EQ(MarkerCrop(dense_dir, "right.png"), right);
+  EXPECT_EQ(cv::imread(copy.string()).cols, moved.width);
 }
 
 TEST(DenseWorkspace, BadInputsAreInputErrors) {
