@@ -79,6 +79,7 @@ TEST(ImageUndistorterCommand, HelpListsTheOptions) {
   const auto result = RunDpface("image_undistorter -h");
   EXPECT_EQ(result.exit_code, 0);
   EXPECT_NE(result.output.find("--DenseWorkspace.mask_margin_px"), std::string::npos) << result.output;
+  EXPECT_NE(result.output.find("--DenseWorkspace.crop_to_face"), std::string::npos) << result.output;
 }
 
 TEST(ImageUndistorterCommand, MakesTheWorkspace) {
@@ -131,6 +132,9 @@ TEST(ImageUndistorterCommand, BadFlagsAreUsageErrors) {
   ExpectOneError(RunDpface(UndistortArguments(ws / "images", ws / "sparse/0", ws / "dense") +
                            " --DenseWorkspace.mask_margin_px -3"),
                  2, "mask_margin_px");
+  ExpectOneError(RunDpface(UndistortArguments(ws / "images", ws / "sparse/0", ws / "dense") +
+                           " --DenseWorkspace.crop_margin -0.5"),
+                 2, "crop_margin");
 }
 
 TEST(StereoFusionCommand, BadWorkspaces) {

@@ -240,8 +240,9 @@ void AddDenseWorkspaceOptions(OptionManager* manager, colmap::DenseWorkspaceOpti
                "crop the dense images of distortion-free cameras to the face (the box of each "
                "image's points2D, kept over the FPR iterations while the mask fits)");
   manager->Add("DenseWorkspace.crop_margin", &options->crop_margin,
-               "margin of the face crop on every side, fraction of the landmark box's larger "
-               "side (>= 0; the mask and the stereo window always fit)");
+               "margin of the face crop beyond the face mask and the stereo window, fraction of "
+               "the landmark box's larger side (>= 0): room for the face to move between the "
+               "FPR iterations");
 }
 
 void AddStereoHighPassOptions(OptionManager* manager, double* min_shading_change,

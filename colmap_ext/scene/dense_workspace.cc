@@ -142,9 +142,10 @@ bool CropHoldsMask(const cv::Rect& crop, const Image& image, const Camera& camer
   return needed.empty() || (crop & needed) == needed;
 }
 
-// A new face crop (photo pixels): the box of the image's points2D grown by crop_margin times its
-// larger side, and at least the mask's box (MaskBoxInPhoto); the whole photo without crop_to_face
-// or when the points2D span no area.
+// A new face crop (photo pixels): the mask's box (MaskBoxInPhoto: the mask and kCropBorderPx)
+// grown by crop_margin times the larger side of the box of the image's points2D, room for the
+// face to move before the crop no longer holds the mask; the whole photo without crop_to_face or
+// when the points2D span no area.
 cv::Rect FaceCrop(const Image& image, const Camera& camera, const DenseWorkspaceOptions& options) {
   const cv::Rect whole = WholePhoto(camera);
   if (!options.crop_to_face) return whole;
@@ -157,9 +158,10 @@ cv::Rect FaceCrop(const Image& image, const Camera& camera, const DenseWorkspace
     high = high.cwiseMax(point.xy);
   }
   const double margin = options.crop_margin * (high - low).maxCoeff();
-  const cv::Rect2d grown(low.x() - margin, low.y() - margin, high.x() - low.x() + 2 * margin,
-                         high.y() - low.y() + 2 * margin);
-  const cv::Rect crop = OutwardInPhoto(grown | *mask, camera);
+  const cv::Rect crop = OutwardInPhoto(
+      cv::Rect2d(mask->x - margin, mask->y - margin, mask->width + 2 * margin,
+                 mask->height + 2 * margin),
+      camera);
   return crop.empty() ? whole : crop;
 }
 

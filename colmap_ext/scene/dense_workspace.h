@@ -25,8 +25,8 @@
 // Face crops. For distortion-free pinhole cameras (SIMPLE_PINHOLE, PINHOLE) with crop_to_face,
 // or larger than max_image_size, the dense images are made here, not by image_undistorter: each
 // photo is decoded once (EXIF orientation applied, as dpface's readers apply it), cropped to the
-// box of its points2D grown by crop_margin (whole-pixel offsets in the PHOTO; the mask's box
-// plus kCropBorderPx always inside), and the crop averaged down by pixel area to the scale
+// box of its face mask (below) plus kCropBorderPx, grown by crop_margin (whole-pixel offsets in
+// the PHOTO), and the crop averaged down by pixel area to the scale
 // max_image_size gives the whole photo. Each image gets its own camera: the photo's with the
 // principal point moved by the crop's offset, then scaled per axis by (dense crop size) / (photo
 // crop size) (a SIMPLE_PINHOLE whose two scales differ becomes the PINHOLE exact for the pixels),
@@ -82,10 +82,11 @@ struct DenseWorkspaceOptions {
   // Crop the dense images of distortion-free cameras to the face (see "Face crops" above); with
   // false they are the whole photos.
   bool crop_to_face = true;
-  // Margin of a face crop on every side, as a fraction of the larger side of the box of the
-  // image's points2D (>= 0). It holds the face's movement between FPR iterations, which keep
-  // the crop while the mask (and kCropBorderPx) fit inside.
-  double crop_margin = 0.3;
+  // Margin of a face crop beyond the face mask and kCropBorderPx on every side, as a fraction
+  // of the larger side of the box of the image's points2D (>= 0): room for the face to move
+  // between FPR iterations, which keep the crop while the mask and kCropBorderPx fit inside
+  // (the landmarks' hull moved out by at most 0.05 of that side, docs/benchmarks.md).
+  double crop_margin = 0.1;
   // Redo a workspace that is already finished (dpface_workspace.json exists); otherwise it is
   // reused as is, so a pipeline resumes without undistorting again.
   bool overwrite = false;

@@ -113,6 +113,9 @@ TEST(DenseWorkspace, DefaultOptionsAreValid) {
   DenseWorkspaceOptions workspace;
   workspace.mask_margin_px = -1;
   EXPECT_THROW(workspace.Check(), UsageError);
+  workspace = DenseWorkspaceOptions();
+  workspace.crop_margin = -0.1;
+  EXPECT_THROW(workspace.Check(), UsageError);
 }
 
 TEST(DenseWorkspace, UndistorterOutputWithShiftedPrincipalPoint) {
