@@ -165,11 +165,6 @@ SgbmPairResult RunSgbmPair(const DenseStereoProblem& problem, int first, int sec
                second < static_cast<int>(problem.views.size()));
   const StereoView& view1 = problem.views[first];
   const StereoView& view2 = problem.views[second];
-  if (view1.image.size() != view2.image.size()) {
-    throw InputError(StrCat("sgbm needs views of one size: ", view1.name, " is ", view1.width(),
-                            "x", view1.height(), ", ", view2.name, " is ", view2.width(), "x",
-                            view2.height()));
-  }
   SgbmPairResult result;
   Timer total;
   Timer timer;
@@ -179,9 +174,11 @@ SgbmPairResult RunSgbmPair(const DenseStereoProblem& problem, int first, int sec
   cv::eigen2cv(view2.K, K2);
   cv::eigen2cv(Eigen::Matrix3d(cam2_from_cam1.RotationMatrix()), R);
   cv::eigen2cv(Eigen::Vector3d(cam2_from_cam1.translation), T);
-  // stereoRectify gives the rectifying rotations; the projections are our own: the views' mean
-  // focal length (no zoom) and per-view principal points that frame each view's mask, so the
-  // rectified images stay small when the cameras verge.
+  // stereoRectify gives the rectifying rotations (its image size only shapes P1 and P2); the
+  // projections are our own: the views' mean focal length (no zoom) and per-view principal
+  // points that frame each view's mask, so the rectified images stay small when the cameras
+  // verge. Each view is resampled through its own K, so the views may differ in size (face
+  // crops).
   cv::Mat R1, R2, P1, P2, Q;
   cv::stereoRectify(K1, cv::noArray(), K2, cv::noArray(), view1.image.size(), R, T, R1, R2, P1, P2,
                     Q, cv::CALIB_ZERO_DISPARITY, -1.0);
@@ -225,7 +222,8 @@ SgbmPairResult RunSgbmPair(const DenseStereoProblem& problem, int first, int sec
   const int rect_width = static_cast<int>(
       std::ceil(focal * std::max(high1.x() - low1.x(), high2.x() - low2.x()) + 2 * kMargin));
   const int rect_height = static_cast<int>(std::ceil(focal * (y_high - y_low) + 2 * kMargin));
-  if (rect_width > 4 * view1.width() || rect_height > 4 * view1.height()) {
+  if (rect_width > 4 * std::max(view1.width(), view2.width()) ||
+      rect_height > 4 * std::max(view1.height(), view2.height())) {
     throw InputError(StrCat("sgbm: rectifying ", view1.name, " and ", view2.name, " needs ",
                             rect_width, "x", rect_height, " px images; use the cpu backend"));
   }

@@ -66,7 +66,7 @@ struct SgbmPairResult {
 };
 
 // Depth and normal maps of both views of the pair (first, second) of `problem`. Pixels outside a
-// view's mask stay 0. Throws InputError for a vertical baseline or views of different sizes; a
+// view's mask stay 0. The views may differ in size. Throws InputError for a vertical baseline; a
 // pair without valid disparities (no overlap) gives empty maps and a LOG(WARNING). The
 // consistency graph of each map names the other view.
 SgbmPairResult RunSgbmPair(const DenseStereoProblem& problem, int first, int second,

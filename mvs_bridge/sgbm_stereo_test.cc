@@ -59,6 +59,37 @@ TEST_P(SgbmSphere, DepthInBothViews) {
 }
 INSTANTIATE_TEST_SUITE_P(Order, SgbmSphere, ::testing::Bool());
 
+// The second view as a face crop (another size, its principal point moved by the crop's
+// offset): each view is rectified through its own K, so the depths are those of the whole view.
+TEST(Sgbm, ViewsOfDifferentSizes) {
+  SyntheticStereoSceneOptions scene_options;
+  scene_options.yaw_deg = {-12.0, 12.0};
+  scene_options.noise_stddev = 1.0;
+  SyntheticStereoScene scene = MakeSyntheticStereoScene(scene_options);
+  StereoView& view = scene.problem.views[1];
+  const cv::Rect crop(9, 5, view.width() - 20, view.height() - 12);
+  view.image = view.image(crop).clone();
+  if (!view.mask.empty()) view.mask = view.mask(crop).clone();
+  view.K(0, 2) -= crop.x;
+  view.K(1, 2) -= crop.y;
+  DenseMap truth(crop.width, crop.height, 1);
+  for (int r = 0; r < crop.height; ++r) {
+    for (int c = 0; c < crop.width; ++c) {
+      truth.at(r, c) = scene.true_depth[1].at(r + crop.y, c + crop.x);
+    }
+  }
+  const SgbmPairResult result = RunSgbmPair(scene.problem, 0, 1, SgbmOptions());
+  ASSERT_EQ(result.second.depth.width(), crop.width);
+  ASSERT_EQ(result.second.depth.height(), crop.height);
+  for (const DepthErrorStats& stats :
+       {CompareDepth(result.first.depth, scene.true_depth[0], scene.problem.views[0].mask),
+        CompareDepth(result.second.depth, truth, view.mask)}) {
+    EXPECT_GT(stats.completeness, 0.6);
+    EXPECT_LT(stats.median_mm, 1.0);
+    EXPECT_LT(stats.p90_mm, 3.0);
+  }
+}
+
 TEST(Sgbm, VerticalBaselineIsInputError) {
   SyntheticStereoSceneOptions scene_options;
   scene_options.width = 48;

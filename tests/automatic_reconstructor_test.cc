@@ -279,9 +279,12 @@ TEST(AutomaticReconstructor, AFullOrReadOnlyDiskFailsCleanlyAndTheRerunResumes) 
     ~Unmount() { testing::RunCommand("umount -l " + Quote(path)); }
   } unmount{disk};
   const fs::path ws = disk / "ws";
+  // Whole dense images (no face crops) go through colmap image_undistorter, whose unchecked
+  // writes are what fill this disk.
   const std::string command = "automatic_reconstructor --image_path " +
                               Quote(dir / "data" / "images") + " --workspace_path " + Quote(ws) +
-                              " --FacePoseRefinement.num_iterations 0 --MeshRefiner.enabled 0";
+                              " --FacePoseRefinement.num_iterations 0 --MeshRefiner.enabled 0"
+                              " --DenseWorkspace.crop_to_face 0";
   const auto full = RunDpface(command);
   testing::ExpectCleanError(full, 1, "error: ");
   EXPECT_EQ(CountLines(full.output, "error: "), 1) << full.output;

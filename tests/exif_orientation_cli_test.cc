@@ -81,9 +81,11 @@ TEST(ExifOrientation, TurnedPhotosGiveUprightLandmarksAndDenseImages) {
       Quote(folder / "landmarks" / "photos") + " --output_path " + Quote(folder / "sparse" / "0") +
       " --ImageReader.camera_path " + Quote(folder / "data" / "cameras.txt"));
   ASSERT_EQ(posed.exit_code, 0) << posed.output;
+  // Whole photos go through colmap image_undistorter, staged as turned.
   const testing::CommandResult dense = RunDpface(
       "image_undistorter --image_path " + Quote(folder / "photos") + " --input_path " +
-      Quote(folder / "sparse" / "0") + " --output_path " + Quote(folder / "dense"));
+      Quote(folder / "sparse" / "0") + " --output_path " + Quote(folder / "dense") +
+      " --DenseWorkspace.crop_to_face 0");
   ASSERT_EQ(dense.exit_code, 0) << dense.output;
   EXPECT_NE(dense.output.find("EXIF orientation"), std::string::npos) << dense.output;
   for (int view = 0; view < 2; ++view) {
@@ -101,6 +103,25 @@ TEST(ExifOrientation, TurnedPhotosGiveUprightLandmarksAndDenseImages) {
   for (const auto& [id, camera] : model.cameras) {
     EXPECT_EQ(camera.width, 341u);
     EXPECT_EQ(camera.height, 512u);
+  }
+
+  // Face crops are decoded by dpface (the orientation applied): upright rectangles of the photos.
+  const testing::CommandResult cropped = RunDpface(
+      "image_undistorter --image_path " + Quote(folder / "photos") + " --input_path " +
+      Quote(folder / "sparse" / "0") + " --output_path " + Quote(folder / "cropped"));
+  ASSERT_EQ(cropped.exit_code, 0) << cropped.output;
+  const nlohmann::json crops = ReadJson(folder / "cropped" / "dpface_workspace.json").at("crops");
+  for (int view = 0; view < 2; ++view) {
+    const std::string name = StrCat("view_0", view, ".jpg");
+    const cv::Rect crop(crops.at(name)[0].get<int>(), crops.at(name)[1].get<int>(),
+                        crops.at(name)[2].get<int>(), crops.at(name)[3].get<int>());
+    ASSERT_LT(crop.area(), 341 * 512) << name;
+    const cv::Mat image = cv::imread((folder / "cropped" / "images" / name).string(),
+                                     cv::IMREAD_COLOR | cv::IMREAD_IGNORE_ORIENTATION);
+    ASSERT_EQ(image.size(), crop.size()) << name;
+    cv::Mat difference;
+    cv::absdiff(image, upright[view](crop), difference);
+    EXPECT_LT(cv::mean(difference)[0], 3.0) << name;
   }
 }
 

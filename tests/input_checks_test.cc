@@ -30,7 +30,7 @@ struct ReconstructorRun {
 };
 
 // Runs the reconstructor on copies of `photos` (source file, name in the image folder) in a fresh
-// workspace, with a fast stereo (CPU PatchMatch at 320 px: SGBM needs views of one size).
+// workspace, with a fast stereo (CPU PatchMatch at 320 px).
 ReconstructorRun ReconstructFiles(const testing::TemporaryDirectory& dir,
                                   const std::vector<std::pair<fs::path, std::string>>& photos) {
   CreateDirectories(dir / "images");
