@@ -26,8 +26,8 @@
 // or larger than max_image_size, the dense images are made here, not by image_undistorter: each
 // photo is decoded once (EXIF orientation applied, as dpface's readers apply it), cropped to the
 // box of its face mask (below) plus kCropBorderPx, grown by crop_margin (whole-pixel offsets in
-// the PHOTO), and the crop averaged down by pixel area to the scale
-// max_image_size gives the whole photo. Each image gets its own camera: the photo's with the
+// the PHOTO), and the crop averaged down by pixel area to the scale max_image_size gives the
+// whole photo (DownscaledSize). Each image gets its own camera: the photo's with the
 // principal point moved by the crop's offset, then scaled per axis by (dense crop size) / (photo
 // crop size) (a SIMPLE_PINHOLE whose two scales differ becomes the PINHOLE exact for the pixels),
 // points2D alike. The crop (in photo pixels) is stored in the marker and kept by the next
@@ -36,7 +36,8 @@
 // size covers the same rectangle of the photo, corners on corners, and a depth map of one size
 // resampled to the other (ResampleDenseMap) stays exact. A crop that no longer fits is made
 // again; DenseWorkspace::recropped names those images (their older maps do not fit). An image
-// with fewer than 3 points2D is not cropped.
+// with fewer than 3 points2D is not cropped. Marker: "crops": {name: [x, y, width, height]} in
+// photo pixels, with "crop_to_face", "crop_margin" and "images_made_here".
 //
 // Face masks: for each image, the convex hull of its points2D in WS/dense/sparse (dpface's sparse
 // model gives every image the 468 FaceMesh landmarks as its points2D), dilated by
