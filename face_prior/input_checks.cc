@@ -182,10 +182,19 @@ void WarnOfLittleOverlap(const InputPairCheck& pair, const InputCheckOptions& op
 
 std::string NotOneFaceEvidence(const InputPairCheck& pair, double ransac_max_error_px,
                                const InputCheckOptions& options) {
-  if (pair.inlier_ratio < 0 || pair.identical_files) return "";
+  if (pair.inlier_ratio < 0 || pair.identical_files || pair.num_candidates <= 0) return "";
   const double epipolar_limit_px = options.min_inlier_epipolar * ransac_max_error_px;
-  if (pair.inlier_ratio >= options.min_inlier_ratio ||
-      pair.inlier_epipolar_px <= epipolar_limit_px) {
+  // Both statistics come from a sample (tens to thousands of candidates): each must be past its
+  // limit by evidence_sigmas of its standard error, that of a proportion for the ratio and that
+  // of a median (1.2533 s / sqrt(n), the distances' spread s taken as their median) for the
+  // distance. A pair of 83 candidates at 60 % and 0.35 px is within the noise of one face's.
+  const double p = pair.inlier_ratio;
+  const double ratio_error = std::sqrt(std::max(p * (1 - p), 1e-6) / pair.num_candidates);
+  const double epipolar_error =
+      1.2533 * pair.inlier_epipolar_px / std::sqrt(std::max(1, pair.num_inliers));
+  const double k = options.evidence_sigmas;
+  if (p + k * ratio_error >= options.min_inlier_ratio ||
+      pair.inlier_epipolar_px - k * epipolar_error <= epipolar_limit_px) {
     return "";
   }
   return StrCat("only ", Percent(pair.inlier_ratio), " of the ", pair.num_candidates,
@@ -212,6 +221,10 @@ void InputCheckOptions::Check() const {
   if (!(min_inlier_ratio >= 0 && min_inlier_ratio <= 1)) {
     throw UsageError(StrCat("InputCheck.min_inlier_ratio must be in [0, 1] (got ",
                             min_inlier_ratio, ")"));
+  }
+  if (!(evidence_sigmas >= 0) || !std::isfinite(evidence_sigmas)) {
+    throw UsageError(StrCat("InputCheck.evidence_sigmas must be >= 0 (got ", evidence_sigmas,
+                            ")"));
   }
   if (!(min_inlier_epipolar > 0 && min_inlier_epipolar <= 1)) {
     throw UsageError(StrCat("InputCheck.min_inlier_epipolar must be in (0, 1] (got ",

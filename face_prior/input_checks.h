@@ -71,6 +71,11 @@ struct InputCheckOptions {
   double min_inlier_ratio = 0.7;
   // See min_inlier_ratio, a fraction of FaceMatching.ransac_max_error_px, in (0, 1].
   double min_inlier_epipolar = 0.33;
+  // Both must be past their limits by this many standard errors of their sample (the ratio's
+  // over the candidates, the median distance's over the inliers), >= 0. 0.5: after the face
+  // matching moved to the face's crop, two one-person test renders of 83 and 366 candidates lay
+  // 0.002-0.016 px past the distance limit (docs/benchmarks.md, "Input checks").
+  double evidence_sigmas = 0.5;
   // Fewer fused points than this in the first reconstruction warn that the face rests on the
   // prior (the views barely overlap), and refuse the photos when a pair of them also has no
   // image matches (FusionError), >= 0. Checked by the pipeline after fusion.

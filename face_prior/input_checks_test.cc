@@ -71,6 +71,24 @@ TEST(NotOneFaceEvidence, FewInliersSpreadOverTheBandAreNotOneFace) {
   EXPECT_EQ(NotOneFaceEvidence(Matched(0.34, 0.42), threshold_px, off), "");
 }
 
+// The same statistics from fewer candidates are less certain: 60 % and 0.35 px from 83
+// candidates (a one-person render) are within half a standard error of the limits, from 800 not.
+TEST(NotOneFaceEvidence, FewCandidatesNeedClearerEvidence) {
+  const InputCheckOptions options;  // 0.7, 0.33, 0.5 standard errors
+  InputPairCheck few = Pair("a.png", "b.png", 50, 83);
+  few.num_inliers = 50;
+  few.inlier_ratio = 50.0 / 83;
+  few.inlier_epipolar_px = 0.35;
+  EXPECT_EQ(NotOneFaceEvidence(few, 1.0, options), "");
+  InputPairCheck many = few;
+  many.num_candidates = 830;
+  many.num_inliers = many.num_matches = 500;
+  EXPECT_NE(NotOneFaceEvidence(many, 1.0, options), "");
+  InputCheckOptions exact = options;
+  exact.evidence_sigmas = 0;
+  EXPECT_NE(NotOneFaceEvidence(few, 1.0, exact), "");
+}
+
 TEST(FusionError, APairWithoutImageMatchesAndFewFusedPointsIsRefusedNamingIt) {
   const InputCheckOptions options;  // min_fused_points 2000
   const std::vector<InputPairCheck> pairs = {Pair("a.png", "b.png", 120, 300),

@@ -29,6 +29,7 @@ Only Debian's python3.
 import argparse
 import itertools
 import json
+import math
 import os
 import re
 import shutil
@@ -55,6 +56,7 @@ REAL_PEOPLE = {
 # InputCheckOptions' defaults (min_inlier_ratio; min_inlier_epipolar x the 1 px RANSAC threshold).
 RULE_RATIO = 0.7
 RULE_EPIPOLAR_PX = 0.33
+RULE_SIGMAS = 0.5  # InputCheck.evidence_sigmas
 FEATURES = ["inlier_ratio", "num_inliers", "num_candidates", "inlier_epipolar_px",
             "shading_change", "landmark_epipolar", "landmark_residual", "residual_ratio",
             "baseline_deg", "num_fused_points", "fit_median_residual_mm", "seconds"]
@@ -216,16 +218,24 @@ def refused(result):
     return result.get("exit_code", 0) != 0
 
 
-def rule_refuses(result, ratio, epipolar_px):
-    """The pose-stage rule of face_prior/input_checks.h (NotOneFaceEvidence) on a record."""
-    return (0 <= result.get("inlier_ratio", -1) < ratio and
-            result.get("inlier_epipolar_px", -1) > epipolar_px)
+def rule_refuses(result, ratio, epipolar_px, sigmas=None):
+    """The pose-stage rule of face_prior/input_checks.h (NotOneFaceEvidence) on a record: both
+    statistics past their limits by `sigmas` standard errors of their sample."""
+    sigmas = RULE_SIGMAS if sigmas is None else sigmas
+    p = result.get("inlier_ratio", -1)
+    n = result.get("num_candidates", 0)
+    if p < 0 or n <= 0:
+        return False
+    distance = result.get("inlier_epipolar_px", -1)
+    ratio_error = math.sqrt(max(p * (1 - p), 1e-6) / n)
+    distance_error = 1.2533 * distance / math.sqrt(max(1, result.get("num_inliers", 0)))
+    return p + sigmas * ratio_error < ratio and distance - sigmas * distance_error > epipolar_px
 
 
 def rule_lines(results, ratio, epipolar_px):
     """Per class and split: how many pairs the rule refuses, and its margins."""
     lines = ["", f"The rule: refused when inlier_ratio < {ratio} and inlier_epipolar_px > "
-             f"{epipolar_px} (pairs without a RANSAC are left to the checks for pairs without "
+             f"{epipolar_px}, each by {RULE_SIGMAS} standard errors of its sample (pairs without a RANSAC are left to the checks for pairs without "
              "image matches).", "",
              "| class | split | pairs with a RANSAC | refused by the rule | margin: ratio | "
              "margin: epipolar px |", "|---|---|---|---|---|---|"]

@@ -553,6 +553,9 @@ void AddInputCheckOptions(OptionManager* manager, InputCheckOptions* options) {
   manager->Add("InputCheck.min_inlier_epipolar", &options->min_inlier_epipolar,
                "see min_inlier_ratio: the inliers' median Sampson distance, a fraction of "
                "FaceMatching.ransac_max_error_px ((0, 1])");
+  manager->Add("InputCheck.evidence_sigmas", &options->evidence_sigmas,
+               "see min_inlier_ratio: both must be past their limits by this many standard "
+               "errors of their sample (few candidates: less certain), >= 0");
   manager->Add("InputCheck.probe_face_size_px", &options->probe_face_size_px,
                "when a pair has no image matches, first a quick stereo with faces of about this "
                "size, px, that refuses the photos when it fuses nothing (<= 0: no probe)");
