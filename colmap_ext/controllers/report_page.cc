@@ -131,6 +131,7 @@ class PageBuilder {
   // in the reconstruction's frame, the face in the result's.
   double result_scale_ = 1;
   fs::file_time_type run_start_;
+  bool DenseImagesAreCrops() const;
   fs::path image_dir_;
   std::vector<std::string> notes_;
   nlohmann::json page_;
@@ -204,9 +205,16 @@ std::vector<std::string> PageBuilder::PhotoNames() {
           ? options["image_path"].get<std::string>()
           : "";
   std::vector<std::string> names;
-  for (const fs::path& folder : {fs::path(image_path), root_ / "dense" / "images"}) {
+  const fs::path dense_images = root_ / "dense" / "images";
+  for (const fs::path& folder : {fs::path(image_path), dense_images}) {
     std::error_code error;
     if (folder.empty() || !fs::is_directory(folder, error)) continue;
+    if (folder == dense_images && DenseImagesAreCrops()) {
+      notes_.push_back(StrCat("photos left out: the image folder ", image_path,
+                              " is not there, and the dense images are crops of the face (the "
+                              "landmarks and cameras are in the photos' pixels)"));
+      break;
+    }
     for (const fs::path& photo : ListImages(folder)) names.push_back(photo.filename().string());
     image_dir_ = folder;
     if (folder != fs::path(image_path)) {
@@ -215,7 +223,9 @@ std::vector<std::string> PageBuilder::PhotoNames() {
     }
     return names;
   }
-  notes_.push_back(StrCat("photos left out: the image folder ", image_path, " is not there"));
+  if (image_dir_.empty() && (notes_.empty() || notes_.back().rfind("photos left out", 0) != 0)) {
+    notes_.push_back(StrCat("photos left out: the image folder ", image_path, " is not there"));
+  }
   std::error_code error;
   if (fs::is_directory(root_ / "landmarks", error)) {
     for (const fs::directory_entry& entry : fs::directory_iterator(root_ / "landmarks")) {
@@ -227,6 +237,20 @@ std::vector<std::string> PageBuilder::PhotoNames() {
     std::sort(names.begin(), names.end());
   }
   return names;
+}
+
+// Whether the dense workspace's images are face crops (DenseWorkspaceOptions::crop_to_face: its
+// marker lists a crop per image), which no longer share the photos' pixel grid.
+bool PageBuilder::DenseImagesAreCrops() const {
+  const fs::path marker = root_ / "dense" / "dpface_workspace.json";
+  std::error_code error;
+  if (!fs::is_regular_file(marker, error)) return false;
+  try {
+    const nlohmann::json json = ReadJson(marker);
+    return json.contains("crops") && json["crops"].is_object() && !json["crops"].empty();
+  } catch (const std::exception&) {
+    return true;  // unreadable: do not trust its images to be the photos'
+  }
 }
 
 void PageBuilder::AddPhotos() {

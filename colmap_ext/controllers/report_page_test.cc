@@ -129,6 +129,35 @@ TEST(ReportPage, ShowsWhatTheWorkspaceHolds) {
   EXPECT_EQ(html.find("id=\"three-module\""), std::string::npos);
 }
 
+// With the photo folder gone, the page shows the dense workspace's images instead, unless they
+// are face crops (DenseWorkspace.crop_to_face): the landmarks and cameras are in the photos'
+// pixels, which a crop no longer shares.
+TEST(ReportPage, DenseImagesStandInForMissingPhotosUnlessTheyAreCrops) {
+  testing::TemporaryDirectory dir;
+  const fs::path ws = dir / "ws";
+  CreateDirectories(ws / "dense" / "images");
+  cv::imwrite((ws / "dense" / "images" / "a.png").string(),
+              cv::Mat(60, 40, CV_8UC3, cv::Scalar(40, 90, 200)));
+  WriteJson(ws / "report.json",
+            {{"success", false},
+             {"failed_stage", "fit"},
+             {"message", "x"},
+             {"options", {{"image_path", (dir / "gone").string()}}}});
+  const auto page = [&] {
+    return PageData(ReadFileToString(WriteReportPage(ws, ReportPageOptions()).path));
+  };
+  nlohmann::json data = page();
+  ASSERT_EQ(data.at("views").size(), 1u);
+  EXPECT_TRUE(data.at("views")[0].contains("image"));
+  EXPECT_NE(data.at("notes").dump().find("photos from"), std::string::npos);
+  WriteJson(ws / "dense" / "dpface_workspace.json", {{"crops", {{"a.png", {3, 4, 30, 40}}}}});
+  data = page();
+  for (const nlohmann::json& view : data.at("views")) EXPECT_FALSE(view.contains("image"));
+  EXPECT_NE(data.at("notes").dump().find("the dense images are crops of the face"),
+            std::string::npos)
+      << data.at("notes").dump();
+}
+
 TEST(ReportPage, MissingReportIsAnInputError) {
   testing::TemporaryDirectory dir;
   EXPECT_NE(testing::InputErrorMessage([&] { WriteReportPage(dir.path(), ReportPageOptions()); })
