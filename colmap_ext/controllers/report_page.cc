@@ -116,6 +116,7 @@ class PageBuilder {
   // its start is left out (report.json is written when the run ends, `seconds` after its start).
   bool FromThisRun(const fs::path& path) const;
   std::vector<std::string> PhotoNames();
+  bool DenseImagesAreCrops() const;
   void AddPhotos();
   void AddCameras(nlohmann::json* views);
   void AddFace();
@@ -131,7 +132,6 @@ class PageBuilder {
   // in the reconstruction's frame, the face in the result's.
   double result_scale_ = 1;
   fs::file_time_type run_start_;
-  bool DenseImagesAreCrops() const;
   fs::path image_dir_;
   std::vector<std::string> notes_;
   nlohmann::json page_;
