@@ -4,10 +4,10 @@
 #include <cmath>
 #include <map>
 
-#include <Eigen/SVD>
 #include <opencv2/calib3d.hpp>
 
 #include "util/error.h"
+#include "util/triangulation.h"
 
 namespace dpface {
 namespace {
@@ -103,35 +103,28 @@ void MarkerPose(const ImagePose& view, double size_mm, const MarkerScaleOptions&
   }
 }
 
-// The world point whose projections are `pixels` in `views` (linear DLT, normalised coordinates).
-Eigen::Vector3d Triangulate(const std::vector<const ImagePose*>& views,
-                            const std::vector<Eigen::Vector2d>& pixels) {
-  Eigen::MatrixXd A(2 * views.size(), 4);
-  for (size_t i = 0; i < views.size(); ++i) {
-    const Eigen::Vector3d ray = CalibrationMatrix(*views[i]).inverse() * pixels[i].homogeneous();
-    const Eigen::Matrix<double, 3, 4> P = views[i]->cam_from_world.ToMatrix();
-    A.row(2 * i) = ray.x() / ray.z() * P.row(2) - P.row(0);
-    A.row(2 * i + 1) = ray.y() / ray.z() * P.row(2) - P.row(1);
-  }
-  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(A, Eigen::ComputeFullV);
-  return svd.matrixV().col(3).hnormalized();
-}
-
 // Two or more views: the triangulated square.
 void ScaleFromTriangulation(const std::vector<ImagePose>& views, double size_mm,
                             const MarkerScaleOptions& options, MarkerScaleEstimate* estimate) {
   std::vector<MarkerView*> used;
   std::vector<const ImagePose*> cameras;
+  std::vector<Eigen::Matrix<double, 3, 4>> projections;
   for (MarkerView& marker : estimate->views) {
     if (!marker.used) continue;
     used.push_back(&marker);
     cameras.push_back(&views[marker.view]);
+    projections.push_back(CalibrationMatrix(views[marker.view]) *
+                          views[marker.view].cam_from_world.ToMatrix());
   }
   std::array<Eigen::Vector3d, 4> corners;
   for (int c = 0; c < 4; ++c) {
     std::vector<Eigen::Vector2d> pixels;
     for (const MarkerView* marker : used) pixels.push_back(marker->corners_px[c]);
-    corners[c] = Triangulate(cameras, pixels);
+    if (!TriangulateMultiView(projections, pixels, /*refine=*/false, &corners[c])) {
+      estimate->message = StrCat("its corner ", c + 1, " triangulates behind a camera of the ",
+                                 used.size(), " views: did it move between the photos?");
+      return;
+    }
   }
   std::vector<double> all_squared;
   for (size_t i = 0; i < used.size(); ++i) {

@@ -30,6 +30,7 @@
 #include "colmap_ext/scene/reconstruction.h"
 #include "face_prior/pose_estimation.h"
 #include "util/file.h"
+#include "util/triangulation.h"
 
 namespace dpface::colmap {
 
@@ -61,13 +62,6 @@ struct FaceReconstructionOptions {
 Reconstruction BuildFaceReconstruction(const PoseEstimationSummary& poses,
                                        const FaceReconstructionOptions& options = {},
                                        const std::map<std::string, Camera>& known_cameras = {});
-
-// A point seen in several views: pixels (SfM convention) of one point, and per view K [R | t].
-// Linear triangulation (DLT on rays, least squares over all views), then, if refine, Gauss-Newton
-// on the pixel reprojection error. Returns false if the point lies behind any camera.
-bool TriangulateMultiView(const std::vector<Eigen::Matrix<double, 3, 4>>& projections,
-                          const std::vector<Eigen::Vector2d>& pixels, bool refine,
-                          Eigen::Vector3d* point);
 
 // Writes `model` as `folder` (e.g. WS/sparse/0): binary ("BIN") or text ("TXT") files are written
 // into a temporary sibling folder that then replaces `folder`, so a failure leaves no partial model
