@@ -834,6 +834,7 @@ DenseWorkspace CreateDenseWorkspace(const fs::path& sparse_dir, const fs::path& 
   CreateDirectories(dense_dir);
 
   const std::string fingerprint = ModelFingerprint(sparse_dir);
+  const bool made_here = ImagesMadeHere(input, options);
   const fs::path marker_path = dense_dir / kMarkerName;
   DenseWorkspace workspace;
   workspace.path = dense_dir;
@@ -843,17 +844,14 @@ DenseWorkspace CreateDenseWorkspace(const fs::path& sparse_dir, const fs::path& 
   if (fs::is_regular_file(marker_path, error) && !options.overwrite) {
     previous_marker = ReadJson(marker_path);
     reuse = previous_marker.value("input_fingerprint", "") == fingerprint &&
-            previous_marker.value("max_image_size", 0) == options.max_image_size &&
-            previous_marker.value("principal_point_shift_px", 0.0) == kDensePrincipalPointShiftPx &&
-            previous_marker.value("images_made_here", false) == ImagesMadeHere(input, options) &&
-            SameCropOptions(previous_marker, options);
+            MarkerOfTheSamePhotos(previous_marker, image_dir, options) &&
+            previous_marker.value("images_made_here", false) == made_here;
     if (!reuse) {
       VLOG(1) << "The dense workspace in " << dense_dir
                 << " was made from another model or with other options: redoing it";
     }
   }
 
-  const bool made_here = ImagesMadeHere(input, options);
   std::map<std::string, cv::Rect> crops;  // made here: of each image, in photo pixels
   if (reuse) {
     LOG(INFO) << "Reusing the finished dense workspace in " << dense_dir;
