@@ -41,6 +41,15 @@ double LandmarkEpipolarPx(const std::vector<Eigen::Vector2d>& a_px,
 // "34 %" of a ratio in [0, 1].
 std::string Percent(double ratio) { return StrCat(std::lround(100 * ratio), " %"); }
 
+// "only 34 % of the 150 image-match candidates[ between a and b] fit one camera pair (one face
+// from nearby directions: >= 70 %)": the share both the refusal and the warning state.
+std::string InlierShare(const InputPairCheck& pair, const InputCheckOptions& options,
+                        const std::string& between) {
+  return StrCat("only ", Percent(pair.inlier_ratio), " of the ", pair.num_candidates,
+                " image-match candidates", between, " fit one camera pair (one face from nearby "
+                "directions: >= ", Percent(options.min_inlier_ratio), ")");
+}
+
 // The bytes of photo `name`, read once (only asked for when two photos' sizes agree).
 const std::string& PhotoBytes(const fs::path& image_path, const std::string& name,
                               std::map<std::string, std::string>* bytes_of) {
@@ -170,11 +179,9 @@ void WarnOfLittleOverlap(const InputPairCheck& pair, const InputCheckOptions& op
                          InputCheckSummary* summary) {
   if (pair.inlier_ratio < 0 || pair.inlier_ratio >= options.min_inlier_ratio) return;
   summary->warnings.push_back(StrCat(
-      "only ", Percent(pair.inlier_ratio), " of the ", pair.num_candidates,
-      " image-match candidates between ", pair.image_a, " and ", pair.image_b,
-      " fit one camera pair (one face seen from nearby directions: >= ",
-      Percent(options.min_inlier_ratio), "), with the inliers close to their epipolar lines "
-      "(median ", FixedDigits(pair.inlier_epipolar_px, 2),
+      InlierShare(pair, options, StrCat(" between ", pair.image_a, " and ", pair.image_b)),
+      ", with the inliers close to their epipolar lines (median ",
+      FixedDigits(pair.inlier_epipolar_px, 2),
       " px): the views overlap little, the face rests more on the prior"));
 }
 
@@ -197,9 +204,7 @@ std::string NotOneFaceEvidence(const InputPairCheck& pair, double ransac_max_err
       pair.inlier_epipolar_px - k * epipolar_error <= epipolar_limit_px) {
     return "";
   }
-  return StrCat("only ", Percent(pair.inlier_ratio), " of the ", pair.num_candidates,
-                " image-match candidates fit one camera pair (one face from nearby directions: >= ",
-                Percent(options.min_inlier_ratio), ") and those lie ",
+  return StrCat(InlierShare(pair, options, ""), " and those lie ",
                 FixedDigits(pair.inlier_epipolar_px, 2),
                 " px from their epipolar lines (median; one face: <= ",
                 FixedDigits(epipolar_limit_px, 2), " px)");
