@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <opencv2/imgproc.hpp>
 
+#include "mvs_bridge/ncc_window.h"
 #include "util/error.h"
 #include "util/math.h"
 #include "util/mesh.h"
@@ -86,7 +87,7 @@ class PatchMatcher {
  public:
   PatchMatcher(const DenseStereoProblem& problem, int reference, const PatchMatchOptions& options,
                StereoPass pass, const std::vector<const DenseMap*>& source_depths)
-      : options_(options), pass_(pass) {
+      : options_(options), pass_(pass), window_(options.window_radius, options.window_step) {
     const StereoView& ref = problem.views[reference];
     width_ = ref.width();
     height_ = ref.height();
@@ -136,17 +137,13 @@ class PatchMatcher {
       sources_.push_back(std::move(data));
     }
 
-    // Window offsets and spatial weights.
-    const int radius = options.window_radius;
+    // Spatial weights of the window's samples (zero in its padding).
     const float sigma_spatial = static_cast<float>(options.EffectiveSigmaSpatial());
-    for (int dy = -radius; dy <= radius; dy += options.window_step) {
-      for (int dx = -radius; dx <= radius; dx += options.window_step) {
-        offsets_.emplace_back(dx, dy);
-        spatial_weight_.push_back(
-            std::exp(-(dx * dx + dy * dy) / (2.0f * sigma_spatial * sigma_spatial)));
-      }
+    spatial_weight_.assign(window_.padded_count, 0.0f);
+    for (int k = 0; k < window_.count; ++k) {
+      const float d2 = static_cast<float>(window_.dx[k] * window_.dx[k] + window_.dy[k] * window_.dy[k]);
+      spatial_weight_[k] = std::exp(-d2 / (2.0f * sigma_spatial * sigma_spatial));
     }
-    window_cols_ = 2 * radius / options.window_step + 1;  // the dx values of the loop above
     const float sigma_color = static_cast<float>(options.sigma_color);
     color_weight_.resize(1025);
     for (int i = 0; i <= 1024; ++i) {
@@ -399,18 +396,14 @@ class PatchMatcher {
   }
 
   void BuildWindow(int c, int r, RefWindow* window) const {
-    const size_t n = offsets_.size();
-    window->weight.resize(n);
-    window->centered.resize(n);
+    const int n = window_.count;
+    window->weight.assign(window_.padded_count, 0.0f);
+    window->centered.assign(window_.padded_count, 0.0f);
     const float center = weight_grey_.at<float>(r, c);
     float sum_w = 0, sum_wi = 0, sum_wii = 0;
-    for (size_t k = 0; k < n; ++k) {
-      const int x = c + offsets_[k].first, y = r + offsets_[k].second;
-      if (x < 0 || y < 0 || x >= width_ || y >= height_) {
-        window->weight[k] = 0;
-        window->centered[k] = 0;
-        continue;
-      }
+    for (int k = 0; k < n; ++k) {
+      const int x = c + window_.dx[k], y = r + window_.dy[k];
+      if (x < 0 || y < 0 || x >= width_ || y >= height_) continue;
       const float value = grey_.at<float>(y, x);
       const float shade = weight_grey_.at<float>(y, x);
       const int bin = std::min(1024, static_cast<int>(std::abs(shade - center) * 1024.0f + 0.5f));
@@ -427,7 +420,7 @@ class PatchMatcher {
     if (!window->textured) return;
     const float inv_std = 1.0f / std::sqrt(variance);
     const float inv_sum = 1.0f / sum_w;
-    for (size_t k = 0; k < n; ++k) {
+    for (int k = 0; k < n; ++k) {
       window->weight[k] *= inv_sum;
       window->centered[k] = window->weight[k] * (window->centered[k] - mean) * inv_std;
     }
@@ -449,36 +442,11 @@ class PatchMatcher {
       const float u = p.x() / p.z(), v = p.y() / p.z();
       if (!(u >= x_min && u <= x_max && v >= y_min && v <= y_max)) return kMaxCost;
     }
-    const float step = static_cast<float>(options_.window_step);
-    const float* image = src.grey.ptr<float>(0);
-    const size_t stride = src.grey.step1();
-    float sum_ws = 0, sum_wss = 0, sum_as = 0;
-    size_t k = 0;
-    const float x0 = static_cast<float>(c - radius);
-    for (int dy = -radius; dy <= radius; dy += options_.window_step) {
-      const float y = static_cast<float>(r + dy);
-      float hx = H(0, 0) * x0 + H(0, 1) * y + H(0, 2);
-      float hy = H(1, 0) * x0 + H(1, 1) * y + H(1, 2);
-      float hz = H(2, 0) * x0 + H(2, 1) * y + H(2, 2);
-      const float sx = H(0, 0) * step, sy = H(1, 0) * step, sz = H(2, 0) * step;
-      for (int j = 0; j < window_cols_; ++j, ++k) {
-        const float inv_z = 1.0f / hz;
-        const float u = hx * inv_z, v = hy * inv_z;
-        hx += sx;
-        hy += sy;
-        hz += sz;
-        const int iu = static_cast<int>(u), iv = static_cast<int>(v);
-        const float fu = u - iu, fv = v - iv;
-        const float* p = image + iv * stride + iu;
-        const float top = p[0] + fu * (p[1] - p[0]);
-        const float bottom = p[stride] + fu * (p[stride + 1] - p[stride]);
-        const float value = top + fv * (bottom - top);
-        const float w = window.weight[k];
-        sum_ws += w * value;
-        sum_wss += w * value * value;
-        sum_as += window.centered[k] * value;
-      }
-    }
+    const float h[9] = {H(0, 0), H(0, 1), H(0, 2), H(1, 0), H(1, 1),
+                        H(1, 2), H(2, 0), H(2, 1), H(2, 2)};
+    const NccSums sums = SampleNccWindow(h, c, r, src.grey.ptr<float>(0), src.grey.step1(), window_,
+                                         window.weight.data(), window.centered.data());
+    const float sum_ws = sums.weighted, sum_wss = sums.weighted_squares, sum_as = sums.cross;
     const float variance = sum_wss - sum_ws * sum_ws;
     if (variance < kMinVariance) return kMaxCost;
     const float ncc = sum_as / std::sqrt(variance);
@@ -662,10 +630,9 @@ class PatchMatcher {
   std::vector<uint8_t> warm_pixel_;  // 1 where the hypothesis came from the initial maps
   std::vector<SourceData> sources_;
   std::vector<Vec3f> sparse_points_;  // the view's sparse points in its camera frame, z > 0
-  std::vector<std::pair<int, int>> offsets_;
-  std::vector<float> spatial_weight_;
+  NccWindow window_;
+  std::vector<float> spatial_weight_;  // per sample of window_
   std::vector<float> color_weight_;
-  int window_cols_ = 0;
   float cos_min_angle_ = 1;
   std::vector<Hypothesis> hypotheses_;
   std::vector<float> cost_;
