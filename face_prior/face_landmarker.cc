@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <list>
+#include <mutex>
 
 #include <glog/logging.h>
 #include <opencv2/imgcodecs.hpp>
@@ -160,7 +162,9 @@ ImageObservations FaceLandmarker::Detect(const cv::Mat& bgr, const std::string& 
   return observations;
 }
 
-cv::Mat ReadImageForDetection(const fs::path& path) {
+namespace {
+
+cv::Mat DecodeImageFile(const fs::path& path) {
   const std::string bytes = ReadFileToString(path);
   if (bytes.empty()) throw InputError(StrCat("image ", path.string(), " is an empty (0-byte) file"));
   CheckImageComplete(bytes, path);
@@ -179,6 +183,79 @@ cv::Mat ReadImageForDetection(const fs::path& path) {
   }
   return image;
 }
+
+// The decoded photos of this process, least recently used first out beyond the budget. A file is
+// known by its absolute path, size and modification time, so an edited file is decoded again.
+class PhotoCache {
+ public:
+  cv::Mat Read(const fs::path& path) {
+    std::error_code error;
+    const fs::path absolute = fs::absolute(path, error);
+    const auto size = fs::file_size(path, error);
+    const auto modified = fs::last_write_time(path, error);
+    if (error) return DecodeImageFile(path);  // it names what is wrong with the file
+    Key key{absolute.string(), size, modified};
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      for (auto entry = entries_.begin(); entry != entries_.end(); ++entry) {
+        if (entry->key == key) {
+          entries_.splice(entries_.end(), entries_, entry);  // most recently used last
+          return entries_.back().image;
+        }
+      }
+    }
+    cv::Mat image = DecodeImageFile(path);
+    const size_t bytes = image.total() * image.elemSize();
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (bytes > budget_bytes_) return image;
+    entries_.push_back({std::move(key), image, bytes});
+    used_bytes_ += bytes;
+    while (used_bytes_ > budget_bytes_) {
+      used_bytes_ -= entries_.front().bytes;
+      entries_.pop_front();
+    }
+    return image;
+  }
+
+  void SetBudget(size_t bytes) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    budget_bytes_ = bytes;
+    while (used_bytes_ > budget_bytes_) {
+      used_bytes_ -= entries_.front().bytes;
+      entries_.pop_front();
+    }
+  }
+
+ private:
+  struct Key {
+    std::string path;
+    uintmax_t size = 0;
+    fs::file_time_type modified;
+    bool operator==(const Key& other) const {
+      return path == other.path && size == other.size && modified == other.modified;
+    }
+  };
+  struct Entry {
+    Key key;
+    cv::Mat image;
+    size_t bytes = 0;
+  };
+  std::mutex mutex_;
+  std::list<Entry> entries_;
+  size_t used_bytes_ = 0;
+  size_t budget_bytes_ = kDefaultPhotoCacheBytes;
+};
+
+PhotoCache& Photos() {
+  static PhotoCache* cache = new PhotoCache();  // never destroyed: no order-of-exit trouble
+  return *cache;
+}
+
+}  // namespace
+
+cv::Mat ReadImageForDetection(const fs::path& path) { return Photos().Read(path); }
+
+void SetPhotoCacheBudget(size_t bytes) { Photos().SetBudget(bytes); }
 
 cv::Mat DrawFaceObservations(const cv::Mat& bgr, const ImageObservations& observations) {
   cv::Mat canvas = bgr.clone();

@@ -11,6 +11,7 @@
 // by default: the subject is the face nearest the camera); the others' boxes are kept in
 // ImageObservations::other_face_boxes and a warning names them.
 
+#include <cstddef>
 #include <string>
 #include <vector>
 
@@ -58,7 +59,15 @@ class FaceLandmarker {
 
 // Reads an image file as 8-bit BGR with its EXIF orientation applied. Throws InputError with one
 // line naming the file for a missing, empty (0-byte) or undecodable file.
+//
+// Each photo is decoded once per process: the result shares its pixels with a cache of the
+// decoded photos (the file's path, size and modification time; least recently used out beyond
+// SetPhotoCacheBudget). Read it; clone it before writing into it.
 cv::Mat ReadImageForDetection(const fs::path& path);
+
+// The decoded bytes the cache of ReadImageForDetection may hold (0: none).
+inline constexpr size_t kDefaultPhotoCacheBytes = size_t{1} << 30;
+void SetPhotoCacheBudget(size_t bytes);
 
 // The image with the box, the 6 keypoints and the 468 landmarks drawn over it.
 cv::Mat DrawFaceObservations(const cv::Mat& bgr, const ImageObservations& observations);

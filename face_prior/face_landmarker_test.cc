@@ -288,5 +288,29 @@ TEST(ReadImageForDetection, AppliesExifOrientationAndRejectsBadFiles) {
   }
 }
 
+// A photo is decoded once per process; a file rewritten in place (another size) is decoded
+// again, and a zero budget keeps nothing.
+TEST(ReadImageForDetection, DecodesAPhotoOnceUntilTheFileChanges) {
+  testing::TemporaryDirectory dir;
+  std::vector<uchar> png;
+  cv::imencode(".png", cv::Mat(30, 40, CV_8UC3, cv::Scalar(10, 20, 30)), png);
+  AtomicWriteFile(dir / "photo.png", std::string(png.begin(), png.end()));
+  const cv::Mat first = ReadImageForDetection(dir / "photo.png");
+  const cv::Mat again = ReadImageForDetection(dir / "photo.png");
+  EXPECT_EQ(first.data, again.data);  // the cached pixels
+
+  cv::imencode(".png", cv::Mat(30, 50, CV_8UC3, cv::Scalar(90, 80, 70)), png);
+  AtomicWriteFile(dir / "photo.png", std::string(png.begin(), png.end()));
+  const cv::Mat changed = ReadImageForDetection(dir / "photo.png");
+  ASSERT_EQ(changed.cols, 50);
+  EXPECT_EQ(changed.at<cv::Vec3b>(0, 0), cv::Vec3b(90, 80, 70));
+
+  SetPhotoCacheBudget(0);
+  const cv::Mat uncached = ReadImageForDetection(dir / "photo.png");
+  EXPECT_NE(uncached.data, ReadImageForDetection(dir / "photo.png").data);
+  EXPECT_EQ(uncached.at<cv::Vec3b>(0, 0), cv::Vec3b(90, 80, 70));
+  SetPhotoCacheBudget(kDefaultPhotoCacheBytes);
+}
+
 }  // namespace
 }  // namespace dpface

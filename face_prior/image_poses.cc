@@ -5,6 +5,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "face_prior/exif.h"
+#include "face_prior/face_landmarker.h"
 #include "util/error.h"
 #include "util/timer.h"
 
@@ -44,7 +45,7 @@ PoseEstimationSummary EstimateImagePoses(const ImagePosesInput& input,
       photo = input.photos[i];
     } else {
       RequireFile(path, "photo");
-      photo = cv::imread(path.string(), cv::IMREAD_COLOR);
+      photo = ReadImageForDetection(path);
     }
     if (photo.empty()) {
       throw InputError(StrCat("cannot decode image ", path.string(),

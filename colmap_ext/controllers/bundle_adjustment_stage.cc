@@ -11,6 +11,7 @@
 #include "colmap_ext/controllers/pose_stage.h"
 #include "colmap_ext/scene/bundle_adjustment.h"
 #include "colmap_ext/scene/face_reconstruction.h"
+#include "face_prior/face_landmarker.h"
 #include "util/error.h"
 #include "util/parallel.h"
 #include "util/timer.h"
@@ -51,8 +52,7 @@ void DecodePhoto(const std::string& image_path, const colmap::KnownCameras& know
   cv::Mat& image = (*photos)[name];
   if (!image.empty()) return;
   const fs::path path = fs::path(image_path) / name;
-  image = cv::imread(path.string(), cv::IMREAD_COLOR);
-  if (image.empty()) throw InputError(StrCat("cannot decode image ", path.string()));
+  image = ReadImageForDetection(path);
   if (const colmap::Camera* camera = known_cameras.Find(name)) {
     image = colmap::UndistortPhoto(image, *camera);
   }

@@ -15,6 +15,7 @@
 #include "colmap_ext/controllers/automatic_reconstructor_options.h"
 #include "colmap_ext/controllers/report_page_assets.h"
 #include "colmap_ext/scene/reconstruction.h"
+#include "face_prior/face_landmarker.h"
 #include "face_prior/landmarks.h"
 #include "mvs_bridge/dense_map.h"
 #include "mvs_bridge/fused_points.h"
@@ -265,8 +266,7 @@ void PageBuilder::AddPhotos() {
     view["name"] = name;
     if (!image_dir_.empty()) {
       Try(StrCat("photo ", name), [&] {
-        const cv::Mat photo = cv::imread((image_dir_ / name).string(), cv::IMREAD_COLOR);
-        if (photo.empty()) throw InputError("cannot be read as an image");
+        const cv::Mat photo = ReadImageForDetection(image_dir_ / name);
         view["width"] = photo.cols;
         view["height"] = photo.rows;
         view["image"] = ImageDataUri(photo, options_.max_image_size, false, cv::INTER_AREA);

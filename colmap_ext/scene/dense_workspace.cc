@@ -15,6 +15,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "face_prior/exif.h"
+#include "face_prior/face_landmarker.h"
 #include "face_prior/image_resolution.h"
 #include "mvs_bridge/patch_match_config.h"
 #include "util/error.h"
@@ -510,8 +511,7 @@ void MakeImagesIntoWorkspace(const Reconstruction& input, const fs::path& image_
   for (const auto& [id, image] : input.images) {
     const Camera& camera = input.cameras.at(image.camera_id);
     const fs::path photo_path = image_dir / image.name;
-    const cv::Mat photo = cv::imread(photo_path.string(), cv::IMREAD_COLOR);
-    if (photo.empty()) throw InputError(StrCat("cannot decode image ", photo_path.string()));
+    const cv::Mat photo = ReadImageForDetection(photo_path);
     if (static_cast<uint64_t>(photo.cols) != camera.width ||
         static_cast<uint64_t>(photo.rows) != camera.height) {
       throw InputError(StrCat("image ", photo_path.string(), " is ", photo.cols, " x ", photo.rows,
@@ -735,8 +735,8 @@ fs::path StagePhotos(const Reconstruction& input, const fs::path& image_dir,
     for (const auto& [id, image] : input.images) {
       CreateDirectories((staging / image.name).parent_path());
       if (turned.count(image.name) > 0) {
-        const cv::Mat pixels = cv::imread((image_dir / image.name).string(), cv::IMREAD_COLOR);
-        if (pixels.empty() || !cv::imwrite((staging / image.name).string(), pixels,
+        const cv::Mat pixels = ReadImageForDetection(image_dir / image.name);
+        if (!cv::imwrite((staging / image.name).string(), pixels,
                                            {cv::IMWRITE_JPEG_QUALITY, 100})) {
           throw InputError(StrCat("cannot stage ", (image_dir / image.name).string(),
                                   " with its EXIF orientation applied in ", staging.string()));

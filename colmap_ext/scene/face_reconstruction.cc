@@ -11,6 +11,7 @@
 
 #include "colmap_ext/scene/camera_params.h"
 #include "colmap_ext/scene/pinhole_camera.h"
+#include "face_prior/face_landmarker.h"
 #include "util/error.h"
 
 namespace dpface::colmap {
@@ -108,10 +109,11 @@ Reconstruction BuildFaceReconstruction(const PoseEstimationSummary& poses,
   std::vector<cv::Mat> pictures;
   if (!options.image_path.empty()) {
     for (const ImagePose* pose : registered) {
-      pictures.push_back(cv::imread((options.image_path / pose->image).string(), cv::IMREAD_COLOR));
-      if (pictures.back().empty()) {
-        LOG(WARNING) << "cannot read " << (options.image_path / pose->image).string()
-                     << " for point colours";
+      try {
+        pictures.push_back(ReadImageForDetection(options.image_path / pose->image));
+      } catch (const InputError& error) {
+        pictures.emplace_back();
+        LOG(WARNING) << error.what() << ": no point colours from it";
       }
     }
   }

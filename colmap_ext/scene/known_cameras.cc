@@ -7,6 +7,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "face_prior/face_landmarker.h"
 #include "util/error.h"
 
 namespace dpface::colmap {
@@ -196,11 +197,7 @@ std::vector<cv::Mat> ReadPinholePhotos(const fs::path& image_path,
   for (const ImageObservations& observation : observations) {
     const fs::path path = image_path / observation.image;
     RequireFile(path, "photo");
-    cv::Mat photo = cv::imread(path.string(), cv::IMREAD_COLOR);
-    if (photo.empty()) {
-      throw InputError(StrCat("cannot decode image ", path.string(),
-                              " (expected a photo OpenCV reads: PNG, JPEG, ...)"));
-    }
+    const cv::Mat photo = ReadImageForDetection(path);
     const Camera* camera = known.Find(observation.image);
     photos.push_back(camera != nullptr ? UndistortPhoto(photo, *camera) : photo);
   }
