@@ -605,7 +605,26 @@ cv::Mat FaceMaskFromPoints(const std::vector<Eigen::Vector2d>& points_px, int wi
       std::min(height, static_cast<int>(std::ceil(box.y + box.height + margin_px)) + 1);
   for (int row = row_begin; row < row_end; ++row) {
     uint8_t* line = mask.ptr<uint8_t>(row);
+    // The hull is convex: the row's centres strictly between its two crossings of the hull (a
+    // pixel in from each, for rounding) are inside without a test.
+    double low = 1e30, high = -1e30;
+    for (size_t k = 0; k < hull.size(); ++k) {
+      const cv::Point2f& a = hull[k];
+      const cv::Point2f& b = hull[(k + 1) % hull.size()];
+      if (a.y == b.y || row < std::min(a.y, b.y) || row > std::max(a.y, b.y)) continue;
+      const double x = a.x + (row - a.y) * (b.x - a.x) / (b.y - a.y);
+      low = std::min(low, x);
+      high = std::max(high, x);
+    }
+    const int inside_begin = low <= high ? std::max(col_begin, static_cast<int>(std::ceil(low)) + 1)
+                                         : col_end;
+    const int inside_end = low <= high ? std::min(col_end, static_cast<int>(std::floor(high)))
+                                       : col_end;
     for (int col = col_begin; col < col_end; ++col) {
+      if (col >= inside_begin && col < inside_end) {
+        line[col] = 255;
+        continue;
+      }
       // Signed distance: positive inside the hull, negative outside.
       const double distance = cv::pointPolygonTest(hull, cv::Point2f(col, row), true);
       if (distance >= -margin_px) line[col] = 255;

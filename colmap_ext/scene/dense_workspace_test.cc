@@ -393,6 +393,31 @@ TEST(DenseWorkspace, FaceMaskFromPointsIsTheDilatedHull) {
   EXPECT_EQ(scaled.at<uint8_t>(40, 6), 255);
 }
 
+// The mask fills the hull's interior row by row without a distance test; every pixel must still
+// be what the signed distance to the hull says, for any hull and margin.
+TEST(DenseWorkspace, FaceMaskFromPointsAgreesWithTheDistanceToTheHull) {
+  std::mt19937 random(7);
+  std::uniform_real_distribution<double> coordinate(-10.0, 90.0);
+  for (int trial = 0; trial < 40; ++trial) {
+    std::vector<Eigen::Vector2d> points(3 + trial % 20);
+    for (Eigen::Vector2d& point : points) point = {coordinate(random), coordinate(random)};
+    if (trial % 5 == 0) points.push_back({30.0, 30.0 + trial});  // integer vertices too
+    const double margin = (trial % 4) * 1.5;
+    const cv::Mat mask = FaceMaskFromPoints(points, 80, 70, margin);
+    std::vector<cv::Point2f> hull, cloud;
+    for (const Eigen::Vector2d& point : points) cloud.emplace_back(point.x(), point.y());
+    cv::convexHull(cloud, hull);
+    int differing = 0;
+    for (int row = 0; row < mask.rows; ++row) {
+      for (int col = 0; col < mask.cols; ++col) {
+        const bool in = cv::pointPolygonTest(hull, cv::Point2f(col, row), true) >= -margin;
+        differing += in != (mask.at<uint8_t>(row, col) == 255);
+      }
+    }
+    EXPECT_EQ(differing, 0) << "trial " << trial;
+  }
+}
+
 TEST(DenseWorkspace, LimitStereoReferencesSpreadsTheKeptViews) {
   testing::TemporaryDirectory directory;
   const fs::path dense_dir = directory.path();
