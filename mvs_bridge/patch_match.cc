@@ -68,6 +68,8 @@ struct SourceData {
   Mat3f R;           // src_from_ref rotation
   Vec3f t;           // src_from_ref translation (mm)
   Vec3f center;      // source centre in the reference frame
+  Mat3f KRK_inv;     // K R K_ref^-1: the homography's part that is the same for every plane
+  Vec3f Kt;          // K t
   const DenseMap* depth = nullptr;  // photometric depth of the source (geometric pass)
 };
 
@@ -121,6 +123,8 @@ class PatchMatcher {
       data.R = src_from_ref.RotationMatrix().cast<float>();
       data.t = src_from_ref.translation.cast<float>();
       data.center = ProjectionCenter(src_from_ref).cast<float>();
+      data.KRK_inv = data.K * data.R * K_inv_;
+      data.Kt = data.K * data.t;
       if (pass == StereoPass::kGeometric) {
         data.depth = k < source_depths.size() ? source_depths[k] : nullptr;
         if (data.depth == nullptr || data.depth->empty()) {
@@ -483,14 +487,15 @@ class PatchMatcher {
     return std::min(max_cost, std::sqrt(du * du + dv * dv));
   }
 
+  // K_src (R + t n^T / d) K_ref^-1 = KRK^-1 + (K_src t) (K_ref^-T n / d)^T, d = n . X.
   Mat3f Homography(const Vec3f& X, const Vec3f& normal, const SourceData& src) const {
-    const float distance = normal.dot(X);
-    return src.K * (src.R + src.t * normal.transpose() / distance) * K_inv_;
+    const Vec3f m = K_inv_.transpose() * normal / normal.dot(X);
+    return src.KRK_inv + src.Kt * m.transpose();
   }
 
   bool CosTriangulationAngle(const Vec3f& X, const SourceData& src, float* cos_angle) const {
     const Vec3f to_src = X - src.center;
-    *cos_angle = X.dot(to_src) / (X.norm() * to_src.norm());
+    *cos_angle = X.dot(to_src) / std::sqrt(X.squaredNorm() * to_src.squaredNorm());
     return true;
   }
 
