@@ -41,7 +41,7 @@ struct Raster {
 // barycentrics l are turned into perspective-correct weights (l_i / z_i) / sum_j (l_j / z_j); with
 // every depth 1 they stay affine. The nearest triangle wins, the first one on ties.
 Raster Rasterize(const std::vector<Eigen::Vector3d>& screen, const RowMatrixX3i& faces, int width,
-                 int height) {
+                 int height, int num_threads) {
   Raster raster;
   raster.width = width;
   raster.height = height;
@@ -50,42 +50,50 @@ Raster Rasterize(const std::vector<Eigen::Vector3d>& screen, const RowMatrixX3i&
   raster.face.assign(size, -1);
   raster.b1.assign(size, 0);
   raster.b2.assign(size, 0);
-  for (int f = 0; f < faces.rows(); ++f) {
-    const Eigen::Vector3d& s0 = screen[faces(f, 0)];
-    const Eigen::Vector3d& s1 = screen[faces(f, 1)];
-    const Eigen::Vector3d& s2 = screen[faces(f, 2)];
-    if (!(s0.z() >= kNearMm && s1.z() >= kNearMm && s2.z() >= kNearMm)) continue;
-    const double area =
-        (s1.x() - s0.x()) * (s2.y() - s0.y()) - (s1.y() - s0.y()) * (s2.x() - s0.x());
-    if (!(std::abs(area) > 1e-12)) continue;
-    const int col_begin =
-        std::max(0, static_cast<int>(std::ceil(std::min({s0.x(), s1.x(), s2.x()}))));
-    const int col_end =
-        std::min(width - 1, static_cast<int>(std::floor(std::max({s0.x(), s1.x(), s2.x()}))));
-    const int row_begin =
-        std::max(0, static_cast<int>(std::ceil(std::min({s0.y(), s1.y(), s2.y()}))));
-    const int row_end =
-        std::min(height - 1, static_cast<int>(std::floor(std::max({s0.y(), s1.y(), s2.y()}))));
-    for (int row = row_begin; row <= row_end; ++row) {
-      for (int col = col_begin; col <= col_end; ++col) {
-        // Edge functions over the signed area: both windings are drawn.
-        const double l1 =
-            ((col - s0.x()) * (s2.y() - s0.y()) - (row - s0.y()) * (s2.x() - s0.x())) / area;
-        const double l2 =
-            ((s1.x() - s0.x()) * (row - s0.y()) - (s1.y() - s0.y()) * (col - s0.x())) / area;
-        const double l0 = 1 - l1 - l2;
-        if (l0 < 0 || l1 < 0 || l2 < 0) continue;
-        const double inverse_depth = l0 / s0.z() + l1 / s1.z() + l2 / s2.z();
-        const double depth = 1 / inverse_depth;
-        const size_t index = static_cast<size_t>(row) * width + col;
-        if (!(depth < raster.depth[index])) continue;
-        raster.depth[index] = static_cast<float>(depth);
-        raster.face[index] = f;
-        raster.b1[index] = static_cast<float>(l1 / s1.z() * depth);
-        raster.b2[index] = static_cast<float>(l2 / s2.z() * depth);
+  // Bands of rows in parallel, each drawing every triangle that reaches it in the triangles'
+  // order: the same raster as one pass.
+  constexpr int kBandRows = 64;
+  const int num_bands = (height + kBandRows - 1) / kBandRows;
+  ParallelFor(0, num_bands, [&](int band) {
+    const int band_begin = band * kBandRows, band_end = std::min(height, band_begin + kBandRows) - 1;
+    for (int f = 0; f < faces.rows(); ++f) {
+      const Eigen::Vector3d& s0 = screen[faces(f, 0)];
+      const Eigen::Vector3d& s1 = screen[faces(f, 1)];
+      const Eigen::Vector3d& s2 = screen[faces(f, 2)];
+      const int row_begin = std::max(
+          band_begin, static_cast<int>(std::ceil(std::min({s0.y(), s1.y(), s2.y()}))));
+      const int row_end = std::min(
+          band_end, static_cast<int>(std::floor(std::max({s0.y(), s1.y(), s2.y()}))));
+      if (row_begin > row_end) continue;
+      if (!(s0.z() >= kNearMm && s1.z() >= kNearMm && s2.z() >= kNearMm)) continue;
+      const double area =
+          (s1.x() - s0.x()) * (s2.y() - s0.y()) - (s1.y() - s0.y()) * (s2.x() - s0.x());
+      if (!(std::abs(area) > 1e-12)) continue;
+      const int col_begin =
+          std::max(0, static_cast<int>(std::ceil(std::min({s0.x(), s1.x(), s2.x()}))));
+      const int col_end =
+          std::min(width - 1, static_cast<int>(std::floor(std::max({s0.x(), s1.x(), s2.x()}))));
+      for (int row = row_begin; row <= row_end; ++row) {
+        for (int col = col_begin; col <= col_end; ++col) {
+          // Edge functions over the signed area: both windings are drawn.
+          const double l1 =
+              ((col - s0.x()) * (s2.y() - s0.y()) - (row - s0.y()) * (s2.x() - s0.x())) / area;
+          const double l2 =
+              ((s1.x() - s0.x()) * (row - s0.y()) - (s1.y() - s0.y()) * (col - s0.x())) / area;
+          const double l0 = 1 - l1 - l2;
+          if (l0 < 0 || l1 < 0 || l2 < 0) continue;
+          const double inverse_depth = l0 / s0.z() + l1 / s1.z() + l2 / s2.z();
+          const double depth = 1 / inverse_depth;
+          const size_t index = static_cast<size_t>(row) * width + col;
+          if (!(depth < raster.depth[index])) continue;
+          raster.depth[index] = static_cast<float>(depth);
+          raster.face[index] = f;
+          raster.b1[index] = static_cast<float>(l1 / s1.z() * depth);
+          raster.b2[index] = static_cast<float>(l2 / s2.z() * depth);
+        }
       }
     }
-  }
+  }, num_threads, 1);
   return raster;
 }
 
@@ -96,14 +104,17 @@ Eigen::Vector3f SampleBgr(const cv::Mat& image, double x, double y) {
   const int y0 = static_cast<int>(std::floor(y));
   const float fx = static_cast<float>(x - x0);
   const float fy = static_cast<float>(y - y0);
-  auto texel = [&](int col, int row) {
-    const cv::Vec3b& bgr =
-        image.at<cv::Vec3b>(std::clamp(row, 0, image.rows - 1), std::clamp(col, 0, image.cols - 1));
-    return Eigen::Vector3f(bgr[0], bgr[1], bgr[2]);
-  };
-  const Eigen::Vector3f top = (1 - fx) * texel(x0, y0) + fx * texel(x0 + 1, y0);
-  const Eigen::Vector3f bottom = (1 - fx) * texel(x0, y0 + 1) + fx * texel(x0 + 1, y0 + 1);
-  return (1 - fy) * top + fy * bottom;
+  const int last_col = image.cols - 1, last_row = image.rows - 1;
+  const int left = 3 * std::clamp(x0, 0, last_col), right = 3 * std::clamp(x0 + 1, 0, last_col);
+  const uint8_t* upper = image.ptr<uint8_t>(std::clamp(y0, 0, last_row));
+  const uint8_t* lower = image.ptr<uint8_t>(std::clamp(y0 + 1, 0, last_row));
+  Eigen::Vector3f bgr;
+  for (int k = 0; k < 3; ++k) {
+    const float top = (1 - fx) * upper[left + k] + fx * upper[right + k];
+    const float bottom = (1 - fx) * lower[left + k] + fx * lower[right + k];
+    bgr[k] = (1 - fy) * top + fy * bottom;
+  }
+  return bgr;
 }
 
 // One view prepared for visibility tests: its z-buffer of the mesh and the distance of each pixel
@@ -140,7 +151,7 @@ int AutomaticAtlasSize(const std::vector<PreparedView>& views) {
 }
 
 PreparedView PrepareView(const TextureView& view, const RowMatrixX3d& vertices,
-                         const RowMatrixX3i& faces) {
+                         const RowMatrixX3i& faces, int num_threads) {
   PreparedView prepared;
   prepared.view = &view;
   prepared.rotation = view.cam_from_world.RotationMatrix();
@@ -153,7 +164,7 @@ PreparedView PrepareView(const TextureView& view, const RowMatrixX3d& vertices,
         Eigen::Vector3d(projected.x() / projected.z() - view.crop_offset_px.x() - 0.5,
                         projected.y() / projected.z() - view.crop_offset_px.y() - 0.5, x_cam.z());
   }
-  prepared.raster = Rasterize(screen, faces, view.image.cols, view.image.rows);
+  prepared.raster = Rasterize(screen, faces, view.image.cols, view.image.rows, num_threads);
   // Distance to the nearest pixel outside the silhouette, the image's outside and both sides of
   // an occlusion edge (a depth jump to a 4-neighbour of more than kOcclusionJumpPx pixel
   // footprints) counting as such: bilinear samples there mix two surfaces.
@@ -560,7 +571,7 @@ FaceTexture BakeFaceTexture(const TriangleMesh& mesh, const FaceUvLayout& layout
   const RowMatrixX3d normals = OutwardNormals(mesh, views);
   std::vector<PreparedView> prepared;
   for (const TextureView& view : views)
-    prepared.push_back(PrepareView(view, mesh.vertices, mesh.faces));
+    prepared.push_back(PrepareView(view, mesh.vertices, mesh.faces, options.num_threads));
   const double min_cos = std::cos(DegToRad(options.max_incidence_deg));
 
   // The layout in atlas index coordinates, affine (every depth 1).
@@ -570,7 +581,7 @@ FaceTexture BakeFaceTexture(const TriangleMesh& mesh, const FaceUvLayout& layout
     atlas_screen[v] =
         Eigen::Vector3d(layout.uvs(v, 0) * size - 0.5, (1 - layout.uvs(v, 1)) * size - 0.5, 1.0);
   }
-  const Raster charts = Rasterize(atlas_screen, mesh.faces, size, size);
+  const Raster charts = Rasterize(atlas_screen, mesh.faces, size, size, options.num_threads);
   cv::Mat colour(size, size, CV_32FC3, cv::Scalar::all(0));
   cv::Mat weight(size, size, CV_32F, cv::Scalar(0));
   std::vector<int> row_unseen(size, 0), row_texels(size, 0);
