@@ -1,5 +1,8 @@
 #include "mvs_bridge/ncc_window.h"
 
+#include <algorithm>
+#include <cmath>
+
 #if defined(__x86_64__) || defined(__i386__)
 #include <immintrin.h>
 #define DPFACE_NCC_X86 1
@@ -31,6 +34,54 @@ NccWindow::NccWindow(int radius_in, int step_in) : radius(radius_in), step(step_
     dx_gather[k] = static_cast<float>(dx[sample]);
     dy_gather[k] = static_cast<float>(dy[sample]);
   }
+}
+
+std::vector<int> NccWindow::Offsets(size_t stride) const {
+  std::vector<int> offsets(padded_count, 0);
+  for (int k = 0; k < count; ++k) offsets[k] = dy[k] * static_cast<int>(stride) + dx[k];
+  return offsets;
+}
+
+namespace {
+
+// The common end of both paths: the weighted mean and variance decide, then the normalisation.
+bool NormaliseNccWindow(const NccWindow& window, float sum_w, float sum_wi, float sum_wii,
+                        float min_variance, float* weight, float* centered) {
+  const float mean = sum_wi / sum_w;
+  const float variance = sum_wii / sum_w - mean * mean;
+  if (!(variance > min_variance)) return false;
+  const float inv_std = 1.0f / std::sqrt(variance);
+  const float inv_sum = 1.0f / sum_w;
+  for (int k = 0; k < window.count; ++k) {
+    weight[k] *= inv_sum;
+    centered[k] = weight[k] * (centered[k] - mean) * inv_std;
+  }
+  return true;
+}
+
+}  // namespace
+
+bool WeighNccWindowScalar(const NccReference& reference, int c, int r, const NccWindow& window,
+                          float min_variance, float* weight, float* centered) {
+  std::fill(weight, weight + window.padded_count, 0.0f);
+  std::fill(centered, centered + window.padded_count, 0.0f);
+  const float center = reference.shading[r * reference.stride + c];
+  float sum_w = 0, sum_wi = 0, sum_wii = 0;
+  for (int k = 0; k < window.count; ++k) {
+    const int x = c + window.dx[k], y = r + window.dy[k];
+    if (x < 0 || y < 0 || x >= reference.width || y >= reference.height) continue;
+    const size_t index = y * reference.stride + x;
+    const float value = reference.matching[index];
+    const float shade = reference.shading[index];
+    const int bin = std::min(1024, static_cast<int>(std::abs(shade - center) * 1024.0f + 0.5f));
+    const float w = reference.spatial_weight[k] * reference.color_weight[bin];
+    weight[k] = w;
+    centered[k] = value;
+    sum_w += w;
+    sum_wi += w * value;
+    sum_wii += w * value * value;
+  }
+  return NormaliseNccWindow(window, sum_w, sum_wi, sum_wii, min_variance, weight, centered);
 }
 
 NccSums SampleNccWindowScalar(const float H[9], int c, int r, const float* image, size_t stride,
@@ -137,6 +188,40 @@ __attribute__((target("avx2,fma"))) NccSums SampleNccWindowAvx2(
   return {HorizontalSum(sum_ws), HorizontalSum(sum_wss), HorizontalSum(sum_as)};
 }
 
+// A window inside the image: three gathers per eight samples (intensity, shading, weight).
+__attribute__((target("avx2,fma"))) bool WeighNccWindowAvx2(
+    const NccReference& reference, int c, int r, const NccWindow& window, float min_variance,
+    float* weight, float* centered) {
+  const size_t centre = r * reference.stride + c;
+  const float* matching = reference.matching + centre;
+  const float* shading = reference.shading + centre;
+  const __m256 center = _mm256_set1_ps(*shading);
+  const __m256 sign_mask = _mm256_set1_ps(-0.0f);
+  const __m256 bins = _mm256_set1_ps(1024.0f), half = _mm256_set1_ps(0.5f);
+  const __m256i last_bin = _mm256_set1_epi32(1024);
+  __m256 sum_w = _mm256_setzero_ps(), sum_wi = _mm256_setzero_ps(), sum_wii = _mm256_setzero_ps();
+  for (int k = 0; k < window.padded_count; k += NccWindow::kNccLanes) {
+    const __m256i offset =
+        _mm256_loadu_si256(reinterpret_cast<const __m256i*>(reference.sample_offsets + k));
+    const __m256 value = _mm256_i32gather_ps(matching, offset, 4);
+    const __m256 shade = _mm256_i32gather_ps(shading, offset, 4);
+    const __m256 difference = _mm256_andnot_ps(sign_mask, _mm256_sub_ps(shade, center));
+    const __m256i bin = _mm256_min_epi32(
+        last_bin, _mm256_cvttps_epi32(_mm256_add_ps(_mm256_mul_ps(difference, bins), half)));
+    const __m256 w = _mm256_mul_ps(_mm256_loadu_ps(reference.spatial_weight + k),
+                                   _mm256_i32gather_ps(reference.color_weight, bin, 4));
+    _mm256_storeu_ps(weight + k, w);
+    _mm256_storeu_ps(centered + k, value);
+    const __m256 wi = _mm256_mul_ps(w, value);
+    sum_w = _mm256_add_ps(sum_w, w);
+    sum_wi = _mm256_add_ps(sum_wi, wi);
+    sum_wii = _mm256_fmadd_ps(wi, value, sum_wii);
+  }
+  for (int k = window.count; k < window.padded_count; ++k) centered[k] = 0.0f;
+  return NormaliseNccWindow(window, HorizontalSum(sum_w), HorizontalSum(sum_wi),
+                            HorizontalSum(sum_wii), min_variance, weight, centered);
+}
+
 const bool kHasAvx2 = [] {
   __builtin_cpu_init();  // may run before the runtime's own initialisation
   return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
@@ -151,6 +236,17 @@ bool NccWindowUsesAvx2() {
 #else
   return false;
 #endif
+}
+
+bool WeighNccWindow(const NccReference& reference, int c, int r, const NccWindow& window,
+                    float min_variance, float* weight, float* centered) {
+#ifdef DPFACE_NCC_X86
+  if (kHasAvx2 && c >= window.radius && r >= window.radius &&
+      c + window.radius < reference.width && r + window.radius < reference.height) {
+    return WeighNccWindowAvx2(reference, c, r, window, min_variance, weight, centered);
+  }
+#endif
+  return WeighNccWindowScalar(reference, c, r, window, min_variance, weight, centered);
 }
 
 NccSums SampleNccWindow(const float H[9], int c, int r, const float* image, size_t stride,

@@ -14,6 +14,9 @@ struct NccWindow {
 
   NccWindow(int radius, int step);
 
+  // dy * stride + dx per sample (0 in the padding): the samples' offsets in a row-major image.
+  std::vector<int> Offsets(size_t stride) const;
+
   int radius = 0;
   int step = 1;
   int cols = 0;   // samples per row (and rows: the window is square)
@@ -24,6 +27,28 @@ struct NccWindow {
   // them (ncc_window.cc).
   std::vector<float> dx_gather, dy_gather;
 };
+
+// The reference side of a window: the bilateral weights and the weighted, normalised intensities
+// of the window at pixel (c, r) of a reference image.
+struct NccReference {
+  const float* matching = nullptr;  // what the NCC compares (row-major, `stride` floats a row)
+  const float* shading = nullptr;   // what the bilateral weights compare, the same layout
+  int width = 0, height = 0;
+  size_t stride = 0;
+  const float* spatial_weight = nullptr;  // per sample of the window (zero in its padding)
+  const float* color_weight = nullptr;    // 1025 entries: weight of a difference of i / 1024
+  const int* sample_offsets = nullptr;    // per sample: dy * stride + dx (NccWindow::Offsets)
+};
+
+// Fills weight[k] = w_k / sum w and centered[k] = weight[k] (I_k - mean) / stddev over the
+// window's samples (padded_count entries, zero in the padding and outside the image), with
+// w_k = spatial_weight[k] * color_weight[|shading_k - shading_centre| * 1024, rounded]. Returns
+// whether the window is textured (weighted variance above min_variance); weight and centered are
+// only normalised then. AVX2 for windows inside the image where the CPU has it.
+bool WeighNccWindow(const NccReference& reference, int c, int r, const NccWindow& window,
+                    float min_variance, float* weight, float* centered);
+bool WeighNccWindowScalar(const NccReference& reference, int c, int r, const NccWindow& window,
+                          float min_variance, float* weight, float* centered);
 
 // The sums the NCC of one window needs, over the samples k:
 //   weighted = sum w_k s_k, weighted_squares = sum w_k s_k^2, cross = sum a_k s_k,

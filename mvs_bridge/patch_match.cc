@@ -95,6 +95,8 @@ class PatchMatcher {
     height_ = ref.height();
     weight_grey_ = ToGreyFloat(ref.image);
     grey_ = MatchingImage(weight_grey_, options.highpass_sigma_px);
+    if (!weight_grey_.isContinuous()) weight_grey_ = weight_grey_.clone();
+    if (!grey_.isContinuous()) grey_ = grey_.clone();
     K_ = ref.K.cast<float>();
     K_inv_ = ref.K.inverse().cast<float>();
     depth_min_ = static_cast<float>(ref.depth_min);
@@ -148,6 +150,7 @@ class PatchMatcher {
       const float d2 = static_cast<float>(window_.dx[k] * window_.dx[k] + window_.dy[k] * window_.dy[k]);
       spatial_weight_[k] = std::exp(-d2 / (2.0f * sigma_spatial * sigma_spatial));
     }
+    sample_offsets_ = window_.Offsets(width_);
     const float sigma_color = static_cast<float>(options.sigma_color);
     color_weight_.resize(1025);
     for (int i = 0; i <= 1024; ++i) {
@@ -155,9 +158,20 @@ class PatchMatcher {
       color_weight_[i] = std::exp(-difference * difference / (2.0f * sigma_color * sigma_color));
     }
     cos_min_angle_ = static_cast<float>(std::cos(DegToRad(options.min_triangulation_angle)));
+    reference_.matching = grey_.ptr<float>(0);
+    reference_.shading = weight_grey_.ptr<float>(0);
+    reference_.width = width_;
+    reference_.height = height_;
+    reference_.stride = width_;
+    reference_.spatial_weight = spatial_weight_.data();
+    reference_.color_weight = color_weight_.data();
+    reference_.sample_offsets = sample_offsets_.data();
     hypotheses_.resize(static_cast<size_t>(width_) * height_);
     cost_.assign(static_cast<size_t>(width_) * height_, kMaxCost);
   }
+
+  PatchMatcher(const PatchMatcher&) = delete;  // reference_ points into this object
+  PatchMatcher& operator=(const PatchMatcher&) = delete;
 
   DepthNormalMaps Run(const DepthNormalMaps* initial) {
     DepthNormalMaps result;
@@ -400,34 +414,10 @@ class PatchMatcher {
   }
 
   void BuildWindow(int c, int r, RefWindow* window) const {
-    const int n = window_.count;
-    window->weight.assign(window_.padded_count, 0.0f);
-    window->centered.assign(window_.padded_count, 0.0f);
-    const float center = weight_grey_.at<float>(r, c);
-    float sum_w = 0, sum_wi = 0, sum_wii = 0;
-    for (int k = 0; k < n; ++k) {
-      const int x = c + window_.dx[k], y = r + window_.dy[k];
-      if (x < 0 || y < 0 || x >= width_ || y >= height_) continue;
-      const float value = grey_.at<float>(y, x);
-      const float shade = weight_grey_.at<float>(y, x);
-      const int bin = std::min(1024, static_cast<int>(std::abs(shade - center) * 1024.0f + 0.5f));
-      const float w = spatial_weight_[k] * color_weight_[bin];
-      window->weight[k] = w;
-      window->centered[k] = value;
-      sum_w += w;
-      sum_wi += w * value;
-      sum_wii += w * value * value;
-    }
-    const float mean = sum_wi / sum_w;
-    const float variance = sum_wii / sum_w - mean * mean;
-    window->textured = variance > kMinVariance;
-    if (!window->textured) return;
-    const float inv_std = 1.0f / std::sqrt(variance);
-    const float inv_sum = 1.0f / sum_w;
-    for (int k = 0; k < n; ++k) {
-      window->weight[k] *= inv_sum;
-      window->centered[k] = window->weight[k] * (window->centered[k] - mean) * inv_std;
-    }
+    window->weight.resize(window_.padded_count);
+    window->centered.resize(window_.padded_count);
+    window->textured = WeighNccWindow(reference_, c, r, window_, kMinVariance,
+                                      window->weight.data(), window->centered.data());
   }
 
   // 1 - NCC of the window under the homography H (reference pixel index -> source pixel index).
@@ -636,6 +626,8 @@ class PatchMatcher {
   std::vector<SourceData> sources_;
   std::vector<Vec3f> sparse_points_;  // the view's sparse points in its camera frame, z > 0
   NccWindow window_;
+  std::vector<int> sample_offsets_;    // window_'s samples in the reference images' rows
+  NccReference reference_;             // the reference images and weights, for WeighNccWindow
   std::vector<float> spatial_weight_;  // per sample of window_
   std::vector<float> color_weight_;
   float cos_min_angle_ = 1;
