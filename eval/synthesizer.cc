@@ -60,7 +60,7 @@ bool UsesRandomPreset(const SynthesizerOptions& options) {
                                       IsPhonePreset(options.preset));
 }
 
-// The views of a random or phone preset (random2 / random3 / phone2 / phone3 / phone10).
+// The views of a random or phone preset (random2 / random3 / phone2 / phone3 / phone10 / phone50).
 int RandomPresetViews(const std::string& preset) {
   return std::stoi(preset.substr(preset.find_first_of("0123456789")));
 }
@@ -494,7 +494,7 @@ bool SynthesizerOptions::IsRandomized() const {
 fs::path DefaultSharedDataPath() { return SharedDataDir(); }
 
 bool IsPhonePreset(const std::string& preset) {
-  return preset == "phone2" || preset == "phone3" || preset == "phone10";
+  return preset == "phone2" || preset == "phone3" || preset == "phone10" || preset == "phone50";
 }
 
 std::vector<ViewPose> SynthesizerViews(const SynthesizerOptions& options) {
@@ -530,7 +530,7 @@ std::vector<ViewPose> SynthesizerViews(const SynthesizerOptions& options) {
   } else {
     throw UsageError(
         StrCat("SynthesizerOptions.preset must be two15, two20, two25, three, "
-               "fifty, random2, random3, phone2, phone3 or phone10, got '",
+               "fifty, random2, random3, phone2, phone3, phone10 or phone50, got '",
                options.preset, "'"));
   }
   if (options.jitter) {

@@ -31,8 +31,8 @@
 //
 // Randomised datasets (presets random2 / random3, or `randomize` with any view set) draw the
 // subject, lighting, camera and image from the seed alone: eval/random_conditions.h. The phone
-// presets (phone2 / phone3 / phone10) draw 12 MP JPEG photos with EXIF; a photo with an EXIF
-// Orientation is stored turned accordingly, while cameras.json, depth/ and landmarks_gt/ are
+// presets (phone2 / phone3 / phone10 / phone50) draw 12 MP JPEG photos with EXIF; a photo with an
+// EXIF Orientation is stored turned accordingly, while cameras.json, depth/ and landmarks_gt/ are
 // those of the upright image (as a reader applying the tag sees it).
 
 #include <string>
@@ -50,7 +50,7 @@
 
 namespace dpface {
 
-// Whether `preset` is one of the phone presets (phone2, phone3, phone10).
+// Whether `preset` is one of the phone presets (phone2, phone3, phone10, phone50).
 bool IsPhonePreset(const std::string& preset);
 
 struct SynthesizerOptions {
@@ -60,8 +60,8 @@ struct SynthesizerOptions {
   int seed = 0;
   // Camera set: two15 (yaw +-15), two20, two25, three (yaw -20, 0, 20), fifty (10 yaws in
   // [-45, 45] x 5 pitches in [-20, 20]), random2 / random3 (two / three randomised views, see
-  // `randomize`), phone2 / phone3 / phone10 (2 / 3 / 10 randomised 12 MP phone photos,
-  // DrawPhoneConditions). Ignored when `yaws_deg` is given.
+  // `randomize`), phone2 / phone3 / phone10 / phone50 (2 / 3 / 10 / 50 randomised 12 MP phone
+  // photos, DrawPhoneConditions). Ignored when `yaws_deg` is given.
   std::string preset = "two20";
   // Custom views: comma-separated yaws (deg); pitches and rolls empty (0) or one per yaw.
   std::string yaws_deg;

@@ -58,6 +58,12 @@ TEST(SynthesizerViews, Presets) {
   EXPECT_EQ(views.front().yaw_deg, -45);
   EXPECT_EQ(views.back().yaw_deg, 45);
   EXPECT_EQ(views.back().pitch_deg, 20);
+  options.preset = "phone50";  // fifty drawn phone photos, as DrawPhoneConditions draws them
+  EXPECT_TRUE(IsPhonePreset(options.preset));
+  views = SynthesizerViews(options);
+  ASSERT_EQ(views.size(), 50u);
+  EXPECT_EQ(views[49].yaw_deg, DrawPhoneConditions(options.seed, 50).views[49].yaw_deg);
+  options.preset = "fifty";
   options.yaws_deg = "-10,12";
   options.rolls_deg = "3,-3";
   views = SynthesizerViews(options);

@@ -3,9 +3,9 @@
 # count, with the stage split: one phone-preset face (`dpface synthesizer --preset phoneN`,
 # eval/random_conditions.h) rendered at 0.2, 1, 3 and 12 MP (Synthesizer.image_scale 0.127,
 # 0.289, 0.5, 1 of 3024 x 4032) for 2 views, and at 12 MP for 3 and 10 views (phone3,
-# phone10: the same seed's subject, their own cameras). Every run is timed by /usr/bin/time -v
-# (wall clock, peak resident memory of the pipeline and its COLMAP children) and split by the
-# log's "<stage> took N s" lines (summed over the FPR iterations).
+# phone10: the same seed's subject, their own cameras; `--views 50`: phone50). Every run is
+# timed by /usr/bin/time -v (wall clock, peak resident memory of the pipeline and its COLMAP
+# children) and split by the log's "<stage> took N s" lines (summed over the FPR iterations).
 #
 # Usage: scripts/bench_scaling.sh [--seed S] [--sizes "0.127 0.289 0.5 1"] [--views "3 10"]
 #                                 [--baseline BIN] [--out DIR] [-- FLAGS...]
