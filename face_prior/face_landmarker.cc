@@ -184,8 +184,11 @@ cv::Mat DecodeImageFile(const fs::path& path) {
   return image;
 }
 
-// The decoded photos of this process, least recently used first out beyond the budget. A file is
-// known by its absolute path, size and modification time, so an edited file is decoded again.
+// The decoded photos of this process while they fit in the budget. A file is known by its
+// absolute path, size and modification time, so an edited file is decoded again. Nothing is
+// evicted: a run reads its photos in the same order in every stage, so with more photos than the
+// budget holds the first ones stay and are read from here each time (least-recently-used
+// eviction would drop each photo just before it is read again). A run starts with Clear().
 class PhotoCache {
  public:
   cv::Mat Read(const fs::path& path) {
@@ -197,23 +200,21 @@ class PhotoCache {
     Key key{absolute.string(), size, modified};
     {
       std::lock_guard<std::mutex> lock(mutex_);
-      for (auto entry = entries_.begin(); entry != entries_.end(); ++entry) {
-        if (entry->key == key) {
-          entries_.splice(entries_.end(), entries_, entry);  // most recently used last
-          return entries_.back().image;
-        }
+      for (const Entry& entry : entries_) {
+        if (entry.key == key) return entry.image;
       }
     }
     cv::Mat image = DecodeImageFile(path);
     const size_t bytes = image.total() * image.elemSize();
     std::lock_guard<std::mutex> lock(mutex_);
-    if (bytes > budget_bytes_) return image;
+    entries_.remove_if([&](const Entry& entry) {  // an older version of the file
+      if (entry.key.path != key.path) return false;
+      used_bytes_ -= entry.bytes;
+      return true;
+    });
+    if (used_bytes_ + bytes > budget_bytes_) return image;
     entries_.push_back({std::move(key), image, bytes});
     used_bytes_ += bytes;
-    while (used_bytes_ > budget_bytes_) {
-      used_bytes_ -= entries_.front().bytes;
-      entries_.pop_front();
-    }
     return image;
   }
 
@@ -221,9 +222,15 @@ class PhotoCache {
     std::lock_guard<std::mutex> lock(mutex_);
     budget_bytes_ = bytes;
     while (used_bytes_ > budget_bytes_) {
-      used_bytes_ -= entries_.front().bytes;
-      entries_.pop_front();
+      used_bytes_ -= entries_.back().bytes;
+      entries_.pop_back();
     }
+  }
+
+  void Clear() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    entries_.clear();
+    used_bytes_ = 0;
   }
 
  private:
@@ -256,6 +263,8 @@ PhotoCache& Photos() {
 cv::Mat ReadImageForDetection(const fs::path& path) { return Photos().Read(path); }
 
 void SetPhotoCacheBudget(size_t bytes) { Photos().SetBudget(bytes); }
+
+void ClearPhotoCache() { Photos().Clear(); }
 
 cv::Mat DrawFaceObservations(const cv::Mat& bgr, const ImageObservations& observations) {
   cv::Mat canvas = bgr.clone();

@@ -61,13 +61,18 @@ class FaceLandmarker {
 // line naming the file for a missing, empty (0-byte) or undecodable file.
 //
 // Each photo is decoded once per process: the result shares its pixels with a cache of the
-// decoded photos (the file's path, size and modification time; least recently used out beyond
-// SetPhotoCacheBudget). Read it; clone it before writing into it.
+// decoded photos (the file's path, size and modification time), which keeps the photos read
+// while they fit in SetPhotoCacheBudget and then no more (nothing is evicted; see the .cc). Read
+// it; clone it before writing into it.
 cv::Mat ReadImageForDetection(const fs::path& path);
 
 // The decoded bytes the cache of ReadImageForDetection may hold (0: none).
 inline constexpr size_t kDefaultPhotoCacheBytes = size_t{1} << 30;
 void SetPhotoCacheBudget(size_t bytes);
+
+// Empties the cache (a run of the pipeline starts with it: the photos of the previous run in the
+// same process, e.g. the Python module's, would fill the budget).
+void ClearPhotoCache();
 
 // The image with the box, the 6 keypoints and the 468 landmarks drawn over it.
 cv::Mat DrawFaceObservations(const cv::Mat& bgr, const ImageObservations& observations);

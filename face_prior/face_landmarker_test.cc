@@ -289,7 +289,7 @@ TEST(ReadImageForDetection, AppliesExifOrientationAndRejectsBadFiles) {
 }
 
 // A photo is decoded once per process; a file rewritten in place (another size) is decoded
-// again, and a zero budget keeps nothing.
+// again; past the budget nothing more is kept, and a zero budget keeps nothing.
 TEST(ReadImageForDetection, DecodesAPhotoOnceUntilTheFileChanges) {
   testing::TemporaryDirectory dir;
   std::vector<uchar> png;
@@ -304,6 +304,18 @@ TEST(ReadImageForDetection, DecodesAPhotoOnceUntilTheFileChanges) {
   const cv::Mat changed = ReadImageForDetection(dir / "photo.png");
   ASSERT_EQ(changed.cols, 50);
   EXPECT_EQ(changed.at<cv::Vec3b>(0, 0), cv::Vec3b(90, 80, 70));
+
+  EXPECT_EQ(changed.data, ReadImageForDetection(dir / "photo.png").data);
+
+  // Beyond the budget the photos already kept stay, the next ones are not kept.
+  ClearPhotoCache();
+  SetPhotoCacheBudget(30 * 50 * 3);  // one 30 x 50 photo
+  AtomicWriteFile(dir / "second.png", std::string(png.begin(), png.end()));
+  const cv::Mat kept = ReadImageForDetection(dir / "photo.png");
+  const cv::Mat second = ReadImageForDetection(dir / "second.png");
+  EXPECT_EQ(kept.data, ReadImageForDetection(dir / "photo.png").data);
+  EXPECT_NE(second.data, ReadImageForDetection(dir / "second.png").data);
+  EXPECT_EQ(second.at<cv::Vec3b>(0, 0), cv::Vec3b(90, 80, 70));
 
   SetPhotoCacheBudget(0);
   const cv::Mat uncached = ReadImageForDetection(dir / "photo.png");

@@ -13,6 +13,7 @@
 #include "colmap_ext/controllers/scale_stage.h"
 #include "colmap_ext/controllers/stereo_stage.h"
 #include "colmap_ext/controllers/texture_stage.h"
+#include "face_prior/face_landmarker.h"
 #include "util/error.h"
 #include "util/timer.h"
 
@@ -51,6 +52,7 @@ AutomaticReconstructionController::AutomaticReconstructionController(
     : options_(ResolveRandomSeed(std::move(options))), workspace_(options_.workspace_path) {}
 
 AutomaticReconstructorSummary AutomaticReconstructionController::Run() {
+  ClearPhotoCache();  // this run's photos, not the previous run's (the Python module runs many)
   Timer total_timer;
   const ScopedVerbosity verbosity(options_.log_level);
   LogHeading("Automatic reconstruction");
