@@ -14,6 +14,7 @@
 
 #include "colmap_ext/controllers/automatic_reconstructor_options.h"
 #include "colmap_ext/controllers/report_page_assets.h"
+#include "colmap_ext/scene/dense_workspace.h"
 #include "colmap_ext/scene/reconstruction.h"
 #include "face_prior/face_landmarker.h"
 #include "face_prior/landmarks.h"
@@ -117,7 +118,6 @@ class PageBuilder {
   // its start is left out (report.json is written when the run ends, `seconds` after its start).
   bool FromThisRun(const fs::path& path) const;
   std::vector<std::string> PhotoNames();
-  bool DenseImagesAreCrops() const;
   void AddPhotos();
   void AddCameras(nlohmann::json* views);
   void AddFace();
@@ -207,13 +207,13 @@ std::vector<std::string> PageBuilder::PhotoNames() {
           : "";
   std::vector<std::string> names;
   const fs::path dense_images = root_ / "dense" / "images";
+  std::string left_out = StrCat("photos left out: the image folder ", image_path, " is not there");
   for (const fs::path& folder : {fs::path(image_path), dense_images}) {
     std::error_code error;
     if (folder.empty() || !fs::is_directory(folder, error)) continue;
-    if (folder == dense_images && DenseImagesAreCrops()) {
-      notes_.push_back(StrCat("photos left out: the image folder ", image_path,
-                              " is not there, and the dense images are crops of the face (the "
-                              "landmarks and cameras are in the photos' pixels)"));
+    if (folder == dense_images && colmap::DenseImagesAreCrops(root_ / "dense")) {
+      left_out += ", and the dense images are crops of the face (the landmarks and cameras are "
+                  "in the photos' pixels)";
       break;
     }
     for (const fs::path& photo : ListImages(folder)) names.push_back(photo.filename().string());
@@ -224,9 +224,7 @@ std::vector<std::string> PageBuilder::PhotoNames() {
     }
     return names;
   }
-  if (image_dir_.empty() && (notes_.empty() || notes_.back().rfind("photos left out", 0) != 0)) {
-    notes_.push_back(StrCat("photos left out: the image folder ", image_path, " is not there"));
-  }
+  notes_.push_back(left_out);
   std::error_code error;
   if (fs::is_directory(root_ / "landmarks", error)) {
     for (const fs::directory_entry& entry : fs::directory_iterator(root_ / "landmarks")) {
@@ -238,20 +236,6 @@ std::vector<std::string> PageBuilder::PhotoNames() {
     std::sort(names.begin(), names.end());
   }
   return names;
-}
-
-// Whether the dense workspace's images are face crops (DenseWorkspaceOptions::crop_to_face: its
-// marker lists a crop per image), which no longer share the photos' pixel grid.
-bool PageBuilder::DenseImagesAreCrops() const {
-  const fs::path marker = root_ / "dense" / "dpface_workspace.json";
-  std::error_code error;
-  if (!fs::is_regular_file(marker, error)) return false;
-  try {
-    const nlohmann::json json = ReadJson(marker);
-    return json.contains("crops") && json["crops"].is_object() && !json["crops"].empty();
-  } catch (const std::exception&) {
-    return true;  // unreadable: do not trust its images to be the photos'
-  }
 }
 
 void PageBuilder::AddPhotos() {

@@ -591,6 +591,17 @@ void StereoFusionOptions::Check() const {
   colmap.Check();
 }
 
+bool DenseImagesAreCrops(const fs::path& dense_dir) {
+  const fs::path marker = dense_dir / kMarkerName;
+  std::error_code error;
+  if (!fs::is_regular_file(marker, error)) return false;
+  try {
+    return !MarkerCrops(ReadJson(marker)).empty();
+  } catch (const std::exception&) {
+    return true;  // unreadable: do not take its images for the photos
+  }
+}
+
 cv::Mat FaceMaskFromPoints(const std::vector<Eigen::Vector2d>& points_px, int width, int height,
                            double margin_px, double scale) {
   cv::Mat mask(height, width, CV_8UC1, cv::Scalar(0));

@@ -117,6 +117,10 @@ DenseWorkspace CreateDenseWorkspace(const fs::path& sparse_dir, const fs::path& 
                                     const fs::path& dense_dir,
                                     const DenseWorkspaceOptions& options = {});
 
+// Whether the dense images of `dense_dir` are face crops (its marker lists a crop: "Face crops"
+// above), whose pixels are not the photos'. An unreadable marker counts as crops.
+bool DenseImagesAreCrops(const fs::path& dense_dir);
+
 // A W x H face mask (CV_8UC1, 255 inside) of the convex hull of `points_px` (pixel-index
 // coordinates: the centre of pixel (col, row) at (col, row)), scaled by `scale` about the hull's
 // vertex centroid, then dilated by `margin_px`. Fewer than 3 points give an empty (all 0) mask.
