@@ -11,7 +11,7 @@
 // background, PNG or JPEG 70-95 with or without EXIF focal). Each group draws from its own
 // std::mt19937_64 stream, so a draw added to one leaves the others as they were.
 //
-// Phone presets (phone2 / phone3 / phone10 / phone50, DrawPhoneConditions) draw from streams of their own:
+// Phone presets (phone2/3/10/50, DrawPhoneConditions) draw from streams of their own:
 // 12 MP photos (3024 x 4032 or 4032 x 3024 upright) through a phone's main lens (24-28 mm
 // equivalent) or its 2x lens (48-56 mm), JPEG 85-92 with EXIF FocalLength (the lens's real mm)
 // and FocalLengthIn35mmFilm (the diagonal convention, rounded to a millimetre, as phones write

@@ -2,7 +2,6 @@
 
 #include <glog/logging.h>
 
-#include <opencv2/imgcodecs.hpp>
 
 #include "face_prior/exif.h"
 #include "face_prior/face_landmarker.h"

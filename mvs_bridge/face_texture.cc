@@ -55,7 +55,8 @@ Raster Rasterize(const std::vector<Eigen::Vector3d>& screen, const RowMatrixX3i&
   constexpr int kBandRows = 64;
   const int num_bands = (height + kBandRows - 1) / kBandRows;
   ParallelFor(0, num_bands, [&](int band) {
-    const int band_begin = band * kBandRows, band_end = std::min(height, band_begin + kBandRows) - 1;
+    const int band_begin = band * kBandRows;
+    const int band_end = std::min(height, band_begin + kBandRows) - 1;
     for (int f = 0; f < faces.rows(); ++f) {
       const Eigen::Vector3d& s0 = screen[faces(f, 0)];
       const Eigen::Vector3d& s1 = screen[faces(f, 1)];

@@ -135,9 +135,11 @@ __attribute__((target("avx2,fma"))) __m256d Gather(const double* base, __m128i i
 }
 
 // Eight samples at a time: the homography per sample, four gathers for the bilinear taps.
-__attribute__((target("avx2,fma"))) NccSums SampleNccWindowAvx2(
-    const float H[9], int c, int r, const float* image, size_t stride, const NccWindow& window,
-    const float* weight, const float* centered) {
+__attribute__((target("avx2,fma"))) NccSums SampleNccWindowAvx2(const float H[9], int c, int r,
+                                                                const float* image, size_t stride,
+                                                                const NccWindow& window,
+                                                                const float* weight,
+                                                                const float* centered) {
   const __m256 cx = _mm256_set1_ps(static_cast<float>(c));
   const __m256 cy = _mm256_set1_ps(static_cast<float>(r));
   const __m256 h0 = _mm256_set1_ps(H[0]), h1 = _mm256_set1_ps(H[1]), h2 = _mm256_set1_ps(H[2]);
@@ -189,9 +191,10 @@ __attribute__((target("avx2,fma"))) NccSums SampleNccWindowAvx2(
 }
 
 // A window inside the image: three gathers per eight samples (intensity, shading, weight).
-__attribute__((target("avx2,fma"))) bool WeighNccWindowAvx2(
-    const NccReference& reference, int c, int r, const NccWindow& window, float min_variance,
-    float* weight, float* centered) {
+__attribute__((target("avx2,fma"))) bool WeighNccWindowAvx2(const NccReference& reference, int c,
+                                                            int r, const NccWindow& window,
+                                                            float min_variance, float* weight,
+                                                            float* centered) {
   const size_t centre = r * reference.stride + c;
   const float* matching = reference.matching + centre;
   const float* shading = reference.shading + centre;
@@ -241,8 +244,8 @@ bool NccWindowUsesAvx2() {
 bool WeighNccWindow(const NccReference& reference, int c, int r, const NccWindow& window,
                     float min_variance, float* weight, float* centered) {
 #ifdef DPFACE_NCC_X86
-  if (kHasAvx2 && c >= window.radius && r >= window.radius &&
-      c + window.radius < reference.width && r + window.radius < reference.height) {
+  if (kHasAvx2 && c >= window.radius && r >= window.radius && c + window.radius < reference.width &&
+      r + window.radius < reference.height) {
     return WeighNccWindowAvx2(reference, c, r, window, min_variance, weight, centered);
   }
 #endif

@@ -22,7 +22,7 @@ struct NccWindow {
   int cols = 0;   // samples per row (and rows: the window is square)
   int count = 0;  // cols * cols real samples
   int padded_count = 0;
-  std::vector<int> dx, dy;           // padded_count entries
+  std::vector<int> dx, dy;  // padded_count entries
   // The same offsets as floats, each block of kNccLanes in the order the vector kernel loads
   // them (ncc_window.cc).
   std::vector<float> dx_gather, dy_gather;

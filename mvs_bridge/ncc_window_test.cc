@@ -26,7 +26,8 @@ TEST(NccWindow, HoldsEverySampleOnceAndPadsWithTheCentre) {
         EXPECT_EQ(window.dx[k], 0);
         EXPECT_EQ(window.dy[k], 0);
       }
-      gathered.emplace(static_cast<int>(window.dx_gather[k]), static_cast<int>(window.dy_gather[k]));
+      gathered.emplace(static_cast<int>(window.dx_gather[k]),
+                       static_cast<int>(window.dy_gather[k]));
     }
     EXPECT_EQ(static_cast<int>(samples.size()), window.count);
     samples.emplace(0, 0);
@@ -54,9 +55,10 @@ TEST(NccWindow, VectorAndScalarKernelsGiveTheSameSums) {
       weight[k] = (1.5f + uniform(random)) / window.count;
       centered[k] = 0.3f * uniform(random);
     }
-    const float H[9] = {1.0f + 0.1f * uniform(random), 0.1f * uniform(random), 20.0f * uniform(random),
-                        0.1f * uniform(random), 1.0f + 0.1f * uniform(random), 15.0f * uniform(random),
-                        2e-4f * uniform(random), 2e-4f * uniform(random), 1.0f};
+    const float H[9] = {
+        1.0f + 0.1f * uniform(random), 0.1f * uniform(random),        20.0f * uniform(random),
+        0.1f * uniform(random),        1.0f + 0.1f * uniform(random), 15.0f * uniform(random),
+        2e-4f * uniform(random),       2e-4f * uniform(random),       1.0f};
     const int c = 60 + trial % 180, r = 50 + (trial * 7) % 140;
     const NccSums scalar =
         SampleNccWindowScalar(H, c, r, image.data(), width, window, weight.data(), centered.data());
@@ -83,7 +85,8 @@ TEST(NccWindow, WeighsTheReferenceWindowAlikeOnBothPaths) {
     matching[i] = shading[i] - 0.3f * uniform(random);
   }
   std::vector<float> color_weight(1025);
-  for (int i = 0; i <= 1024; ++i) color_weight[i] = std::exp(-0.5f * (i / 1024.0f) * (i / 1024.0f) / 0.04f);
+  for (int i = 0; i <= 1024; ++i)
+    color_weight[i] = std::exp(-0.5f * (i / 1024.0f) * (i / 1024.0f) / 0.04f);
   for (const auto& [radius, step] : {std::pair{5, 1}, std::pair{4, 2}}) {
     const NccWindow window(radius, step);
     std::vector<float> spatial(window.padded_count, 0.0f);
@@ -91,8 +94,9 @@ TEST(NccWindow, WeighsTheReferenceWindowAlikeOnBothPaths) {
       spatial[k] = std::exp(-(window.dx[k] * window.dx[k] + window.dy[k] * window.dy[k]) / 50.0f);
     }
     const std::vector<int> offsets = window.Offsets(width);
-    NccReference reference{matching.data(), shading.data(), width, height, size_t(width),
-                           spatial.data(), color_weight.data(), offsets.data()};
+    NccReference reference{
+        matching.data(), shading.data(),      width,         height, size_t(width),
+        spatial.data(),  color_weight.data(), offsets.data()};
     std::vector<float> w(window.padded_count), a(window.padded_count);
     std::vector<float> ws(window.padded_count), as(window.padded_count);
     for (const auto& [c, r] : {std::pair{20, 20}, std::pair{radius, radius}, std::pair{0, 10},
@@ -115,10 +119,12 @@ TEST(NccWindow, WeighsTheReferenceWindowAlikeOnBothPaths) {
   // A flat window is untextured on both paths.
   std::vector<float> flat(width * height, 0.5f);
   const NccWindow window(5, 1);
-  std::vector<float> spatial(window.padded_count, 1.0f), w(window.padded_count), a(window.padded_count);
+  std::vector<float> spatial(window.padded_count, 1.0f), w(window.padded_count),
+      a(window.padded_count);
   const std::vector<int> offsets = window.Offsets(width);
-  const NccReference reference{flat.data(), flat.data(), width, height, size_t(width),
-                               spatial.data(), color_weight.data(), offsets.data()};
+  const NccReference reference{
+      flat.data(),    flat.data(),         width,         height, size_t(width),
+      spatial.data(), color_weight.data(), offsets.data()};
   EXPECT_FALSE(WeighNccWindow(reference, 20, 20, window, 1e-5f, w.data(), a.data()));
   EXPECT_FALSE(WeighNccWindowScalar(reference, 20, 20, window, 1e-5f, w.data(), a.data()));
 }

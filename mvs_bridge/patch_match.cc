@@ -147,7 +147,8 @@ class PatchMatcher {
     const float sigma_spatial = static_cast<float>(options.EffectiveSigmaSpatial());
     spatial_weight_.assign(window_.padded_count, 0.0f);
     for (int k = 0; k < window_.count; ++k) {
-      const float d2 = static_cast<float>(window_.dx[k] * window_.dx[k] + window_.dy[k] * window_.dy[k]);
+      const int dx = window_.dx[k], dy = window_.dy[k];
+      const float d2 = static_cast<float>(dx * dx + dy * dy);
       spatial_weight_[k] = std::exp(-d2 / (2.0f * sigma_spatial * sigma_spatial));
     }
     sample_offsets_ = window_.Offsets(width_);

@@ -6,7 +6,6 @@
 #include <string>
 #include <utility>
 
-#include <opencv2/imgcodecs.hpp>
 
 #include "colmap_ext/controllers/pose_stage.h"
 #include "colmap_ext/scene/bundle_adjustment.h"

@@ -25,9 +25,9 @@ int RunSynthesizer(int argc, char** argv) {
                     "Views: two15/two20/two25 (yaw +-15/20/25), three (yaw -20, 0, 20), fifty "
                     "(10 yaws in [-45, 45] x 5 pitches in [-20, 20]), random2/random3 (two/three "
                     "views with every condition drawn from the seed, as Synthesizer.randomize), "
-                    "phone2/phone3/phone10/phone50 (2/3/10/50 drawn 12 MP phone photos: main or 2x lens, "
-                    "JPEG with EXIF focal and Orientation, shot + read noise, room light or "
-                    "flash)");
+                    "phone2/phone3/phone10/phone50 (2/3/10/50 drawn 12 MP phone photos: main or "
+                    "2x lens, JPEG with EXIF focal and Orientation, shot + read noise, room light "
+                    "or flash)");
   manager.Add("Camera.yaws_deg", &options.yaws_deg,
               "Custom views instead of the preset: comma-separated yaws (deg, + = subject's left)");
   manager.Add("Camera.pitches_deg", &options.pitches_deg,

@@ -7,7 +7,6 @@
 #include <map>
 
 #include <Eigen/Dense>
-#include <opencv2/imgcodecs.hpp>
 
 #include "colmap_ext/scene/camera_params.h"
 #include "colmap_ext/scene/pinhole_camera.h"
