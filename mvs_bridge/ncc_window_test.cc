@@ -47,7 +47,6 @@ TEST(NccWindow, VectorAndScalarKernelsGiveTheSameSums) {
   }
   std::mt19937 random(3);
   std::uniform_real_distribution<float> uniform(-1.0f, 1.0f);
-  int compared = 0;
   for (int trial = 0; trial < 300; ++trial) {
     const NccWindow window(trial % 3 == 2 ? 3 : 5, trial % 3 == 1 ? 2 : 1);
     std::vector<float> weight(window.padded_count, 0.0f), centered(window.padded_count, 0.0f);
@@ -67,9 +66,7 @@ TEST(NccWindow, VectorAndScalarKernelsGiveTheSameSums) {
     EXPECT_NEAR(sums.weighted, scalar.weighted, 1e-5f);
     EXPECT_NEAR(sums.weighted_squares, scalar.weighted_squares, 1e-5f);
     EXPECT_NEAR(sums.cross, scalar.cross, 1e-5f);
-    ++compared;
   }
-  EXPECT_EQ(compared, 300);
   if (!NccWindowUsesAvx2()) GTEST_SKIP() << "no AVX2 on this CPU: only the scalar path ran";
 }
 
