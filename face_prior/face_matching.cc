@@ -68,17 +68,22 @@ class LandmarkPredictor {
 
   Eigen::Vector2d operator()(const Eigen::Vector2d& point) const {
     constexpr int kNeighbours = 6;
-    std::vector<std::pair<double, int>> distances(from_.size());
+    // The kNeighbours nearest, ascending by (squared distance, index), kept by insertion.
+    std::pair<double, int> nearest[kNeighbours];
+    int count = 0;
     for (size_t i = 0; i < from_.size(); ++i) {
-      distances[i] = {(from_[i] - point).squaredNorm(), static_cast<int>(i)};
+      const std::pair<double, int> candidate((from_[i] - point).squaredNorm(),
+                                             static_cast<int>(i));
+      if (count == kNeighbours && !(candidate < nearest[kNeighbours - 1])) continue;
+      int k = count < kNeighbours ? count++ : kNeighbours - 1;
+      for (; k > 0 && candidate < nearest[k - 1]; --k) nearest[k] = nearest[k - 1];
+      nearest[k] = candidate;
     }
-    const int count = std::min<int>(kNeighbours, static_cast<int>(distances.size()));
-    std::partial_sort(distances.begin(), distances.begin() + count, distances.end());
     Eigen::Vector2d displacement = Eigen::Vector2d::Zero();
     double total = 0;
     for (int k = 0; k < count; ++k) {
-      const double weight = 1.0 / (std::sqrt(distances[k].first) + 1.0);
-      const int i = distances[k].second;
+      const double weight = 1.0 / (std::sqrt(nearest[k].first) + 1.0);
+      const int i = nearest[k].second;
       displacement += weight * (to_[i] - from_[i]);
       total += weight;
     }
@@ -201,39 +206,51 @@ double ShadingChange(const cv::Mat& grey_a, const cv::Mat& grey_b, const ImageMa
 
 namespace {
 
+cv::Size TrackerWindow(const FaceMatchingOptions& options) {
+  return cv::Size(options.window_size_px, options.window_size_px);
+}
+
+LocalNormalizationOptions Normalization(const FaceMatchingOptions& options) {
+  LocalNormalizationOptions normalization;
+  normalization.sigma_px = options.normalization_sigma_px;
+  return normalization;
+}
+
 // Lucas-Kanade candidates (SfM pixels) between a and b warped onto a by the landmarks' piecewise
 // affine map, which undoes most of the foreshortening between the views so the windows match.
-void TrackCornersWarped(const cv::Mat& grey_a, const cv::Mat& grey_b, const cv::Mat& mask_a,
+// `corners_a` and `pyramid_a` are a's corners and the pyramid the tracker reads (PreparedImage).
+void TrackCornersWarped(const cv::Mat& grey_a, const cv::Mat& grey_b,
+                        const std::vector<cv::Point2f>& corners_a,
+                        const std::vector<cv::Mat>& pyramid_a,
                         const std::vector<Eigen::Vector2d>& landmarks_a,
                         const std::vector<Eigen::Vector2d>& landmarks_b,
                         const FaceMatchingOptions& options, std::vector<Eigen::Vector2d>* points_a,
                         std::vector<Eigen::Vector2d>* points_b) {
+  const std::vector<cv::Point2f>& corners = corners_a;
+  if (corners.empty()) return;
   cv::Mat map_x, map_y;
   LandmarkWarp(landmarks_a, landmarks_b, grey_a.size(), &map_x, &map_y);
   cv::Mat warped_b;
   cv::remap(grey_b, warped_b, map_x, map_y, cv::INTER_CUBIC, cv::BORDER_CONSTANT, cv::Scalar(0));
-  std::vector<cv::Point2f> corners;
-  cv::goodFeaturesToTrack(grey_a, corners, options.max_features, options.corner_quality,
-                          options.min_corner_distance_px, mask_a);
-  if (corners.empty()) return;
-  cv::Mat track_a = grey_a, track_b = warped_b;
+  cv::Mat track_b = warped_b;
   if (options.normalization == "local") {
-    LocalNormalizationOptions normalization;
-    normalization.sigma_px = options.normalization_sigma_px;
     // b's statistics over the pixels the warp filled (its triangles), not the black outside.
     const cv::Mat warped_valid = map_x >= 0;
-    track_a = NormalizedToGrey8(LocallyNormalize(grey_a, normalization));
-    track_b = NormalizedToGrey8(LocallyNormalize(warped_b, normalization, warped_valid));
+    track_b = NormalizedToGrey8(LocallyNormalize(warped_b, Normalization(options), warped_valid));
   }
-  const cv::Size window(options.window_size_px, options.window_size_px);
+  const cv::Size window = TrackerWindow(options);
+  std::vector<cv::Mat> pyramid_b;
+  const int levels = std::min(
+      static_cast<int>(pyramid_a.size() / 2) - 1,
+      cv::buildOpticalFlowPyramid(track_b, pyramid_b, window, options.pyramid_levels, true));
   const cv::TermCriteria criteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 50, 1e-3);
   std::vector<cv::Point2f> tracked = corners, back = corners;
   std::vector<unsigned char> status, back_status;
   std::vector<float> error, back_error;
-  cv::calcOpticalFlowPyrLK(track_a, track_b, corners, tracked, status, error, window,
-                           options.pyramid_levels, criteria, cv::OPTFLOW_USE_INITIAL_FLOW);
-  cv::calcOpticalFlowPyrLK(track_b, track_a, tracked, back, back_status, back_error, window,
-                           options.pyramid_levels, criteria, cv::OPTFLOW_USE_INITIAL_FLOW);
+  cv::calcOpticalFlowPyrLK(pyramid_a, pyramid_b, corners, tracked, status, error, window, levels,
+                           criteria, cv::OPTFLOW_USE_INITIAL_FLOW);
+  cv::calcOpticalFlowPyrLK(pyramid_b, pyramid_a, tracked, back, back_status, back_error, window,
+                           levels, criteria, cv::OPTFLOW_USE_INITIAL_FLOW);
   for (size_t i = 0; i < corners.size(); ++i) {
     if (!status[i] || !back_status[i]) continue;
     const double dx = back[i].x - corners[i].x, dy = back[i].y - corners[i].y;
@@ -406,27 +423,56 @@ WorkingImage ToWorkingResolution(const cv::Mat& image,
   return working;
 }
 
-// Steps 1-4 on images already at their working resolution.
-ImageMatches MatchWorkingImages(const cv::Mat& grey_a, const cv::Mat& grey_b,
-                                const std::vector<Eigen::Vector2d>& landmarks_a_px,
-                                const std::vector<Eigen::Vector2d>& landmarks_b_px,
-                                const FaceMatchingOptions& options) {
+// One image's share of the matching, the same against every other image: its working image,
+// its landmarks' hull mask and, for warped_lk, its corners and tracker pyramid.
+struct PreparedImage {
+  WorkingImage working;
+  cv::Mat mask;
+  std::vector<cv::Point2f> corners;
+  // The Lucas-Kanade pyramid (cv::buildOpticalFlowPyramid with derivatives) of the image the
+  // tracker reads: the grey image or its local normalisation.
+  std::vector<cv::Mat> pyramid;
+};
+
+PreparedImage PrepareImage(const cv::Mat& image, const std::vector<Eigen::Vector2d>& landmarks_px,
+                           const FaceMatchingOptions& options) {
+  PreparedImage prepared;
+  prepared.working = ToWorkingResolution(image, landmarks_px, options.max_face_size_px);
+  const cv::Mat& grey = prepared.working.grey;
+  prepared.mask = HullMask(prepared.working.landmarks_px, grey.size(), options.hull_shrink);
+  if (options.method == "warped_lk") {
+    cv::goodFeaturesToTrack(grey, prepared.corners, options.max_features, options.corner_quality,
+                            options.min_corner_distance_px, prepared.mask);
+    const cv::Mat track = options.normalization == "local"
+                              ? NormalizedToGrey8(LocallyNormalize(grey, Normalization(options)))
+                              : grey;
+    cv::buildOpticalFlowPyramid(track, prepared.pyramid, TrackerWindow(options),
+                                options.pyramid_levels, true);
+  }
+  return prepared;
+}
+
+// Steps 1-4 on images already at their working resolution; the points in the inputs' pixels.
+ImageMatches MatchPreparedImages(const PreparedImage& a, const PreparedImage& b,
+                                 const FaceMatchingOptions& options) {
   ImageMatches matches;
-  const cv::Mat mask_a = HullMask(landmarks_a_px, grey_a.size(), options.hull_shrink);
-  const cv::Mat mask_b = HullMask(landmarks_b_px, grey_b.size(), options.hull_shrink);
+  const cv::Mat& grey_a = a.working.grey;
+  const cv::Mat& grey_b = b.working.grey;
+  const std::vector<Eigen::Vector2d>& landmarks_a_px = a.working.landmarks_px;
+  const std::vector<Eigen::Vector2d>& landmarks_b_px = b.working.landmarks_px;
   const LandmarkPredictor predict(landmarks_a_px, landmarks_b_px);
 
   std::vector<Eigen::Vector2d> candidates_a, candidates_b;
   if (options.method == "warped_lk") {
-    TrackCornersWarped(grey_a, grey_b, mask_a, landmarks_a_px, landmarks_b_px, options,
-                       &candidates_a, &candidates_b);
+    TrackCornersWarped(grey_a, grey_b, a.corners, a.pyramid, landmarks_a_px, landmarks_b_px,
+                       options, &candidates_a, &candidates_b);
   } else {
-    MatchSift(grey_a, grey_b, mask_a, mask_b, options, &candidates_a, &candidates_b);
+    MatchSift(grey_a, grey_b, a.mask, b.mask, options, &candidates_a, &candidates_b);
   }
   const double max_offset_px = options.max_prediction_error * BoundingBoxSize(landmarks_a_px);
   std::vector<cv::Point2f> kept_a, kept_b;
   for (size_t i = 0; i < candidates_a.size(); ++i) {
-    if (!InMask(mask_b, candidates_b[i])) continue;
+    if (!InMask(b.mask, candidates_b[i])) continue;
     if ((predict(candidates_a[i]) - candidates_b[i]).norm() > max_offset_px) continue;
     kept_a.emplace_back(static_cast<float>(candidates_a[i].x()),
                         static_cast<float>(candidates_a[i].y()));
@@ -450,6 +496,8 @@ ImageMatches MatchWorkingImages(const cv::Mat& grey_a, const cv::Mat& grey_b,
     matches.points_b_px.emplace_back(kept_b[i].x, kept_b[i].y);
   }
   matches.shading_change = ShadingChange(grey_a, grey_b, matches);
+  for (Eigen::Vector2d& point : matches.points_a_px) point = a.working.ToInput(point);
+  for (Eigen::Vector2d& point : matches.points_b_px) point = b.working.ToInput(point);
   return matches;
 }
 
@@ -461,13 +509,39 @@ ImageMatches MatchFaceImages(const cv::Mat& image_a, const cv::Mat& image_b,
                              const FaceMatchingOptions& options) {
   options.Check();
   DPFACE_CHECK(landmarks_a_px.size() == landmarks_b_px.size() && !landmarks_a_px.empty());
-  const WorkingImage a = ToWorkingResolution(image_a, landmarks_a_px, options.max_face_size_px);
-  const WorkingImage b = ToWorkingResolution(image_b, landmarks_b_px, options.max_face_size_px);
-  ImageMatches matches =
-      MatchWorkingImages(a.grey, b.grey, a.landmarks_px, b.landmarks_px, options);
-  for (Eigen::Vector2d& point : matches.points_a_px) point = a.ToInput(point);
-  for (Eigen::Vector2d& point : matches.points_b_px) point = b.ToInput(point);
-  return matches;
+  return MatchPreparedImages(PrepareImage(image_a, landmarks_a_px, options),
+                             PrepareImage(image_b, landmarks_b_px, options), options);
+}
+
+std::vector<ImageMatches> MatchFaceImagePairs(
+    const std::vector<cv::Mat>& images,
+    const std::vector<std::vector<Eigen::Vector2d>>& landmarks_px,
+    const std::vector<std::pair<size_t, size_t>>& pairs, const FaceMatchingOptions& options,
+    int num_threads) {
+  options.Check();
+  DPFACE_CHECK(images.size() == landmarks_px.size());
+  std::vector<int> used;
+  std::vector<char> is_used(images.size(), 0);
+  for (const auto& [a, b] : pairs) {
+    DPFACE_CHECK(a < images.size() && b < images.size() && a != b);
+    DPFACE_CHECK(landmarks_px[a].size() == landmarks_px[b].size() && !landmarks_px[a].empty());
+    for (const size_t i : {a, b}) {
+      if (!is_used[i]) used.push_back(static_cast<int>(i));
+      is_used[i] = 1;
+    }
+  }
+  std::vector<PreparedImage> prepared(images.size());
+  ParallelFor(0, static_cast<int>(used.size()), [&](int k) {
+    const int i = used[k];
+    prepared[i] = PrepareImage(images[i], landmarks_px[i], options);
+  }, num_threads);
+  // Each pair on its own (OpenCV's RANSAC seeds itself per call): the result does not depend on
+  // the threads.
+  std::vector<ImageMatches> all(pairs.size());
+  ParallelFor(0, static_cast<int>(pairs.size()), [&](int k) {
+    all[k] = MatchPreparedImages(prepared[pairs[k].first], prepared[pairs[k].second], options);
+  }, num_threads);
+  return all;
 }
 
 std::vector<ImageMatches> MatchFaceViews(const std::vector<ImageObservations>& observations,
@@ -494,15 +568,11 @@ std::vector<ImageMatches> MatchFaceViews(const std::vector<ImageObservations>& o
       if (!points[b].empty() && !images[b].empty()) pairs.emplace_back(a, b);
     }
   }
-  // Each pair on its own (OpenCV's RANSAC seeds itself per call): the result does not depend on
-  // the threads.
-  std::vector<ImageMatches> all(pairs.size());
-  ParallelFor(0, static_cast<int>(pairs.size()), [&](int i) {
-    const auto [a, b] = pairs[i];
-    all[i] = MatchFaceImages(images[a], images[b], points[a], points[b], options);
-    all[i].image_a = observations[a].image;
-    all[i].image_b = observations[b].image;
-  }, num_threads);
+  std::vector<ImageMatches> all = MatchFaceImagePairs(images, points, pairs, options, num_threads);
+  for (size_t i = 0; i < pairs.size(); ++i) {
+    all[i].image_a = observations[pairs[i].first].image;
+    all[i].image_b = observations[pairs[i].second].image;
+  }
   for (const ImageMatches& matches : all) {
     LOG(INFO) << "Face matches " << matches.image_a << " - " << matches.image_b << ": "
               << matches.points_a_px.size() << " of " << matches.num_candidates

@@ -47,6 +47,7 @@
 // the prior's shape.
 
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -140,6 +141,17 @@ ImageMatches MatchFaceImages(const cv::Mat& image_a, const cv::Mat& image_b,
                              const std::vector<Eigen::Vector2d>& landmarks_a_px,
                              const std::vector<Eigen::Vector2d>& landmarks_b_px,
                              const FaceMatchingOptions& options);
+
+// MatchFaceImages for each pair (a, b) of `pairs` (indices into `images` and `landmarks_px`),
+// the same matches bit for bit, in `pairs`' order. What depends on one image alone (its working
+// image, hull mask, corners and normalisation) is computed once per image instead of once per
+// pair; images and pairs run on `num_threads` threads (<= 0: all; the result does not depend on
+// it). The ImageMatches' image names are left empty.
+std::vector<ImageMatches> MatchFaceImagePairs(
+    const std::vector<cv::Mat>& images,
+    const std::vector<std::vector<Eigen::Vector2d>>& landmarks_px,
+    const std::vector<std::pair<size_t, size_t>>& pairs, const FaceMatchingOptions& options,
+    int num_threads = -1);
 
 // Matches between each view of `observations` and its next options.num_neighbours views (face
 // `face_index` of each; images[i] is observations[i]'s picture), the pairs on `num_threads`

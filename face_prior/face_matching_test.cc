@@ -244,6 +244,40 @@ TEST(MatchFaceImages, LandmarksOutsideTheImagesGiveNoMatchesAndNoThrow) {
   EXPECT_TRUE(matches.points_a_px.empty());
 }
 
+void ExpectSameMatches(const ImageMatches& expected, const ImageMatches& actual) {
+  EXPECT_EQ(actual.num_candidates, expected.num_candidates);
+  EXPECT_EQ(actual.num_inliers, expected.num_inliers);
+  EXPECT_EQ(actual.inlier_epipolar_px, expected.inlier_epipolar_px);
+  EXPECT_EQ(actual.shading_change, expected.shading_change);
+  EXPECT_EQ(actual.points_a_px, expected.points_a_px);
+  EXPECT_EQ(actual.points_b_px, expected.points_b_px);
+}
+
+// Each image prepared once for all its pairs gives every pair's MatchFaceImages bit for bit, in
+// either order and for either method; a third image (b relit) shares a's and b's preparation.
+TEST_P(FaceMatchingTest, PairsOfPreparedImagesMatchAsEachPairAlone) {
+  const WarpedPair pair = MakeWarpedPair();
+  cv::Mat relit = pair.b.clone();
+  Relight(&relit);
+  const std::vector<cv::Mat> images = {pair.a, pair.b, relit};
+  const std::vector<std::vector<Eigen::Vector2d>> landmarks = {pair.landmarks_a, pair.landmarks_b,
+                                                               pair.landmarks_b};
+  const std::vector<std::pair<size_t, size_t>> pairs = {{0, 1}, {1, 0}, {0, 2}, {2, 1}};
+  FaceMatchingOptions options;
+  options.method = GetParam();
+  const std::vector<ImageMatches> all = MatchFaceImagePairs(images, landmarks, pairs, options, 2);
+  ASSERT_EQ(all.size(), pairs.size());
+  for (size_t k = 0; k < pairs.size(); ++k) {
+    SCOPED_TRACE(StrCat("pair ", pairs[k].first, " - ", pairs[k].second));
+    const auto [a, b] = pairs[k];
+    ExpectSameMatches(MatchFaceImages(images[a], images[b], landmarks[a], landmarks[b], options),
+                      all[k]);
+  }
+  EXPECT_GT(all[0].points_a_px.size(), 100u);
+  EXPECT_THROW(MatchFaceImagePairs(images, landmarks, {{0, 3}}, options), Error);
+  EXPECT_THROW(MatchFaceImagePairs(images, landmarks, {{1, 1}}, options), Error);
+}
+
 TEST(MatchFaceViews, NamesTheImagesOfEachPair) {
   const WarpedPair pair = MakeWarpedPair();
   std::vector<ImageObservations> observations(3);

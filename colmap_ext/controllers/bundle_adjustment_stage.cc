@@ -5,14 +5,13 @@
 #include <map>
 #include <string>
 #include <utility>
-
+#include <vector>
 
 #include "colmap_ext/controllers/pose_stage.h"
 #include "colmap_ext/scene/bundle_adjustment.h"
 #include "colmap_ext/scene/face_reconstruction.h"
 #include "face_prior/face_landmarker.h"
 #include "util/error.h"
-#include "util/parallel.h"
 #include "util/timer.h"
 
 namespace dpface {
@@ -75,29 +74,35 @@ int MatchRemainingPairs(const AutomaticReconstructorOptions& options,
                         const ImagePairs& pairs, const std::vector<ImageMatches>& image_matches,
                         std::vector<ImageMatches>* pair_matches) {
   std::map<std::string, cv::Mat> photos;
-  std::vector<std::pair<std::string, std::string>> unmatched;
+  std::map<std::string, size_t> index;  // name -> position in images and landmarks
+  std::vector<cv::Mat> images;
+  std::vector<std::vector<Eigen::Vector2d>> landmarks;
+  std::vector<std::pair<size_t, size_t>> unmatched;
+  auto indexed = [&](const std::string& name) {
+    const auto [it, inserted] = index.emplace(name, images.size());
+    if (inserted) {
+      DecodePhoto(options.image_path, known_cameras, name, &photos);
+      images.push_back(photos.at(name));
+      landmarks.push_back(ViewOf(views, name).landmarks_px);
+    }
+    return it->second;
+  };
+  std::vector<std::pair<std::string, std::string>> names;
   for (const auto& [id1, id2] : pairs) {
     const std::string& name1 = model.images.at(id1).name;
     const std::string& name2 = model.images.at(id2).name;
     bool swapped = false;
     if (FindMatches(image_matches, *pair_matches, name1, name2, &swapped) != nullptr) continue;
-    unmatched.emplace_back(name1, name2);
-    DecodePhoto(options.image_path, known_cameras, name1, &photos);
-    DecodePhoto(options.image_path, known_cameras, name2, &photos);
+    unmatched.emplace_back(indexed(name1), indexed(name2));
+    names.emplace_back(name1, name2);
   }
-  std::vector<ImageMatches> matched_here(unmatched.size());
-  ParallelFor(
-      0, static_cast<int>(unmatched.size()),
-      [&](int i) {
-        const auto& [name1, name2] = unmatched[i];
-        matched_here[i] =
-            MatchFaceImages(photos.at(name1), photos.at(name2), ViewOf(views, name1).landmarks_px,
-                            ViewOf(views, name2).landmarks_px, options.pose.matching);
-        matched_here[i].image_a = name1;
-        matched_here[i].image_b = name2;
-      },
-      options.pose.num_threads);
-  for (ImageMatches& found : matched_here) pair_matches->push_back(std::move(found));
+  std::vector<ImageMatches> matched_here = MatchFaceImagePairs(
+      images, landmarks, unmatched, options.pose.matching, options.pose.num_threads);
+  for (size_t i = 0; i < matched_here.size(); ++i) {
+    matched_here[i].image_a = names[i].first;
+    matched_here[i].image_b = names[i].second;
+    pair_matches->push_back(std::move(matched_here[i]));
+  }
   return static_cast<int>(matched_here.size());
 }
 

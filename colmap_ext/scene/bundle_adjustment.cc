@@ -249,7 +249,11 @@ std::string TriangulateAndAdjust(const FaceBundleAdjustmentOptions& options,
       fs::remove_all(folder);
       CreateDirectories(folder);
     }
-    const bool colours = !image_path.empty() && fs::is_directory(image_path);
+    // Only the last round's points are kept (each round triangulates anew, clear_points 1):
+    // the earlier rounds skip COLMAP's colour extraction, which decodes every photo (0.6 s for
+    // ten 12 MP photos).
+    const bool colours = round + 1 == options.num_rounds && !image_path.empty() &&
+                         fs::is_directory(image_path);
     const double max_error_px =
         round == 0 ? options.first_round_max_reproj_error_px : options.filter_max_reproj_error_px;
     const double angle_error_deg = round == 0 ? options.first_round_max_angle_error_deg : 2.0;
