@@ -218,10 +218,9 @@ LocalNormalizationOptions Normalization(const FaceMatchingOptions& options) {
 
 // Lucas-Kanade candidates (SfM pixels) between a and b warped onto a by the landmarks' piecewise
 // affine map, which undoes most of the foreshortening between the views so the windows match.
-// `corners_a` and `pyramid_a` are a's corners and the pyramid the tracker reads (PreparedImage).
+// `corners_a` and `track_a` are a's corners and the image the tracker reads (PreparedImage).
 void TrackCornersWarped(const cv::Mat& grey_a, const cv::Mat& grey_b,
-                        const std::vector<cv::Point2f>& corners_a,
-                        const std::vector<cv::Mat>& pyramid_a,
+                        const std::vector<cv::Point2f>& corners_a, const cv::Mat& track_a,
                         const std::vector<Eigen::Vector2d>& landmarks_a,
                         const std::vector<Eigen::Vector2d>& landmarks_b,
                         const FaceMatchingOptions& options, std::vector<Eigen::Vector2d>* points_a,
@@ -238,10 +237,12 @@ void TrackCornersWarped(const cv::Mat& grey_a, const cv::Mat& grey_b,
     const cv::Mat warped_valid = map_x >= 0;
     track_b = NormalizedToGrey8(LocallyNormalize(warped_b, Normalization(options), warped_valid));
   }
+  // Both pyramids (with their derivatives) once for the two directions; per pair, not per
+  // image: 50 images' pyramids would hold ~1.6 MB each at 341 x 512, ~11 MB for a phone's face.
   const cv::Size window = TrackerWindow(options);
-  std::vector<cv::Mat> pyramid_b;
+  std::vector<cv::Mat> pyramid_a, pyramid_b;
   const int levels = std::min(
-      static_cast<int>(pyramid_a.size() / 2) - 1,
+      cv::buildOpticalFlowPyramid(track_a, pyramid_a, window, options.pyramid_levels, true),
       cv::buildOpticalFlowPyramid(track_b, pyramid_b, window, options.pyramid_levels, true));
   const cv::TermCriteria criteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 50, 1e-3);
   std::vector<cv::Point2f> tracked = corners, back = corners;
@@ -424,14 +425,12 @@ WorkingImage ToWorkingResolution(const cv::Mat& image,
 }
 
 // One image's share of the matching, the same against every other image: its working image,
-// its landmarks' hull mask and, for warped_lk, its corners and tracker pyramid.
+// its landmarks' hull mask and, for warped_lk, its corners and the image the tracker reads.
 struct PreparedImage {
   WorkingImage working;
   cv::Mat mask;
   std::vector<cv::Point2f> corners;
-  // The Lucas-Kanade pyramid (cv::buildOpticalFlowPyramid with derivatives) of the image the
-  // tracker reads: the grey image or its local normalisation.
-  std::vector<cv::Mat> pyramid;
+  cv::Mat track;  // what the tracker reads: the grey image or its local normalisation
 };
 
 PreparedImage PrepareImage(const cv::Mat& image, const std::vector<Eigen::Vector2d>& landmarks_px,
@@ -443,11 +442,9 @@ PreparedImage PrepareImage(const cv::Mat& image, const std::vector<Eigen::Vector
   if (options.method == "warped_lk") {
     cv::goodFeaturesToTrack(grey, prepared.corners, options.max_features, options.corner_quality,
                             options.min_corner_distance_px, prepared.mask);
-    const cv::Mat track = options.normalization == "local"
-                              ? NormalizedToGrey8(LocallyNormalize(grey, Normalization(options)))
-                              : grey;
-    cv::buildOpticalFlowPyramid(track, prepared.pyramid, TrackerWindow(options),
-                                options.pyramid_levels, true);
+    prepared.track = options.normalization == "local"
+                         ? NormalizedToGrey8(LocallyNormalize(grey, Normalization(options)))
+                         : grey;
   }
   return prepared;
 }
@@ -464,7 +461,7 @@ ImageMatches MatchPreparedImages(const PreparedImage& a, const PreparedImage& b,
 
   std::vector<Eigen::Vector2d> candidates_a, candidates_b;
   if (options.method == "warped_lk") {
-    TrackCornersWarped(grey_a, grey_b, a.corners, a.pyramid, landmarks_a_px, landmarks_b_px,
+    TrackCornersWarped(grey_a, grey_b, a.corners, a.track, landmarks_a_px, landmarks_b_px,
                        options, &candidates_a, &candidates_b);
   } else {
     MatchSift(grey_a, grey_b, a.mask, b.mask, options, &candidates_a, &candidates_b);
