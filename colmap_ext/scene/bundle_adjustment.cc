@@ -251,9 +251,12 @@ std::string TriangulateAndAdjust(const FaceBundleAdjustmentOptions& options,
     }
     // Only the last round's points are kept (each round triangulates anew, clear_points 1):
     // the earlier rounds skip COLMAP's colour extraction, which decodes every photo (0.6 s for
-    // ten 12 MP photos).
+    // ten 12 MP photos). point_triangulator extracts colours whatever Mapper.extract_colors
+    // says, so it is given a folder without the photos; the "Could not read image" lines that
+    // makes stay in its log file instead of becoming the call's summary line.
     const bool colours = round + 1 == options.num_rounds && !image_path.empty() &&
                          fs::is_directory(image_path);
+    run.log_output = run_options.log_output && colours;
     const double max_error_px =
         round == 0 ? options.first_round_max_reproj_error_px : options.filter_max_reproj_error_px;
     const double angle_error_deg = round == 0 ? options.first_round_max_angle_error_deg : 2.0;
@@ -281,6 +284,13 @@ std::string TriangulateAndAdjust(const FaceBundleAdjustmentOptions& options,
         run);
     if (!result.ok()) {
       return Failure("point_triangulator", result);
+    }
+    if (run_options.log_output && !colours) {
+      LOG(INFO) << "colmap point_triangulator, round " << round + 1 << " of "
+                << options.num_rounds << ": " << FixedDigits(result.seconds, 2)
+                << " s (no colours: this round's points are not kept)"
+                << (run.log_path.empty() ? std::string()
+                                         : StrCat("; full output: ", run.log_path.string()));
     }
     Reconstruction model;
     model.Read(triangulated);
