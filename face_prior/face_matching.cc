@@ -206,10 +206,6 @@ double ShadingChange(const cv::Mat& grey_a, const cv::Mat& grey_b, const ImageMa
 
 namespace {
 
-cv::Size TrackerWindow(const FaceMatchingOptions& options) {
-  return cv::Size(options.window_size_px, options.window_size_px);
-}
-
 LocalNormalizationOptions Normalization(const FaceMatchingOptions& options) {
   LocalNormalizationOptions normalization;
   normalization.sigma_px = options.normalization_sigma_px;
@@ -218,14 +214,13 @@ LocalNormalizationOptions Normalization(const FaceMatchingOptions& options) {
 
 // Lucas-Kanade candidates (SfM pixels) between a and b warped onto a by the landmarks' piecewise
 // affine map, which undoes most of the foreshortening between the views so the windows match.
-// `corners_a` and `track_a` are a's corners and the image the tracker reads (PreparedImage).
+// `corners` and `track_a` are a's corners and the image the tracker reads (PreparedImage).
 void TrackCornersWarped(const cv::Mat& grey_a, const cv::Mat& grey_b,
-                        const std::vector<cv::Point2f>& corners_a, const cv::Mat& track_a,
+                        const std::vector<cv::Point2f>& corners, const cv::Mat& track_a,
                         const std::vector<Eigen::Vector2d>& landmarks_a,
                         const std::vector<Eigen::Vector2d>& landmarks_b,
                         const FaceMatchingOptions& options, std::vector<Eigen::Vector2d>* points_a,
                         std::vector<Eigen::Vector2d>* points_b) {
-  const std::vector<cv::Point2f>& corners = corners_a;
   if (corners.empty()) return;
   cv::Mat map_x, map_y;
   LandmarkWarp(landmarks_a, landmarks_b, grey_a.size(), &map_x, &map_y);
@@ -239,7 +234,7 @@ void TrackCornersWarped(const cv::Mat& grey_a, const cv::Mat& grey_b,
   }
   // Both pyramids (with their derivatives) once for the two directions; per pair, not per
   // image: 50 images' pyramids would hold ~1.6 MB each at 341 x 512, ~11 MB for a phone's face.
-  const cv::Size window = TrackerWindow(options);
+  const cv::Size window(options.window_size_px, options.window_size_px);
   std::vector<cv::Mat> pyramid_a, pyramid_b;
   const int levels = std::min(
       cv::buildOpticalFlowPyramid(track_a, pyramid_a, window, options.pyramid_levels, true),

@@ -2,7 +2,6 @@
 
 #include <glog/logging.h>
 
-
 #include "face_prior/exif.h"
 #include "face_prior/face_landmarker.h"
 #include "util/error.h"

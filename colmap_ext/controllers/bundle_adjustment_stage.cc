@@ -43,17 +43,13 @@ const ImagePose& ViewOf(const std::vector<ImagePose>& views, const std::string& 
   throw Error(StrCat("bundle adjustment: no view ", name));
 }
 
-// The photo `name` decoded as the pose stage decodes it (face_prior/image_poses.h), in its
-// pinhole pixels as the views' landmarks are; decoded once into *photos.
-void DecodePhoto(const std::string& image_path, const colmap::KnownCameras& known_cameras,
-                 const std::string& name, std::map<std::string, cv::Mat>* photos) {
-  cv::Mat& image = (*photos)[name];
-  if (!image.empty()) return;
-  const fs::path path = fs::path(image_path) / name;
-  image = ReadImageForDetection(path);
-  if (const colmap::Camera* camera = known_cameras.Find(name)) {
-    image = colmap::UndistortPhoto(image, *camera);
-  }
+// The photo `name` as the pose stage decodes it (face_prior/image_poses.h), in its pinhole
+// pixels as the views' landmarks are.
+cv::Mat DecodePhoto(const std::string& image_path, const colmap::KnownCameras& known_cameras,
+                    const std::string& name) {
+  const cv::Mat image = ReadImageForDetection(fs::path(image_path) / name);
+  const colmap::Camera* camera = known_cameras.Find(name);
+  return camera != nullptr ? colmap::UndistortPhoto(image, *camera) : image;
 }
 
 // Matches back to the photo's pixels, where the model's points2D are.
@@ -73,16 +69,14 @@ int MatchRemainingPairs(const AutomaticReconstructorOptions& options,
                         const std::vector<ImagePose>& views, const colmap::Reconstruction& model,
                         const ImagePairs& pairs, const std::vector<ImageMatches>& image_matches,
                         std::vector<ImageMatches>* pair_matches) {
-  std::map<std::string, cv::Mat> photos;
-  std::map<std::string, size_t> index;  // name -> position in images and landmarks
+  std::map<std::string, size_t> index;  // name -> position in images and landmarks (decoded once)
   std::vector<cv::Mat> images;
   std::vector<std::vector<Eigen::Vector2d>> landmarks;
   std::vector<std::pair<size_t, size_t>> unmatched;
   auto indexed = [&](const std::string& name) {
     const auto [it, inserted] = index.emplace(name, images.size());
     if (inserted) {
-      DecodePhoto(options.image_path, known_cameras, name, &photos);
-      images.push_back(photos.at(name));
+      images.push_back(DecodePhoto(options.image_path, known_cameras, name));
       landmarks.push_back(ViewOf(views, name).landmarks_px);
     }
     return it->second;
