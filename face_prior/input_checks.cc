@@ -74,12 +74,9 @@ InputPairCheck MeasurePair(const fs::path& image_path, const ImagePose& a, const
   pair.identical_files = !error && size_a == size_b &&
                          PhotoBytes(image_path, a.image, bytes_of) ==
                              PhotoBytes(image_path, b.image, bytes_of);
-  const Eigen::Vector3d ray_a = ProjectionCenter(a.cam_from_world) - face_center_mm;
-  const Eigen::Vector3d ray_b = ProjectionCenter(b.cam_from_world) - face_center_mm;
-  pair.baseline_deg =
-      pair.identical_files
-          ? 0.0
-          : RadToDeg(std::atan2(ray_a.cross(ray_b).norm(), ray_a.dot(ray_b)));
+  pair.baseline_deg = pair.identical_files
+                          ? 0.0
+                          : BaselineAngleDeg(a.cam_from_world, b.cam_from_world, face_center_mm);
   for (const ImageMatches& found : matches) {
     if ((found.image_a == a.image && found.image_b == b.image) ||
         (found.image_a == b.image && found.image_b == a.image)) {

@@ -55,4 +55,12 @@ inline Eigen::Vector3d ProjectionCenter(const Rigid3d& cam_from_world) {
   return cam_from_world.Inverse().translation;
 }
 
+// The angle at `point` (world frame) between two cameras' projection centres, degrees.
+inline double BaselineAngleDeg(const Rigid3d& a_from_world, const Rigid3d& b_from_world,
+                               const Eigen::Vector3d& point) {
+  const Eigen::Vector3d ray_a = ProjectionCenter(a_from_world) - point;
+  const Eigen::Vector3d ray_b = ProjectionCenter(b_from_world) - point;
+  return RadToDeg(std::atan2(ray_a.cross(ray_b).norm(), ray_a.dot(ray_b)));
+}
+
 }  // namespace dpface

@@ -153,7 +153,7 @@ bool AutomaticReconstructionController::RunIteration(int k, const StageKey& key,
                                           const std::vector<ImageMatches>& image_matches) {
     state->input_pairs = CheckInputs(options_, poses, image_matches, models_->prior, &summary_);
     state->stereo_highpass_sigma_px = ChooseStereoHighPass(
-        image_matches, options_.stereo.stereo.patch_match.highpass_sigma_px,
+        ShadingPairs(state->input_pairs), options_.stereo.stereo.patch_match.highpass_sigma_px,
         options_.highpass_min_shading_change, options_.highpass_sigma_px_auto);
   };
   PoseStageResult posed = EstimateIterationPoses(

@@ -84,12 +84,13 @@ struct AutomaticReconstructorOptions {
   // docs/benchmarks.md). 0: every iteration at max_face_size_px. >= 0.
   int fpr_max_face_size_px = 160;
   // The stereo's high-pass (PatchMatchStereo.highpass_sigma_px) by the shading: when the median
-  // over the first pose stage's view pairs of ImageMatches::shading_change exceeds
-  // highpass_min_shading_change, every iteration's stereo uses highpass_sigma_px_auto (a user's
-  // PatchMatchStereo.highpass_sigma_px > 0 is used as given). <= 0: never. The high-pass is the
-  // better stereo under a light that moves with the camera or the head and the worse one under a
-  // light fixed in the world (it costs completeness there); 0.06 separates the shading changes
-  // of the two (measured: docs/benchmarks.md). See ChooseStereoHighPass (stereo_stage.h).
+  // over the first pose stage's matched view pairs of ImageMatches::shading_change, each scaled
+  // to a 30 deg baseline, exceeds highpass_min_shading_change, every iteration's stereo uses
+  // highpass_sigma_px_auto (a user's PatchMatchStereo.highpass_sigma_px > 0 is used as given).
+  // <= 0: never. The high-pass is the better stereo under a light that moves with the camera or
+  // the head and the worse one under a light fixed in the world (it costs completeness there);
+  // 0.06 separates the shading changes of the two (measured: docs/benchmarks.md). See
+  // ChooseStereoHighPass (stereo_stage.h).
   double highpass_min_shading_change = 0.06;
   // The high-pass sigma that highpass_min_shading_change turns on (px, > 0).
   double highpass_sigma_px_auto = 2.0;

@@ -249,8 +249,8 @@ void AddStereoHighPassOptions(OptionManager* manager, double* min_shading_change
                               double* sigma_auto_px) {
   manager->Add("PatchMatchStereo.highpass_min_shading_change", min_shading_change,
                "use the high-pass (highpass_sigma_px_auto) when the median shading change "
-               "between the matched views exceeds this (a light moving with the camera or the "
-               "head; <= 0: never)");
+               "between the matched views, scaled to a 30 deg baseline, exceeds this (a light "
+               "moving with the camera or the head; <= 0: never)");
   manager->Add("PatchMatchStereo.highpass_sigma_px_auto", sigma_auto_px,
                "the high-pass sigma the shading change turns on, px (> 0)");
 }

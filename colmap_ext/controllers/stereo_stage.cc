@@ -2,6 +2,8 @@
 
 #include <glog/logging.h>
 
+#include <map>
+
 #include <opencv2/imgcodecs.hpp>
 
 #include "colmap_ext/scene/reconstruction.h"
@@ -12,12 +14,21 @@
 
 namespace dpface {
 
-std::vector<ImageMatches> WorkspaceShadingPairs(const fs::path& dense_workspace,
-                                                int num_threads) {
+std::vector<ShadingPair> WorkspaceShadingPairs(const fs::path& dense_workspace, int num_threads) {
   colmap::Reconstruction model;
   model.Read(dense_workspace / "sparse");
+  Eigen::Vector3d face_center = Eigen::Vector3d::Zero();
+  int num_landmarks = 0;
+  for (const auto& [point3D_id, point] : model.points3D) {
+    if (point3D_id >= 1 && point3D_id <= kNumFaceMeshLandmarks) {
+      face_center += point.xyz;
+      ++num_landmarks;
+    }
+  }
+  if (num_landmarks > 0) face_center /= num_landmarks;
   std::vector<ImageObservations> observations;
   std::vector<cv::Mat> images;
+  std::map<std::string, Rigid3d> cam_from_world;
   for (const auto& [image_id, image] : model.images) {
     // The face-prior model's points3D 1..468 are the landmarks.
     std::vector<Eigen::Vector3d> landmarks(kNumFaceMeshLandmarks, Eigen::Vector3d::Zero());
@@ -40,30 +51,59 @@ std::vector<ImageMatches> WorkspaceShadingPairs(const fs::path& dense_workspace,
     observation.faces.back().landmarks = std::move(landmarks);
     observations.push_back(std::move(observation));
     images.push_back(std::move(bgr));
+    cam_from_world[image.name] = image.cam_from_world;
   }
-  std::vector<ImageMatches> pairs =
-      MatchFaceViews(observations, images, 0, FaceMatchingOptions(), num_threads);
-  for (const ImageMatches& pair : pairs) {
-    VLOG(1) << pair.image_a << " - " << pair.image_b << ": " << pair.points_a_px.size()
-            << " image matches, shading change " << pair.shading_change;
+  std::vector<ShadingPair> pairs;
+  for (const ImageMatches& matched :
+       MatchFaceViews(observations, images, 0, FaceMatchingOptions(), num_threads)) {
+    if (matched.points_a_px.empty()) continue;
+    ShadingPair pair;
+    pair.shading_change = matched.shading_change;
+    pair.baseline_deg = BaselineAngleDeg(cam_from_world.at(matched.image_a),
+                                         cam_from_world.at(matched.image_b), face_center);
+    VLOG(1) << matched.image_a << " - " << matched.image_b << ": " << matched.points_a_px.size()
+            << " image matches, shading change " << pair.shading_change << ", baseline "
+            << FixedDigits(pair.baseline_deg, 1) << " deg";
+    pairs.push_back(pair);
   }
   return pairs;
 }
 
-double ChooseStereoHighPass(const std::vector<ImageMatches>& matches, double user_sigma_px,
+double ShadingChangeAtReferenceBaseline(const std::vector<ShadingPair>& pairs) {
+  std::vector<double> changes;
+  for (const ShadingPair& pair : pairs) {
+    if (pair.baseline_deg >= kMinShadingBaselineDeg) {
+      changes.push_back(pair.shading_change * kShadingBaselineDeg / pair.baseline_deg);
+    }
+  }
+  return changes.empty() ? -1 : Median(changes);
+}
+
+std::vector<ShadingPair> ShadingPairs(const std::vector<InputPairCheck>& input_pairs) {
+  std::vector<ShadingPair> pairs;
+  for (const InputPairCheck& pair : input_pairs) {
+    if (pair.num_matches > 0 && !pair.identical_files) {
+      pairs.push_back({pair.shading_change, pair.baseline_deg});
+    }
+  }
+  return pairs;
+}
+
+double ChooseStereoHighPass(const std::vector<ShadingPair>& pairs, double user_sigma_px,
                             double min_shading_change, double sigma_auto_px) {
   if (user_sigma_px > 0 || min_shading_change <= 0) return 0;
-  std::vector<double> changes;
-  for (const ImageMatches& pair : matches) {
-    if (!pair.points_a_px.empty()) changes.push_back(pair.shading_change);
+  const double change = ShadingChangeAtReferenceBaseline(pairs);
+  if (change < 0) return 0;
+  const std::string statistic =
+      StrCat("shading change ", FixedDigits(change, 3), " at a ",
+             FixedDigits(kShadingBaselineDeg, 0), " deg baseline (median over ", pairs.size(),
+             " pair(s) with image matches; threshold ", min_shading_change, ")");
+  if (!(change > min_shading_change)) {
+    VLOG(1) << "stereo without the high-pass: " << statistic;
+    return 0;
   }
-  if (changes.empty()) return 0;
-  const double change = Median(changes);
-  if (!(change > min_shading_change)) return 0;
-  LOG(INFO) << "stereo with the high-pass (sigma " << sigma_auto_px
-            << " px): the shading changes between the views (median " << FixedDigits(change, 3)
-            << " over " << changes.size() << " pair(s), above " << min_shading_change
-            << ": a light that moves with the camera or the head)";
+  LOG(INFO) << "stereo with the high-pass (sigma " << sigma_auto_px << " px): " << statistic
+            << ": a light that moves with the camera or the head";
   return sigma_auto_px;
 }
 

@@ -12,25 +12,49 @@
 #include "colmap_ext/controllers/automatic_reconstructor_options.h"
 #include "colmap_ext/controllers/workspace.h"
 #include "face_prior/face_matching.h"
+#include "face_prior/input_checks.h"
 
 namespace dpface {
 
+// One matched pair of views as the high-pass choice reads it.
+struct ShadingPair {
+  double shading_change = 0;  // ImageMatches::shading_change
+  double baseline_deg = 0;    // the angle at the face between the views' centres
+};
+
+// The shading change of the pairs' light, as if each pair were kShadingBaselineDeg apart: under
+// a light that moves with the camera or the head the shading change grows with the angle between
+// the views (the light turns with them), under a light fixed in the world it stays near 0 at any
+// angle. Measured on one-person two-view renders: ImageMatches::shading_change / baseline is
+// nearly constant per capture, and the raw shading change of fifty views' nearest neighbours
+// (~10 deg apart) under a flash is a third of its two-view pairs' (docs/benchmarks.md). The median
+// over pairs with matches and at least kMinShadingBaselineDeg (nearer views carry no light
+// direction); -1 when there is none.
+constexpr double kShadingBaselineDeg = 30.0;
+constexpr double kMinShadingBaselineDeg = 2.0;
+double ShadingChangeAtReferenceBaseline(const std::vector<ShadingPair>& pairs);
+
+// The pairs of the pose stage's input checks that have image matches (InputPairCheck's
+// shading_change and baseline_deg).
+std::vector<ShadingPair> ShadingPairs(const std::vector<InputPairCheck>& input_pairs);
+
 // The stereo's high-pass (PatchMatchOptions::highpass_sigma_px) by the shading: sigma_auto_px
-// when the median ImageMatches::shading_change over the pairs in `matches` that have matches
-// exceeds min_shading_change (a light that moves with the camera or the head), else 0. Also 0,
-// without looking at the matches, when user_sigma_px > 0 (the user's sigma is used as given) or
-// min_shading_change <= 0 (never), and when no pair has matches. Logs a high-pass it turns on.
-double ChooseStereoHighPass(const std::vector<ImageMatches>& matches, double user_sigma_px,
+// when ShadingChangeAtReferenceBaseline(pairs) exceeds min_shading_change (a light that moves
+// with the camera or the head), else 0. Also 0, without looking at the pairs, when user_sigma_px
+// > 0 (the user's sigma is used as given) or min_shading_change <= 0 (never), and when no pair
+// counts. The result does not depend on which pairs of views were matched, only on the light.
+// Logs its statistic, and a high-pass it turns on.
+double ChooseStereoHighPass(const std::vector<ShadingPair>& pairs, double user_sigma_px,
                             double min_shading_change, double sigma_auto_px);
 
-// The image matches between the views of a dense workspace made from a face-prior model
-// (`dense_workspace`/sparse, whose points3D 1..468 are each view's landmarks, and /images), as
-// the pose stage makes them (MatchFaceViews with the default FaceMatching options), for a stereo
-// that starts from a workspace (`dpface patch_match_stereo`) to choose its high-pass the
-// pipeline's way. Views without the 468 landmark tracks are left out. Throws InputError for a
-// missing or unreadable model or image.
-std::vector<ImageMatches> WorkspaceShadingPairs(const fs::path& dense_workspace,
-                                                int num_threads = -1);
+// The shading pairs between the views of a dense workspace made from a face-prior model
+// (`dense_workspace`/sparse, whose points3D 1..468 are each view's landmarks, and /images): the
+// image matches as the pose stage makes them (MatchFaceViews with the default FaceMatching
+// options), the baselines at the landmarks' centroid, for a stereo that starts from a workspace
+// (`dpface patch_match_stereo`) to choose its high-pass the pipeline's way. Views without the 468
+// landmark tracks are left out. Throws InputError for a missing or unreadable model or image.
+std::vector<ShadingPair> WorkspaceShadingPairs(const fs::path& dense_workspace,
+                                               int num_threads = -1);
 
 // Runs the stereo of iteration k on WS/dense (warm_start: from the maps there; highpass_sigma_px
 // > 0 replaces PatchMatchStereo.highpass_sigma_px) and returns which maps fusion reads
