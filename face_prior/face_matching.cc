@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <set>
 
 #include <opencv2/calib3d.hpp>
 #include <opencv2/features2d.hpp>
@@ -544,11 +545,33 @@ std::vector<ImageMatches> MatchFaceImagePairs(
   return all;
 }
 
+std::vector<std::pair<size_t, size_t>> NearestViewPairs(const std::vector<Eigen::Vector3d>& axes,
+                                                        int num_neighbours) {
+  DPFACE_CHECK(num_neighbours >= 1);
+  std::set<std::pair<size_t, size_t>> pairs;
+  for (size_t i = 0; i < axes.size(); ++i) {
+    if (axes[i].isZero()) continue;
+    std::vector<std::pair<double, size_t>> by_angle;
+    for (size_t j = 0; j < axes.size(); ++j) {
+      if (j != i && !axes[j].isZero()) by_angle.emplace_back(-axes[i].dot(axes[j]), j);
+    }
+    std::sort(by_angle.begin(), by_angle.end());
+    const size_t count = std::min(by_angle.size(), static_cast<size_t>(num_neighbours));
+    for (size_t n = 0; n < count; ++n) {
+      const size_t j = by_angle[n].second;
+      pairs.emplace(std::min(i, j), std::max(i, j));
+    }
+  }
+  return {pairs.begin(), pairs.end()};
+}
+
 std::vector<ImageMatches> MatchFaceViews(const std::vector<ImageObservations>& observations,
                                          const std::vector<cv::Mat>& images, int face_index,
-                                         const FaceMatchingOptions& options, int num_threads) {
+                                         const FaceMatchingOptions& options, int num_threads,
+                                         const std::vector<Eigen::Vector3d>& axes) {
   options.Check();
   DPFACE_CHECK(images.size() == observations.size());
+  DPFACE_CHECK(axes.empty() || axes.size() == observations.size());
   auto landmarks = [&](size_t i) {
     std::vector<Eigen::Vector2d> points;
     if (static_cast<int>(observations[i].faces.size()) <= face_index) return points;
@@ -559,13 +582,24 @@ std::vector<ImageMatches> MatchFaceViews(const std::vector<ImageObservations>& o
     return points;
   };
   std::vector<std::vector<Eigen::Vector2d>> points(observations.size());
-  for (size_t i = 0; i < observations.size(); ++i) points[i] = landmarks(i);
+  std::vector<size_t> usable;
+  for (size_t i = 0; i < observations.size(); ++i) {
+    points[i] = landmarks(i);
+    if (!points[i].empty() && !images[i].empty()) usable.push_back(i);
+  }
   std::vector<std::pair<size_t, size_t>> pairs;
-  for (size_t a = 0; a < observations.size(); ++a) {
-    if (points[a].empty() || images[a].empty()) continue;
-    const size_t last = std::min(observations.size(), a + 1 + options.num_neighbours);
-    for (size_t b = a + 1; b < last; ++b) {
-      if (!points[b].empty() && !images[b].empty()) pairs.emplace_back(a, b);
+  if (!axes.empty() && usable.size() > static_cast<size_t>(options.num_neighbours) + 1) {
+    std::vector<Eigen::Vector3d> usable_axes(observations.size(), Eigen::Vector3d::Zero());
+    for (size_t i : usable) usable_axes[i] = axes[i];
+    pairs = NearestViewPairs(usable_axes, options.num_neighbours);
+  } else {
+    std::vector<char> is_usable(observations.size(), 0);
+    for (size_t i : usable) is_usable[i] = 1;
+    for (size_t a : usable) {
+      const size_t last = std::min(observations.size(), a + 1 + options.num_neighbours);
+      for (size_t b = a + 1; b < last; ++b) {
+        if (is_usable[b]) pairs.emplace_back(a, b);
+      }
     }
   }
   std::vector<ImageMatches> all = MatchFaceImagePairs(images, points, pairs, options, num_threads);

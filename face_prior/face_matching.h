@@ -97,8 +97,9 @@ struct FaceMatchingOptions {
   // away from the true one (measured: docs/benchmarks.md), and the crop alone makes the matching
   // cheap.
   int max_face_size_px = 0;
-  // MatchFaceViews pairs each view with the next this many views in input order (all pairs for up
-  // to this + 1 views), >= 1.
+  // MatchFaceViews pairs each view with this many others (all pairs for up to this + 1 views):
+  // its nearest by viewing direction where the views' poses are given (NearestViewPairs), the
+  // next in input order otherwise, >= 1.
   int num_neighbours = 4;
 
   // Throws UsageError naming the field and value when an option is out of range.
@@ -153,12 +154,21 @@ std::vector<ImageMatches> MatchFaceImagePairs(
     const std::vector<std::pair<size_t, size_t>>& pairs, const FaceMatchingOptions& options,
     int num_threads = -1);
 
-// Matches between each view of `observations` and its next options.num_neighbours views (face
-// `face_index` of each; images[i] is observations[i]'s picture), the pairs on `num_threads`
-// threads (<= 0: all; the result does not depend on it); pairs without usable landmarks or
-// images are skipped.
+// The pairs (i, j), i < j, ascending, of each view with its `num_neighbours` nearest views by
+// the angle between their optical axes (`axes`: world-frame directions; a zero axis is a view
+// without a pose, paired with none), >= 1.
+std::vector<std::pair<size_t, size_t>> NearestViewPairs(const std::vector<Eigen::Vector3d>& axes,
+                                                        int num_neighbours);
+
+// Matches between pairs of the views of `observations` (face `face_index` of each; images[i] is
+// observations[i]'s picture) that have the face's landmarks and an image: given `axes` (one per
+// observation, as NearestViewPairs takes them) and more than options.num_neighbours + 1 such
+// views, each with its options.num_neighbours nearest by viewing direction; otherwise each with
+// its next options.num_neighbours views in input order (all pairs for up to num_neighbours + 1
+// views). The pairs run on `num_threads` threads (<= 0: all; the result does not depend on it).
 std::vector<ImageMatches> MatchFaceViews(const std::vector<ImageObservations>& observations,
                                          const std::vector<cv::Mat>& images, int face_index,
-                                         const FaceMatchingOptions& options, int num_threads = -1);
+                                         const FaceMatchingOptions& options, int num_threads = -1,
+                                         const std::vector<Eigen::Vector3d>& axes = {});
 
 }  // namespace dpface

@@ -2,6 +2,7 @@
 
 #include <glog/logging.h>
 
+#include <Eigen/Geometry>
 
 #include "face_prior/exif.h"
 #include "face_prior/face_landmarker.h"
@@ -65,14 +66,39 @@ PoseEstimationSummary EstimateImagePoses(const ImagePosesInput& input,
     }
     if (match) photos.push_back(std::move(photo));
   }
-  if (match) {
-    Timer timer;
-    image_matches = MatchFaceViews(observations, photos, options.face_index, options.matching,
-                                   options.num_threads);
-    LogElapsed(timer, "Face matching", 1);
+  if (!match) {
+    return EstimatePoses(observations, prior, options, known_focal,
+                         options.image_matches ? image_matches : std::vector<ImageMatches>());
   }
-  return EstimatePoses(observations, prior, options, known_focal,
-                       options.image_matches ? image_matches : std::vector<ImageMatches>());
+  // The pairs by viewing direction from the first poses where there are many views: the bundle
+  // adjustment that follows pairs the views the same way, so most pairs are matched once.
+  const auto match_views = [&](const PoseEstimationSummary* initial) {
+    Timer timer;
+    std::vector<Eigen::Vector3d> axes;
+    if (initial != nullptr) {
+      for (const ImagePose& view : initial->images) {
+        axes.push_back(view.success
+                           ? Eigen::Vector3d(view.cam_from_world.rotation.conjugate() *
+                                             Eigen::Vector3d::UnitZ())
+                           : Eigen::Vector3d::Zero());
+      }
+    }
+    image_matches = MatchFaceViews(observations, photos, options.face_index, options.matching,
+                                   options.num_threads, axes);
+    LogElapsed(timer, "Face matching", 1);
+  };
+  bool matched = false;
+  PoseEstimationSummary summary =
+      EstimatePoses(observations, prior, options, known_focal,
+                    [&](const PoseEstimationSummary& initial) {
+                      match_views(&initial);
+                      matched = true;
+                      return image_matches;
+                    });
+  // No joint refinement with matches (fewer than two views registered): the matches are still
+  // the input checks' evidence.
+  if (!matched) match_views(nullptr);
+  return summary;
 }
 
 }  // namespace dpface

@@ -296,6 +296,15 @@ PoseEstimationSummary EstimatePoses(const std::vector<ImageObservations>& observ
                                     const PoseEstimationOptions& options,
                                     const std::vector<KnownFocal>& known_focal,
                                     const std::vector<ImageMatches>& matches) {
+  return EstimatePoses(observations, prior, options, known_focal,
+                       [&](const PoseEstimationSummary&) { return matches; });
+}
+
+PoseEstimationSummary EstimatePoses(const std::vector<ImageObservations>& observations,
+                                    const FacePriorModel& prior,
+                                    const PoseEstimationOptions& options,
+                                    const std::vector<KnownFocal>& known_focal,
+                                    const MatchRegisteredViews& match) {
   options.Check();
   DPFACE_CHECK(prior.points.rows() == kNumFaceMeshLandmarks);
   DPFACE_CHECK(known_focal.empty() || known_focal.size() == observations.size());
@@ -316,8 +325,11 @@ PoseEstimationSummary EstimatePoses(const std::vector<ImageObservations>& observ
   }
 
   summary.points3D_mm = prior.points;
-  const bool with_matches = options.image_matches && options.match_weight > 0 &&
-                            std::any_of(matches.begin(), matches.end(),
+  std::vector<ImageMatches> matches;
+  if (options.image_matches && options.match_weight > 0 && summary.NumRegistered() >= 2) {
+    matches = match(summary);
+  }
+  const bool with_matches = std::any_of(matches.begin(), matches.end(),
                                         [](const ImageMatches& pair) {
                                           return !pair.points_a_px.empty();
                                         });

@@ -32,6 +32,7 @@
 // The prior is only a 468 x 3 point set: the pipeline calls this again with new landmarks (Face
 // Pose Refinement) or with the fitted face's 468 embedded points as the prior.
 
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -198,5 +199,19 @@ PoseEstimationSummary EstimatePoses(const std::vector<ImageObservations>& observ
                                     const PoseEstimationOptions& options,
                                     const std::vector<KnownFocal>& known_focal = {},
                                     const std::vector<ImageMatches>& matches = {});
+
+// The image matches of the joint refinement, made from the poses before it (each image's PnP and
+// the landmarks' refinement; `initial.images` in observation order), e.g. MatchFaceViews with the
+// registered views' axes (ImagePose::OpticalAxis): called once, only with image_matches and
+// match_weight > 0 and at least two registered views.
+using MatchRegisteredViews =
+    std::function<std::vector<ImageMatches>(const PoseEstimationSummary& initial)>;
+
+// EstimatePoses with the matches made by `match` from the first poses.
+PoseEstimationSummary EstimatePoses(const std::vector<ImageObservations>& observations,
+                                    const FacePriorModel& prior,
+                                    const PoseEstimationOptions& options,
+                                    const std::vector<KnownFocal>& known_focal,
+                                    const MatchRegisteredViews& match);
 
 }  // namespace dpface

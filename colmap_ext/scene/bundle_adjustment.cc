@@ -13,6 +13,7 @@
 #include "colmap_ext/scene/database.h"
 #include "colmap_ext/scene/face_reconstruction.h"
 #include "colmap_ext/scene/pinhole_camera.h"
+#include "face_prior/face_matching.h"
 #include "util/error.h"
 #include "util/timer.h"
 
@@ -131,20 +132,9 @@ std::vector<std::pair<uint32_t, uint32_t>> ViewingDirectionPairs(const Reconstru
     ids.push_back(id);
     axes.push_back(image.cam_from_world.rotation.conjugate() * Eigen::Vector3d::UnitZ());
   }
-  std::set<std::pair<uint32_t, uint32_t>> pairs;
-  for (size_t i = 0; i < ids.size(); ++i) {
-    std::vector<std::pair<double, size_t>> by_angle;
-    for (size_t j = 0; j < ids.size(); ++j) {
-      if (j != i) by_angle.emplace_back(-axes[i].dot(axes[j]), j);
-    }
-    std::sort(by_angle.begin(), by_angle.end());
-    const size_t count = std::min(by_angle.size(), static_cast<size_t>(num_neighbours));
-    for (size_t n = 0; n < count; ++n) {
-      const uint32_t a = ids[i], b = ids[by_angle[n].second];
-      pairs.emplace(std::min(a, b), std::max(a, b));
-    }
-  }
-  return {pairs.begin(), pairs.end()};
+  std::vector<std::pair<uint32_t, uint32_t>> pairs;
+  for (const auto& [i, j] : NearestViewPairs(axes, num_neighbours)) pairs.emplace_back(ids[i], ids[j]);
+  return pairs;
 }
 
 namespace {
