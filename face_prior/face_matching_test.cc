@@ -9,6 +9,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "util/error.h"
+#include "util/math.h"
 
 namespace dpface {
 namespace {
@@ -298,6 +299,65 @@ TEST(MatchFaceViews, NamesTheImagesOfEachPair) {
   EXPECT_EQ(all[0].image_a, "view0.png");
   EXPECT_EQ(all[0].image_b, "view1.png");
   EXPECT_GT(all[0].points_a_px.size(), 100u);
+}
+
+// Views on a circle about the face, given out of order: each is paired with its nearest by
+// viewing direction, whatever the input order; a view without a pose (zero axis) with none.
+TEST(NearestViewPairs, PairsEachViewWithItsNearestDirections) {
+  auto axis = [](double yaw_deg) {
+    const double yaw = DegToRad(yaw_deg);
+    return Eigen::Vector3d(std::sin(yaw), 0.0, std::cos(yaw));
+  };
+  // Input order 0, 45, 12, 31, 20 deg (no two pairs equally far apart), then a view without a
+  // pose.
+  const std::vector<Eigen::Vector3d> axes = {axis(0),  axis(45), axis(12),
+                                             axis(31), axis(20), Eigen::Vector3d::Zero()};
+  const std::vector<std::pair<size_t, size_t>> expected = {
+      {0, 2}, {1, 3}, {2, 4}, {3, 4}};  // 0-12, 45-31, 12-20, 31-20 deg
+  EXPECT_EQ(NearestViewPairs(axes, 1), expected);
+  // Two neighbours: also 0-20 and 45-20.
+  const std::vector<std::pair<size_t, size_t>> two = NearestViewPairs(axes, 2);
+  const std::vector<std::pair<size_t, size_t>> expected_two = {{0, 2}, {0, 4}, {1, 3},
+                                                               {1, 4}, {2, 4}, {3, 4}};
+  EXPECT_EQ(two, expected_two);
+  for (const auto& [i, j] : two) EXPECT_NE(j, 5u);
+  EXPECT_THROW(NearestViewPairs(axes, 0), Error);
+}
+
+// Given the views' axes, MatchFaceViews matches the nearest directions instead of the next views
+// in input order.
+TEST(MatchFaceViews, GivenAxesMatchesTheNearestViews) {
+  const WarpedPair pair = MakeWarpedPair();
+  std::vector<ImageObservations> observations(4);
+  std::vector<cv::Mat> images;
+  for (int i = 0; i < 4; ++i) {
+    observations[i].image = StrCat("view", i, ".png");
+    observations[i].width = observations[i].height = 300;
+    observations[i].faces.resize(1);
+    for (const Eigen::Vector2d& point : i % 2 == 0 ? pair.landmarks_a : pair.landmarks_b) {
+      observations[i].faces[0].landmarks.emplace_back(point.x(), point.y(), 0.0);
+    }
+    images.push_back(i % 2 == 0 ? pair.a : pair.b);
+  }
+  // Directions 0, 30, 60, 10 deg: with one neighbour each, 0-3 (0-10), 1-3 (30-10) and 1-2
+  // (30-60); in input order with one neighbour it would be 0-1, 1-2, 2-3.
+  std::vector<Eigen::Vector3d> axes;
+  for (double yaw : {0.0, 30.0, 60.0, 10.0}) {
+    axes.emplace_back(std::sin(DegToRad(yaw)), 0.0, std::cos(DegToRad(yaw)));
+  }
+  FaceMatchingOptions options;
+  options.num_neighbours = 1;
+  auto names = [](const std::vector<ImageMatches>& all) {
+    std::vector<std::string> found;
+    for (const ImageMatches& m : all) found.push_back(m.image_a + "-" + m.image_b);
+    return found;
+  };
+  EXPECT_EQ(names(MatchFaceViews(observations, images, 0, options, 1, axes)),
+            (std::vector<std::string>{"view0.png-view3.png", "view1.png-view2.png",
+                                      "view1.png-view3.png"}));
+  EXPECT_EQ(names(MatchFaceViews(observations, images, 0, options, 1)),
+            (std::vector<std::string>{"view0.png-view1.png", "view1.png-view2.png",
+                                      "view2.png-view3.png"}));
 }
 
 }  // namespace
