@@ -91,6 +91,10 @@ void PoseEstimationOptions::Check() const {
   if (!(match_weight >= 0) || !std::isfinite(match_weight)) {
     throw UsageError(StrCat("PoseEstimation.match_weight must be >= 0 (got ", match_weight, ")"));
   }
+  if (!(joint_function_tolerance > 0) || !std::isfinite(joint_function_tolerance)) {
+    throw UsageError(StrCat("PoseEstimation.joint_function_tolerance must be > 0 (got ",
+                            joint_function_tolerance, ")"));
+  }
   if (max_match_tracks < 0) {
     throw UsageError(StrCat("PoseEstimation.max_match_tracks must be >= 0 (got ",
                             max_match_tracks, ")"));

@@ -136,6 +136,9 @@ struct PoseEstimationOptions {
   // its matches (one stride for all pairs). Two and three views have a few thousand and are not
   // thinned; 50 views have ~140k, which made the refinement take ~35 s.
   int max_match_tracks = 20000;
+  // Ceres' function tolerance of the joint refinement (each of its solves ends when an
+  // iteration changes the cost by less than this fraction; Ceres' default), > 0.
+  double joint_function_tolerance = 1e-6;
 
   // Throws UsageError naming the field and value when an option is out of range.
   void Check() const;

@@ -63,6 +63,15 @@ TEST(PoseEstimationOptions, BadValuesNameTheField) {
   pose_options.max_match_tracks = -1;
   EXPECT_THROW(pose_options.Check(), UsageError);
   pose_options = PoseEstimationOptions();
+  pose_options.joint_function_tolerance = 0;
+  try {
+    pose_options.Check();
+    FAIL() << "no throw";
+  } catch (const UsageError& error) {
+    EXPECT_NE(std::string(error.what()).find("PoseEstimation.joint_function_tolerance"),
+              std::string::npos);
+  }
+  pose_options = PoseEstimationOptions();
   pose_options.shape_modes = -1;
   EXPECT_THROW(pose_options.Check(), UsageError);
   pose_options = PoseEstimationOptions();

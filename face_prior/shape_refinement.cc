@@ -284,6 +284,7 @@ bool SolveJoint(const FacePriorModel& prior, const std::vector<double>& weights,
   }
   ceres::Solver::Options solver_options;
   solver_options.max_num_iterations = options.absolute_pose.refine_max_iterations;
+  solver_options.function_tolerance = options.joint_function_tolerance;
   solver_options.linear_solver_type = ceres::SPARSE_SCHUR;
   solver_options.sparse_linear_algebra_library_type =
       ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::SUITE_SPARSE)

@@ -114,6 +114,8 @@ void AddPoseEstimationOptions(OptionManager* manager, PoseEstimationOptions* opt
                "Cauchy loss scale of the image matches, px");
   manager->Add("PoseEstimation.max_match_tracks", &options->max_match_tracks,
                "most image matches in the joint refinement (0: all; above it every k-th is kept)");
+  manager->Add("PoseEstimation.joint_function_tolerance", &options->joint_function_tolerance,
+               "Ceres function tolerance of the joint refinement (> 0)");
   manager->Add("PoseEstimation.num_threads", &options->num_threads, "threads (<= 0: all)");
 
   FaceMatchingOptions& matching = options->matching;
@@ -201,6 +203,9 @@ void AddBundleAdjustmentOptions(OptionManager* manager,
   manager->Add("BundleAdjustment.pose_match_tracks", &options->pose_match_tracks,
                "most match tracks in the pose stage's joint refinement where the adjustment "
                "follows (the smaller with PoseEstimation.max_match_tracks; 0: that one)");
+  manager->Add("BundleAdjustment.pose_function_tolerance", &options->pose_function_tolerance,
+               "Ceres function tolerance of the pose stage's joint refinement where the "
+               "adjustment follows (the larger with PoseEstimation.joint_function_tolerance)");
   manager->Add("BundleAdjustment.num_rounds", &options->num_rounds,
                "rounds of colmap point_triangulator + the bundle adjustment (COLMAP's "
                "bundle_adjuster, in process)");

@@ -201,13 +201,16 @@ PoseEstimationSummary SolvePoses(const AutomaticReconstructorOptions& options, i
                                      fitted_landmarks, &input, &fitted_prior);
   }
   // Where the bundle adjustment follows, the joint refinement with the image matches only brings
-  // the poses and the focal length close (BundleAdjustment.pose_match_tracks).
+  // the poses and the focal length close (BundleAdjustment.pose_match_tracks and
+  // pose_function_tolerance).
   if (static_cast<int>(input.observations.size()) >= options.bundle_adjustment.min_num_views) {
     const int tracks = options.bundle_adjustment.pose_match_tracks;
     if (tracks > 0 &&
         (pose_options.max_match_tracks <= 0 || tracks < pose_options.max_match_tracks)) {
       pose_options.max_match_tracks = tracks;
     }
+    pose_options.joint_function_tolerance = std::max(
+        pose_options.joint_function_tolerance, options.bundle_adjustment.pose_function_tolerance);
   }
   // Known cameras stay as given in every iteration (in their pinhole form).
   ApplyKnownCameras(known_cameras, /*undistort=*/k == 0,

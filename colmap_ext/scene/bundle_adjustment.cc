@@ -111,6 +111,9 @@ void FaceBundleAdjustmentOptions::Check() const {
   if (min_num_points < 0) fail("min_num_points", min_num_points, ">= 0");
   if (max_matches < 0) fail("max_matches", max_matches, ">= 0");
   if (pose_match_tracks < 0) fail("pose_match_tracks", pose_match_tracks, ">= 0");
+  if (!(pose_function_tolerance > 0) || !std::isfinite(pose_function_tolerance)) {
+    fail("pose_function_tolerance", pose_function_tolerance, "> 0");
+  }
 }
 
 std::string FaceBundleAdjustmentSummary::BriefReport() const {

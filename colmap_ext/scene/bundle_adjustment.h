@@ -59,6 +59,11 @@ struct FaceBundleAdjustmentOptions {
   // one alone): it only has to bring the focal length and the poses close, the adjustment then
   // refines them over every pair's matches, >= 0.
   int pose_match_tracks = 5000;
+  // Likewise its Ceres function tolerance (PoseEstimation.joint_function_tolerance, the larger
+  // of the two): the adjustment starts from its poses and focal length and converges them; a
+  // looser end saves the refinement's last iterations, which move neither (measured:
+  // docs/benchmarks.md), > 0.
+  double pose_function_tolerance = 1e-4;
   // Rounds of colmap point_triangulator + the bundle adjustment, >= 1.
   int num_rounds = 2;
   // Refine each camera's focal length (COLMAP's BundleAdjustment.refine_focal_length).

@@ -80,6 +80,14 @@ TEST(FaceBundleAdjustment, BadOptionsNameTheField) {
   } catch (const UsageError& error) {
     EXPECT_NE(std::string(error.what()).find("min_num_views = 1"), std::string::npos);
   }
+  options = FaceBundleAdjustmentOptions();
+  options.pose_function_tolerance = 0;
+  try {
+    options.Check();
+    FAIL();
+  } catch (const UsageError& error) {
+    EXPECT_NE(std::string(error.what()).find("pose_function_tolerance = 0"), std::string::npos);
+  }
 }
 
 TEST(FaceBundleAdjustment, PairsAreViewingDirectionNeighbours) {
