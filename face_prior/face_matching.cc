@@ -457,8 +457,8 @@ ImageMatches MatchPreparedImages(const PreparedImage& a, const PreparedImage& b,
 
   std::vector<Eigen::Vector2d> candidates_a, candidates_b;
   if (options.method == "warped_lk") {
-    TrackCornersWarped(grey_a, grey_b, a.corners, a.track, landmarks_a_px, landmarks_b_px,
-                       options, &candidates_a, &candidates_b);
+    TrackCornersWarped(grey_a, grey_b, a.corners, a.track, landmarks_a_px, landmarks_b_px, options,
+                       &candidates_a, &candidates_b);
   } else {
     MatchSift(grey_a, grey_b, a.mask, b.mask, options, &candidates_a, &candidates_b);
   }
@@ -573,24 +573,25 @@ std::vector<ImageMatches> MatchFaceViews(const std::vector<ImageObservations>& o
     if (points.size() != kNumFaceMeshLandmarks) points.clear();
     return points;
   };
-  std::vector<std::vector<Eigen::Vector2d>> points(observations.size());
-  std::vector<size_t> usable;
-  for (size_t i = 0; i < observations.size(); ++i) {
-    points[i] = landmarks(i);
-    if (!points[i].empty() && !images[i].empty()) usable.push_back(i);
-  }
+  const size_t n = observations.size();
+  std::vector<std::vector<Eigen::Vector2d>> points(n);
+  for (size_t i = 0; i < n; ++i) points[i] = landmarks(i);
+  auto usable = [&](size_t i) { return !points[i].empty() && !images[i].empty(); };
+  size_t num_usable = 0;
+  for (size_t i = 0; i < n; ++i) num_usable += usable(i);
   std::vector<std::pair<size_t, size_t>> pairs;
-  if (!axes.empty() && usable.size() > static_cast<size_t>(options.num_neighbours) + 1) {
-    std::vector<Eigen::Vector3d> usable_axes(observations.size(), Eigen::Vector3d::Zero());
-    for (size_t i : usable) usable_axes[i] = axes[i];
+  if (!axes.empty() && num_usable > static_cast<size_t>(options.num_neighbours) + 1) {
+    std::vector<Eigen::Vector3d> usable_axes(n, Eigen::Vector3d::Zero());
+    for (size_t i = 0; i < n; ++i) {
+      if (usable(i)) usable_axes[i] = axes[i];
+    }
     pairs = NearestViewPairs(usable_axes, options.num_neighbours);
   } else {
-    std::vector<char> is_usable(observations.size(), 0);
-    for (size_t i : usable) is_usable[i] = 1;
-    for (size_t a : usable) {
-      const size_t last = std::min(observations.size(), a + 1 + options.num_neighbours);
+    for (size_t a = 0; a < n; ++a) {
+      if (!usable(a)) continue;
+      const size_t last = std::min(n, a + 1 + options.num_neighbours);
       for (size_t b = a + 1; b < last; ++b) {
-        if (is_usable[b]) pairs.emplace_back(a, b);
+        if (usable(b)) pairs.emplace_back(a, b);
       }
     }
   }

@@ -319,8 +319,7 @@ TEST(NearestViewPairs, PairsEachViewWithItsNearestDirections) {
   const std::vector<std::pair<size_t, size_t>> two = NearestViewPairs(axes, 2);
   const std::vector<std::pair<size_t, size_t>> expected_two = {{0, 2}, {0, 4}, {1, 3},
                                                                {1, 4}, {2, 4}, {3, 4}};
-  EXPECT_EQ(two, expected_two);
-  for (const auto& [i, j] : two) EXPECT_NE(j, 5u);
+  EXPECT_EQ(two, expected_two);  // the view without a pose (5) in none
   EXPECT_THROW(NearestViewPairs(axes, 0), Error);
 }
 

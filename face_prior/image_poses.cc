@@ -2,11 +2,10 @@
 
 #include <glog/logging.h>
 
-#include <Eigen/Geometry>
-
 #include "face_prior/exif.h"
 #include "face_prior/face_landmarker.h"
 #include "util/error.h"
+#include "util/rigid3d.h"
 #include "util/timer.h"
 
 namespace dpface {
@@ -77,10 +76,7 @@ PoseEstimationSummary EstimateImagePoses(const ImagePosesInput& input,
     std::vector<Eigen::Vector3d> axes;
     if (initial != nullptr) {
       for (const ImagePose& view : initial->images) {
-        axes.push_back(view.success
-                           ? Eigen::Vector3d(view.cam_from_world.rotation.conjugate() *
-                                             Eigen::Vector3d::UnitZ())
-                           : Eigen::Vector3d::Zero());
+        axes.push_back(view.success ? OpticalAxis(view.cam_from_world) : Eigen::Vector3d::Zero());
       }
     }
     image_matches = MatchFaceViews(observations, photos, options.face_index, options.matching,
@@ -88,13 +84,12 @@ PoseEstimationSummary EstimateImagePoses(const ImagePosesInput& input,
     LogElapsed(timer, "Face matching", 1);
   };
   bool matched = false;
-  PoseEstimationSummary summary =
-      EstimatePoses(observations, prior, options, known_focal,
-                    [&](const PoseEstimationSummary& initial) {
-                      match_views(&initial);
-                      matched = true;
-                      return image_matches;
-                    });
+  PoseEstimationSummary summary = EstimatePoses(observations, prior, options, known_focal,
+                                                [&](const PoseEstimationSummary& initial) {
+                                                  match_views(&initial);
+                                                  matched = true;
+                                                  return image_matches;
+                                                });
   // No joint refinement with matches (fewer than two views registered): the matches are still
   // the input checks' evidence.
   if (!matched) match_views(nullptr);

@@ -333,10 +333,9 @@ PoseEstimationSummary EstimatePoses(const std::vector<ImageObservations>& observ
   if (options.image_matches && options.match_weight > 0 && summary.NumRegistered() >= 2) {
     matches = match(summary);
   }
-  const bool with_matches = std::any_of(matches.begin(), matches.end(),
-                                        [](const ImageMatches& pair) {
-                                          return !pair.points_a_px.empty();
-                                        });
+  const bool with_matches =
+      std::any_of(matches.begin(), matches.end(),
+                  [](const ImageMatches& pair) { return !pair.points_a_px.empty(); });
   if ((options.shape_sigma_mm > 0 || with_matches) && summary.NumRegistered() >= 2) {
     RefinePosesAndShape(prior, weights, options,
                         with_matches ? matches : std::vector<ImageMatches>(), &summary);

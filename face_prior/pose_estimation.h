@@ -205,7 +205,7 @@ PoseEstimationSummary EstimatePoses(const std::vector<ImageObservations>& observ
 
 // The image matches of the joint refinement, made from the poses before it (each image's PnP and
 // the landmarks' refinement; `initial.images` in observation order), e.g. MatchFaceViews with the
-// registered views' axes (ImagePose::OpticalAxis): called once, only with image_matches and
+// registered views' axes (OpticalAxis, util/rigid3d.h): called once, only with image_matches and
 // match_weight > 0 and at least two registered views.
 using MatchRegisteredViews =
     std::function<std::vector<ImageMatches>(const PoseEstimationSummary& initial)>;

@@ -55,6 +55,11 @@ inline Eigen::Vector3d ProjectionCenter(const Rigid3d& cam_from_world) {
   return cam_from_world.Inverse().translation;
 }
 
+// The camera's viewing direction (its +z axis) in world coordinates: R^T e_z.
+inline Eigen::Vector3d OpticalAxis(const Rigid3d& cam_from_world) {
+  return cam_from_world.rotation.conjugate() * Eigen::Vector3d::UnitZ();
+}
+
 // The angle at `point` (world frame) between two cameras' projection centres, degrees.
 inline double BaselineAngleDeg(const Rigid3d& a_from_world, const Rigid3d& b_from_world,
                                const Eigen::Vector3d& point) {

@@ -69,13 +69,14 @@ std::vector<ShadingPair> WorkspaceShadingPairs(const fs::path& dense_workspace, 
   return pairs;
 }
 
-double ShadingChangeAtReferenceBaseline(const std::vector<ShadingPair>& pairs) {
+double ShadingChangeAtReferenceBaseline(const std::vector<ShadingPair>& pairs, int* num_counted) {
   std::vector<double> changes;
   for (const ShadingPair& pair : pairs) {
     if (pair.baseline_deg >= kMinShadingBaselineDeg) {
       changes.push_back(pair.shading_change * kShadingBaselineDeg / pair.baseline_deg);
     }
   }
+  if (num_counted != nullptr) *num_counted = static_cast<int>(changes.size());
   return changes.empty() ? -1 : Median(changes);
 }
 
@@ -92,11 +93,12 @@ std::vector<ShadingPair> ShadingPairs(const std::vector<InputPairCheck>& input_p
 double ChooseStereoHighPass(const std::vector<ShadingPair>& pairs, double user_sigma_px,
                             double min_shading_change, double sigma_auto_px) {
   if (user_sigma_px > 0 || min_shading_change <= 0) return 0;
-  const double change = ShadingChangeAtReferenceBaseline(pairs);
+  int num_counted = 0;
+  const double change = ShadingChangeAtReferenceBaseline(pairs, &num_counted);
   if (change < 0) return 0;
   const std::string statistic =
       StrCat("shading change ", FixedDigits(change, 3), " at a ",
-             FixedDigits(kShadingBaselineDeg, 0), " deg baseline (median over ", pairs.size(),
+             FixedDigits(kShadingBaselineDeg, 0), " deg baseline (median over ", num_counted,
              " pair(s) with image matches; threshold ", min_shading_change, ")");
   if (!(change > min_shading_change)) {
     VLOG(1) << "stereo without the high-pass: " << statistic;

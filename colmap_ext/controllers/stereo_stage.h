@@ -25,14 +25,15 @@ struct ShadingPair {
 // The shading change of the pairs' light, as if each pair were kShadingBaselineDeg apart: under
 // a light that moves with the camera or the head the shading change grows with the angle between
 // the views (the light turns with them), under a light fixed in the world it stays near 0 at any
-// angle. Measured on one-person two-view renders: ImageMatches::shading_change / baseline is
-// nearly constant per capture, and the raw shading change of fifty views' nearest neighbours
-// (~10 deg apart) under a flash is a third of its two-view pairs' (docs/benchmarks.md). The median
-// over pairs with matches and at least kMinShadingBaselineDeg (nearer views carry no light
-// direction); -1 when there is none.
+// angle. Measured at fifty views (docs/benchmarks.md): under a moving light the raw median over
+// nearest-direction pairs (~10 deg apart) is 0.45-0.5 of the one over the next views in input
+// order (10-40 deg), and at 30 deg the two agree within 0.008. The median over pairs with
+// matches and at least kMinShadingBaselineDeg (nearer views carry no light direction), the
+// number of those in *num_counted; -1 when there is none.
 constexpr double kShadingBaselineDeg = 30.0;
 constexpr double kMinShadingBaselineDeg = 2.0;
-double ShadingChangeAtReferenceBaseline(const std::vector<ShadingPair>& pairs);
+double ShadingChangeAtReferenceBaseline(const std::vector<ShadingPair>& pairs,
+                                        int* num_counted = nullptr);
 
 // The pairs of the pose stage's input checks that have image matches (InputPairCheck's
 // shading_change and baseline_deg).

@@ -133,10 +133,12 @@ std::vector<std::pair<uint32_t, uint32_t>> ViewingDirectionPairs(const Reconstru
   std::vector<Eigen::Vector3d> axes;
   for (const auto& [id, image] : model.images) {
     ids.push_back(id);
-    axes.push_back(image.cam_from_world.rotation.conjugate() * Eigen::Vector3d::UnitZ());
+    axes.push_back(OpticalAxis(image.cam_from_world));
   }
   std::vector<std::pair<uint32_t, uint32_t>> pairs;
-  for (const auto& [i, j] : NearestViewPairs(axes, num_neighbours)) pairs.emplace_back(ids[i], ids[j]);
+  for (const auto& [i, j] : NearestViewPairs(axes, num_neighbours)) {
+    pairs.emplace_back(ids[i], ids[j]);
+  }
   return pairs;
 }
 
@@ -279,8 +281,8 @@ std::string TriangulateAndAdjust(const FaceBundleAdjustmentOptions& options,
       return Failure("point_triangulator", result);
     }
     if (run_options.log_output && !colours) {
-      LOG(INFO) << "colmap point_triangulator, round " << round + 1 << " of "
-                << options.num_rounds << ": " << FixedDigits(result.seconds, 2)
+      LOG(INFO) << "colmap point_triangulator, round " << round + 1 << " of " << options.num_rounds
+                << ": " << FixedDigits(result.seconds, 2)
                 << " s (no colours: this round's points are not kept)"
                 << (run.log_path.empty() ? std::string()
                                          : StrCat("; full output: ", run.log_path.string()));
