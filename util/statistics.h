@@ -6,6 +6,7 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 
 namespace dpface {
 
@@ -17,16 +18,27 @@ inline double Median(std::vector<double> values) {
   return values[middle];
 }
 
+// The axis-aligned bounding box of `points` (empty for no points).
+inline Eigen::AlignedBox2d BoundingBox(const std::vector<Eigen::Vector2d>& points) {
+  Eigen::AlignedBox2d box;
+  for (const Eigen::Vector2d& point : points) box.extend(point);
+  return box;
+}
+
 // The larger side of the axis-aligned bounding box of `points` (for landmarks: the face's size in
 // pixels); 0 for no points.
 inline double BoundingBoxSize(const std::vector<Eigen::Vector2d>& points) {
-  if (points.empty()) return 0;
-  Eigen::Vector2d low = points.front(), high = points.front();
-  for (const Eigen::Vector2d& point : points) {
-    low = low.cwiseMin(point);
-    high = high.cwiseMax(point);
+  return points.empty() ? 0 : BoundingBox(points).sizes().maxCoeff();
+}
+
+// `count` of the indices 0..n-1, evenly spaced from 0 (k n / count for k < count); all n when
+// count >= n. One thinning for every list that is cut to a size.
+inline std::vector<size_t> EvenlySpacedIndices(size_t n, size_t count) {
+  std::vector<size_t> indices(std::min(n, count));
+  for (size_t k = 0; k < indices.size(); ++k) {
+    indices[k] = count >= n ? k : k * n / count;
   }
-  return (high - low).maxCoeff();
+  return indices;
 }
 
 }  // namespace dpface
