@@ -103,6 +103,18 @@ bool InMask(const cv::Mat& mask, const Eigen::Vector2d& point_px) {
          mask.at<unsigned char>(row, col) != 0;
 }
 
+// The box of the landmarks' OpenCV pixels, grown by margin_px on each side, within `size`.
+cv::Rect LandmarkBox(const std::vector<Eigen::Vector2d>& landmarks_px, int margin_px,
+                     cv::Size size) {
+  const Eigen::AlignedBox2d bounds = BoundingBox(landmarks_px);
+  const Eigen::Vector2d low = bounds.min(), high = bounds.max();
+  const cv::Point top_left(static_cast<int>(std::floor(low.x() - 0.5)) - margin_px,
+                           static_cast<int>(std::floor(low.y() - 0.5)) - margin_px);
+  const cv::Point bottom_right(static_cast<int>(std::ceil(high.x() - 0.5)) + margin_px + 1,
+                               static_cast<int>(std::ceil(high.y() - 0.5)) + margin_px + 1);
+  return cv::Rect(top_left, bottom_right) & cv::Rect(0, 0, size.width, size.height);
+}
+
 // Piecewise-affine map from a's pixels to b's over the Delaunay triangles of a's landmarks, as
 // OpenCV remap tables (CV_32F, OpenCV pixels; -1 outside the triangles).
 void LandmarkWarp(const std::vector<Eigen::Vector2d>& from_px,
@@ -225,13 +237,22 @@ void TrackCornersWarped(const cv::Mat& grey_a, const cv::Mat& grey_b,
   if (corners.empty()) return;
   cv::Mat map_x, map_y;
   LandmarkWarp(landmarks_a, landmarks_b, grey_a.size(), &map_x, &map_y);
-  cv::Mat warped_b;
-  cv::remap(grey_b, warped_b, map_x, map_y, cv::INTER_CUBIC, cv::BORDER_CONSTANT, cv::Scalar(0));
+  // The warp fills a's landmark triangles only: b is warped and normalised on their box with a
+  // margin of twice the normalisation's Gaussian support, where every pixel the triangles'
+  // statistics reach lies; outside it the whole image's result would be black (warped) and 0
+  // (normalised), as it is set here.
+  const int support_px = static_cast<int>(std::ceil(4 * options.normalization_sigma_px)) + 1;
+  const cv::Rect roi = LandmarkBox(landmarks_a, 2 * support_px, grey_a.size());
+  cv::Mat warped_b(grey_a.size(), CV_8U, cv::Scalar(0));
+  cv::remap(grey_b, warped_b(roi), map_x(roi), map_y(roi), cv::INTER_CUBIC, cv::BORDER_CONSTANT,
+            cv::Scalar(0));
   cv::Mat track_b = warped_b;
   if (options.normalization == "local") {
     // b's statistics over the pixels the warp filled (its triangles), not the black outside.
-    const cv::Mat warped_valid = map_x >= 0;
-    track_b = NormalizedToGrey8(LocallyNormalize(warped_b, Normalization(options), warped_valid));
+    const cv::Mat warped_valid = map_x(roi) >= 0;
+    track_b = cv::Mat(grey_a.size(), CV_8U, cv::Scalar(128));  // NormalizedToGrey8 of 0
+    NormalizedToGrey8(LocallyNormalize(warped_b(roi).clone(), Normalization(options), warped_valid))
+        .copyTo(track_b(roi));
   }
   // Both pyramids (with their derivatives) once for the two directions; per pair, not per
   // image: 50 images' pyramids would hold ~1.6 MB each at 341 x 512, ~11 MB for a phone's face.
@@ -325,6 +346,7 @@ void FaceMatchingOptions::Check() const {
     throw UsageError(StrCat("FaceMatching.method must be warped_lk or sift (got '", method, "')"));
   }
   if (max_features < 8) fail("max_features", max_features, ">= 8");
+  if (max_tracked_corners < 0) fail("max_tracked_corners", max_tracked_corners, ">= 0");
   if (!(corner_quality > 0 && corner_quality < 1)) {
     fail("corner_quality", corner_quality, "in (0, 1)");
   }
@@ -386,11 +408,8 @@ WorkingImage ToWorkingResolution(const cv::Mat& image,
   const cv::Size size = DownscaledSize(image.cols, image.rows, long_side);
   const double scale_x = static_cast<double>(size.width) / image.cols;
   const double scale_y = static_cast<double>(size.height) / image.rows;
-  Eigen::Vector2d low = landmarks_px.front(), high = low;
-  for (const Eigen::Vector2d& point : landmarks_px) {
-    low = low.cwiseMin(point);
-    high = high.cwiseMax(point);
-  }
+  const Eigen::AlignedBox2d bounds = BoundingBox(landmarks_px);
+  const Eigen::Vector2d low = bounds.min(), high = bounds.max();
   const double margin_x = kWorkingMarginPx / scale_x, margin_y = kWorkingMarginPx / scale_y;
   auto aligned = [](double value) {
     return kCropAlignPx * static_cast<int>(std::floor(value / kCropAlignPx));
@@ -438,6 +457,14 @@ PreparedImage PrepareImage(const cv::Mat& image, const std::vector<Eigen::Vector
   if (options.method == "warped_lk") {
     cv::goodFeaturesToTrack(grey, prepared.corners, options.max_features, options.corner_quality,
                             options.min_corner_distance_px, prepared.mask);
+    if (options.max_tracked_corners > 0) {
+      std::vector<cv::Point2f> thinned;
+      for (const size_t k : EvenlySpacedIndices(prepared.corners.size(),
+                                                static_cast<size_t>(options.max_tracked_corners))) {
+        thinned.push_back(prepared.corners[k]);
+      }
+      prepared.corners = std::move(thinned);
+    }
     prepared.track = options.normalization == "local"
                          ? NormalizedToGrey8(LocallyNormalize(grey, Normalization(options)))
                          : grey;

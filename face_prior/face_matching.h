@@ -101,6 +101,13 @@ struct FaceMatchingOptions {
   // its nearest by viewing direction where the views' poses are given (NearestViewPairs), the
   // next in input order otherwise, >= 1.
   int num_neighbours = 4;
+  // Each image's corners thinned evenly (every k-th in the detector's order, strongest first) to
+  // at most this many before they are tracked (0: all of max_features), >= 0 (warped_lk). A pair
+  // gives about as many candidates as its first image has corners. Where the bundle adjustment
+  // follows, the pipeline sets it from BundleAdjustment.max_matches (AdjustmentMatching,
+  // colmap_ext/controllers/bundle_adjustment_stage.h): the adjustment would thin the matches
+  // evenly to that anyway, and the tracking is most of the matching's time.
+  int max_tracked_corners = 0;
 
   // Throws UsageError naming the field and value when an option is out of range.
   void Check() const;

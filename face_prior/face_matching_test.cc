@@ -5,7 +5,9 @@
 #include <random>
 
 #include <gtest/gtest.h>
+
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <opencv2/imgproc.hpp>
 
 #include "util/error.h"
@@ -90,6 +92,9 @@ TEST(FaceMatchingOptions, DefaultsAreValidAndBadValuesNameTheField) {
   options = FaceMatchingOptions();
   options.max_face_size_px = 0;
   EXPECT_NO_THROW(options.Check());
+  options = FaceMatchingOptions();
+  options.max_tracked_corners = -1;
+  EXPECT_THROW(options.Check(), UsageError);
   options = FaceMatchingOptions();
   options.window_size_px = 20;
   try {
@@ -182,6 +187,38 @@ TEST(MatchFaceImages, AFaceInALargePhotoIsMatchedOnItsCropAsIs) {
             (in_photo.points_b_px[k] - shift - alone.points_b_px[k]).norm() < 1e-3;
   }
   EXPECT_GE(same, count * 95 / 100);
+}
+
+// Thinning the tracked corners keeps every k-th of them: the matches are a subset of the full
+// matching's (the same corners tracked the same way), about max_tracked_corners / the corners of
+// them, still along the warp.
+TEST(MatchFaceImages, ThinnedCornersGiveAnEvenSubsetOfTheMatches) {
+  const WarpedPair pair = MakeWarpedPair();
+  FaceMatchingOptions options;
+  const ImageMatches all =
+      MatchFaceImages(pair.a, pair.b, pair.landmarks_a, pair.landmarks_b, options);
+  ASSERT_GT(all.points_a_px.size(), 400u);
+  options.max_tracked_corners = static_cast<int>(all.num_candidates / 4);
+  const ImageMatches thinned =
+      MatchFaceImages(pair.a, pair.b, pair.landmarks_a, pair.landmarks_b, options);
+  EXPECT_LE(thinned.num_candidates, options.max_tracked_corners);
+  EXPECT_GT(thinned.points_a_px.size(), all.points_a_px.size() / 6);
+  EXPECT_LT(thinned.points_a_px.size(), all.points_a_px.size() / 3);
+  size_t in_all = 0;
+  for (const Eigen::Vector2d& point : thinned.points_a_px) {
+    in_all +=
+        std::any_of(all.points_a_px.begin(), all.points_a_px.end(),
+                    [&](const Eigen::Vector2d& other) { return (other - point).norm() < 1e-9; });
+  }
+  EXPECT_GE(in_all, thinned.points_a_px.size() * 95 / 100);
+  // Spread over the face as the full set is: the mean position moves little.
+  Eigen::Vector2d mean_all = Eigen::Vector2d::Zero(), mean_thinned = Eigen::Vector2d::Zero();
+  for (const Eigen::Vector2d& point : all.points_a_px) mean_all += point / all.points_a_px.size();
+  for (const Eigen::Vector2d& point : thinned.points_a_px) {
+    mean_thinned += point / thinned.points_a_px.size();
+  }
+  EXPECT_LT((mean_all - mean_thinned).norm(), 5.0);
+  for (const double error : WarpErrors(pair, thinned)) EXPECT_LT(error, 1.0);
 }
 
 // The second view under other lighting: the locally normalised images still match along the
