@@ -334,6 +334,7 @@ PoseEstimationSummary EstimatePoses(const std::vector<ImageObservations>& observ
     matches = match(summary);
   }
   const bool with_matches =
+      options.refine_with_matches &&
       std::any_of(matches.begin(), matches.end(),
                   [](const ImageMatches& pair) { return !pair.points_a_px.empty(); });
   if ((options.shape_sigma_mm > 0 || with_matches) && summary.NumRegistered() >= 2) {

@@ -125,6 +125,10 @@ struct PoseEstimationOptions {
   // fix the frame, the scale and the shape, the matches the relative geometry. With
   // shape_sigma_mm = 0 the landmark points stay the prior's.
   bool image_matches = true;
+  // With image_matches: the joint refinement uses the matches (true), or they are only made and
+  // passed on (false: for a bundle adjustment that follows, which solves the same relative
+  // geometry over every pair's matches, and for the input checks).
+  bool refine_with_matches = true;
   FaceMatchingOptions matching;
   // Weight of one match's residuals relative to one landmark's, >= 0. Large: the landmarks'
   // errors are correlated and ~10x the matches' (measured: docs/benchmarks.md).

@@ -224,6 +224,20 @@ TEST(EstimatePoses, ImageMatchesFixTheRelativeRotation) {
   EXPECT_LT(std::abs(after.z()), 0.1);
   EXPECT_LT(after.norm(), 1.5);
 
+  // Made but not used (refine_with_matches 0, as where a bundle adjustment follows): the matching
+  // runs, the poses are the landmarks'.
+  options.refine_with_matches = false;
+  int num_calls = 0;
+  const PoseEstimationSummary passed_on =
+      EstimatePoses(views, prior, options, {}, [&](const PoseEstimationSummary&) {
+        ++num_calls;
+        return std::vector<ImageMatches>{matches};
+      });
+  EXPECT_EQ(num_calls, 1);
+  EXPECT_EQ(passed_on.num_matches_used, 0);
+  EXPECT_LT((relative_error(passed_on) - before).norm(), 1e-9);
+  options.refine_with_matches = true;
+
   // Also with the prior's shape free in the refinement.
   options.shape_sigma_mm = 3.0;
   const Eigen::Vector3d shape_free = relative_error(EstimatePoses(views, prior, options, {},

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <array>
 #include <map>
+#include <memory>
 #include <string>
 #include <utility>
 
@@ -247,12 +248,13 @@ void AddMatchResiduals(const PoseEstimationOptions& options, const std::vector<I
   }
 }
 
-// Builds E over `blocks` and `tracks` and solves it; false when Ceres gave no usable solution.
+// Builds E over `blocks` and `tracks` into the empty *problem_out and solves it; false when
+// Ceres gave no usable solution.
 bool SolveJoint(const FacePriorModel& prior, const std::vector<double>& weights,
                 const PoseEstimationOptions& options, const std::vector<ImagePose>& images,
-                std::vector<MatchTrack>* tracks, JointBlocks* blocks,
+                std::vector<MatchTrack>* tracks, JointBlocks* blocks, ceres::Problem* problem_out,
                 ceres::Solver::Summary* solver_summary) {
-  ceres::Problem problem;
+  ceres::Problem& problem = *problem_out;
   const int num_modes = static_cast<int>(blocks->mode_coefficients.size());
   if (options.shape_sigma_mm > 0) {
     for (int i = 0; i < blocks->points.rows(); ++i) {
@@ -296,15 +298,19 @@ bool SolveJoint(const FacePriorModel& prior, const std::vector<double>& weights,
   // PatchMatch and fusion then amplify in the final surface).
   solver_options.num_threads = 1;
   ceres::Solve(solver_options, &problem, solver_summary);
-  if (!solver_summary->IsSolutionUsable()) return false;
+  return solver_summary->IsSolutionUsable();
+}
+
+// The focal lengths' uncertainty after the last usable solve, on its problem (a covariance over
+// every block: computed once, not after a solve that another follows).
+void SetFocalSigmas(const PoseEstimationOptions& options, double final_cost,
+                    ceres::Problem* problem, JointBlocks* blocks) {
   for (auto& [group, focal] : blocks->focal_of_group) {
-    if (blocks->estimated_group[group] && problem.HasParameterBlock(&focal)) {
-      blocks->sigma_of_group[group] =
-          options.focal_estimation.uncertainty_inflation *
-          FocalRelativeSigma(&problem, &focal, solver_summary->final_cost);
+    if (blocks->estimated_group[group] && problem->HasParameterBlock(&focal)) {
+      blocks->sigma_of_group[group] = options.focal_estimation.uncertainty_inflation *
+                                      FocalRelativeSigma(problem, &focal, final_cost);
     }
   }
-  return true;
 }
 
 // True when the refined geometry explains `track`: its point is in front of both views and
@@ -365,8 +371,9 @@ void RefinePosesAndShape(const FacePriorModel& prior, const std::vector<double>&
   const std::map<int, double> focal_before = blocks.focal_of_group;
 
   ceres::Solver::Summary solver_summary;
+  auto problem = std::make_unique<ceres::Problem>();
   bool usable = SolveJoint(prior, weights, options, summary->images, &tracks, &blocks,
-                           &solver_summary);
+                           problem.get(), &solver_summary);
   if (usable && !tracks.empty() && options.match_weight > 0) {
     // Once more without the matches the refined geometry does not explain.
     const size_t before = tracks.size();
@@ -376,10 +383,12 @@ void RefinePosesAndShape(const FacePriorModel& prior, const std::vector<double>&
                                 }),
                  tracks.end());
     if (tracks.size() < before) {
-      usable = SolveJoint(prior, weights, options, summary->images, &tracks, &blocks,
+      problem = std::make_unique<ceres::Problem>();
+      usable = SolveJoint(prior, weights, options, summary->images, &tracks, &blocks, problem.get(),
                           &solver_summary);
     }
   }
+  if (usable) SetFocalSigmas(options, solver_summary.final_cost, problem.get(), &blocks);
   VLOG(1) << "Joint refinement of poses and shape (sigma " << options.shape_sigma_mm
             << " mm, " << blocks.mode_coefficients.size() << " shape modes, " << tracks.size()
             << " image matches): final cost " << solver_summary.final_cost
