@@ -13,7 +13,10 @@
 //
 // Used with one view after each PnP (face_prior/absolute_pose.h, step 4), for the focal search's
 // cost C(f) (face_prior/focal_estimation.h) and for the joint refinement of a camera's poses and
-// focal (face_prior/camera_poses.h).
+// focal (face_prior/camera_poses.h). With a fixed focal length each view is its own 6-parameter
+// problem, solved by a Levenberg-Marquardt of Ceres' rules (its trust region, Cauchy scaling and
+// tolerances) with analytic Jacobians, a left update of the rotation and a 6 x 6 system: the same
+// minimum, about ten times faster than Ceres' solve of it (which the free focal still uses).
 //
 // Failure modes: nothing is thrown for data. A step that puts a landmark behind its camera fails
 // to evaluate and Ceres rejects it; a solve that ends unusable leaves the poses where it stopped
