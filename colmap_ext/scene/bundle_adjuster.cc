@@ -11,6 +11,7 @@
 
 #include <Eigen/Geometry>
 
+#include "colmap_ext/scene/pinhole_bundle_solver.h"
 #include "util/error.h"
 
 namespace dpface::colmap {
@@ -105,6 +106,83 @@ int RemoveObservationsBehindCameras(Reconstruction* model) {
   return removed;
 }
 
+// The pinhole models' problem goes to pinhole_bundle_solver.h up to this many images (its dense
+// reduced camera system has 6 columns per image).
+constexpr size_t kMaxNumImagesPinholeSolver = 150;
+
+bool UsesPinholeSolver(const Reconstruction& model) {
+  if (model.images.size() > kMaxNumImagesPinholeSolver) return false;
+  for (const auto& [id, camera] : model.cameras) {
+    if (camera.model != CameraModel::kSimplePinhole && camera.model != CameraModel::kPinhole) {
+      return false;
+    }
+  }
+  return true;
+}
+
+// The same problem on pinhole cameras by SolvePinholeBundle: images, cameras and points in id
+// order, the first image held and the x of the second's translation.
+BundleAdjusterSummary AdjustPinholeBundle(const BundleAdjusterOptions& options,
+                                          BundleAdjusterSummary summary, Reconstruction* model) {
+  PinholeBundleProblem problem;
+  std::map<uint32_t, int> index_of_camera, index_of_image;
+  for (const auto& [id, camera] : model->cameras) {
+    index_of_camera[id] = static_cast<int>(problem.focals.size());
+    problem.focals.emplace_back(camera.FocalLengthX(), camera.FocalLengthY());
+    problem.two_focals.push_back(CameraModelHasTwoFocals(camera.model) ? 1 : 0);
+    problem.principal_points.emplace_back(camera.PrincipalPointX(), camera.PrincipalPointY());
+  }
+  for (const auto& [id, image] : model->images) {
+    index_of_image[id] = static_cast<int>(problem.rotations.size());
+    problem.rotations.push_back(image.cam_from_world.rotation);
+    problem.translations.push_back(image.cam_from_world.translation);
+    problem.camera_of_image.push_back(index_of_camera.at(image.camera_id));
+  }
+  problem.point_begin.push_back(0);
+  for (const auto& [point_id, point] : model->points3D) {
+    problem.points.push_back(point.xyz);
+    for (const TrackElement& element : point.track) {
+      problem.observation_image.push_back(index_of_image.at(element.image_id));
+      problem.observation_px.push_back(
+          model->images.at(element.image_id).points2D.at(element.point2D_idx).xy);
+    }
+    problem.point_begin.push_back(static_cast<int>(problem.observation_image.size()));
+  }
+  summary.num_residuals = 2 * static_cast<int>(problem.observation_image.size());
+  if (summary.num_residuals == 0) {
+    summary.message = "no observations";
+    return summary;
+  }
+  problem.refine_focal_length = options.refine_focal_length;
+  problem.fixed_image = 0;
+  problem.scale_image = 1;
+
+  PinholeBundleOptions solver_options;
+  solver_options.max_num_iterations = options.max_num_iterations;
+  solver_options.function_tolerance = options.function_tolerance;
+  solver_options.num_threads = options.num_threads;
+  const PinholeBundleSummary solved = SolvePinholeBundle(solver_options, &problem);
+  summary.success = solved.usable;
+  summary.message = solved.message;
+  summary.num_iterations = solved.num_iterations;
+  summary.initial_rms_px = std::sqrt(2 * solved.initial_cost / summary.num_residuals);
+  summary.final_rms_px = std::sqrt(2 * solved.final_cost / summary.num_residuals);
+  if (!summary.success) return summary;
+
+  for (auto& [id, image] : model->images) {
+    const int index = index_of_image.at(id);
+    image.cam_from_world = Rigid3d(problem.rotations[index], problem.translations[index]);
+  }
+  for (auto& [id, camera] : model->cameras) {
+    const Eigen::Vector2d& focal = problem.focals[index_of_camera.at(id)];
+    camera.params[0] = focal.x();
+    if (CameraModelHasTwoFocals(camera.model)) camera.params[1] = focal.y();
+  }
+  int j = 0;
+  for (auto& [point_id, point] : model->points3D) point.xyz = problem.points[j++];
+  return summary;
+}
+
 }  // namespace
 
 void BundleAdjusterOptions::Check() const {
@@ -133,6 +211,8 @@ BundleAdjusterSummary AdjustBundleInProcess(const BundleAdjusterOptions& options
     summary.message = StrCat(model->images.size(), " image(s): nothing to adjust");
     return summary;
   }
+
+  if (UsesPinholeSolver(*model)) return AdjustPinholeBundle(options, std::move(summary), model);
 
   // The unknowns, in id order: a deterministic problem.
   std::map<uint32_t, Eigen::Vector4d> rotations;  // x, y, z, w
@@ -216,6 +296,7 @@ BundleAdjusterSummary AdjustBundleInProcess(const BundleAdjusterOptions& options
   }
   ceres::Solver::Summary ceres_summary;
   ceres::Solve(solver_options, &problem, &ceres_summary);
+  VLOG(2) << ceres_summary.FullReport();
   summary.success = ceres_summary.IsSolutionUsable();
   summary.message = ceres_summary.message;
   summary.num_iterations = static_cast<int>(ceres_summary.iterations.size());

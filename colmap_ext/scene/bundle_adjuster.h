@@ -1,9 +1,10 @@
 #pragma once
 
-// COLMAP 3.8's `colmap bundle_adjuster` in process: the same problem on a sparse model, solved
-// with Ceres on one thread so that a model always adjusts to the same bits (COLMAP's command runs
-// Ceres on every core above 50000 residuals, and its multi-threaded sums change in the last digits
-// from run to run).
+// COLMAP 3.8's `colmap bundle_adjuster` in process: the same problem on a sparse model, adjusted
+// to the same bits every time (COLMAP's command runs Ceres on every core above 50000 residuals,
+// and its multi-threaded sums change in the last digits from run to run). The pinhole models
+// (SIMPLE_PINHOLE, PINHOLE) up to 150 images go to pinhole_bundle_solver.h, on num_threads and
+// about ten times faster than Ceres; the others to Ceres on one thread.
 //
 // The problem, as COLMAP's BundleAdjustmentController: observations with a non-positive depth are
 // removed first (FilterObservationsWithNegativeDepth); then every observation of a point3D is a
@@ -13,7 +14,8 @@
 // every point, and each camera's focal length(s) when refine_focal_length (principal points and
 // distortion held, as COLMAP's refine_principal_point 0 and refine_extra_params 0). The gauge is
 // COLMAP's: the first image's pose is held, and the x of the second's translation. The linear
-// solver is COLMAP's choice: dense Schur up to 50 images, sparse Schur above.
+// solver is COLMAP's choice in Ceres (dense Schur up to 50 images, sparse Schur above) and a
+// dense Schur complement in the pinhole solver.
 
 #include <string>
 
@@ -29,6 +31,8 @@ struct BundleAdjusterOptions {
   double function_tolerance = 0;
   // Refine each camera's focal length(s) (COLMAP's BundleAdjustment.refine_focal_length).
   bool refine_focal_length = true;
+  // Threads of the pinhole models' solver (<= 0: all); the result does not depend on them.
+  int num_threads = -1;
 
   // Throws UsageError naming the field and value.
   void Check() const;

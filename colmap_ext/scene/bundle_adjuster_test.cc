@@ -26,6 +26,7 @@ Reconstruction MakeScene(CameraModel model) {
   camera.height = 480;
   camera.params = {kFocalPx, 320, 240};
   if (model == CameraModel::kRadial) camera.params.insert(camera.params.end(), {-0.1, 0.02});
+  if (model == CameraModel::kPinhole) camera.params = {kFocalPx, 1.02 * kFocalPx, 320, 240};
   scene.cameras[1] = camera;
   std::mt19937 random(7);
   std::uniform_real_distribution<double> uniform(-60, 60);
@@ -122,16 +123,100 @@ TEST(BundleAdjuster, RecoversThePosesAndTheFocalLength) {
 }
 
 TEST(BundleAdjuster, HoldsTheFocalLengthAndTheDistortion) {
-  const Reconstruction truth = MakeScene(CameraModel::kRadial);
+  for (const CameraModel camera_model : {CameraModel::kRadial, CameraModel::kSimplePinhole}) {
+    SCOPED_TRACE(CameraModelName(camera_model));
+    const Reconstruction truth = MakeScene(camera_model);
+    Reconstruction model = Perturb(truth);
+    model.cameras.at(1).params[0] = kFocalPx;
+    BundleAdjusterOptions options;
+    options.refine_focal_length = false;
+    const BundleAdjusterSummary summary = AdjustBundleInProcess(options, &model);
+    ASSERT_TRUE(summary.success) << summary.BriefReport();
+    EXPECT_LT(summary.final_rms_px, 1e-6);
+    EXPECT_LT(MaxRelativeRotationErrorDeg(model, truth), 1e-6);
+    EXPECT_EQ(model.cameras.at(1).params, truth.cameras.at(1).params);
+  }
+}
+
+// The perturbed scene with 0.5 px of noise on every observation.
+Reconstruction PerturbNoisy(const Reconstruction& truth) {
   Reconstruction model = Perturb(truth);
-  model.cameras.at(1).params[0] = kFocalPx;
+  std::mt19937 random(13);
+  std::normal_distribution<double> normal(0, 0.5);
+  for (auto& [id, image] : model.images) {
+    for (Point2D& point : image.points2D)
+      point.xy += Eigen::Vector2d(normal(random), normal(random));
+  }
+  return model;
+}
+
+double MaxPoseDifference(const Reconstruction& a, const Reconstruction& b) {
+  double worst = 0;
+  for (const auto& [id, image] : a.images) {
+    const Rigid3d& other = b.images.at(id).cam_from_world;
+    worst = std::max({worst, RotationDifferenceDeg(image.cam_from_world.rotation, other.rotation),
+                      (image.cam_from_world.translation - other.translation).norm()});
+  }
+  return worst;
+}
+
+TEST(BundleAdjuster, ThePinholeSolverFindsCeresMinimum) {
+  // The pinhole models go to pinhole_bundle_solver.h, the others to Ceres: a radial camera with
+  // zero distortion is the same problem.
+  const Reconstruction noisy = PerturbNoisy(MakeScene(CameraModel::kSimplePinhole));
+  Reconstruction pinhole = noisy;
+  Reconstruction radial = noisy;
+  radial.cameras.at(1).model = CameraModel::kRadial;
+  radial.cameras.at(1).params.insert(radial.cameras.at(1).params.end(), {0.0, 0.0});
+  const BundleAdjusterSummary by_solver = AdjustBundleInProcess({}, &pinhole);
+  const BundleAdjusterSummary by_ceres = AdjustBundleInProcess({}, &radial);
+  ASSERT_TRUE(by_solver.success) << by_solver.BriefReport();
+  ASSERT_TRUE(by_ceres.success) << by_ceres.BriefReport();
+  EXPECT_GT(by_solver.final_rms_px, 0.3);  // the noise stays
+  EXPECT_NEAR(by_solver.final_rms_px, by_ceres.final_rms_px, 1e-9);
+  EXPECT_LT(MaxPoseDifference(pinhole, radial), 1e-6);
+  EXPECT_NEAR(pinhole.cameras.at(1).params[0], radial.cameras.at(1).params[0], 1e-6);
+  EXPECT_GT(std::abs(pinhole.cameras.at(1).params[0] - noisy.cameras.at(1).params[0]), 1.0);
+  for (const auto& [id, point] : pinhole.points3D) {
+    EXPECT_LT((point.xyz - radial.points3D.at(id).xyz).norm(), 1e-6) << "point " << id;
+  }
+}
+
+TEST(BundleAdjuster, ThePinholeSolverGivesTheSameBitsOnAnyNumberOfThreads) {
+  const Reconstruction noisy = PerturbNoisy(MakeScene(CameraModel::kSimplePinhole));
   BundleAdjusterOptions options;
-  options.refine_focal_length = false;
-  const BundleAdjusterSummary summary = AdjustBundleInProcess(options, &model);
+  options.max_num_iterations = 8;  // mid-way, where differences in the sums would show
+  options.num_threads = 1;
+  Reconstruction one = noisy;
+  ASSERT_TRUE(AdjustBundleInProcess(options, &one).success);
+  for (const int threads : {2, 3, 8}) {
+    options.num_threads = threads;
+    Reconstruction many = noisy;
+    ASSERT_TRUE(AdjustBundleInProcess(options, &many).success);
+    for (const auto& [id, image] : one.images) {
+      EXPECT_EQ(image.cam_from_world.rotation.coeffs(),
+                many.images.at(id).cam_from_world.rotation.coeffs())
+          << threads << " threads, image " << id;
+      EXPECT_EQ(image.cam_from_world.translation, many.images.at(id).cam_from_world.translation);
+    }
+    EXPECT_EQ(one.cameras.at(1).params, many.cameras.at(1).params);
+    for (const auto& [id, point] : one.points3D) EXPECT_EQ(point.xyz, many.points3D.at(id).xyz);
+  }
+}
+
+TEST(BundleAdjuster, ThePinholeSolverRecoversTwoFocalLengths) {
+  Reconstruction truth = MakeScene(CameraModel::kPinhole);
+  ASSERT_EQ(truth.cameras.at(1).params.size(), 4u);
+  Reconstruction model = Perturb(truth);
+  model.cameras.at(1).params[1] *= 0.97;
+  const BundleAdjusterSummary summary = AdjustBundleInProcess({}, &model);
   ASSERT_TRUE(summary.success) << summary.BriefReport();
   EXPECT_LT(summary.final_rms_px, 1e-6);
   EXPECT_LT(MaxRelativeRotationErrorDeg(model, truth), 1e-6);
-  EXPECT_EQ(model.cameras.at(1).params, truth.cameras.at(1).params);
+  EXPECT_NEAR(model.cameras.at(1).params[0], kFocalPx, 1e-4);
+  EXPECT_NEAR(model.cameras.at(1).params[1], 1.02 * kFocalPx, 1e-4);
+  EXPECT_EQ(model.cameras.at(1).params[2], 320);
+  EXPECT_EQ(model.cameras.at(1).params[3], 240);
 }
 
 TEST(BundleAdjuster, RemovesObservationsBehindTheCamera) {

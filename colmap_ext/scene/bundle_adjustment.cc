@@ -10,12 +10,15 @@
 #include <Eigen/Geometry>
 
 #include "colmap_ext/scene/bundle_adjuster.h"
-#include "colmap_ext/scene/database.h"
 #include "colmap_ext/scene/face_reconstruction.h"
 #include "colmap_ext/scene/pinhole_camera.h"
+#include "face_prior/face_landmarker.h"
 #include "face_prior/face_matching.h"
 #include "util/error.h"
+#include "util/parallel.h"
+#include "util/statistics.h"
 #include "util/timer.h"
+#include "util/triangulation.h"
 
 namespace dpface::colmap {
 namespace {
@@ -75,12 +78,6 @@ void ApplySimilarity(const Eigen::Matrix4d& transform, Reconstruction* model) {
   }
 }
 
-std::string Failure(const std::string& subcommand, const ColmapResult& result) {
-  const std::vector<std::string> last = LastLines(result.output, 1);
-  return StrCat("colmap ", subcommand, " failed (exit ", result.exit_code, ")",
-                last.empty() ? std::string() : ": " + last.front());
-}
-
 }  // namespace
 
 void FaceBundleAdjustmentOptions::Check() const {
@@ -109,6 +106,7 @@ void FaceBundleAdjustmentOptions::Check() const {
     fail("function_tolerance", function_tolerance, ">= 0");
   }
   if (min_num_points < 0) fail("min_num_points", min_num_points, ">= 0");
+  if (first_round_max_tracks < 0) fail("first_round_max_tracks", first_round_max_tracks, ">= 0");
   if (max_matches < 0) fail("max_matches", max_matches, ">= 0");
   if (pose_match_tracks < 0) fail("pose_match_tracks", pose_match_tracks, ">= 0");
   if (!(pose_function_tolerance > 0) || !std::isfinite(pose_function_tolerance)) {
@@ -158,17 +156,44 @@ size_t CheckLandmarkCount(const Reconstruction& face_prior) {
   return num_landmarks;
 }
 
-// Step 1 of the header comment: the database of the model's cameras and images with the
-// landmarks and match points as keypoints and the matches as verified pairs, and `input`, the
-// model without points whose points2D are those keypoints (as COLMAP reads them back).
-Database MakeDatabase(const Reconstruction& face_prior, const std::vector<ImagePairMatches>& matches,
-                      const FaceBundleAdjustmentOptions& options, size_t num_landmarks,
-                      Reconstruction* input_out, FaceBundleAdjustmentSummary* summary_out) {
+// Step 1 of the header comment: `input`, the model without points whose points2D are the
+// landmarks and each image's distinct match positions, and the tracks over those keypoints.
+struct MatchTracks {
+  Reconstruction input;
+  std::vector<std::vector<TrackElement>> tracks;
+};
+
+// Union-find over the images' keypoints; the smaller node is the root, so the components do not
+// depend on the order of the unions.
+class KeypointSets {
+ public:
+  explicit KeypointSets(size_t size) : parent_(size) {
+    for (size_t i = 0; i < size; ++i) parent_[i] = i;
+  }
+  size_t Find(size_t node) {
+    while (parent_[node] != node) {
+      parent_[node] = parent_[parent_[node]];
+      node = parent_[node];
+    }
+    return node;
+  }
+  void Join(size_t a, size_t b) {
+    a = Find(a);
+    b = Find(b);
+    if (a != b) parent_[std::max(a, b)] = std::min(a, b);
+  }
+
+ private:
+  std::vector<size_t> parent_;
+};
+
+MatchTracks MakeTracks(const Reconstruction& face_prior,
+                       const std::vector<ImagePairMatches>& matches,
+                       const FaceBundleAdjustmentOptions& options, size_t num_landmarks,
+                       FaceBundleAdjustmentSummary* summary_out) {
   FaceBundleAdjustmentSummary& summary = *summary_out;
   std::map<uint32_t, KeypointIndex> keypoints;
   for (const auto& [id, image] : face_prior.images) keypoints.emplace(id, KeypointIndex(image));
-  Database database;
-  for (const auto& [id, camera] : face_prior.cameras) database.cameras.push_back(camera);
   size_t total = 0;
   for (const ImagePairMatches& pair : matches) total += pair.points1_px.size();
   // The same fraction of every pair, evenly spaced.
@@ -181,123 +206,256 @@ Database MakeDatabase(const Reconstruction& face_prior, const std::vector<ImageP
               << " of each pair's kept (BundleAdjustment.max_matches " << options.max_matches
               << ")";
   }
+  struct Edge {
+    uint32_t image_id1, point2D_idx1, image_id2, point2D_idx2;
+  };
+  std::vector<Edge> edges;
   for (const ImagePairMatches& pair : matches) {
     if (!keypoints.count(pair.image_id1) || !keypoints.count(pair.image_id2) ||
         pair.image_id1 == pair.image_id2 || pair.points1_px.size() != pair.points2_px.size()) {
       throw Error(StrCat("bundle adjustment: bad matches between images ", pair.image_id1, " and ",
                          pair.image_id2));
     }
-    DatabaseMatches stored;
-    stored.image_id1 = pair.image_id1;
-    stored.image_id2 = pair.image_id2;
     std::set<std::pair<uint32_t, uint32_t>> seen;
     const size_t num_kept = static_cast<size_t>(std::ceil(keep_fraction * pair.points1_px.size()));
-    for (size_t k = 0; k < num_kept; ++k) {
-      const size_t m = k * pair.points1_px.size() / num_kept;
+    for (const size_t m : EvenlySpacedIndices(pair.points1_px.size(), num_kept)) {
       const uint32_t a = keypoints.at(pair.image_id1).Add(pair.points1_px[m]);
       const uint32_t b = keypoints.at(pair.image_id2).Add(pair.points2_px[m]);
-      if (seen.emplace(a, b).second) stored.matches.emplace_back(a, b);
+      if (seen.emplace(a, b).second) edges.push_back({pair.image_id1, a, pair.image_id2, b});
     }
-    summary.num_matches += static_cast<int>(stored.matches.size());
+    summary.num_matches += static_cast<int>(seen.size());
     if (options.landmark_tracks) {
-      for (uint32_t i = 0; i < num_landmarks; ++i) stored.matches.emplace_back(i, i);
+      for (uint32_t i = 0; i < num_landmarks; ++i) {
+        edges.push_back({pair.image_id1, i, pair.image_id2, i});
+      }
     }
-    stored.inlier_matches = stored.matches;
-    stored.config = TwoViewConfig::kCalibrated;
-    database.pairs.push_back(std::move(stored));
+    ++summary.num_pairs;
   }
-  summary.num_pairs = static_cast<int>(database.pairs.size());
-  Reconstruction& input = *input_out;
+
+  MatchTracks result;
+  Reconstruction& input = result.input;
   input = face_prior;
   input.points3D.clear();
+  std::map<uint32_t, size_t> first_node;  // image id -> its keypoint 0's node
+  std::vector<TrackElement> element_of_node;
   for (auto& [id, image] : input.images) {
-    DatabaseImage stored;
-    stored.image_id = id;
-    stored.camera_id = image.camera_id;
-    stored.name = image.name;
+    first_node[id] = element_of_node.size();
     image.points2D.clear();
     for (const Eigen::Vector2d& xy : keypoints.at(id).keypoints()) {
-      stored.keypoints_px.push_back(xy.cast<float>());
+      element_of_node.push_back({id, static_cast<uint32_t>(image.points2D.size())});
       Point2D point;
-      point.xy = xy.cast<float>().cast<double>();  // what COLMAP reads back
+      point.xy = xy;
       image.points2D.push_back(point);
     }
-    database.images.push_back(std::move(stored));
   }
-  return database;
+  KeypointSets sets(element_of_node.size());
+  std::vector<char> matched(element_of_node.size(), 0);
+  for (const Edge& edge : edges) {
+    const size_t a = first_node.at(edge.image_id1) + edge.point2D_idx1;
+    const size_t b = first_node.at(edge.image_id2) + edge.point2D_idx2;
+    sets.Join(a, b);
+    matched[a] = matched[b] = 1;
+  }
+  std::map<size_t, size_t> track_of_root;  // in the order of each track's first node
+  for (size_t node = 0; node < element_of_node.size(); ++node) {
+    if (!matched[node]) continue;
+    const auto [it, inserted] = track_of_root.emplace(sets.Find(node), result.tracks.size());
+    if (inserted) result.tracks.emplace_back();
+    result.tracks[it->second].push_back(element_of_node[node]);
+  }
+  return result;
 }
 
-// Step 2: num_rounds of `colmap point_triangulator` and `colmap bundle_adjuster` from
-// work_dir/input; *model_path_out is the last adjusted model. Returns why a run failed, or "".
+// The pinhole projection K [R | t] of an image (in the camera's pinhole pixels,
+// pinhole_camera.h).
+Eigen::Matrix<double, 3, 4> PinholeProjection(const Camera& camera, const Image& image) {
+  Eigen::Matrix3d calibration = camera.CalibrationMatrix();
+  calibration(1, 1) = calibration(0, 0);
+  return calibration * image.cam_from_world.ToMatrix();
+}
+
+struct TriangulationThresholds {
+  double max_error_px = 0;
+  double max_angle_error_deg = 0;
+  double min_tri_angle_deg = 0;
+};
+
+// One track's point: triangulated (DLT, then Gauss-Newton on the reprojection error) from its
+// observations, the worst dropped and the rest triangulated again while one is off by more than
+// the thresholds (in pixels, or in angle from its ray) or shares its image with another; kept
+// when two or more remain, in front of their cameras, and two of their rays meet at
+// min_tri_angle_deg or more.
+bool TriangulateTrack(const Reconstruction& model, const std::vector<TrackElement>& track,
+                      const TriangulationThresholds& thresholds, Point3D* point) {
+  std::vector<TrackElement> elements = track;
+  const double max_angle_rad = thresholds.max_angle_error_deg / kRadToDeg;
+  while (elements.size() >= 2) {
+    std::vector<Eigen::Matrix<double, 3, 4>> projections;
+    std::vector<Eigen::Vector2d> pixels;
+    for (const TrackElement& element : elements) {
+      const Image& image = model.images.at(element.image_id);
+      const Camera& camera = model.cameras.at(image.camera_id);
+      projections.push_back(PinholeProjection(camera, image));
+      pixels.push_back(PinholeFromImage(camera, image.points2D.at(element.point2D_idx).xy));
+    }
+    Eigen::Vector3d xyz;
+    if (!TriangulateMultiView(projections, pixels, true, &xyz)) return false;
+    // Each element's badness: the larger of its errors against the thresholds (> 1: too large).
+    std::vector<double> badness(elements.size());
+    std::map<uint32_t, int> count_of_image;
+    double error_sum = 0;
+    for (size_t e = 0; e < elements.size(); ++e) {
+      const Image& image = model.images.at(elements[e].image_id);
+      const Camera& camera = model.cameras.at(image.camera_id);
+      const Eigen::Vector2d& observed = image.points2D.at(elements[e].point2D_idx).xy;
+      const Eigen::Vector3d in_cam = image.cam_from_world * xyz;
+      const double error_px = (camera.ImgFromCam(in_cam) - observed).norm();
+      const Eigen::Vector3d ray = camera.CamFromImg(observed).homogeneous().normalized();
+      const double angle_rad = std::acos(std::clamp(ray.dot(in_cam.normalized()), -1.0, 1.0));
+      badness[e] = std::max(error_px / thresholds.max_error_px, angle_rad / max_angle_rad);
+      error_sum += error_px;
+      ++count_of_image[elements[e].image_id];
+    }
+    size_t worst = elements.size();
+    for (size_t e = 0; e < elements.size(); ++e) {
+      const bool shared = count_of_image.at(elements[e].image_id) > 1;
+      if ((badness[e] > 1 || shared) && (worst == elements.size() || badness[e] > badness[worst])) {
+        worst = e;
+      }
+    }
+    if (worst < elements.size()) {
+      elements.erase(elements.begin() + static_cast<std::ptrdiff_t>(worst));
+      continue;
+    }
+    double max_tri_angle_deg = 0;
+    for (size_t e = 0; e < elements.size(); ++e) {
+      for (size_t f = e + 1; f < elements.size(); ++f) {
+        max_tri_angle_deg =
+            std::max(max_tri_angle_deg,
+                     BaselineAngleDeg(model.images.at(elements[e].image_id).cam_from_world,
+                                      model.images.at(elements[f].image_id).cam_from_world, xyz));
+      }
+    }
+    if (max_tri_angle_deg < thresholds.min_tri_angle_deg) return false;
+    point->xyz = xyz;
+    point->error = error_sum / elements.size();
+    point->track = std::move(elements);
+    return true;
+  }
+  return false;
+}
+
+// The model's points: each track's (TriangulateTrack), with ids 1, 2, ... in the tracks' order;
+// the tracks in parallel (each on its own: the points do not depend on the threads).
+void TriangulateTracks(const std::vector<std::vector<TrackElement>>& tracks,
+                       const TriangulationThresholds& thresholds, int num_threads,
+                       Reconstruction* model) {
+  model->points3D.clear();
+  for (auto& [id, image] : model->images) {
+    for (Point2D& point : image.points2D) point.point3D_id = kInvalidPoint3DId;
+  }
+  std::vector<Point3D> points(tracks.size());
+  std::vector<char> kept(tracks.size(), 0);
+  ParallelFor(
+      0, static_cast<int>(tracks.size()),
+      [&](int t) { kept[t] = TriangulateTrack(*model, tracks[t], thresholds, &points[t]); },
+      num_threads, 64);
+  uint64_t point_id = 0;
+  for (size_t t = 0; t < tracks.size(); ++t) {
+    if (!kept[t]) continue;
+    ++point_id;
+    for (const TrackElement& element : points[t].track) {
+      model->images.at(element.image_id).points2D.at(element.point2D_idx).point3D_id = point_id;
+    }
+    model->points3D.emplace(point_id, std::move(points[t]));
+  }
+}
+
+// Each point's colour: the mean over its track of the photos' pixels under its observations
+// (image_path/<image name>, decoded as the pose stage decodes it); grey where none is read.
+void ColourPoints(const fs::path& image_path, int num_threads, Reconstruction* model) {
+  std::vector<const Image*> images;
+  for (const auto& [id, image] : model->images) images.push_back(&image);
+  // Per image: (point id, BGR) of its observations; summed below in image order.
+  std::vector<std::vector<std::pair<uint64_t, cv::Vec3b>>> samples(images.size());
+  ParallelFor(
+      0, static_cast<int>(images.size()),
+      [&](int i) {
+        cv::Mat picture;
+        try {
+          picture = ReadImageForDetection(image_path / images[i]->name);
+        } catch (const InputError& error) {
+          LOG(WARNING) << error.what() << ": no point colours from it";
+          return;
+        }
+        for (const Point2D& point : images[i]->points2D) {
+          cv::Vec3b bgr;
+          if (point.point3D_id != kInvalidPoint3DId && PixelUnder(picture, point.xy, &bgr)) {
+            samples[i].emplace_back(point.point3D_id, bgr);
+          }
+        }
+      },
+      num_threads);
+  std::map<uint64_t, std::pair<Eigen::Vector3d, int>> sums;
+  for (const auto& image_samples : samples) {
+    for (const auto& [point_id, bgr] : image_samples) {
+      auto& [sum, count] = sums[point_id];
+      if (count == 0) sum.setZero();
+      sum += Eigen::Vector3d(bgr[2], bgr[1], bgr[0]);
+      ++count;
+    }
+  }
+  for (auto& [point_id, point] : model->points3D) {
+    const auto found = sums.find(point_id);
+    point.color = found != sums.end()
+                      ? (found->second.first / found->second.second).array().round().cast<uint8_t>()
+                      : Eigen::Matrix<uint8_t, 3, 1>(200, 200, 200);
+  }
+}
+
+// Step 2: num_rounds of the triangulation and the bundle adjustment, on *model (`input` of
+// step 1, with the face prior's cameras). Returns why the adjustment failed, or "".
 std::string TriangulateAndAdjust(const FaceBundleAdjustmentOptions& options,
-                                 const fs::path& work_dir, const fs::path& database_path,
-                                 const fs::path& image_path, const ColmapRunOptions& run_options,
-                                 fs::path* model_path_out) {
-  ColmapRunOptions run = run_options;
-  run.throw_on_failure = false;
-  fs::path& model_path = *model_path_out;
-  model_path = work_dir / "input";
+                                 const std::vector<std::vector<TrackElement>>& tracks,
+                                 const fs::path& image_path, Reconstruction* model) {
   for (int round = 0; round < options.num_rounds; ++round) {
-    const fs::path triangulated = work_dir / StrCat("triangulated_", round);
-    const fs::path bundled = work_dir / StrCat("adjusted_", round);
-    for (const fs::path& folder : {triangulated, bundled}) {
-      fs::remove_all(folder);
-      CreateDirectories(folder);
-    }
-    // Only the last round's points are kept (each round triangulates anew, clear_points 1):
-    // the earlier rounds skip COLMAP's colour extraction, which decodes every photo (0.6 s for
-    // ten 12 MP photos). point_triangulator extracts colours whatever Mapper.extract_colors
-    // says, so it is given a folder without the photos; the "Could not read image" lines that
-    // makes stay in its log file instead of becoming the call's summary line.
-    const bool colours = round + 1 == options.num_rounds && !image_path.empty() &&
-                         fs::is_directory(image_path);
-    run.log_output = run_options.log_output && colours;
-    const double max_error_px =
+    Timer timer;
+    TriangulationThresholds thresholds;
+    thresholds.max_error_px =
         round == 0 ? options.first_round_max_reproj_error_px : options.filter_max_reproj_error_px;
-    const double angle_error_deg = round == 0 ? options.first_round_max_angle_error_deg : 2.0;
-    const ColmapResult result = RunColmap(
-        "point_triangulator",
-        {{"database_path", database_path.string()},
-         {"image_path", colours ? image_path.string() : work_dir.string()},
-         {"input_path", model_path.string()},
-         {"output_path", triangulated.string()},
-         {"clear_points", "1"},
-         {"Mapper.extract_colors", colours ? "1" : "0"},
-         {"Mapper.num_threads", std::to_string(options.num_threads)},
-         // The cameras stay as given: the adjustment below refines them with the poses.
-         {"Mapper.ba_refine_focal_length", "0"},
-         {"Mapper.ba_refine_principal_point", "0"},
-         {"Mapper.ba_refine_extra_params", "0"},
-         // Two views have two-view tracks only.
-         {"Mapper.tri_ignore_two_view_tracks", "0"},
-         {"Mapper.tri_create_max_angle_error", std::to_string(angle_error_deg)},
-         {"Mapper.tri_continue_max_angle_error", std::to_string(angle_error_deg)},
-         {"Mapper.tri_merge_max_reproj_error", std::to_string(max_error_px)},
-         {"Mapper.tri_complete_max_reproj_error", std::to_string(max_error_px)},
-         {"Mapper.filter_max_reproj_error", std::to_string(max_error_px)},
-         {"Mapper.filter_min_tri_angle", std::to_string(options.filter_min_tri_angle_deg)}},
-        run);
-    if (!result.ok()) {
-      return Failure("point_triangulator", result);
+    thresholds.max_angle_error_deg = round == 0 ? options.first_round_max_angle_error_deg : 2.0;
+    thresholds.min_tri_angle_deg = options.filter_min_tri_angle_deg;
+    // The first round only has to bring the prior's poses and focal length near the matches'
+    // for the next round's thresholds: a share of the tracks does that at that share of the cost.
+    std::vector<std::vector<TrackElement>> first_round_tracks;
+    const size_t max_tracks = static_cast<size_t>(options.first_round_max_tracks);
+    if (round == 0 && options.num_rounds > 1 && max_tracks > 0 && tracks.size() > max_tracks) {
+      for (const size_t t : EvenlySpacedIndices(tracks.size(), max_tracks)) {
+        first_round_tracks.push_back(tracks[t]);
+      }
     }
-    if (run_options.log_output && !colours) {
-      LOG(INFO) << "colmap point_triangulator, round " << round + 1 << " of " << options.num_rounds
-                << ": " << FixedDigits(result.seconds, 2)
-                << " s (no colours: this round's points are not kept)"
-                << (run.log_path.empty() ? std::string()
-                                         : StrCat("; full output: ", run.log_path.string()));
-    }
-    Reconstruction model;
-    model.Read(triangulated);
+    const std::vector<std::vector<TrackElement>>& round_tracks =
+        first_round_tracks.empty() ? tracks : first_round_tracks;
+    TriangulateTracks(round_tracks, thresholds, options.num_threads, model);
+    size_t num_observations = 0;
+    for (const auto& [id, point] : model->points3D) num_observations += point.track.size();
+    LOG(INFO) << "triangulation, round " << round + 1 << " of " << options.num_rounds << ": "
+              << model->points3D.size() << " of " << round_tracks.size() << " tracks, "
+              << num_observations << " observations (within " << thresholds.max_error_px
+              << " px and " << thresholds.max_angle_error_deg
+              << " deg, rays >= " << thresholds.min_tri_angle_deg << " deg apart), "
+              << FixedDigits(timer.ElapsedSeconds(), 2) << " s";
     BundleAdjusterOptions adjuster;
     adjuster.max_num_iterations = options.max_num_iterations;
     adjuster.function_tolerance = options.function_tolerance;
     adjuster.refine_focal_length = options.refine_focal_length;
-    const BundleAdjusterSummary adjusted = AdjustBundleInProcess(adjuster, &model);
+    adjuster.num_threads = options.num_threads;
+    const BundleAdjusterSummary adjusted = AdjustBundleInProcess(adjuster, model);
     LOG(INFO) << adjusted.BriefReport();
     if (!adjusted.success) return StrCat("the bundle adjustment failed: ", adjusted.message);
-    model.WriteBinary(bundled);
-    model_path = bundled;
+  }
+  if (!image_path.empty() && fs::is_directory(image_path)) {
+    ColourPoints(image_path, options.num_threads, model);
   }
   return "";
 }
@@ -305,15 +463,15 @@ std::string TriangulateAndAdjust(const FaceBundleAdjustmentOptions& options,
 // Step 3's input: `result` takes COLMAP's cameras and poses, and its landmarks are triangulated
 // with them (in the cameras' pinhole pixels, pinhole_camera.h); those that do not triangulate are
 // removed. *source and *target receive the new and the face-prior positions of the others.
-void RetriangulateLandmarks(const Reconstruction& colmap_model, Reconstruction* result_out,
+void RetriangulateLandmarks(const Reconstruction& adjusted_model, Reconstruction* result_out,
                             std::vector<Eigen::Vector3d>* source_out,
                             std::vector<Eigen::Vector3d>* target_out) {
   Reconstruction& result = *result_out;
   std::vector<Eigen::Vector3d>& source = *source_out;
   std::vector<Eigen::Vector3d>& target = *target_out;
-  for (auto& [id, camera] : result.cameras) camera = colmap_model.cameras.at(id);
+  for (auto& [id, camera] : result.cameras) camera = adjusted_model.cameras.at(id);
   for (auto& [id, image] : result.images) {
-    image.cam_from_world = colmap_model.images.at(id).cam_from_world;
+    image.cam_from_world = adjusted_model.images.at(id).cam_from_world;
   }
   std::vector<uint64_t> lost;
   for (auto& [point_id, point] : result.points3D) {
@@ -324,9 +482,7 @@ void RetriangulateLandmarks(const Reconstruction& colmap_model, Reconstruction* 
       // without distortion.
       const Image& image = result.images.at(element.image_id);
       const Camera& camera = result.cameras.at(image.camera_id);
-      Eigen::Matrix3d calibration = camera.CalibrationMatrix();
-      calibration(1, 1) = calibration(0, 0);
-      projections.push_back(calibration * image.cam_from_world.ToMatrix());
+      projections.push_back(PinholeProjection(camera, image));
       pixels.push_back(PinholeFromImage(camera, image.points2D.at(element.point2D_idx).xy));
     }
     Eigen::Vector3d xyz;
@@ -349,16 +505,16 @@ void RetriangulateLandmarks(const Reconstruction& colmap_model, Reconstruction* 
 
 // COLMAP's points beyond the landmarks into `result`: points2D L.. of each image, ids above the
 // landmarks' (id_offset + COLMAP's id); their observations are counted in the summary.
-void AddMatchPoints(const Reconstruction& colmap_model, size_t num_landmarks, uint64_t id_offset,
+void AddMatchPoints(const Reconstruction& adjusted_model, size_t num_landmarks, uint64_t id_offset,
                     Reconstruction* result_out, FaceBundleAdjustmentSummary* summary) {
   Reconstruction& result = *result_out;
   for (auto& [id, image] : result.images) {
-    const Image& colmap_image = colmap_model.images.at(id);
+    const Image& colmap_image = adjusted_model.images.at(id);
     for (size_t idx = num_landmarks; idx < colmap_image.points2D.size(); ++idx) {
       image.points2D.push_back({colmap_image.points2D[idx].xy, kInvalidPoint3DId});
     }
   }
-  for (const auto& [colmap_id, point] : colmap_model.points3D) {
+  for (const auto& [colmap_id, point] : adjusted_model.points3D) {
     const bool on_landmark = std::any_of(
         point.track.begin(), point.track.end(),
         [&](const TrackElement& element) { return element.point2D_idx < num_landmarks; });
@@ -403,45 +559,33 @@ void SummariseAdjustment(const Reconstruction& face_prior, uint64_t id_offset,
 
 }  // namespace
 
-FaceBundleAdjustmentSummary AdjustFaceReconstruction(
-    const Reconstruction& face_prior, const std::vector<ImagePairMatches>& matches,
-    const FaceBundleAdjustmentOptions& options, const fs::path& work_dir,
-    const fs::path& image_path, Reconstruction* adjusted, const ColmapRunOptions& run_options) {
+FaceBundleAdjustmentSummary AdjustFaceReconstruction(const Reconstruction& face_prior,
+                                                     const std::vector<ImagePairMatches>& matches,
+                                                     const FaceBundleAdjustmentOptions& options,
+                                                     const fs::path& image_path,
+                                                     Reconstruction* adjusted) {
   options.Check();
   Timer timer;
   FaceBundleAdjustmentSummary summary;
   face_prior.Validate();
   const size_t num_landmarks = CheckLandmarkCount(face_prior);
 
-  // 1. The database.
-  Reconstruction input;
-  const Database database =
-      MakeDatabase(face_prior, matches, options, num_landmarks, &input, &summary);
-  CreateDirectories(work_dir);
-  const fs::path database_path = work_dir / "database.db";
-  WriteDatabase(database, database_path);
-  WriteSparseModel(input, work_dir / "input", "TXT");
+  // 1. The tracks.
+  MatchTracks tracks = MakeTracks(face_prior, matches, options, num_landmarks, &summary);
   LOG(INFO) << "bundle adjustment: " << summary.num_pairs << " pairs, " << summary.num_matches
-            << " matches" << (options.landmark_tracks ? " (and the landmarks)" : "");
+            << " matches" << (options.landmark_tracks ? " (and the landmarks)" : "") << ", "
+            << tracks.tracks.size() << " tracks";
 
   // 2. Triangulate and adjust.
-  fs::path model_path;
-  summary.message =
-      TriangulateAndAdjust(options, work_dir, database_path, image_path, run_options, &model_path);
+  Reconstruction adjusted_model = std::move(tracks.input);
+  summary.message = TriangulateAndAdjust(options, tracks.tracks, image_path, &adjusted_model);
   if (!summary.message.empty()) return summary;
-  Reconstruction colmap_model;
-  colmap_model.Read(model_path);
-  if (colmap_model.images.size() != face_prior.images.size()) {
-    summary.message = StrCat("COLMAP's model has ", colmap_model.images.size(), " of ",
-                             face_prior.images.size(), " images");
-    return summary;
-  }
 
   // 3. The prior's frame and scale: the landmarks triangulated with the adjusted cameras, aligned
   // to the face-prior ones.
   Reconstruction result = face_prior;
   std::vector<Eigen::Vector3d> source, target;
-  RetriangulateLandmarks(colmap_model, &result, &source, &target);
+  RetriangulateLandmarks(adjusted_model, &result, &source, &target);
   if (source.size() < 4) {
     summary.message = StrCat(source.size(), " landmarks triangulate with the adjusted cameras");
     return summary;
@@ -459,7 +603,7 @@ FaceBundleAdjustmentSummary AdjustFaceReconstruction(
   }
 
   const uint64_t id_offset = face_prior.points3D.empty() ? 0 : face_prior.points3D.rbegin()->first;
-  AddMatchPoints(colmap_model, num_landmarks, id_offset, &result, &summary);
+  AddMatchPoints(adjusted_model, num_landmarks, id_offset, &result, &summary);
   ApplySimilarity(similarity, &result);
   SummariseAdjustment(face_prior, id_offset, &result, &summary, source.size());
   summary.seconds = timer.ElapsedSeconds();

@@ -1,31 +1,35 @@
 #pragma once
 
-// COLMAP's own triangulation and bundle adjustment, started from the face-prior poses. The
-// face-prior poses (PnP against a mean face, face_prior/pose_estimation.h) are a few degrees off
-// pairwise at many views, where COLMAP's SfM gets < 1 deg; with the poses as the initialisation,
-// COLMAP refines them over real image correspondences, and the prior keeps what SfM lacks: the
-// metric scale, the frame, and a solution when the views are few.
+// The triangulation and bundle adjustment of COLMAP's point_triangulator and bundle_adjuster,
+// in process, started from the face-prior poses. The face-prior poses (PnP against a mean face,
+// face_prior/pose_estimation.h) are a few degrees off pairwise at many views, where COLMAP's SfM
+// gets < 1 deg; with the poses as the initialisation, the adjustment refines them over real image
+// correspondences, and the prior keeps what SfM lacks: the metric scale, the frame, and a
+// solution when the views are few.
 //
 // AdjustFaceReconstruction, on a face-prior model (colmap_ext/scene/face_reconstruction.h: points2D
 // 0..L-1 are the landmarks, points3D their triangulations) and image matches between image pairs:
-//   1. a COLMAP database (colmap_ext/scene/database.h) in work_dir: the model's cameras and images,
-//      keypoints = the L landmarks, then each image's match points (one keypoint per distinct
-//      position), matches (thinned to max_matches) and two_view_geometries (config 2,
-//      calibrated: the matches passed a fundamental-matrix RANSAC) per pair; with landmark_tracks
+//   1. tracks: keypoints = each image's L landmarks, then its match points (one keypoint per
+//      distinct position); the matches (thinned to max_matches) join keypoints, and each
+//      connected component is a track (COLMAP's correspondence graph with its transitive
+//      closure: what its triangulator's track completion and merging reach); with landmark_tracks
 //      also landmark i <-> landmark i for every pair;
-//   2. num_rounds times: `colmap point_triangulator` (tracks from the matches, COLMAP's merging,
-//      completion and filtering: Mapper.filter_max_reproj_error, filter_min_tri_angle, looser in
-//      the first round, whose poses are the prior's; cameras and poses held) then COLMAP's
-//      bundle_adjuster's problem, solved in process on one thread (bundle_adjuster.h: poses,
-//      focal length per camera, points; the gauge is the first image's pose and one coordinate
-//      of the second's position), so that the same input adjusts to the same bits;
+//   2. num_rounds times: each track (in the first round at most first_round_max_tracks of them)
+//      triangulated anew with the current cameras (DLT, then
+//      Gauss-Newton on the reprojection error; the worst observation dropped while one is off by
+//      more than the round's reprojection and angle thresholds or shares its image with another,
+//      looser in the first round, whose poses are the prior's; points whose rays meet at less
+//      than filter_min_tri_angle left out), then COLMAP's bundle_adjuster's problem, on one
+//      thread (bundle_adjuster.h: poses, focal length per camera, points; the gauge is the first
+//      image's pose and one coordinate of the second's position), so that the same input adjusts
+//      to the same bits;
 //   3. the adjusted model has COLMAP's frame and an arbitrary scale: the landmarks are triangulated
-//      with the adjusted cameras (colmap::TriangulateMultiView) and the similarity
+//      with the adjusted cameras (TriangulateMultiView) and the similarity
 //      (Umeyama, PAMI 1991) from them to the face-prior model's landmark points is applied to the
 //      cameras and points: x' = s R x + t; cam_from_world' = [R_c R^T | s t_c - R_c R^T t].
 // The result keeps the face-prior model's ids and landmark points (points3D 1..L with a track in
 // every view, re-triangulated with the adjusted cameras, so fusion and LimitStereoReferences find
-// them), and adds COLMAP's match points (ids above the landmarks', points2D L.. in each image).
+// them), and adds the match points (ids above the landmarks', points2D L.. in each image).
 // World frame and units: the face prior's (mm).
 
 #include <cstdint>
@@ -35,7 +39,6 @@
 
 #include <Eigen/Core>
 
-#include "colmap_ext/scene/colmap_runner.h"
 #include "colmap_ext/scene/reconstruction.h"
 #include "util/file.h"
 
@@ -54,34 +57,50 @@ struct FaceBundleAdjustmentOptions {
   // with the tracks, and 50 views of a face 300 px wide already give ~50k matches; a few views
   // have a few thousand and are not thinned (measured: docs/benchmarks.md).
   int max_matches = 50000;
-  // The pose stage's joint refinement with image matches, where this adjustment follows, uses at
-  // most this many match tracks (PoseEstimation.max_match_tracks, the smaller of the two; 0: that
-  // one alone): it only has to bring the focal length and the poses close, the adjustment then
-  // refines them over every pair's matches, >= 0.
+  // Where this adjustment follows on three or more views, the pose stage's joint refinement with
+  // the image matches (PoseEstimation.refine_with_matches) runs before it (true) or not (false:
+  // the matches are made and passed on; the adjustment starts from the landmarks' poses and focal
+  // length). The adjustment solves the same relative geometry over every pair's matches with free
+  // points, and its first round's loose thresholds take the landmarks' focal error (up to 55 % at
+  // fifty views): without the refinement the poses and faces are as accurate at three to fifty
+  // views, in less time. Two views (min_num_views 2) always keep it: their matches do not fix the
+  // focal length (measured: docs/benchmarks.md).
+  bool pose_joint_refinement = false;
+  // With pose_joint_refinement, the refinement uses at most this many match tracks
+  // (PoseEstimation.max_match_tracks, the smaller of the two; 0: that one alone): it only has to
+  // bring the focal length and the poses close, the adjustment then refines them over every
+  // pair's matches, >= 0.
   int pose_match_tracks = 5000;
   // Likewise its Ceres function tolerance (PoseEstimation.joint_function_tolerance, the larger
   // of the two): the adjustment starts from its poses and focal length and converges them; a
   // looser end saves the refinement's last iterations, which move neither (measured:
   // docs/benchmarks.md), > 0.
   double pose_function_tolerance = 1e-4;
-  // Rounds of colmap point_triangulator + the bundle adjustment, >= 1.
+  // Rounds of the triangulation + the bundle adjustment, >= 1.
   int num_rounds = 2;
   // Refine each camera's focal length (COLMAP's BundleAdjustment.refine_focal_length).
   bool refine_focal_length = true;
-  // Also add landmark i <-> landmark i between the views of each pair as matches: COLMAP then
-  // triangulates and adjusts the landmarks like any track.
+  // Also add landmark i <-> landmark i between the views of each pair as matches: the landmarks
+  // are then triangulated and adjusted like any track.
   bool landmark_tracks = false;
-  // COLMAP's Mapper.filter_max_reproj_error (px, > 0; also the triangulator's merge and
-  // completion thresholds) and Mapper.filter_min_tri_angle (deg, >= 0).
+  // The later rounds' reprojection-error threshold of an observation (COLMAP's
+  // Mapper.filter_max_reproj_error, px, > 0) and the smallest angle at which two of a point's
+  // rays must meet (Mapper.filter_min_tri_angle, deg, >= 0).
   double filter_max_reproj_error_px = 4.0;
-  // The first round's reprojection-error threshold (px, >= filter_max_reproj_error_px) and ray
-  // angle threshold for creating and continuing tracks (deg, > 0; COLMAP's default is 2, the later
-  // rounds'): the face-prior poses disagree with the matches by more than COLMAP's defaults allow
-  // (1 deg of rotation is 14 px at f = 800 px), and a threshold that filters every observation of
-  // a view leaves the adjustment nothing to move it by. The matches passed a RANSAC already, so
-  // the first adjustment sees nearly no outliers.
+  // The first round's reprojection-error threshold (px, >= filter_max_reproj_error_px) and the
+  // angle between an observation's ray and its point (deg, > 0; COLMAP's
+  // Mapper.tri_create_max_angle_error, whose default 2 the later rounds use): the face-prior poses
+  // disagree with the matches by more than COLMAP's defaults allow (1 deg of rotation is 14 px at f
+  // = 800 px), and a threshold that filters every observation of a view leaves the adjustment
+  // nothing to move it by. The matches passed a RANSAC already, so the first adjustment sees nearly
+  // no outliers.
   double first_round_max_reproj_error_px = 100.0;
   double first_round_max_angle_error_deg = 15.0;
+  // Where a later round follows, the first round triangulates and adjusts at most this many
+  // tracks, evenly spaced (>= 0; 0: all): it only brings the prior's poses and focal length near
+  // the matches, and the next round, over every track, converges them. Fifty views have 18-30k
+  // tracks, ten 12 MP photos 18-21k, three views under 4k (measured: docs/benchmarks.md).
+  int first_round_max_tracks = 10000;
   double filter_min_tri_angle_deg = 1.5;
   // Ceres iterations of each bundle adjustment, >= 1.
   int max_num_iterations = 100;
@@ -93,7 +112,7 @@ struct FaceBundleAdjustmentOptions {
   // Fewer adjusted match points than this: the adjustment is not trusted (the face-prior poses
   // are kept), >= 0.
   int min_num_points = 100;
-  // Threads of point_triangulator (<= 0: all).
+  // Threads of the triangulation and the colours (<= 0: all; the result does not depend on them).
   int num_threads = -1;
 
   // Throws UsageError naming the field and value.
@@ -113,7 +132,7 @@ struct FaceBundleAdjustmentSummary {
   std::string message;  // why the face-prior poses were kept, when they were
   int num_pairs = 0;
   int num_matches = 0;
-  int num_points3D = 0;                   // COLMAP's adjusted match points
+  int num_points3D = 0;                   // the adjusted match points
   int num_observations = 0;               // their observations
   double mean_reprojection_error_px = 0;  // of those, after the last adjustment
   double similarity_scale = 0;  // of the similarity to the prior's frame (COLMAP units -> mm)
@@ -130,14 +149,15 @@ std::vector<std::pair<uint32_t, uint32_t>> ViewingDirectionPairs(const Reconstru
                                                                  int num_neighbours);
 
 // See the header comment. `face_prior` must hold its landmarks as points2D 0..L-1 of every image
-// (L the same in every image) and points3D with ids 1..L; image_path (may be empty) is where
-// COLMAP reads the points' colours. work_dir is created and holds the database and each round's
-// models. On success *adjusted is the adjusted model; on failure (a COLMAP run failing, too few
-// points, a degenerate similarity) success is false, the message says why and *adjusted is
-// untouched. Throws UsageError for bad options, Error for a model that breaks the contract.
-FaceBundleAdjustmentSummary AdjustFaceReconstruction(
-    const Reconstruction& face_prior, const std::vector<ImagePairMatches>& matches,
-    const FaceBundleAdjustmentOptions& options, const fs::path& work_dir,
-    const fs::path& image_path, Reconstruction* adjusted, const ColmapRunOptions& run_options = {});
+// (L the same in every image) and points3D with ids 1..L; image_path (may be empty: grey points)
+// is where the points' colours are read. On success *adjusted is the adjusted model; on failure
+// (the adjustment failing, too few points, a degenerate similarity) success is false, the message
+// says why and *adjusted is untouched. Throws UsageError for bad options, Error for a model that
+// breaks the contract.
+FaceBundleAdjustmentSummary AdjustFaceReconstruction(const Reconstruction& face_prior,
+                                                     const std::vector<ImagePairMatches>& matches,
+                                                     const FaceBundleAdjustmentOptions& options,
+                                                     const fs::path& image_path,
+                                                     Reconstruction* adjusted);
 
 }  // namespace dpface::colmap

@@ -8,9 +8,11 @@
 #include <algorithm>
 #include <random>
 
+#include "colmap_ext/scene/colmap_runner.h"
 #include "colmap_ext/scene/face_reconstruction.h"
-#include "tests/testing/face_scene_test_util.h"
 #include "tests/testing.h"
+#include "tests/testing/face_scene_test_util.h"
+#include "util/error.h"
 
 namespace dpface::colmap {
 namespace {
@@ -81,6 +83,9 @@ TEST(FaceBundleAdjustment, BadOptionsNameTheField) {
     EXPECT_NE(std::string(error.what()).find("min_num_views = 1"), std::string::npos);
   }
   options = FaceBundleAdjustmentOptions();
+  options.first_round_max_tracks = -1;
+  EXPECT_THROW(options.Check(), UsageError);
+  options = FaceBundleAdjustmentOptions();
   options.pose_function_tolerance = 0;
   try {
     options.Check();
@@ -112,7 +117,7 @@ TEST(FaceBundleAdjustment, AdjustsPerturbedPosesInThePriorsFrame) {
   Reconstruction adjusted;
   const FaceBundleAdjustmentSummary summary =
       AdjustFaceReconstruction(face_prior, testing_scenes::SceneMatches(scene, pairs, 0.3),
-                               FaceBundleAdjustmentOptions(), directory / "ba", "", &adjusted);
+                               FaceBundleAdjustmentOptions(), "", &adjusted);
   ASSERT_TRUE(summary.success) << summary.message;
   LOG(INFO) << summary.BriefReport();
   EXPECT_LT(MedianRelativeRotationErrorDeg(adjusted, scene), 0.15);
@@ -149,18 +154,84 @@ TEST(FaceBundleAdjustment, AdjustsPerturbedPosesInThePriorsFrame) {
   EXPECT_NO_THROW(RunColmap("model_analyzer", {{"path", (directory / "model").string()}}));
 }
 
+// The first round on a few of the tracks: the second, over all of them, converges to the same
+// poses and focal length, and keeps every track.
+TEST(FaceBundleAdjustment, AFirstRoundOnFewTracksEndsAsOnAll) {
+  const FaceScene scene = testing_scenes::MakeFaceScene(6, 30);
+  const Reconstruction face_prior = FacePriorModel(scene, 2.0, 1.04);
+  const auto matches =
+      testing_scenes::SceneMatches(scene, ViewingDirectionPairs(face_prior, 3), 0.3);
+  FaceBundleAdjustmentOptions options;
+  options.first_round_max_tracks = 0;
+  Reconstruction all, few;
+  const FaceBundleAdjustmentSummary on_all =
+      AdjustFaceReconstruction(face_prior, matches, options, "", &all);
+  options.first_round_max_tracks = 100;
+  const FaceBundleAdjustmentSummary on_few =
+      AdjustFaceReconstruction(face_prior, matches, options, "", &few);
+  ASSERT_TRUE(on_all.success) << on_all.message;
+  ASSERT_TRUE(on_few.success) << on_few.message;
+  ASSERT_GT(on_all.num_points3D, 500);  // many more tracks than the first round's 100
+  EXPECT_EQ(on_few.num_points3D, on_all.num_points3D);
+  EXPECT_LT(MedianRelativeRotationErrorDeg(few, scene), 0.15);
+  EXPECT_NEAR(few.cameras.at(1).FocalLengthX(), all.cameras.at(1).FocalLengthX(),
+              0.002 * all.cameras.at(1).FocalLengthX());
+  for (const auto& [id, image] : few.images) {
+    EXPECT_LT(RotationDifferenceDeg(image.cam_from_world.rotation,
+                                    all.images.at(id).cam_from_world.rotation),
+              0.05);
+  }
+}
+
+TEST(FaceBundleAdjustment, AWrongMatchLeavesItsTrack) {
+  const FaceScene scene = testing_scenes::MakeFaceScene(3, 30);
+  const Reconstruction face_prior = FacePriorModel(scene, 1.0, 1.0);
+  std::vector<ImagePairMatches> matches =
+      testing_scenes::SceneMatches(scene, {{1, 2}, {1, 3}, {2, 3}}, 0.3);
+  // 20 matches of view 1 put 30 px off in view 2: their tracks then hold view 2 twice (its
+  // position from the pair 2-3 and the wrong one), and the wrong one reprojects 30 px off.
+  ASSERT_GT(matches[0].points2_px.size(), 100u);
+  std::vector<Eigen::Vector2d> wrong;
+  for (size_t k = 0; k < 20; ++k) {
+    matches[0].points2_px[5 * k] += Eigen::Vector2d(30, 0);
+    wrong.push_back(matches[0].points2_px[5 * k]);
+  }
+  Reconstruction adjusted;
+  const FaceBundleAdjustmentSummary summary =
+      AdjustFaceReconstruction(face_prior, matches, FaceBundleAdjustmentOptions(), "", &adjusted);
+  ASSERT_TRUE(summary.success) << summary.message;
+  EXPECT_LT(summary.mean_reprojection_error_px, 0.6);
+  EXPECT_LT(MedianRelativeRotationErrorDeg(adjusted, scene), 0.2);
+  int num_wrong_found = 0;
+  for (const Point2D& point : adjusted.images.at(2).points2D) {
+    for (const Eigen::Vector2d& xy : wrong) {
+      if ((point.xy - xy).norm() > 1e-6) continue;
+      ++num_wrong_found;
+      EXPECT_EQ(point.point3D_id, kInvalidPoint3DId) << "a wrong match stayed in its track";
+    }
+  }
+  EXPECT_EQ(num_wrong_found, 20);  // kept as keypoints of the image, without a point
+  // A wrong match costs at most its point's two observations in views 1 and 2 (where no third
+  // view holds it to its track), nothing else.
+  Reconstruction clean;
+  const FaceBundleAdjustmentSummary clean_summary = AdjustFaceReconstruction(
+      face_prior, testing_scenes::SceneMatches(scene, {{1, 2}, {1, 3}, {2, 3}}, 0.3),
+      FaceBundleAdjustmentOptions(), "", &clean);
+  ASSERT_TRUE(clean_summary.success) << clean_summary.message;
+  EXPECT_GE(clean_summary.num_observations - summary.num_observations, 0);
+  EXPECT_LE(clean_summary.num_observations - summary.num_observations, 40);
+}
+
 TEST(FaceBundleAdjustment, TwoViews) {
   const FaceScene scene = testing_scenes::MakeFaceScene(2, 20);
   const Reconstruction face_prior = FacePriorModel(scene, 1.0, 1.0);
-  testing::TemporaryDirectory directory;
   Reconstruction adjusted;
   // Two views rotating about the face do not fix the focal length (the degenerate configuration
   // for self-calibration): it stays the prior's.
   FaceBundleAdjustmentOptions options;
   options.refine_focal_length = false;
-  const FaceBundleAdjustmentSummary summary =
-      AdjustFaceReconstruction(face_prior, testing_scenes::SceneMatches(scene, {{1, 2}}, 0.3),
-                               options, directory / "ba", "", &adjusted);
+  const FaceBundleAdjustmentSummary summary = AdjustFaceReconstruction(
+      face_prior, testing_scenes::SceneMatches(scene, {{1, 2}}, 0.3), options, "", &adjusted);
   ASSERT_TRUE(summary.success) << summary.message;
   EXPECT_GT(summary.num_points3D, 300);
   EXPECT_LT(MedianRelativeRotationErrorDeg(adjusted, scene), 0.2);
@@ -170,10 +241,9 @@ TEST(FaceBundleAdjustment, TwoViews) {
 TEST(FaceBundleAdjustment, WithoutMatchesThePosesAreKept) {
   const FaceScene scene = testing_scenes::MakeFaceScene(3, 20);
   const Reconstruction face_prior = FacePriorModel(scene, 1.0, 1.0);
-  testing::TemporaryDirectory directory;
   Reconstruction adjusted;
-  const FaceBundleAdjustmentSummary summary = AdjustFaceReconstruction(
-      face_prior, {}, FaceBundleAdjustmentOptions(), directory / "ba", "", &adjusted);
+  const FaceBundleAdjustmentSummary summary =
+      AdjustFaceReconstruction(face_prior, {}, FaceBundleAdjustmentOptions(), "", &adjusted);
   EXPECT_FALSE(summary.success);
   EXPECT_FALSE(summary.message.empty());
   EXPECT_TRUE(adjusted.images.empty());

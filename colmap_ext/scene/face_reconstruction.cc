@@ -45,6 +45,16 @@ void FaceReconstructionOptions::Check() const {
   }
 }
 
+bool PixelUnder(const cv::Mat& picture, const Eigen::Vector2d& xy, cv::Vec3b* bgr) {
+  const int col = static_cast<int>(std::floor(xy.x()));
+  const int row = static_cast<int>(std::floor(xy.y()));
+  if (picture.empty() || col < 0 || row < 0 || col >= picture.cols || row >= picture.rows) {
+    return false;
+  }
+  *bgr = picture.at<cv::Vec3b>(row, col);
+  return true;
+}
+
 Reconstruction BuildFaceReconstruction(const PoseEstimationSummary& poses,
                                        const FaceReconstructionOptions& options,
                                        const std::map<std::string, Camera>& known_cameras) {
@@ -135,16 +145,12 @@ Reconstruction BuildFaceReconstruction(const PoseEstimationSummary& poses,
       error_sum += ((projections[v] * point.xyz.homogeneous()).hnormalized() - pixels[v]).norm();
       point.track.push_back({static_cast<uint32_t>(v + 1), static_cast<uint32_t>(i)});
       model.images[static_cast<uint32_t>(v + 1)].points2D[i].point3D_id = point3D_id;
-      if (v < pictures.size() && !pictures[v].empty()) {
-        // SfM pixel (x, y) has its centre at (x - 0.5, y - 0.5) in OpenCV's indices.
-        const Eigen::Vector2d& xy = model.images.at(static_cast<uint32_t>(v + 1)).points2D[i].xy;
-        const int col = static_cast<int>(std::floor(xy.x()));
-        const int row = static_cast<int>(std::floor(xy.y()));
-        if (col >= 0 && row >= 0 && col < pictures[v].cols && row < pictures[v].rows) {
-          const cv::Vec3b bgr = pictures[v].at<cv::Vec3b>(row, col);
-          colour_sum += Eigen::Vector3d(bgr[2], bgr[1], bgr[0]);
-          ++num_colours;
-        }
+      cv::Vec3b bgr;
+      if (v < pictures.size() &&
+          PixelUnder(pictures[v], model.images.at(static_cast<uint32_t>(v + 1)).points2D[i].xy,
+                     &bgr)) {
+        colour_sum += Eigen::Vector3d(bgr[2], bgr[1], bgr[0]);
+        ++num_colours;
       }
     }
     point.error = error_sum / static_cast<double>(registered.size());

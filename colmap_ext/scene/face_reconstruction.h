@@ -26,6 +26,7 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <opencv2/core.hpp>
 
 #include "colmap_ext/scene/reconstruction.h"
 #include "face_prior/pose_estimation.h"
@@ -62,6 +63,10 @@ struct FaceReconstructionOptions {
 Reconstruction BuildFaceReconstruction(const PoseEstimationSummary& poses,
                                        const FaceReconstructionOptions& options = {},
                                        const std::map<std::string, Camera>& known_cameras = {});
+
+// The BGR pixel of `picture` under SfM pixel `xy` (whose centre is at (x - 0.5, y - 0.5) in
+// OpenCV's indices); false outside the picture. Points3D take the mean of these over their track.
+bool PixelUnder(const cv::Mat& picture, const Eigen::Vector2d& xy, cv::Vec3b* bgr);
 
 // Writes `model` as `folder` (e.g. WS/sparse/0): binary ("BIN") or text ("TXT") files are written
 // into a temporary sibling folder that then replaces `folder`, so a failure leaves no partial model
