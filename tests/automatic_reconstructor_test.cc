@@ -455,19 +455,21 @@ TEST(AutomaticReconstructor, BundleAdjustmentFromFacePriorPoses) {
   const std::string adjusted = report.at("iterations")[0].at("bundle_adjustment");
   EXPECT_EQ(adjusted.rfind("bundle adjustment: 1 pairs", 0), 0u) << adjusted;
   EXPECT_GT(report.at("iterations")[0].at("num_fused_points").get<int>(), 5000);
-  EXPECT_TRUE(fs::exists(dir / "ws1/bundle_adjustment/database.db"));
   colmap::Reconstruction model;
   model.Read(dir / "ws1/sparse/0");
   ASSERT_EQ(model.images.size(), 2u);
-  int num_landmarks = 0;
+  int num_landmarks = 0, num_grey = 0;
   for (const auto& [id, point] : model.points3D) {
     if (id <= 468) {
       ++num_landmarks;
       EXPECT_EQ(point.track.size(), 2u);
+    } else if (point.color == Eigen::Matrix<uint8_t, 3, 1>(200, 200, 200) || point.color.isZero()) {
+      ++num_grey;  // no colour read from the photos
     }
   }
   EXPECT_GT(num_landmarks, 400);
-  EXPECT_GT(model.points3D.size(), 468u + 100u);  // COLMAP's match points
+  EXPECT_GT(model.points3D.size(), 468u + 100u);  // the adjustment's match points
+  EXPECT_LT(num_grey, 10) << "the match points take the photos' colours";
   // The adjustment's result against the renders: its points reproject onto their observations,
   // and the two cameras stand as rendered. The model's world is the face prior's (its own origin
   // and scale), so the poses compare as the relative rotation and the direction of the baseline.

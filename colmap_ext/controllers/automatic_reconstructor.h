@@ -9,7 +9,7 @@
 //   2. pose        PnP of the landmarks against the prior  -> WS/sparse/0 (COLMAP model)
 //      (iteration 0: the input checks, and an overlap probe when a pair has no image matches)
 //   2b. bundle adjustment (from BundleAdjustment.min_num_views views on): COLMAP's
-//                  point_triangulator + bundle_adjuster (in process) from those poses, in the
+//                  triangulation + bundle_adjuster (in process) from those poses, in the
 //                  prior's frame and scale (colmap_ext/scene/bundle_adjustment.h) -> WS/sparse/0
 //   3. dense       colmap image_undistorter + face masks   -> WS/dense/{images,sparse,masks}
 //   4. stereo      PatchMatch (cpu | sgbm | colmap)        -> WS/dense/stereo/*_maps/*.bin

@@ -2,6 +2,7 @@
 
 #include <glog/logging.h>
 
+#include <algorithm>
 #include <map>
 #include <string>
 #include <utility>
@@ -91,7 +92,8 @@ int MatchRemainingPairs(const AutomaticReconstructorOptions& options,
     names.emplace_back(name1, name2);
   }
   std::vector<ImageMatches> matched_here = MatchFaceImagePairs(
-      images, landmarks, unmatched, options.pose.matching, options.pose.num_threads);
+      images, landmarks, unmatched, AdjustmentMatching(options, static_cast<int>(views.size())),
+      options.pose.num_threads);
   for (size_t i = 0; i < matched_here.size(); ++i) {
     matched_here[i].image_a = names[i].first;
     matched_here[i].image_b = names[i].second;
@@ -155,6 +157,28 @@ void TakeAdjustedViews(const colmap::Reconstruction& model, int k, bool refine_f
 
 }  // namespace
 
+// A pair keeps a third or more of its first image's corners as matches (0.43 at fifty views
+// of 768 x 1024, 0.5 of 341 x 512: neighbours 10-20 deg apart, measured: docs/benchmarks.md).
+constexpr int kCornersPerMatch = 3;
+
+FaceMatchingOptions AdjustmentMatching(const AutomaticReconstructorOptions& options,
+                                       int num_views) {
+  FaceMatchingOptions matching = options.pose.matching;
+  const colmap::FaceBundleAdjustmentOptions& adjustment = options.bundle_adjustment;
+  if (num_views < adjustment.min_num_views) return matching;
+  // The pose stage pairs the views as the adjustment will, so that nearly all of its pairs are
+  // matched in one batch, each photo decoded and prepared once.
+  matching.num_neighbours = std::max(matching.num_neighbours, adjustment.num_neighbours);
+  if (adjustment.max_matches <= 0) return matching;
+  const int fewest_pairs =
+      std::max(1, num_views * std::min(adjustment.num_neighbours, num_views - 1) / 2);
+  const int corners = (kCornersPerMatch * adjustment.max_matches + fewest_pairs - 1) / fewest_pairs;
+  if (matching.max_tracked_corners <= 0 || corners < matching.max_tracked_corners) {
+    matching.max_tracked_corners = corners;
+  }
+  return matching;
+}
+
 void AdjustBundle(const AutomaticReconstructorOptions& options, const Workspace& workspace, int k,
                   const colmap::KnownCameras& known_cameras, const std::string& color_image_path,
                   const std::vector<ImageMatches>& image_matches,
@@ -182,11 +206,8 @@ void AdjustBundle(const AutomaticReconstructorOptions& options, const Workspace&
             << " matched here, the others by the pose stage), " << matches.size()
             << " with matches";
   colmap::Reconstruction adjusted;
-  colmap::ColmapRunOptions run_options;
-  run_options.log_path = workspace.ColmapLog(k, "bundle_adjustment");
-  const colmap::FaceBundleAdjustmentSummary result = colmap::AdjustFaceReconstruction(
-      *model, matches, adjustment, workspace.root() / "bundle_adjustment", color_image_path,
-      &adjusted, run_options);
+  const colmap::FaceBundleAdjustmentSummary result =
+      colmap::AdjustFaceReconstruction(*model, matches, adjustment, color_image_path, &adjusted);
   LOG(INFO) << result.BriefReport();
   record->bundle_adjustment = result.BriefReport();
   record->stage_seconds["bundle_adjustment"] = stage.ElapsedSeconds();

@@ -108,6 +108,9 @@ void AddPoseEstimationOptions(OptionManager* manager, PoseEstimationOptions* opt
                "weight of the shape modes' N(0, 1) prior relative to one landmark");
   manager->Add("PoseEstimation.image_matches", &options->image_matches,
                "match the face between the photos and use the matches in the joint refinement");
+  manager->Add("PoseEstimation.refine_with_matches", &options->refine_with_matches,
+               "use the image matches in the joint refinement (0: only make them, for what "
+               "follows)");
   manager->Add("PoseEstimation.match_weight", &options->match_weight,
                "weight of one image match relative to one landmark");
   manager->Add("PoseEstimation.match_loss_scale_px", &options->match_loss_scale_px,
@@ -194,35 +197,45 @@ void AddSparseModelOptions(OptionManager* manager, colmap::FaceReconstructionOpt
 void AddBundleAdjustmentOptions(OptionManager* manager,
                                 colmap::FaceBundleAdjustmentOptions* options) {
   manager->Add("BundleAdjustment.min_num_views", &options->min_num_views,
-               "COLMAP's triangulation and bundle adjustment refine the face-prior poses from this "
+               "the triangulation and bundle adjustment refine the face-prior poses from this "
                "many registered views on (fewer: the prior's poses are kept), >= 2");
   manager->Add("BundleAdjustment.num_neighbours", &options->num_neighbours,
                "candidate pairs: each view with this many nearest views by viewing direction");
   manager->Add("BundleAdjustment.max_matches", &options->max_matches,
                "all pairs' matches thinned evenly to at most this many (0: all)");
+  manager->Add("BundleAdjustment.pose_joint_refinement", &options->pose_joint_refinement,
+               "where the adjustment follows on 3 or more views, run the pose stage's joint "
+               "refinement with the image matches before it (0: the adjustment starts from the "
+               "landmarks' poses; two views always run it)");
   manager->Add("BundleAdjustment.pose_match_tracks", &options->pose_match_tracks,
                "most match tracks in the pose stage's joint refinement where the adjustment "
-               "follows (the smaller with PoseEstimation.max_match_tracks; 0: that one)");
+               "follows, with pose_joint_refinement (the smaller with "
+               "PoseEstimation.max_match_tracks; 0: that one)");
   manager->Add("BundleAdjustment.pose_function_tolerance", &options->pose_function_tolerance,
                "Ceres function tolerance of the pose stage's joint refinement where the "
                "adjustment follows (the larger with PoseEstimation.joint_function_tolerance)");
   manager->Add("BundleAdjustment.num_rounds", &options->num_rounds,
-               "rounds of colmap point_triangulator + the bundle adjustment (COLMAP's "
-               "bundle_adjuster, in process)");
+               "rounds of the triangulation + the bundle adjustment (COLMAP's bundle_adjuster "
+               "problem, in process)");
   manager->Add("BundleAdjustment.refine_focal_length", &options->refine_focal_length,
                "refine each camera's focal length");
   manager->Add("BundleAdjustment.landmark_tracks", &options->landmark_tracks,
-               "also match landmark i to landmark i in every pair (COLMAP adjusts them too)");
+               "also match landmark i to landmark i in every pair (adjusted like any track)");
   manager->Add("BundleAdjustment.filter_max_reproj_error_px", &options->filter_max_reproj_error_px,
-               "COLMAP's track filter and merge threshold, px");
+               "an observation's largest reprojection error in a track (COLMAP's "
+               "Mapper.filter_max_reproj_error), px");
   manager->Add("BundleAdjustment.first_round_max_reproj_error_px",
                &options->first_round_max_reproj_error_px,
                "the same in the first round (the prior's poses), px");
   manager->Add("BundleAdjustment.first_round_max_angle_error_deg",
                &options->first_round_max_angle_error_deg,
-               "the first round's ray angle threshold for creating tracks, deg");
+               "the first round's largest angle between an observation's ray and its point, deg");
+  manager->Add("BundleAdjustment.first_round_max_tracks", &options->first_round_max_tracks,
+               "the first round (the prior's poses) adjusts at most this many tracks, evenly "
+               "spaced, where another round follows (0: all)");
   manager->Add("BundleAdjustment.filter_min_tri_angle_deg", &options->filter_min_tri_angle_deg,
-               "COLMAP's minimum triangulation angle of a track, deg");
+               "the smallest angle at which two of a track's rays meet (COLMAP's "
+               "Mapper.filter_min_tri_angle), deg");
   manager->Add("BundleAdjustment.max_num_iterations", &options->max_num_iterations,
                "Ceres iterations of each bundle adjustment");
   manager->Add("BundleAdjustment.function_tolerance", &options->function_tolerance,

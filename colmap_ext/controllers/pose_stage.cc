@@ -6,6 +6,7 @@
 #include <map>
 #include <sstream>
 
+#include "colmap_ext/controllers/bundle_adjustment_stage.h"
 #include "colmap_ext/scene/face_reconstruction.h"
 #include "util/error.h"
 
@@ -177,6 +178,11 @@ void ApplyKnownCameras(const colmap::KnownCameras& known, bool undistort, bool r
   }
 }
 
+// Fewer views than this do not fix the focal length by their matches alone (two cameras aimed at
+// one face: the fundamental matrix leaves it free), so the pose stage's joint refinement, with
+// the prior's relief, comes before an adjustment of them.
+constexpr int kMinViewsFixingFocal = 3;
+
 PoseEstimationSummary SolvePoses(const AutomaticReconstructorOptions& options, int k,
                                  const std::vector<ImageObservations>& detected,
                                  const colmap::KnownCameras& known_cameras,
@@ -200,10 +206,16 @@ PoseEstimationSummary SolvePoses(const AutomaticReconstructorOptions& options, i
     solved_against = RefinementInput(options, detected, known_cameras, prior, previous_views,
                                      fitted_landmarks, &input, &fitted_prior);
   }
-  // Where the bundle adjustment follows, the joint refinement with the image matches only brings
-  // the poses and the focal length close (BundleAdjustment.pose_match_tracks and
-  // pose_function_tolerance).
-  if (static_cast<int>(input.observations.size()) >= options.bundle_adjustment.min_num_views) {
+  // Where the bundle adjustment follows, the joint refinement with the image matches is left to
+  // it from three views on (BundleAdjustment.pose_joint_refinement), or only brings the poses and
+  // the focal length close (BundleAdjustment.pose_match_tracks and pose_function_tolerance). Two
+  // views keep it: their matches do not fix the focal length, and an adjustment started from the
+  // landmarks' focal ended 10 deg off (measured: docs/benchmarks.md).
+  const int num_views = static_cast<int>(input.observations.size());
+  if (num_views >= options.bundle_adjustment.min_num_views) {
+    pose_options.refine_with_matches =
+        pose_options.refine_with_matches &&
+        (options.bundle_adjustment.pose_joint_refinement || num_views < kMinViewsFixingFocal);
     const int tracks = options.bundle_adjustment.pose_match_tracks;
     if (tracks > 0 &&
         (pose_options.max_match_tracks <= 0 || tracks < pose_options.max_match_tracks)) {
@@ -211,6 +223,7 @@ PoseEstimationSummary SolvePoses(const AutomaticReconstructorOptions& options, i
     }
     pose_options.joint_function_tolerance = std::max(
         pose_options.joint_function_tolerance, options.bundle_adjustment.pose_function_tolerance);
+    pose_options.matching = AdjustmentMatching(options, num_views);
   }
   // Known cameras stay as given in every iteration (in their pinhole form).
   ApplyKnownCameras(known_cameras, /*undistort=*/k == 0,

@@ -23,10 +23,8 @@
 namespace dpface {
 namespace {
 
-// A folder under the system's temporary folder for the bundle adjustment's database, models and
-// COLMAP logs (logs/), removed with this unless COLMAP wrote a log and an error is on its way
-// out or Keep() was called: then the logs that the log lines name ("full output: ...") stay for
-// the user to read.
+// A folder under the system's temporary folder for the pipeline's workspace files of the pose
+// stage (its sparse models), removed with this.
 class ScratchFolder {
  public:
   ScratchFolder() : path_(fs::temp_directory_path() / StrCat("dpface_pose_estimator_", getpid())) {
@@ -36,23 +34,14 @@ class ScratchFolder {
   }
   ~ScratchFolder() {
     std::error_code error;
-    const bool has_logs = !fs::is_empty(path_ / "logs", error) && !error;
-    if (has_logs && (keep_ || std::uncaught_exceptions() > exceptions_at_start_)) {
-      LOG(WARNING) << "the bundle adjustment's scratch folder is kept for its COLMAP logs: "
-                   << path_.string();
-      return;
-    }
     fs::remove_all(path_, error);
   }
   ScratchFolder(const ScratchFolder&) = delete;
   ScratchFolder& operator=(const ScratchFolder&) = delete;
   const fs::path& path() const { return path_; }
-  void Keep() { keep_ = true; }
 
  private:
   fs::path path_;
-  int exceptions_at_start_ = std::uncaught_exceptions();
-  bool keep_ = false;
 };
 
 }  // namespace
@@ -161,8 +150,6 @@ int RunPoseEstimator(int argc, char** argv) {
       pipeline, workspace, 0,
       {detected, known, prior, no_previous_views, no_fitted_landmarks, color_points}, nullptr,
       &matches, &record, &summary);
-  // An adjustment that ran and failed (the prior's poses are kept, with a warning): its logs stay.
-  if (!record.bundle_adjustment.empty() && !record.bundle_adjusted) scratch.Keep();
   colmap::WriteSparseModel(posed.reconstruction, output_path, output_type);
   LOG(INFO) << "Wrote " << output_path << ": " << posed.reconstruction.cameras.size()
             << " camera(s), " << posed.reconstruction.images.size() << " images, "
