@@ -1,10 +1,12 @@
 #include "face_prior/pose_refinement.h"
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <limits>
+#include <vector>
 
-#include <ceres/ceres.h>
+#include <Eigen/Cholesky>
 
 #include "face_prior/refinement_costs.h"
 #include "util/error.h"
@@ -12,30 +14,6 @@
 
 namespace dpface {
 namespace {
-
-// The residual of a fixed 3-D point.
-struct ReprojectionCost {
-  ReprojectionCost(const Eigen::Vector2d& observed, const Eigen::Vector3d& point,
-                   const Eigen::Vector2d& principal_point)
-      : observed_(observed), point_(point), principal_point_(principal_point) {}
-
-  template <typename T>
-  bool operator()(const T* rotation, const T* translation, const T* focal, T* residuals) const {
-    const T point[3] = {T(point_.x()), T(point_.y()), T(point_.z())};
-    return PinholeResidual(rotation, translation, focal, point, observed_, principal_point_,
-                           residuals);
-  }
-
-  static ceres::CostFunction* Create(const Eigen::Vector2d& observed, const Eigen::Vector3d& point,
-                                     const Eigen::Vector2d& principal_point) {
-    return new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 3, 3, 1>(
-        new ReprojectionCost(observed, point, principal_point));
-  }
-
-  Eigen::Vector2d observed_;
-  Eigen::Vector3d point_;
-  Eigen::Vector2d principal_point_;
-};
 
 // Ceres' defaults and the tolerances of the solve below.
 constexpr int kMaxConsecutiveInvalidSteps = 5;
@@ -50,9 +28,17 @@ using Vector6d = Eigen::Matrix<double, 6, 1>;
 // system of Ceres' Cauchy correction (residuals and Jacobians scaled by sqrt(rho'), rho'' < 0)
 // in the left rotation update exp([d]x) R and the translation. False when a landmark is behind
 // the camera (as PinholeResidual: z <= 1e-6).
+// With a free focal length, its column of the system: J_pose^T J_f, J_f^T J_f and J_f^T r.
+struct FocalColumn {
+  Vector6d pose_focal = Vector6d::Zero();
+  double focal_focal = 0;
+  double gradient = 0;
+};
+
 bool EvaluateOnePose(const RowMatrixX3d& points3D_mm, const std::vector<double>& weights,
                      const RefinementView& view, double focal, double loss_scale_px,
-                     const Rigid3d& pose, double* cost, Matrix6d* hessian, Vector6d* gradient) {
+                     const Rigid3d& pose, double* cost, Matrix6d* hessian, Vector6d* gradient,
+                     FocalColumn* focal_column = nullptr) {
   const Eigen::Matrix3d rotation = pose.rotation.toRotationMatrix();
   const double b = loss_scale_px * loss_scale_px;
   *cost = 0;
@@ -60,6 +46,7 @@ bool EvaluateOnePose(const RowMatrixX3d& points3D_mm, const std::vector<double>&
     hessian->setZero();
     gradient->setZero();
   }
+  if (focal_column != nullptr) *focal_column = FocalColumn();
   for (int i = 0; i < points3D_mm.rows(); ++i) {
     const double weight = weights.empty() ? 1.0 : weights[i];
     if (weight <= 0) continue;
@@ -83,14 +70,20 @@ bool EvaluateOnePose(const RowMatrixX3d& points3D_mm, const std::vector<double>&
     const double scale = weight * rho1;
     hessian->noalias() += scale * jacobian.transpose() * jacobian;
     gradient->noalias() += scale * jacobian.transpose() * residual;
+    if (focal_column != nullptr) {
+      const Eigen::Vector2d d_residual_d_focal = in_cam.head<2>() * inverse_z;
+      focal_column->pose_focal.noalias() += scale * jacobian.transpose() * d_residual_d_focal;
+      focal_column->focal_focal += scale * d_residual_d_focal.squaredNorm();
+      focal_column->gradient += scale * d_residual_d_focal.dot(residual);
+    }
   }
   return std::isfinite(*cost);
 }
 
-// One view's pose at a fixed focal length: the Ceres solve of RefinePoses below (its
-// Levenberg-Marquardt trust region, the diagonal of J^T J clamped to [1e-6, 1e32], and its
-// function, gradient and parameter tolerances), with analytic Jacobians on a 6 x 6 system,
-// about ten times faster. Returns the final cost; the pose is left as it is when the start does
+// One view's pose at a fixed focal length: Ceres' Levenberg-Marquardt (its trust region, the
+// diagonal of J^T J clamped to [1e-6, 1e32], and its function, gradient and parameter
+// tolerances) with analytic Jacobians on a 6 x 6 system, about ten times faster than Ceres' own
+// solve of it. Returns the final cost; the pose is left as it is when the start does
 // not evaluate (+infinity returned).
 double RefineOnePose(const RowMatrixX3d& points3D_mm, const std::vector<double>& weights,
                      const RefinementView& view, double focal, const AbsolutePoseOptions& options) {
@@ -140,6 +133,199 @@ double RefineOnePose(const RowMatrixX3d& points3D_mm, const std::vector<double>&
   return cost;
 }
 
+// The views' poses and their shared focal length: the normal equations of every view's robust
+// residuals and the focal prior, in block-arrow form (a 6 x 6 block per view and the focal's
+// row and column).
+struct JointSystem {
+  std::vector<char> active;  // the views with a landmark of positive weight
+  std::vector<Matrix6d> hessian;
+  std::vector<Vector6d> gradient;
+  std::vector<FocalColumn> focal;
+  double focal_focal = 0;  // J_f^T J_f over every residual, the prior's included
+  double focal_gradient = 0;
+  int num_residuals = 0;
+};
+
+const std::vector<double>& ViewWeights(const RefinementView& view,
+                                       const std::vector<double>& weights) {
+  return view.weights ? *view.weights : weights;
+}
+
+// The robust cost of all views at `poses` and `focal` plus the focal prior's P(f); with
+// `system`, also its normal equations. False when a landmark is behind its camera or f <= 0.
+bool EvaluateJoint(const RowMatrixX3d& points3D_mm, const std::vector<double>& weights,
+                   const std::vector<RefinementView>& views, const std::vector<Rigid3d>& poses,
+                   double focal, double loss_scale_px, const FocalPrior& prior, double* cost,
+                   JointSystem* system) {
+  if (!(focal > 0)) return false;
+  *cost = 0;
+  if (system != nullptr) {
+    system->hessian.resize(views.size());
+    system->gradient.resize(views.size());
+    system->focal.resize(views.size());
+    system->focal_focal = system->focal_gradient = 0;
+  }
+  for (size_t v = 0; v < views.size(); ++v) {
+    double view_cost = 0;
+    if (!EvaluateOnePose(
+            points3D_mm, ViewWeights(views[v], weights), views[v], focal, loss_scale_px, poses[v],
+            &view_cost, system ? &system->hessian[v] : nullptr,
+            system ? &system->gradient[v] : nullptr, system ? &system->focal[v] : nullptr)) {
+      return false;
+    }
+    *cost += view_cost;
+    if (system != nullptr) {
+      system->focal_focal += system->focal[v].focal_focal;
+      system->focal_gradient += system->focal[v].gradient;
+    }
+  }
+  if (prior.focal_px > 0 && prior.weight > 0) {
+    // AddFocalPrior's residual sqrt(w) (log f - log f0) / sigma.
+    const double scale = std::sqrt(prior.weight) / prior.log_sigma;
+    const double residual = scale * (std::log(focal) - std::log(prior.focal_px));
+    *cost += 0.5 * residual * residual;
+    if (system != nullptr) {
+      const double jacobian = scale / focal;
+      system->focal_focal += jacobian * jacobian;
+      system->focal_gradient += jacobian * residual;
+    }
+  }
+  return std::isfinite(*cost);
+}
+
+// The step of (H + mu D) [dx_v; df] = -[g_v; g_f], D the clamped diagonal of H, by the Schur
+// complement on the focal length; with mu = 0, *focal_variance gets (H^-1)_ff. False when a
+// block or the reduced focal term is not positive definite.
+bool SolveJointStep(const JointSystem& system, double mu, std::vector<Vector6d>* pose_steps,
+                    double* focal_step, double* focal_variance = nullptr) {
+  const size_t num_views = system.hessian.size();
+  std::vector<Eigen::LLT<Matrix6d>> blocks(num_views);
+  double reduced = system.focal_focal + mu * TrustRegion::DampingDiagonal(system.focal_focal);
+  double reduced_rhs = -system.focal_gradient;
+  for (size_t v = 0; v < num_views; ++v) {
+    if (!system.active[v]) continue;
+    Matrix6d damped = system.hessian[v];
+    damped.diagonal() += mu * system.hessian[v].diagonal().unaryExpr(&TrustRegion::DampingDiagonal);
+    blocks[v].compute(damped);
+    if (blocks[v].info() != Eigen::Success) return false;
+    const Vector6d& column = system.focal[v].pose_focal;
+    reduced -= column.dot(blocks[v].solve(column));
+    reduced_rhs += column.dot(blocks[v].solve(system.gradient[v]));
+  }
+  if (!(reduced > 0)) return false;
+  *focal_step = reduced_rhs / reduced;
+  if (focal_variance != nullptr) *focal_variance = 1 / reduced;
+  pose_steps->assign(num_views, Vector6d::Zero());
+  for (size_t v = 0; v < num_views; ++v) {
+    if (!system.active[v]) continue;
+    (*pose_steps)[v] =
+        blocks[v].solve(-system.gradient[v] - system.focal[v].pose_focal * *focal_step);
+  }
+  return std::isfinite(*focal_step);
+}
+
+// The free-focal refinement of RefinePoses: Ceres' Levenberg-Marquardt as in RefineOnePose, on
+// the block-arrow system of all views and f (f projected into its bracket after each step, as
+// Ceres does with bounds); *focal_relative_sigma from (H^-1)_ff at the end, as Ceres' covariance
+// of f with the loss applied.
+double RefinePosesAndFocal(const RowMatrixX3d& points3D_mm, const std::vector<double>& weights,
+                           const std::vector<RefinementView>& views, double* focal_length_px,
+                           const AbsolutePoseOptions& options, const FocalPrior& prior,
+                           double* focal_relative_sigma) {
+  if (focal_relative_sigma != nullptr) *focal_relative_sigma = 0;
+  JointSystem system;
+  system.active.assign(views.size(), 0);
+  int num_free = 1;
+  for (size_t v = 0; v < views.size(); ++v) {
+    const std::vector<double>& view_weights = ViewWeights(views[v], weights);
+    for (int i = 0; i < points3D_mm.rows(); ++i) {
+      if (view_weights.empty() || view_weights[i] > 0) {
+        system.num_residuals += 2;
+        system.active[v] = 1;
+      }
+    }
+    num_free += system.active[v] ? 6 : 0;
+  }
+  if (system.num_residuals == 0) return 0;
+  if (prior.focal_px > 0 && prior.weight > 0) system.num_residuals += 1;
+  auto bracketed = [&prior](double focal) {
+    if (prior.min_focal_px > 0) focal = std::max(focal, prior.min_focal_px);
+    if (prior.max_focal_px > 0) focal = std::min(focal, prior.max_focal_px);
+    return focal;
+  };
+
+  std::vector<Rigid3d> poses;
+  for (const RefinementView& view : views) poses.push_back(*view.cam_from_world);
+  double focal = *focal_length_px;
+  const double loss_scale_px = options.loss_scale_px;
+  double cost = 0;
+  if (!EvaluateJoint(points3D_mm, weights, views, poses, focal, loss_scale_px, prior, &cost,
+                     &system)) {
+    return std::numeric_limits<double>::infinity();
+  }
+  TrustRegion region;
+  int num_invalid = 0;
+  std::vector<Vector6d> pose_steps;
+  std::vector<Rigid3d> candidate(poses.size());
+  for (int iteration = 0; iteration < options.refine_max_iterations; ++iteration) {
+    double gradient_max = std::abs(system.focal_gradient);
+    for (size_t v = 0; v < views.size(); ++v) {
+      if (system.active[v]) {
+        gradient_max = std::max(gradient_max, system.gradient[v].lpNorm<Eigen::Infinity>());
+      }
+    }
+    if (gradient_max <= kGradientTolerance) break;
+    double focal_step = 0;
+    if (!SolveJointStep(system, region.Mu(), &pose_steps, &focal_step)) {
+      if (++num_invalid >= kMaxConsecutiveInvalidSteps) break;
+      region.Reject();
+      continue;
+    }
+    num_invalid = 0;
+    double step_squared = focal_step * focal_step, x_squared = focal * focal;
+    double model_cost_change =
+        -(system.focal_gradient * focal_step + 0.5 * system.focal_focal * focal_step * focal_step);
+    for (size_t v = 0; v < views.size(); ++v) {
+      candidate[v] = poses[v];
+      if (!system.active[v]) continue;
+      const Vector6d& step = pose_steps[v];
+      const std::array<double, 6> x = PoseParameters(poses[v]);
+      x_squared += Eigen::Map<const Vector6d>(x.data()).squaredNorm();
+      step_squared += step.squaredNorm();
+      model_cost_change -= system.gradient[v].dot(step) + 0.5 * step.dot(system.hessian[v] * step) +
+                           focal_step * system.focal[v].pose_focal.dot(step);
+      candidate[v] = Rigid3d(LeftRotationUpdate(poses[v].rotation, step.head<3>()),
+                             poses[v].translation + step.tail<3>());
+    }
+    const double x_norm = std::sqrt(x_squared);
+    if (std::sqrt(step_squared) <= kParameterTolerance * (x_norm + kParameterTolerance)) break;
+    const double candidate_focal = bracketed(focal + focal_step);
+    double candidate_cost = 0;
+    const bool valid = EvaluateJoint(points3D_mm, weights, views, candidate, candidate_focal,
+                                     loss_scale_px, prior, &candidate_cost, nullptr);
+    if (valid && std::abs(cost - candidate_cost) <= kFunctionTolerance * cost) break;
+    const double quality = (cost - candidate_cost) / model_cost_change;
+    if (valid && model_cost_change > 0 && TrustRegion::Takes(quality)) {
+      poses.swap(candidate);
+      focal = candidate_focal;
+      region.Accept(quality);
+      EvaluateJoint(points3D_mm, weights, views, poses, focal, loss_scale_px, prior, &cost,
+                    &system);
+    } else {
+      region.Reject();
+    }
+  }
+  for (size_t v = 0; v < views.size(); ++v) *views[v].cam_from_world = poses[v];
+  *focal_length_px = focal;
+  double focal_variance = 0, unused_step = 0;
+  if (focal_relative_sigma != nullptr &&
+      SolveJointStep(system, 0, &pose_steps, &unused_step, &focal_variance)) {
+    const int dof = std::max(1, system.num_residuals - num_free);
+    *focal_relative_sigma = std::sqrt(focal_variance * 2 * cost / dof) / focal;
+  }
+  return cost;
+}
+
 }  // namespace
 
 double RefinePoses(const RowMatrixX3d& points3D_mm, const std::vector<double>& weights,
@@ -147,69 +333,20 @@ double RefinePoses(const RowMatrixX3d& points3D_mm, const std::vector<double>& w
                    bool refine_focal, const AbsolutePoseOptions& options,
                    const FocalPrior& focal_prior, double* focal_relative_sigma) {
   DPFACE_CHECK(focal_length_px != nullptr && *focal_length_px > 0);
-  if (!refine_focal) {
-    // The views are independent problems.
-    double cost = 0;
-    for (const RefinementView& view : views) {
-      DPFACE_CHECK(view.points2D_px != nullptr && view.cam_from_world != nullptr);
-      DPFACE_CHECK(static_cast<int>(view.points2D_px->size()) == points3D_mm.rows());
-      cost += RefineOnePose(points3D_mm, view.weights ? *view.weights : weights, view,
-                            *focal_length_px, options);
-    }
-    return cost;
-  }
-  ceres::Problem problem;
-  std::vector<std::array<double, 6>> parameters(views.size());
-  for (size_t v = 0; v < views.size(); ++v) {
-    const RefinementView& view = views[v];
+  for (const RefinementView& view : views) {
     DPFACE_CHECK(view.points2D_px != nullptr && view.cam_from_world != nullptr);
     DPFACE_CHECK(static_cast<int>(view.points2D_px->size()) == points3D_mm.rows());
-    parameters[v] = PoseParameters(*view.cam_from_world);
-    for (int i = 0; i < points3D_mm.rows(); ++i) {
-      const std::vector<double>& view_weights = view.weights ? *view.weights : weights;
-      const double weight = view_weights.empty() ? 1.0 : view_weights[i];
-      if (weight <= 0) continue;
-      ceres::LossFunction* loss = CauchyLossOrNull(options.loss_scale_px);
-      if (weight != 1.0) loss = new ceres::ScaledLoss(loss, weight, ceres::TAKE_OWNERSHIP);
-      problem.AddResidualBlock(ReprojectionCost::Create((*view.points2D_px)[i],
-                                                        points3D_mm.row(i).transpose(),
-                                                        view.principal_point_px),
-                               loss, parameters[v].data(), parameters[v].data() + 3,
-                               focal_length_px);
-    }
   }
-  if (problem.NumResidualBlocks() == 0) return 0;
   if (refine_focal) {
-    AddFocalPrior(focal_prior, focal_length_px, &problem);
-  } else {
-    problem.SetParameterBlockConstant(focal_length_px);
+    return RefinePosesAndFocal(points3D_mm, weights, views, focal_length_px, options, focal_prior,
+                               focal_relative_sigma);
   }
-
-  ceres::Solver::Options solver_options;
-  solver_options.max_num_iterations = options.refine_max_iterations;
-  solver_options.num_threads = 1;
-  solver_options.function_tolerance = 1e-10;
-  solver_options.gradient_tolerance = 1e-12;
-  solver_options.parameter_tolerance = 1e-12;
-  if (views.size() == 1) {
-    solver_options.linear_solver_type = ceres::DENSE_QR;
-  } else {
-    solver_options.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
-    solver_options.sparse_linear_algebra_library_type =
-        ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::SUITE_SPARSE) ? ceres::SUITE_SPARSE
-                                                                               : ceres::EIGEN_SPARSE;
+  // With a fixed focal length the views are independent problems.
+  double cost = 0;
+  for (const RefinementView& view : views) {
+    cost += RefineOnePose(points3D_mm, ViewWeights(view, weights), view, *focal_length_px, options);
   }
-  ceres::Solver::Summary summary;
-  ceres::Solve(solver_options, &problem, &summary);
-  if (refine_focal && focal_relative_sigma != nullptr) {
-    *focal_relative_sigma = summary.IsSolutionUsable()
-                                ? FocalRelativeSigma(&problem, focal_length_px, summary.final_cost)
-                                : 0;
-  }
-  for (size_t v = 0; v < views.size(); ++v) {
-    *views[v].cam_from_world = PoseFromParameters(parameters[v]);
-  }
-  return summary.final_cost;
+  return cost;
 }
 
 }  // namespace dpface

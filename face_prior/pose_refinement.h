@@ -3,7 +3,7 @@
 // Levenberg-Marquardt refinement of the poses of one camera's views, and optionally its shared
 // focal length, on the face landmarks against fixed prior points.
 //
-// Energy (Ceres, robust):
+// Energy (robust):
 //   E = sum_v sum_i w_vi rho(|| pi_f(R_v X_i + t_v) + c_v - x_vi ||^2)  [+ P(f)],
 //   rho = Cauchy with scale AbsolutePoseOptions::loss_scale_px (<= 0: plain least squares),
 // with X_i the prior's points (mm, the prior's frame, held fixed), x_vi view v's landmarks (SfM
@@ -13,14 +13,16 @@
 //
 // Used with one view after each PnP (face_prior/absolute_pose.h, step 4), for the focal search's
 // cost C(f) (face_prior/focal_estimation.h) and for the joint refinement of a camera's poses and
-// focal (face_prior/camera_poses.h). With a fixed focal length each view is its own 6-parameter
-// problem, solved by a Levenberg-Marquardt of Ceres' rules (its trust region, Cauchy scaling and
-// tolerances) with analytic Jacobians, a left update of the rotation and a 6 x 6 system: the same
-// minimum, about ten times faster than Ceres' solve of it (which the free focal still uses).
+// focal (face_prior/camera_poses.h). Solved by a Levenberg-Marquardt of Ceres' rules (its trust
+// region, the Cauchy loss's sqrt(rho') scaling, its function, gradient and parameter tolerances,
+// the bracket applied to each step as Ceres applies bounds) with analytic Jacobians and a left
+// update of the rotations: with a fixed focal each view is its own 6 x 6 problem; with a free
+// focal the views' 6 x 6 blocks and f's row and column are solved by the Schur complement on f.
+// The same minimum as Ceres' solve of the same problem (tested), about ten times faster.
 //
 // Failure modes: nothing is thrown for data. A step that puts a landmark behind its camera fails
-// to evaluate and Ceres rejects it; a solve that ends unusable leaves the poses where it stopped
-// and *focal_relative_sigma at 0.
+// to evaluate and is rejected; a start that does not evaluate leaves the poses as they are and
+// returns +infinity, with *focal_relative_sigma 0.
 
 #include <vector>
 
@@ -45,8 +47,9 @@ struct RefinementView {
 // Minimises E over the poses of `views` and, if refine_focal, the shared *focal_length_px.
 // `weights` may be empty (all 1). Returns the final cost (0.5 sum of robust squared errors; 0 when
 // no landmark has a positive weight). With refine_focal and focal_relative_sigma, that gets
-// sigma_f / f: Ceres' covariance of f, the poses marginalised, scaled by the residual variance
-// 2 cost / (residuals - parameters); 0 when it cannot be computed.
+// sigma_f / f: the covariance of f, (J^T J)^-1 with the loss applied and the poses marginalised
+// (as Ceres' Covariance computes it), scaled by the residual variance 2 cost / (residuals -
+// parameters); 0 when it cannot be computed.
 double RefinePoses(const RowMatrixX3d& points3D_mm, const std::vector<double>& weights,
                    const std::vector<RefinementView>& views, double* focal_length_px,
                    bool refine_focal, const AbsolutePoseOptions& options,

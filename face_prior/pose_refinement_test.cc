@@ -1,5 +1,6 @@
 #include "face_prior/pose_refinement.h"
 
+#include <array>
 #include <cmath>
 #include <limits>
 #include <random>
@@ -9,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include "face_prior/face_prior_model.h"
+#include "face_prior/refinement_costs.h"
 #include "tests/testing.h"
 #include "tests/testing/orbit_camera.h"
 #include "util/math.h"
@@ -141,6 +143,130 @@ TEST(RefinePoses, FixedFocalEndsAtTheRobustCostsMinimum) {
       EXPECT_GT(RobustCost(prior.points, pixels, camera, shifted, options), best) << axis;
     }
   }
+}
+
+// A landmark's residual in the Ceres reference below.
+struct ReferenceCost {
+  template <typename T>
+  bool operator()(const T* rotation, const T* translation, const T* f, T* residuals) const {
+    const T world[3] = {T(point.x()), T(point.y()), T(point.z())};
+    return PinholeResidual(rotation, translation, f, world, observed, principal_point, residuals);
+  }
+  Eigen::Vector2d observed;
+  Eigen::Vector3d point;
+  Eigen::Vector2d principal_point;
+};
+
+// The free-focal problem as Ceres solved it before RefinePoses had its own solver: angle-axis
+// poses, the Cauchy loss scaled by each landmark's weight, the focal prior and its bracket.
+double SolveWithCeres(const RowMatrixX3d& points, const std::vector<double>& weights,
+                      const std::vector<RefinementView>& views, double* focal,
+                      const AbsolutePoseOptions& options, const FocalPrior& prior,
+                      double* relative_sigma) {
+  ceres::Problem problem;
+  std::vector<std::array<double, 6>> parameters(views.size());
+  for (size_t v = 0; v < views.size(); ++v) {
+    parameters[v] = PoseParameters(*views[v].cam_from_world);
+    const std::vector<double>& view_weights = views[v].weights ? *views[v].weights : weights;
+    for (int i = 0; i < points.rows(); ++i) {
+      const double weight = view_weights.empty() ? 1.0 : view_weights[i];
+      if (weight <= 0) continue;
+      ceres::LossFunction* loss = new ceres::ScaledLoss(CauchyLossOrNull(options.loss_scale_px),
+                                                        weight, ceres::TAKE_OWNERSHIP);
+      problem.AddResidualBlock(
+          new ceres::AutoDiffCostFunction<ReferenceCost, 2, 3, 3, 1>(new ReferenceCost{
+              (*views[v].points2D_px)[i], points.row(i).transpose(), views[v].principal_point_px}),
+          loss, parameters[v].data(), parameters[v].data() + 3, focal);
+    }
+  }
+  AddFocalPrior(prior, focal, &problem);
+  ceres::Solver::Options solver_options;
+  solver_options.max_num_iterations = options.refine_max_iterations;
+  solver_options.function_tolerance = 1e-10;
+  solver_options.gradient_tolerance = 1e-12;
+  solver_options.parameter_tolerance = 1e-12;
+  solver_options.linear_solver_type = ceres::DENSE_SCHUR;
+  ceres::Solver::Summary summary;
+  ceres::Solve(solver_options, &problem, &summary);
+  EXPECT_TRUE(summary.IsSolutionUsable()) << summary.BriefReport();
+  *relative_sigma = FocalRelativeSigma(&problem, focal, summary.final_cost);
+  for (size_t v = 0; v < views.size(); ++v) {
+    *views[v].cam_from_world = PoseFromParameters(parameters[v]);
+  }
+  return summary.final_cost;
+}
+
+// Three views with noisy landmarks and outliers, per-landmark weights (one view's own, with
+// zeros), the plausible-focal prior: the free-focal refinement ends where Ceres' solve of the
+// same problem ends, with the same cost and the same uncertainty of f; and f stays in its bracket.
+TEST(RefinePoses, FreeFocalEndsAtCeresMinimum) {
+  DPFACE_REQUIRE_MODELS();
+  const FacePriorModel prior = LoadFacePriorModel("canonical");
+  const PinholeCamera camera{1000.0, {256.0, 384.0}};
+  const std::vector<Rigid3d> truth = {OrbitCamera(prior.points, -25, 4, 480),
+                                      OrbitCamera(prior.points, 5, -2, 520, 3),
+                                      OrbitCamera(prior.points, 30, 6, 500, -2)};
+  std::mt19937 random(7);
+  std::normal_distribution<double> noise(0, 1.5);
+  std::vector<std::vector<Eigen::Vector2d>> pixels;
+  for (const Rigid3d& pose : truth) {
+    pixels.push_back(ProjectPoints(prior.points, camera, pose));
+    for (size_t i = 0; i < pixels.back().size(); ++i) {
+      pixels.back()[i] += Eigen::Vector2d(noise(random), noise(random));
+      if (i % 31 == 0) pixels.back()[i].y() -= 25;  // outliers
+    }
+  }
+  std::vector<double> weights(prior.points.rows());
+  for (size_t i = 0; i < weights.size(); ++i) weights[i] = 0.5 + (i % 4) * 0.25;
+  std::vector<double> own_weights = weights;
+  for (size_t i = 0; i < own_weights.size(); i += 5) own_weights[i] = 0;
+  FocalPrior focal_prior;
+  focal_prior.focal_px = 800;
+  focal_prior.log_sigma = 0.5;
+  focal_prior.weight = 20;
+  focal_prior.min_focal_px = 400;
+  focal_prior.max_focal_px = 3000;
+  const AbsolutePoseOptions options;
+
+  std::vector<std::vector<Rigid3d>> poses(2);
+  std::vector<double> focal(2, 900.0), sigma(2, -1.0), cost(2);
+  for (int solver = 0; solver < 2; ++solver) {
+    const Eigen::Quaterniond turn(
+        Eigen::AngleAxisd(DegToRad(1.5), Eigen::Vector3d(2, -1, 1).normalized()));
+    for (const Rigid3d& pose : truth) {
+      poses[solver].emplace_back(turn * pose.rotation, pose.translation * 0.9);
+    }
+    std::vector<RefinementView> views;
+    for (size_t v = 0; v < truth.size(); ++v) {
+      views.push_back({&pixels[v], camera.principal_point_px, &poses[solver][v],
+                       v == 1 ? &own_weights : nullptr});
+    }
+    cost[solver] = solver == 0 ? RefinePoses(prior.points, weights, views, &focal[0], true, options,
+                                             focal_prior, &sigma[0])
+                               : SolveWithCeres(prior.points, weights, views, &focal[1], options,
+                                                focal_prior, &sigma[1]);
+  }
+  EXPECT_NEAR(cost[0], cost[1], 1e-7 * cost[1]);
+  EXPECT_NEAR(focal[0], focal[1], 1e-4);
+  EXPECT_GT(std::abs(focal[0] - 900.0), 10.0);  // it moved
+  EXPECT_NEAR(sigma[0], sigma[1], 1e-4 * sigma[1]);
+  EXPECT_GT(sigma[0], 1e-4);
+  for (size_t v = 0; v < truth.size(); ++v) {
+    EXPECT_LT(RotationDifferenceDeg(poses[0][v].rotation, poses[1][v].rotation), 1e-5) << v;
+    EXPECT_LT((poses[0][v].translation - poses[1][v].translation).norm(), 1e-4) << v;
+  }
+
+  // A bracket that excludes the minimum holds f at its end.
+  focal_prior.max_focal_px = 850;
+  std::vector<Rigid3d> held = truth;
+  std::vector<RefinementView> views;
+  for (size_t v = 0; v < truth.size(); ++v) {
+    views.push_back({&pixels[v], camera.principal_point_px, &held[v]});
+  }
+  double held_focal = 820;
+  RefinePoses(prior.points, weights, views, &held_focal, true, options, focal_prior);
+  EXPECT_LE(held_focal, 850.0);
+  EXPECT_GT(held_focal, 849.0);
 }
 
 }  // namespace
