@@ -115,37 +115,76 @@ cv::Rect LandmarkBox(const std::vector<Eigen::Vector2d>& landmarks_px, int margi
   return cv::Rect(top_left, bottom_right) & cv::Rect(0, 0, size.width, size.height);
 }
 
-// Piecewise-affine map from a's pixels to b's over the Delaunay triangles of a's landmarks, as
-// OpenCV remap tables (CV_32F, OpenCV pixels; -1 outside the triangles).
-void LandmarkWarp(const std::vector<Eigen::Vector2d>& from_px,
-                  const std::vector<Eigen::Vector2d>& to_px, cv::Size size, cv::Mat* map_x,
-                  cv::Mat* map_y) {
-  *map_x = cv::Mat(size, CV_32F, cv::Scalar(-1));
-  *map_y = cv::Mat(size, CV_32F, cv::Scalar(-1));
-  for (const Eigen::Vector3i& corners : DelaunayTriangles(from_px)) {
-    cv::Point2f source[3], target[3];
+// a's side of LandmarkWarp, the same against every b: the Delaunay triangles of a's landmarks
+// and the pixels each fills (its rounded corners' convex polygon within the image), as runs of
+// columns per row in the order the map is written.
+struct WarpTriangles {
+  struct Run {
+    int row, col_begin, col_end;
+  };
+  std::vector<Eigen::Vector3i> corners;
+  std::vector<std::vector<Run>> runs;  // per triangle
+};
+
+cv::Point2f OpenCvPoint(const Eigen::Vector2d& sfm_px) {
+  return cv::Point2f(static_cast<float>(sfm_px.x() - 0.5), static_cast<float>(sfm_px.y() - 0.5));
+}
+
+WarpTriangles MakeWarpTriangles(const std::vector<Eigen::Vector2d>& from_px, cv::Size size) {
+  WarpTriangles triangles;
+  triangles.corners = DelaunayTriangles(from_px);
+  triangles.runs.resize(triangles.corners.size());
+  for (size_t t = 0; t < triangles.corners.size(); ++t) {
     std::vector<cv::Point> polygon;
     for (int k = 0; k < 3; ++k) {
-      source[k] = cv::Point2f(static_cast<float>(from_px[corners[k]].x() - 0.5),
-                              static_cast<float>(from_px[corners[k]].y() - 0.5));
-      target[k] = cv::Point2f(static_cast<float>(to_px[corners[k]].x() - 0.5),
-                              static_cast<float>(to_px[corners[k]].y() - 0.5));
-      polygon.emplace_back(cvRound(source[k].x), cvRound(source[k].y));
+      const cv::Point2f source = OpenCvPoint(from_px[triangles.corners[t][k]]);
+      polygon.emplace_back(cvRound(source.x), cvRound(source.y));
     }
-    const cv::Mat affine = cv::getAffineTransform(source, target);
     const cv::Rect box = cv::boundingRect(polygon) & cv::Rect(0, 0, size.width, size.height);
     if (box.empty()) continue;
     cv::Mat mask = cv::Mat::zeros(box.size(), CV_8U);
     for (cv::Point& point : polygon) point -= box.tl();
     cv::fillConvexPoly(mask, polygon, cv::Scalar(255));
     for (int row = 0; row < box.height; ++row) {
-      for (int col = 0; col < box.width; ++col) {
-        if (!mask.at<unsigned char>(row, col)) continue;
-        const double x = col + box.x, y = row + box.y;
-        map_x->at<float>(row + box.y, col + box.x) = static_cast<float>(
-            affine.at<double>(0, 0) * x + affine.at<double>(0, 1) * y + affine.at<double>(0, 2));
-        map_y->at<float>(row + box.y, col + box.x) = static_cast<float>(
-            affine.at<double>(1, 0) * x + affine.at<double>(1, 1) * y + affine.at<double>(1, 2));
+      const unsigned char* filled = mask.ptr<unsigned char>(row);
+      for (int col = 0; col < box.width;) {
+        if (!filled[col]) {
+          ++col;
+          continue;
+        }
+        const int begin = col;
+        while (col < box.width && filled[col]) ++col;
+        triangles.runs[t].push_back({row + box.y, begin + box.x, col + box.x});
+      }
+    }
+  }
+  return triangles;
+}
+
+// Piecewise-affine map from a's pixels to b's over a's landmark triangles, as OpenCV remap
+// tables (CV_32F, OpenCV pixels; -1 outside the triangles).
+void LandmarkWarp(const WarpTriangles& triangles, const std::vector<Eigen::Vector2d>& from_px,
+                  const std::vector<Eigen::Vector2d>& to_px, cv::Size size, cv::Mat* map_x,
+                  cv::Mat* map_y) {
+  *map_x = cv::Mat(size, CV_32F, cv::Scalar(-1));
+  *map_y = cv::Mat(size, CV_32F, cv::Scalar(-1));
+  for (size_t t = 0; t < triangles.corners.size(); ++t) {
+    if (triangles.runs[t].empty()) continue;
+    cv::Point2f source[3], target[3];
+    for (int k = 0; k < 3; ++k) {
+      source[k] = OpenCvPoint(from_px[triangles.corners[t][k]]);
+      target[k] = OpenCvPoint(to_px[triangles.corners[t][k]]);
+    }
+    const cv::Mat affine = cv::getAffineTransform(source, target);
+    const double* a = affine.ptr<double>(0);  // 2 x 3, row-major
+    for (const WarpTriangles::Run& run : triangles.runs[t]) {
+      float* xs = map_x->ptr<float>(run.row);
+      float* ys = map_y->ptr<float>(run.row);
+      const double y = run.row;
+      for (int col = run.col_begin; col < run.col_end; ++col) {
+        const double x = col;
+        xs[col] = static_cast<float>(a[0] * x + a[1] * y + a[2]);
+        ys[col] = static_cast<float>(a[3] * x + a[4] * y + a[5]);
       }
     }
   }
@@ -227,16 +266,18 @@ LocalNormalizationOptions Normalization(const FaceMatchingOptions& options) {
 
 // Lucas-Kanade candidates (SfM pixels) between a and b warped onto a by the landmarks' piecewise
 // affine map, which undoes most of the foreshortening between the views so the windows match.
-// `corners` and `track_a` are a's corners and the image the tracker reads (PreparedImage).
+// `corners`, `track_a` and `triangles_a` are a's corners, the image the tracker reads and its
+// landmarks' triangles (PreparedImage).
 void TrackCornersWarped(const cv::Mat& grey_a, const cv::Mat& grey_b,
                         const std::vector<cv::Point2f>& corners, const cv::Mat& track_a,
+                        const WarpTriangles& triangles_a,
                         const std::vector<Eigen::Vector2d>& landmarks_a,
                         const std::vector<Eigen::Vector2d>& landmarks_b,
                         const FaceMatchingOptions& options, std::vector<Eigen::Vector2d>* points_a,
                         std::vector<Eigen::Vector2d>* points_b) {
   if (corners.empty()) return;
   cv::Mat map_x, map_y;
-  LandmarkWarp(landmarks_a, landmarks_b, grey_a.size(), &map_x, &map_y);
+  LandmarkWarp(triangles_a, landmarks_a, landmarks_b, grey_a.size(), &map_x, &map_y);
   // The warp fills a's landmark triangles only: b is warped and normalised on their box with a
   // margin of twice the normalisation's Gaussian support, where every pixel the triangles'
   // statistics reach lies; outside it the whole image's result would be black (warped) and 0
@@ -440,12 +481,14 @@ WorkingImage ToWorkingResolution(const cv::Mat& image,
 }
 
 // One image's share of the matching, the same against every other image: its working image,
-// its landmarks' hull mask and, for warped_lk, its corners and the image the tracker reads.
+// its landmarks' hull mask and, for warped_lk, its corners, the image the tracker reads and its
+// landmarks' triangles.
 struct PreparedImage {
   WorkingImage working;
   cv::Mat mask;
   std::vector<cv::Point2f> corners;
   cv::Mat track;  // what the tracker reads: the grey image or its local normalisation
+  WarpTriangles warp;  // warped_lk: its landmarks' triangles for the warps onto it
 };
 
 PreparedImage PrepareImage(const cv::Mat& image, const std::vector<Eigen::Vector2d>& landmarks_px,
@@ -465,6 +508,7 @@ PreparedImage PrepareImage(const cv::Mat& image, const std::vector<Eigen::Vector
       }
       prepared.corners = std::move(thinned);
     }
+    prepared.warp = MakeWarpTriangles(prepared.working.landmarks_px, grey.size());
     prepared.track = options.normalization == "local"
                          ? NormalizedToGrey8(LocallyNormalize(grey, Normalization(options)))
                          : grey;
@@ -484,8 +528,8 @@ ImageMatches MatchPreparedImages(const PreparedImage& a, const PreparedImage& b,
 
   std::vector<Eigen::Vector2d> candidates_a, candidates_b;
   if (options.method == "warped_lk") {
-    TrackCornersWarped(grey_a, grey_b, a.corners, a.track, landmarks_a_px, landmarks_b_px, options,
-                       &candidates_a, &candidates_b);
+    TrackCornersWarped(grey_a, grey_b, a.corners, a.track, a.warp, landmarks_a_px, landmarks_b_px,
+                       options, &candidates_a, &candidates_b);
   } else {
     MatchSift(grey_a, grey_b, a.mask, b.mask, options, &candidates_a, &candidates_b);
   }
