@@ -158,8 +158,10 @@ void TakeAdjustedViews(const colmap::Reconstruction& model, int k, bool refine_f
 }  // namespace
 
 // A pair keeps a third or more of its first image's corners as matches (0.43 at fifty views
-// of 768 x 1024, 0.5 of 341 x 512: neighbours 10-20 deg apart, measured: docs/benchmarks.md).
-constexpr int kCornersPerMatch = 3;
+// of 768 x 1024, 0.5 of 341 x 512: neighbours 10-20 deg apart), so two corners per match the
+// adjustment keeps leave it a choice; three tracked 50 % more corners at fifty views for the
+// same rotations (dev seeds 1000-1009, measured: docs/benchmarks.md, tenth session).
+constexpr int kCornersPerMatch = 2;
 
 FaceMatchingOptions AdjustmentMatching(const AutomaticReconstructorOptions& options,
                                        int num_views) {

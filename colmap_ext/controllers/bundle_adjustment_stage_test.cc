@@ -16,9 +16,9 @@ TEST(AdjustmentMatching, CapsTheCornersAndPairsAsTheAdjustmentOnlyWhereItFollows
   // Two views: no adjustment, the matching as given.
   EXPECT_EQ(AdjustmentMatching(options, 2).max_tracked_corners, 0);
   // Three views pair each with both others (3 pairs); fifty with six neighbours give 150 pairs
-  // or more: three corners per match over those.
-  EXPECT_EQ(AdjustmentMatching(options, 3).max_tracked_corners, 50000);
-  EXPECT_EQ(AdjustmentMatching(options, 50).max_tracked_corners, 1000);
+  // or more: two corners per match over those.
+  EXPECT_EQ(AdjustmentMatching(options, 3).max_tracked_corners, 33334);
+  EXPECT_EQ(AdjustmentMatching(options, 50).max_tracked_corners, 667);
   // Where it follows, the views are paired as the adjustment pairs them.
   ASSERT_EQ(options.pose.matching.num_neighbours, 4);
   EXPECT_EQ(AdjustmentMatching(options, 2).num_neighbours, 4);
@@ -35,7 +35,7 @@ TEST(AdjustmentMatching, CapsTheCornersAndPairsAsTheAdjustmentOnlyWhereItFollows
   // Fewer views needed for the adjustment: the cap from there on.
   options.bundle_adjustment.max_matches = 50000;
   options.bundle_adjustment.min_num_views = 2;
-  EXPECT_EQ(AdjustmentMatching(options, 2).max_tracked_corners, 150000);
+  EXPECT_EQ(AdjustmentMatching(options, 2).max_tracked_corners, 100000);
 }
 
 }  // namespace
