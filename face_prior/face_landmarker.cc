@@ -1,8 +1,11 @@
 #include "face_prior/face_landmarker.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <exception>
 #include <list>
+#include <memory>
 #include <mutex>
 
 #include <glog/logging.h>
@@ -11,6 +14,7 @@
 
 #include "util/error.h"
 #include "util/models.h"
+#include "util/parallel.h"
 #include "util/timer.h"
 
 namespace dpface {
@@ -294,6 +298,61 @@ cv::Mat DrawFaceObservations(const cv::Mat& bgr, const ImageObservations& observ
   return canvas;
 }
 
+namespace {
+
+// One image of RunFaceDetection: its file written, or why it was skipped, and its timing.
+struct DetectedImage {
+  bool written = false;
+  std::string skipped;  // "<file>: <reason>"
+  bool timed = false;
+  double first_ms = 0, median_ms = 0;
+};
+
+DetectedImage DetectOneImage(const FaceDetectorOptions& options, FaceLandmarker* landmarker,
+                             const fs::path& path, const fs::path& output_dir) {
+  DetectedImage result;
+  const std::string name = path.filename().string();
+  try {
+    const cv::Mat bgr = ReadImageForDetection(path);
+    Timer detect_timer;
+    const ImageObservations observations = landmarker->Detect(bgr, name);
+    result.first_ms = 1e3 * detect_timer.ElapsedSeconds();
+    if (observations.faces.empty()) {
+      throw InputError(StrCat("no face found in image ", path.string()));
+    }
+    std::vector<double> repeats_ms;
+    for (int k = 0; k < options.timing_repeats; ++k) {
+      detect_timer.Restart();
+      landmarker->Detect(bgr, name);
+      repeats_ms.push_back(1e3 * detect_timer.ElapsedSeconds());
+    }
+    std::sort(repeats_ms.begin(), repeats_ms.end());
+    result.timed = true;
+    result.median_ms = repeats_ms.empty() ? 0.0 : repeats_ms[repeats_ms.size() / 2];
+    VLOG(1) << name << ": detection + landmarks " << result.first_ms << " ms"
+            << (repeats_ms.empty() ? std::string()
+                                   : StrCat(", median of ", repeats_ms.size(), " repeats ",
+                                            result.median_ms, " ms"));
+    WriteImageObservations(output_dir / (name + ".json"), observations);
+    if (options.draw) {
+      const cv::Mat overlay = DrawFaceObservations(bgr, observations);
+      AtomicWriteWith(output_dir / (name + ".overlay.png"), [&](const fs::path& temporary) {
+        if (!cv::imwrite(temporary.string(), overlay)) {
+          throw InputError(StrCat("cannot write ", temporary.string()));
+        }
+      });
+    }
+    result.written = true;
+  } catch (const InputError& error) {
+    if (!options.skip_bad_images) throw;
+    LOG(WARNING) << "skipping " << name << ": " << error.what();
+    result.skipped = StrCat(name, ": ", error.what());
+  }
+  return result;
+}
+
+}  // namespace
+
 FaceDetectionSummary RunFaceDetection(const FaceDetectorOptions& options,
                                       const std::vector<fs::path>& images,
                                       const fs::path& output_dir) {
@@ -301,50 +360,49 @@ FaceDetectionSummary RunFaceDetection(const FaceDetectorOptions& options,
   LogHeading("Face detection and landmarks", 1);
   const Timer timer;
   CreateDirectories(output_dir);
-  FaceLandmarker landmarker(options.landmarker);
   FaceDetectionSummary summary;
   summary.num_images = static_cast<int>(images.size());
-  for (size_t i = 0; i < images.size(); ++i) {
-    const fs::path& path = images[i];
-    const std::string name = path.filename().string();
-    LOG(INFO) << "image " << i + 1 << " / " << images.size() << ": " << name;
-    try {
-      const cv::Mat bgr = ReadImageForDetection(path);
-      Timer detect_timer;
-      const ImageObservations observations = landmarker.Detect(bgr, name);
-      const double first_ms = 1e3 * detect_timer.ElapsedSeconds();
-      if (observations.faces.empty()) {
-        throw InputError(StrCat("no face found in image ", path.string()));
-      }
-      std::vector<double> repeats_ms;
-      for (int k = 0; k < options.timing_repeats; ++k) {
-        detect_timer.Restart();
-        landmarker.Detect(bgr, name);
-        repeats_ms.push_back(1e3 * detect_timer.ElapsedSeconds());
-      }
-      std::sort(repeats_ms.begin(), repeats_ms.end());
-      summary.timed_images.push_back(name);
-      summary.first_ms.push_back(first_ms);
-      summary.median_ms.push_back(repeats_ms.empty() ? 0.0 : repeats_ms[repeats_ms.size() / 2]);
-      VLOG(1) << name << ": detection + landmarks " << first_ms << " ms"
-                << (repeats_ms.empty() ? std::string()
-                                       : StrCat(", median of ", repeats_ms.size(), " repeats ",
-                                                summary.median_ms.back(), " ms"));
-      WriteImageObservations(output_dir / (name + ".json"), observations);
-      if (options.draw) {
-        const cv::Mat overlay = DrawFaceObservations(bgr, observations);
-        AtomicWriteWith(output_dir / (name + ".overlay.png"), [&](const fs::path& temporary) {
-          if (!cv::imwrite(temporary.string(), overlay)) {
-            throw InputError(StrCat("cannot write ", temporary.string()));
+  // Each worker detects whole images on its own FaceLandmarker (a network runs one image at a
+  // time); the timing repeats run on one, so that no other image shares the cores.
+  const int num_workers = options.timing_repeats > 0
+                              ? 1
+                              : std::max(1, std::min(EffectiveNumThreads(options.num_threads),
+                                                     static_cast<int>(images.size())));
+  std::vector<DetectedImage> results(images.size());
+  // An error stops the workers at their next image and is thrown here, the first in input order.
+  std::vector<std::exception_ptr> errors(images.size());
+  std::atomic<int> next(0);
+  std::atomic<bool> failed(false);
+  ParallelFor(
+      0, num_workers,
+      [&](int) {
+        std::unique_ptr<FaceLandmarker> landmarker;
+        for (int i = next++; i < static_cast<int>(images.size()) && !failed; i = next++) {
+          LOG(INFO) << "image " << i + 1 << " / " << images.size() << ": "
+                    << images[i].filename().string();
+          try {
+            if (landmarker == nullptr) {
+              landmarker = std::make_unique<FaceLandmarker>(options.landmarker);
+            }
+            results[i] = DetectOneImage(options, landmarker.get(), images[i], output_dir);
+          } catch (...) {
+            errors[i] = std::current_exception();
+            failed = true;
           }
-        });
-      }
-      ++summary.num_written;
-    } catch (const InputError& error) {
-      if (!options.skip_bad_images) throw;
-      LOG(WARNING) << "skipping " << name << ": " << error.what();
-      summary.skipped.push_back(StrCat(name, ": ", error.what()));
+        }
+      },
+      num_workers);
+  for (const std::exception_ptr& error : errors) {
+    if (error) std::rethrow_exception(error);
+  }
+  for (size_t i = 0; i < images.size(); ++i) {
+    if (results[i].timed) {
+      summary.timed_images.push_back(images[i].filename().string());
+      summary.first_ms.push_back(results[i].first_ms);
+      summary.median_ms.push_back(results[i].median_ms);
     }
+    if (results[i].written) ++summary.num_written;
+    if (!results[i].skipped.empty()) summary.skipped.push_back(results[i].skipped);
   }
   if (options.timing_repeats > 0) {
     nlohmann::json timing = nlohmann::json::array();

@@ -85,6 +85,9 @@ struct FaceDetectorOptions {
   // Benchmarking: after the first Detect of each image, run it this many more times (>= 0) and
   // record the median; with > 0, <output>/timing.json holds per-image milliseconds.
   int timing_repeats = 0;
+  // Images detected at once, each worker on its own networks (<= 0: all hardware threads; 1
+  // with timing_repeats). The files do not depend on it.
+  int num_threads = -1;
   void Check() const;
 };
 

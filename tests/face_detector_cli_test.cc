@@ -1,6 +1,8 @@
 // Subprocess tests of `dpface face_detector`: results on real photos, and one clear error line
 // with a non-zero exit (and nothing written) for each kind of bad input.
 #include <sstream>
+#include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
@@ -9,6 +11,7 @@
 
 #include "face_prior/landmarks.h"
 #include "tests/testing.h"
+#include "util/file.h"
 
 namespace dpface {
 namespace {
@@ -168,6 +171,35 @@ TEST_F(FaceDetectorCli, SkipBadImagesKeepsGoing) {
     EXPECT_NE(result.output.find(std::string("skipping ") + name), std::string::npos)
         << result.output;
   }
+}
+
+// Images are detected on several workers at once: the files are the same bytes as on one, and
+// an error names the first bad image in input order.
+TEST_F(FaceDetectorCli, TheFilesDoNotDependOnTheThreads) {
+  DPFACE_REQUIRE_SHARED_DATA();
+  DPFACE_REQUIRE_MODELS();
+  const std::vector<std::string> names = {"voc2008_002470_man.png", "bald_guys_willis_smile.png"};
+  for (const std::string& name : names) CopyReference(name);
+  WriteTexture("texture.png", 64, 48);  // cut so that its detection ends at once
+  std::vector<std::string> contents;
+  for (const int threads : {1, 3}) {
+    fs::remove_all(output());
+    const auto result =
+        Run("--skip_bad_images 1 --FaceDetection.num_threads " + std::to_string(threads));
+    ASSERT_EQ(result.exit_code, 0) << result.output;
+    EXPECT_NE(result.output.find("2 of 3 images have landmarks"), std::string::npos)
+        << result.output;
+    std::string all;
+    for (const std::string& name : names) all += ReadFileToString(output() / (name + ".json"));
+    contents.push_back(all);
+  }
+  EXPECT_EQ(contents[0], contents[1]);
+
+  AtomicWriteFile(images() / "a_empty.jpg", "");
+  AtomicWriteFile(images() / "z_empty.jpg", "");
+  const auto failing = Run("--FaceDetection.num_threads 3");
+  ExpectOneClearError(failing, "a_empty.jpg is an empty", "a_empty.jpg");
+  EXPECT_EQ(failing.output.find("z_empty.jpg is an empty"), std::string::npos) << failing.output;
 }
 
 TEST_F(FaceDetectorCli, BadOptions) {

@@ -64,6 +64,7 @@ StageKey DetectChangedPhotos(const AutomaticReconstructorOptions& options,
   }
   FaceDetectorOptions detection = options.detection;
   detection.skip_bad_images = true;
+  detection.num_threads = options.num_threads;
   const FaceDetectionSummary detected = RunFaceDetection(detection, missing, workspace.Landmarks());
   for (const std::string& skipped : detected.skipped) {
     summary->images_dropped.push_back(skipped);

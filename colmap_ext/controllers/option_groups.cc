@@ -38,6 +38,8 @@ void AddFaceDetectionOptions(OptionManager* manager, FaceDetectorOptions* option
                "which detected face gets landmarks, by decreasing size (0 = the largest)");
   manager->Add("FaceDetection.min_image_size", &landmarker.min_image_size,
                "smallest accepted image side, px");
+  manager->Add("FaceDetection.num_threads", &options->num_threads,
+               "images detected at once (<= 0: all threads)");
 }
 
 void AddImageReaderOptions(OptionManager* manager, PoseEstimationOptions* pose,
