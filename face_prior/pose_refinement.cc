@@ -24,6 +24,44 @@ constexpr double kParameterTolerance = 1e-12;
 using Matrix6d = Eigen::Matrix<double, 6, 6>;
 using Vector6d = Eigen::Matrix<double, 6, 1>;
 
+// Ceres' Levenberg-Marquardt loop with the tolerances above, over a `problem` at its current
+// point (evaluated, with its normal equations) that provides:
+//   double Cost(); double GradientMaxNorm();
+//   bool ComputeStep(double mu);  // the damped step; false when it is not finite
+//   double StepNorm(); double ParameterNorm(); double ModelCostChange();  // of that step
+//   bool EvaluateCandidate(double* cost);  // the point after the step; false: not evaluated
+//   void AcceptCandidate();  // moves there and evaluates the normal equations again
+template <typename Problem>
+void MinimizeLikeCeres(int max_iterations, Problem* problem) {
+  TrustRegion region;
+  int num_invalid = 0;
+  for (int iteration = 0; iteration < max_iterations; ++iteration) {
+    if (problem->GradientMaxNorm() <= kGradientTolerance) break;
+    if (!problem->ComputeStep(region.Mu())) {
+      if (++num_invalid >= kMaxConsecutiveInvalidSteps) break;
+      region.Reject();
+      continue;
+    }
+    num_invalid = 0;
+    if (problem->StepNorm() <=
+        kParameterTolerance * (problem->ParameterNorm() + kParameterTolerance)) {
+      break;
+    }
+    const double model_cost_change = problem->ModelCostChange();
+    double candidate_cost = 0;
+    const bool valid = problem->EvaluateCandidate(&candidate_cost);
+    const double cost = problem->Cost();
+    if (valid && std::abs(cost - candidate_cost) <= kFunctionTolerance * cost) break;
+    const double quality = (cost - candidate_cost) / model_cost_change;
+    if (valid && model_cost_change > 0 && TrustRegion::Takes(quality)) {
+      problem->AcceptCandidate();
+      region.Accept(quality);
+    } else {
+      region.Reject();
+    }
+  }
+}
+
 // The robust cost of one view at `pose` and, with `hessian` and `gradient`, the Gauss-Newton
 // system of Ceres' Cauchy correction (residuals and Jacobians scaled by sqrt(rho'), rho'' < 0)
 // in the left rotation update exp([d]x) R and the translation. False when a landmark is behind
@@ -80,57 +118,58 @@ bool EvaluateOnePose(const RowMatrixX3d& points3D_mm, const std::vector<double>&
   return std::isfinite(*cost);
 }
 
-// One view's pose at a fixed focal length: Ceres' Levenberg-Marquardt (its trust region, the
-// diagonal of J^T J clamped to [1e-6, 1e32], and its function, gradient and parameter
-// tolerances) with analytic Jacobians on a 6 x 6 system, about ten times faster than Ceres' own
-// solve of it. Returns the final cost; the pose is left as it is when the start does
-// not evaluate (+infinity returned).
+// One view's pose at a fixed focal length (MinimizeLikeCeres on its 6 x 6 system). Returns the
+// final cost; the pose is left as it is when the start does not evaluate (+infinity returned).
 double RefineOnePose(const RowMatrixX3d& points3D_mm, const std::vector<double>& weights,
                      const RefinementView& view, double focal, const AbsolutePoseOptions& options) {
-  Rigid3d pose = *view.cam_from_world;
-  const double loss_scale_px = options.loss_scale_px;
-  double cost = 0;
-  Matrix6d hessian;
-  Vector6d gradient;
-  if (!EvaluateOnePose(points3D_mm, weights, view, focal, loss_scale_px, pose, &cost, &hessian,
-                       &gradient)) {
-    return std::numeric_limits<double>::infinity();
-  }
-  TrustRegion region;
-  int num_invalid = 0;
-  for (int iteration = 0; iteration < options.refine_max_iterations; ++iteration) {
-    if (gradient.lpNorm<Eigen::Infinity>() <= kGradientTolerance) break;
-    Matrix6d damped = hessian;
-    damped.diagonal() += region.Mu() * hessian.diagonal().unaryExpr(&TrustRegion::DampingDiagonal);
-    const Vector6d step = damped.ldlt().solve(-gradient);
-    if (!step.allFinite()) {
-      if (++num_invalid >= kMaxConsecutiveInvalidSteps) break;
-      region.Reject();
-      continue;
+  struct OnePose {
+    const RowMatrixX3d& points3D_mm;
+    const std::vector<double>& weights;
+    const RefinementView& view;
+    double focal, loss_scale_px;
+    Rigid3d pose, candidate;
+    double cost = 0;
+    Matrix6d hessian = Matrix6d::Zero();
+    Vector6d gradient = Vector6d::Zero(), step = Vector6d::Zero();
+
+    bool Evaluate() {
+      return EvaluateOnePose(points3D_mm, weights, view, focal, loss_scale_px, pose, &cost,
+                             &hessian, &gradient);
     }
-    num_invalid = 0;
-    const std::array<double, 6> x = PoseParameters(pose);
-    const double x_norm = Eigen::Map<const Vector6d>(x.data()).norm();
-    if (step.norm() <= kParameterTolerance * (x_norm + kParameterTolerance)) break;
-    const double model_cost_change = -(gradient.dot(step) + 0.5 * step.dot(hessian * step));
-    const Rigid3d candidate(LeftRotationUpdate(pose.rotation, step.head<3>()),
-                            pose.translation + step.tail<3>());
-    double candidate_cost = 0;
-    const bool valid = EvaluateOnePose(points3D_mm, weights, view, focal, loss_scale_px, candidate,
-                                       &candidate_cost, nullptr, nullptr);
-    if (valid && std::abs(cost - candidate_cost) <= kFunctionTolerance * cost) break;
-    const double quality = (cost - candidate_cost) / model_cost_change;
-    if (valid && model_cost_change > 0 && TrustRegion::Takes(quality)) {
+    double Cost() const { return cost; }
+    double GradientMaxNorm() const { return gradient.lpNorm<Eigen::Infinity>(); }
+    bool ComputeStep(double mu) {
+      Matrix6d damped = hessian;
+      damped.diagonal() += mu * hessian.diagonal().unaryExpr(&TrustRegion::DampingDiagonal);
+      step = damped.ldlt().solve(-gradient);
+      return step.allFinite();
+    }
+    double StepNorm() const { return step.norm(); }
+    double ParameterNorm() const {
+      const std::array<double, 6> x = PoseParameters(pose);
+      return Eigen::Map<const Vector6d>(x.data()).norm();
+    }
+    double ModelCostChange() const {
+      return -(gradient.dot(step) + 0.5 * step.dot(hessian * step));
+    }
+    bool EvaluateCandidate(double* candidate_cost) {
+      candidate = Rigid3d(LeftRotationUpdate(pose.rotation, step.head<3>()),
+                          pose.translation + step.tail<3>());
+      return EvaluateOnePose(points3D_mm, weights, view, focal, loss_scale_px, candidate,
+                             candidate_cost, nullptr, nullptr);
+    }
+    void AcceptCandidate() {
       pose = candidate;
-      region.Accept(quality);
-      EvaluateOnePose(points3D_mm, weights, view, focal, loss_scale_px, pose, &cost, &hessian,
-                      &gradient);
-    } else {
-      region.Reject();
+      Evaluate();
     }
-  }
-  *view.cam_from_world = pose;
-  return cost;
+  };
+  OnePose problem{
+      points3D_mm,         weights, view, focal, options.loss_scale_px, *view.cam_from_world,
+      *view.cam_from_world};
+  if (!problem.Evaluate()) return std::numeric_limits<double>::infinity();
+  MinimizeLikeCeres(options.refine_max_iterations, &problem);
+  *view.cam_from_world = problem.pose;
+  return problem.cost;
 }
 
 // The views' poses and their shared focal length: the normal equations of every view's robust
@@ -224,10 +263,9 @@ bool SolveJointStep(const JointSystem& system, double mu, std::vector<Vector6d>*
   return std::isfinite(*focal_step);
 }
 
-// The free-focal refinement of RefinePoses: Ceres' Levenberg-Marquardt as in RefineOnePose, on
-// the block-arrow system of all views and f (f projected into its bracket after each step, as
-// Ceres does with bounds); *focal_relative_sigma from (H^-1)_ff at the end, as Ceres' covariance
-// of f with the loss applied.
+// The free-focal refinement of RefinePoses: MinimizeLikeCeres on the block-arrow system of all
+// views and f (f projected into its bracket after each step, as Ceres does with bounds);
+// *focal_relative_sigma from (H^-1)_ff at the end, as Ceres' covariance of f with the loss applied.
 double RefinePosesAndFocal(const RowMatrixX3d& points3D_mm, const std::vector<double>& weights,
                            const std::vector<RefinementView>& views, double* focal_length_px,
                            const AbsolutePoseOptions& options, const FocalPrior& prior,
@@ -248,82 +286,96 @@ double RefinePosesAndFocal(const RowMatrixX3d& points3D_mm, const std::vector<do
   }
   if (system.num_residuals == 0) return 0;
   if (prior.focal_px > 0 && prior.weight > 0) system.num_residuals += 1;
-  auto bracketed = [&prior](double focal) {
-    if (prior.min_focal_px > 0) focal = std::max(focal, prior.min_focal_px);
-    if (prior.max_focal_px > 0) focal = std::min(focal, prior.max_focal_px);
-    return focal;
-  };
 
-  std::vector<Rigid3d> poses;
-  for (const RefinementView& view : views) poses.push_back(*view.cam_from_world);
-  double focal = *focal_length_px;
-  const double loss_scale_px = options.loss_scale_px;
-  double cost = 0;
-  if (!EvaluateJoint(points3D_mm, weights, views, poses, focal, loss_scale_px, prior, &cost,
-                     &system)) {
-    return std::numeric_limits<double>::infinity();
-  }
-  TrustRegion region;
-  int num_invalid = 0;
-  std::vector<Vector6d> pose_steps;
-  std::vector<Rigid3d> candidate(poses.size());
-  for (int iteration = 0; iteration < options.refine_max_iterations; ++iteration) {
-    double gradient_max = std::abs(system.focal_gradient);
-    for (size_t v = 0; v < views.size(); ++v) {
-      if (system.active[v]) {
-        gradient_max = std::max(gradient_max, system.gradient[v].lpNorm<Eigen::Infinity>());
-      }
-    }
-    if (gradient_max <= kGradientTolerance) break;
+  struct PosesAndFocal {
+    const RowMatrixX3d& points3D_mm;
+    const std::vector<double>& weights;
+    const std::vector<RefinementView>& views;
+    const FocalPrior& prior;
+    double loss_scale_px;
+    JointSystem* system;
+    std::vector<Rigid3d> poses = {}, candidate = {};
+    double focal = 0, cost = 0;
+    std::vector<Vector6d> pose_steps = {};
     double focal_step = 0;
-    if (!SolveJointStep(system, region.Mu(), &pose_steps, &focal_step)) {
-      if (++num_invalid >= kMaxConsecutiveInvalidSteps) break;
-      region.Reject();
-      continue;
+
+    bool Evaluate() {
+      return EvaluateJoint(points3D_mm, weights, views, poses, focal, loss_scale_px, prior, &cost,
+                           system);
     }
-    num_invalid = 0;
-    double step_squared = focal_step * focal_step, x_squared = focal * focal;
-    double model_cost_change =
-        -(system.focal_gradient * focal_step + 0.5 * system.focal_focal * focal_step * focal_step);
-    for (size_t v = 0; v < views.size(); ++v) {
-      candidate[v] = poses[v];
-      if (!system.active[v]) continue;
-      const Vector6d& step = pose_steps[v];
-      const std::array<double, 6> x = PoseParameters(poses[v]);
-      x_squared += Eigen::Map<const Vector6d>(x.data()).squaredNorm();
-      step_squared += step.squaredNorm();
-      model_cost_change -= system.gradient[v].dot(step) + 0.5 * step.dot(system.hessian[v] * step) +
-                           focal_step * system.focal[v].pose_focal.dot(step);
-      candidate[v] = Rigid3d(LeftRotationUpdate(poses[v].rotation, step.head<3>()),
-                             poses[v].translation + step.tail<3>());
+    double Cost() const { return cost; }
+    double GradientMaxNorm() const {
+      double norm = std::abs(system->focal_gradient);
+      for (size_t v = 0; v < views.size(); ++v) {
+        if (system->active[v]) norm = std::max(norm, system->gradient[v].lpNorm<Eigen::Infinity>());
+      }
+      return norm;
     }
-    const double x_norm = std::sqrt(x_squared);
-    if (std::sqrt(step_squared) <= kParameterTolerance * (x_norm + kParameterTolerance)) break;
-    const double candidate_focal = bracketed(focal + focal_step);
-    double candidate_cost = 0;
-    const bool valid = EvaluateJoint(points3D_mm, weights, views, candidate, candidate_focal,
-                                     loss_scale_px, prior, &candidate_cost, nullptr);
-    if (valid && std::abs(cost - candidate_cost) <= kFunctionTolerance * cost) break;
-    const double quality = (cost - candidate_cost) / model_cost_change;
-    if (valid && model_cost_change > 0 && TrustRegion::Takes(quality)) {
+    bool ComputeStep(double mu) { return SolveJointStep(*system, mu, &pose_steps, &focal_step); }
+    double StepNorm() const {
+      double squared = focal_step * focal_step;
+      for (size_t v = 0; v < views.size(); ++v) {
+        if (system->active[v]) squared += pose_steps[v].squaredNorm();
+      }
+      return std::sqrt(squared);
+    }
+    double ParameterNorm() const {
+      double squared = focal * focal;
+      for (size_t v = 0; v < views.size(); ++v) {
+        if (!system->active[v]) continue;
+        const std::array<double, 6> x = PoseParameters(poses[v]);
+        squared += Eigen::Map<const Vector6d>(x.data()).squaredNorm();
+      }
+      return std::sqrt(squared);
+    }
+    double ModelCostChange() const {
+      double change = -(system->focal_gradient * focal_step +
+                        0.5 * system->focal_focal * focal_step * focal_step);
+      for (size_t v = 0; v < views.size(); ++v) {
+        if (!system->active[v]) continue;
+        const Vector6d& step = pose_steps[v];
+        change -= system->gradient[v].dot(step) + 0.5 * step.dot(system->hessian[v] * step) +
+                  focal_step * system->focal[v].pose_focal.dot(step);
+      }
+      return change;
+    }
+    bool EvaluateCandidate(double* candidate_cost) {
+      candidate = poses;
+      for (size_t v = 0; v < views.size(); ++v) {
+        if (!system->active[v]) continue;
+        candidate[v] = Rigid3d(LeftRotationUpdate(poses[v].rotation, pose_steps[v].head<3>()),
+                               poses[v].translation + pose_steps[v].tail<3>());
+      }
+      return EvaluateJoint(points3D_mm, weights, views, candidate, CandidateFocal(), loss_scale_px,
+                           prior, candidate_cost, nullptr);
+    }
+    // f after the step, in its bracket (as Ceres projects a step onto a block's bounds).
+    double CandidateFocal() const {
+      double candidate_focal = focal + focal_step;
+      if (prior.min_focal_px > 0) candidate_focal = std::max(candidate_focal, prior.min_focal_px);
+      if (prior.max_focal_px > 0) candidate_focal = std::min(candidate_focal, prior.max_focal_px);
+      return candidate_focal;
+    }
+    void AcceptCandidate() {
+      focal = CandidateFocal();
       poses.swap(candidate);
-      focal = candidate_focal;
-      region.Accept(quality);
-      EvaluateJoint(points3D_mm, weights, views, poses, focal, loss_scale_px, prior, &cost,
-                    &system);
-    } else {
-      region.Reject();
+      Evaluate();
     }
-  }
-  for (size_t v = 0; v < views.size(); ++v) *views[v].cam_from_world = poses[v];
-  *focal_length_px = focal;
+  };
+  PosesAndFocal problem{points3D_mm, weights, views, prior, options.loss_scale_px, &system};
+  for (const RefinementView& view : views) problem.poses.push_back(*view.cam_from_world);
+  problem.focal = *focal_length_px;
+  if (!problem.Evaluate()) return std::numeric_limits<double>::infinity();
+  MinimizeLikeCeres(options.refine_max_iterations, &problem);
+  for (size_t v = 0; v < views.size(); ++v) *views[v].cam_from_world = problem.poses[v];
+  *focal_length_px = problem.focal;
   double focal_variance = 0, unused_step = 0;
   if (focal_relative_sigma != nullptr &&
-      SolveJointStep(system, 0, &pose_steps, &unused_step, &focal_variance)) {
+      SolveJointStep(system, 0, &problem.pose_steps, &unused_step, &focal_variance)) {
     const int dof = std::max(1, system.num_residuals - num_free);
-    *focal_relative_sigma = std::sqrt(focal_variance * 2 * cost / dof) / focal;
+    *focal_relative_sigma = std::sqrt(focal_variance * 2 * problem.cost / dof) / problem.focal;
   }
-  return cost;
+  return problem.cost;
 }
 
 }  // namespace

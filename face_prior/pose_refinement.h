@@ -18,7 +18,9 @@
 // the bracket applied to each step as Ceres applies bounds) with analytic Jacobians and a left
 // update of the rotations: with a fixed focal each view is its own 6 x 6 problem; with a free
 // focal the views' 6 x 6 blocks and f's row and column are solved by the Schur complement on f.
-// The same minimum as Ceres' solve of the same problem (tested), about ten times faster.
+// The same minimum as Ceres' solve of the same problem (tested). Measured on fifty views of
+// 480 x 640 (docs/benchmarks.md): the PnPs and the focal search 1.65 -> 0.65 s with the fixed-focal
+// solver, the PnPs at the search's focal and the joint refinement 1.27 -> 0.28 s with the free one.
 //
 // Failure modes: nothing is thrown for data. A step that puts a landmark behind its camera fails
 // to evaluate and is rejected; a start that does not evaluate leaves the poses as they are and
