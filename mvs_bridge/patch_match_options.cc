@@ -67,6 +67,7 @@ nlohmann::json PatchMatchOptions::ToJson() const {
           {"num_iterations", num_iterations},
           {"perturbation", perturbation},
           {"geom_consistency", geom_consistency},
+          {"geom_consistency_max_sources", geom_consistency_max_sources},
           {"geom_consistency_regularizer", geom_consistency_regularizer},
           {"geom_consistency_max_cost", geom_consistency_max_cost},
           {"filter", filter},

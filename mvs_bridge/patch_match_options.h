@@ -45,6 +45,12 @@ struct PatchMatchOptions {
   // geom_consistency_regularizer * min(forward-backward reprojection error px, geom_consistency_max_cost)
   // per source to the photometric cost, using the sources' photometric depth maps.
   bool geom_consistency = true;
+  // ... only where it pays: when every reference view has more sources than this (<= 0: no
+  // limit), the photometric maps are final and the fusion's consistency across the views filters
+  // them. Measured (docs/benchmarks.md): with 4 sources per reference (ten and fifty views) the
+  // faces are as accurate or better without the geometric pass, in 0.7 of the time; with 1 or 2
+  // (two and three views) the geometric pass is needed.
+  int geom_consistency_max_sources = 3;
   double geom_consistency_regularizer = 0.3;
   double geom_consistency_max_cost = 3.0;
 

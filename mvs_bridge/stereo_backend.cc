@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
 
 #include "util/error.h"
 #include "util/timer.h"
@@ -285,21 +286,26 @@ void RunSgbmStereo(const DenseStereoProblem& problem, const StereoOptions& optio
   }
 }
 
-// The cpu backend: PatchMatch's photometric pass over every view, then, with geom_consistency,
+// The cpu backend: PatchMatch's photometric pass over every view, then, where RunsGeometricPass,
 // the geometric pass warm-started from it.
 void RunPatchMatchStereo(const DenseStereoProblem& problem, const StereoOptions& options,
                          const StereoMapStore& store, StereoSummary* summary_out) {
   StereoSummary& summary = *summary_out;
   const int n = static_cast<int>(problem.views.size());
   const PatchMatchOptions& patch_match = options.patch_match;
+  const bool geometric = RunsGeometricPass(problem, patch_match);
   summary.input_type =
-      StereoPassName(patch_match.geom_consistency ? StereoPass::kGeometric : StereoPass::kPhotometric);
+      StereoPassName(geometric ? StereoPass::kGeometric : StereoPass::kPhotometric);
   std::vector<StereoPass> passes = {StereoPass::kPhotometric};
-  if (patch_match.geom_consistency) passes.push_back(StereoPass::kGeometric);
+  if (geometric) passes.push_back(StereoPass::kGeometric);
   std::vector<char> has_photometric(n, 0);
   // Views whose photometric pass warm-started from maps of another size: those carry the coarser
   // resolution's detail and get more iterations than a warm start between nearby poses.
   std::vector<char> resampled(n, 0);
+  // Progress in the log where the stereo is long work: more than two views get maps.
+  int num_references = 0;
+  for (const StereoView& view : problem.views) num_references += !view.source_indices.empty();
+  const bool log_progress = num_references > 2;
   for (StereoPass pass : passes) {
     LogHeading(StrCat("PatchMatch ", StereoPassName(pass), " pass"), 1);
     for (int i = 0; i < n; ++i) {
@@ -381,13 +387,34 @@ void RunPatchMatchStereo(const DenseStereoProblem& problem, const StereoOptions&
       report.status = "computed";
       report.num_valid = maps.NumValid();
       report.seconds = view_timer.ElapsedSeconds();
-      VLOG(1) << StereoPassName(pass) << " " << view.name << ": " << report.num_valid
-                << " depths in " << report.seconds << " s";
+      const std::string progress =
+          StrCat(StereoPassName(pass), " view ", i + 1, " / ", n, " (", view.name,
+                 "): ", report.num_valid, " depths in ", FixedDigits(report.seconds, 2), " s");
+      LOG_IF(INFO, log_progress) << progress;
+      VLOG_IF(1, !log_progress) << progress;
     }
   }
 }
 
 }  // namespace
+
+bool RunsGeometricPass(const DenseStereoProblem& problem, const PatchMatchOptions& options) {
+  if (!options.geom_consistency) return false;
+  if (options.geom_consistency_max_sources <= 0) return true;
+  int min_sources = std::numeric_limits<int>::max();
+  for (const StereoView& view : problem.views) {
+    const int num_sources = static_cast<int>(view.source_indices.size());
+    if (num_sources > 0) min_sources = std::min(min_sources, num_sources);
+  }
+  if (min_sources == std::numeric_limits<int>::max() ||
+      min_sources <= options.geom_consistency_max_sources) {
+    return true;
+  }
+  LOG(INFO) << "PatchMatch without the geometric pass: every reference view has at least "
+            << min_sources << " sources (PatchMatchStereo.geom_consistency_max_sources "
+            << options.geom_consistency_max_sources << "); the fusion reads the photometric maps";
+  return false;
+}
 
 StereoSummary RunStereo(const DenseStereoProblem& problem, const StereoOptions& options,
                         const StereoMapStore& store) {

@@ -105,6 +105,11 @@ struct StereoSummary {
   nlohmann::json ToJson() const;
 };
 
+// Whether the cpu backend runs the geometric pass on `problem`: options.geom_consistency, unless
+// every reference view (a view with sources) has more than options.geom_consistency_max_sources
+// sources (when that is > 0). Logs the choice when it skips the pass.
+bool RunsGeometricPass(const DenseStereoProblem& problem, const PatchMatchOptions& options);
+
 // Runs the cpu or sgbm backend on every view of `problem` (views without sources are skipped with
 // a LOG(WARNING)), writing through `store`. Memory: the images, plus one view's working state,
 // plus the photometric depth maps of the current view's sources (read back from the store).

@@ -83,6 +83,30 @@ TEST(StereoBackend, CpuWritesResumesAndOverwrites) {
   EXPECT_EQ(RunStereo(scene.problem, options, store).num_computed, 6);
 }
 
+TEST(StereoBackend, TheGeometricPassRunsOnlyWhereReferencesHaveFewSources) {
+  SyntheticStereoScene scene = SmallScene({-24.0, -12.0, 0.0, 12.0, 24.0});
+  for (const StereoView& view : scene.problem.views) ASSERT_EQ(view.source_indices.size(), 4u);
+  StereoOptions options = FastOptions("cpu");
+  EXPECT_FALSE(RunsGeometricPass(scene.problem, options.patch_match));  // 4 sources > 3
+  testing::TemporaryDirectory dir;
+  const StereoMapStore store(dir / "stereo");
+  const StereoSummary summary = RunStereo(scene.problem, options, store);
+  EXPECT_EQ(summary.input_type, "photometric");
+  EXPECT_EQ(summary.num_computed, 5);
+  for (const StereoView& view : scene.problem.views) {
+    EXPECT_TRUE(store.Has(view.name, StereoPass::kPhotometric)) << view.name;
+    EXPECT_FALSE(store.Has(view.name, StereoPass::kGeometric)) << view.name;
+  }
+  // No limit, or one reference with few sources: the geometric pass runs; off is off.
+  options.patch_match.geom_consistency_max_sources = 0;
+  EXPECT_TRUE(RunsGeometricPass(scene.problem, options.patch_match));
+  options.patch_match.geom_consistency_max_sources = 3;
+  scene.problem.views[2].source_indices = {1, 3};
+  EXPECT_TRUE(RunsGeometricPass(scene.problem, options.patch_match));
+  options.patch_match.geom_consistency = false;
+  EXPECT_FALSE(RunsGeometricPass(scene.problem, options.patch_match));
+}
+
 TEST(StereoBackend, SgbmWritesPhotometricMaps) {
   const SyntheticStereoScene scene = SmallScene({-12.0, 12.0});
   testing::TemporaryDirectory dir;

@@ -106,6 +106,32 @@ TEST(PatchMatchStereoCli, CpuWritesMapsThenKeepsThem) {
   EXPECT_NE(again.output.find("0 computed, 4 kept"), std::string::npos) << again.output;
 }
 
+// Five views: every reference has four sources, so the stereo stops after the photometric pass
+// (PatchMatchOptions::geom_consistency_max_sources), and stereo_fusion without an input type
+// fuses those maps, as the pipeline does.
+TEST(PatchMatchStereoCli, ManySourcesSkipTheGeometricPassAndFusionFollows) {
+  testing::TemporaryDirectory dir;
+  const fs::path dense = dir / "dense";
+  const SyntheticStereoScene scene = MakeWorkspace(dense, {-24.0, -12.0, 0.0, 12.0, 24.0});
+  const auto result = RunDpface("patch_match_stereo --workspace_path " + Quote(dense) + Fast());
+  ASSERT_EQ(result.exit_code, 0) << result.output;
+  EXPECT_NE(result.output.find("without the geometric pass"), std::string::npos) << result.output;
+  const StereoMapStore store(dense / "stereo");
+  for (const StereoView& view : scene.problem.views) {
+    EXPECT_TRUE(store.Has(view.name, StereoPass::kPhotometric)) << view.name;
+    EXPECT_FALSE(store.Has(view.name, StereoPass::kGeometric)) << view.name;
+  }
+  std::string fusion_cfg;  // as `colmap image_undistorter` writes it: every image, one per line
+  for (const StereoView& view : scene.problem.views) fusion_cfg += view.name + "\n";
+  AtomicWriteFile(dense / "stereo" / "fusion.cfg", fusion_cfg);
+  const fs::path fused = dir / "fused.ply";
+  const auto fusion = RunDpface("stereo_fusion --workspace_path " + Quote(dense) +
+                                " --output_path " + Quote(fused));
+  ASSERT_EQ(fusion.exit_code, 0) << fusion.output;
+  EXPECT_NE(fusion.output.find("fusing the photometric maps"), std::string::npos) << fusion.output;
+  EXPECT_GT(fs::file_size(fused), 1000u);
+}
+
 TEST(PatchMatchStereoCli, SgbmBackend) {
   testing::TemporaryDirectory dir;
   const fs::path dense = dir / "dense";

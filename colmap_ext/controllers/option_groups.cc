@@ -325,6 +325,9 @@ void AddPatchMatchStereoOptions(OptionManager* manager,
   manager->Add("PatchMatchStereo.perturbation", &pm.perturbation, "random refinement scale");
   manager->Add("PatchMatchStereo.geom_consistency", &pm.geom_consistency,
                "run the geometric-consistency pass");
+  manager->Add("PatchMatchStereo.geom_consistency_max_sources", &pm.geom_consistency_max_sources,
+               "skip the geometric pass when every reference has more sources than this (the "
+               "fusion reads the photometric maps; <= 0: no limit)");
   manager->Add("PatchMatchStereo.geom_consistency_regularizer", &pm.geom_consistency_regularizer,
                "weight of the geometric cost");
   manager->Add("PatchMatchStereo.geom_consistency_max_cost", &pm.geom_consistency_max_cost,
