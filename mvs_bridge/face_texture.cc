@@ -570,9 +570,12 @@ FaceTexture BakeFaceTexture(const TriangleMesh& mesh, const FaceUvLayout& layout
   FaceTexture texture;
   texture.layout = layout;
   const RowMatrixX3d normals = OutwardNormals(mesh, views);
-  std::vector<PreparedView> prepared;
-  for (const TextureView& view : views)
-    prepared.push_back(PrepareView(view, mesh.vertices, mesh.faces, options.num_threads));
+  // One view per thread (each view's result is its own: the same bits as one after another).
+  std::vector<PreparedView> prepared(views.size());
+  ParallelFor(
+      0, static_cast<int>(views.size()),
+      [&](int i) { prepared[i] = PrepareView(views[i], mesh.vertices, mesh.faces, 1); },
+      options.num_threads);
   const double min_cos = std::cos(DegToRad(options.max_incidence_deg));
 
   // The layout in atlas index coordinates, affine (every depth 1).
@@ -643,32 +646,36 @@ FaceTexture BakeFaceTexture(const TriangleMesh& mesh, const FaceUvLayout& layout
   }
 
   // Render-back: each view's raster already holds the visible face and its weights per pixel.
-  for (const PreparedView& view : prepared) {
-    RenderBackDifference difference;
-    difference.image = view.view->name;
-    double sum = 0;
-    const Raster& raster = view.raster;
-    for (int row = 0; row < raster.height; ++row) {
-      for (int col = 0; col < raster.width; ++col) {
-        const size_t index = static_cast<size_t>(row) * raster.width + col;
-        const int f = raster.face[index];
-        if (f < 0 || (!view.view->mask.empty() && view.view->mask.at<uint8_t>(row, col) == 0))
-          continue;
-        const float b1 = raster.b1[index], b2 = raster.b2[index], b0 = 1 - b1 - b2;
-        const Eigen::Vector2d uv = b0 * layout.uvs.row(mesh.faces(f, 0)) +
-                                   b1 * layout.uvs.row(mesh.faces(f, 1)) +
-                                   b2 * layout.uvs.row(mesh.faces(f, 2));
-        const Eigen::Vector3f rendered =
-            SampleBgr(texture.atlas, uv.x() * size - 0.5, (1 - uv.y()) * size - 0.5);
-        const cv::Vec3b& photo = view.view->image.at<cv::Vec3b>(row, col);
-        for (int k = 0; k < 3; ++k) sum += std::abs(std::round(rendered(k)) - photo[k]);
-        ++difference.num_pixels;
-      }
-    }
-    difference.mean_abs_difference =
-        difference.num_pixels > 0 ? sum / (3.0 * difference.num_pixels) : 0.0;
-    texture.render_back.push_back(difference);
-  }
+  texture.render_back.resize(prepared.size());
+  ParallelFor(
+      0, static_cast<int>(prepared.size()),
+      [&](int i) {
+        const PreparedView& view = prepared[i];
+        RenderBackDifference& difference = texture.render_back[i];
+        difference.image = view.view->name;
+        double sum = 0;
+        const Raster& raster = view.raster;
+        for (int row = 0; row < raster.height; ++row) {
+          for (int col = 0; col < raster.width; ++col) {
+            const size_t index = static_cast<size_t>(row) * raster.width + col;
+            const int f = raster.face[index];
+            if (f < 0 || (!view.view->mask.empty() && view.view->mask.at<uint8_t>(row, col) == 0))
+              continue;
+            const float b1 = raster.b1[index], b2 = raster.b2[index], b0 = 1 - b1 - b2;
+            const Eigen::Vector2d uv = b0 * layout.uvs.row(mesh.faces(f, 0)) +
+                                       b1 * layout.uvs.row(mesh.faces(f, 1)) +
+                                       b2 * layout.uvs.row(mesh.faces(f, 2));
+            const Eigen::Vector3f rendered =
+                SampleBgr(texture.atlas, uv.x() * size - 0.5, (1 - uv.y()) * size - 0.5);
+            const cv::Vec3b& photo = view.view->image.at<cv::Vec3b>(row, col);
+            for (int k = 0; k < 3; ++k) sum += std::abs(std::round(rendered(k)) - photo[k]);
+            ++difference.num_pixels;
+          }
+        }
+        difference.mean_abs_difference =
+            difference.num_pixels > 0 ? sum / (3.0 * difference.num_pixels) : 0.0;
+      },
+      options.num_threads);
   texture.seconds = timer.ElapsedSeconds();
   return texture;
 }
