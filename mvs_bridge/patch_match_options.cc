@@ -26,6 +26,8 @@ void PatchMatchOptions::Check() const {
           "an integer in [1, 32]");
   Require(window_step >= 1 && window_step <= window_radius, "window_step", window_step,
           "an integer in [1, window_radius]");
+  Require(many_sources_window_step <= window_radius, "many_sources_window_step",
+          many_sources_window_step, "<= window_radius (<= 0: window_step)");
   Require(sigma_color > 0, "sigma_color", sigma_color, "> 0");
   Require(highpass_sigma_px >= 0 && std::isfinite(highpass_sigma_px), "highpass_sigma_px",
           highpass_sigma_px, ">= 0 px");
@@ -67,7 +69,8 @@ nlohmann::json PatchMatchOptions::ToJson() const {
           {"num_iterations", num_iterations},
           {"perturbation", perturbation},
           {"geom_consistency", geom_consistency},
-          {"geom_consistency_max_sources", geom_consistency_max_sources},
+          {"many_sources", many_sources},
+          {"many_sources_window_step", many_sources_window_step},
           {"geom_consistency_regularizer", geom_consistency_regularizer},
           {"geom_consistency_max_cost", geom_consistency_max_cost},
           {"filter", filter},

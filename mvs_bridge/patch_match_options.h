@@ -45,12 +45,14 @@ struct PatchMatchOptions {
   // geom_consistency_regularizer * min(forward-backward reprojection error px, geom_consistency_max_cost)
   // per source to the photometric cost, using the sources' photometric depth maps.
   bool geom_consistency = true;
-  // ... only where it pays: when every reference view has more sources than this (<= 0: no
-  // limit), the photometric maps are final and the fusion's consistency across the views filters
-  // them. Measured (docs/benchmarks.md): with 4 sources per reference (ten and fifty views) the
-  // faces are as accurate or better without the geometric pass, in 0.7 of the time; with 1 or 2
-  // (two and three views) the geometric pass is needed.
-  int geom_consistency_max_sources = 3;
+  // Many-source stereo: when every reference view has at least `many_sources` sources (<= 0:
+  // never), the photometric pass is final (no geometric pass: the fusion's consistency across the
+  // views filters the maps) and samples its window every `many_sources_window_step` px (<= 0:
+  // window_step). Measured (docs/benchmarks.md): ten 12 MP photos and fifty views (4 sources per
+  // reference) give faces as accurate as, or more than, the geometric pass at window step 1, in
+  // 0.4 of the stereo's time; with 1 or 2 sources (two and three views) both are needed.
+  int many_sources = 4;
+  int many_sources_window_step = 2;
   double geom_consistency_regularizer = 0.3;
   double geom_consistency_max_cost = 3.0;
 

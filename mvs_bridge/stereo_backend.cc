@@ -6,7 +6,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
-#include <limits>
 
 #include "util/error.h"
 #include "util/timer.h"
@@ -286,18 +285,17 @@ void RunSgbmStereo(const DenseStereoProblem& problem, const StereoOptions& optio
   }
 }
 
-// The cpu backend: PatchMatch's photometric pass over every view, then, where RunsGeometricPass,
-// the geometric pass warm-started from it.
+// The cpu backend (EffectivePatchMatchOptions): PatchMatch's photometric pass over every view,
+// then, with geom_consistency, the geometric pass warm-started from it.
 void RunPatchMatchStereo(const DenseStereoProblem& problem, const StereoOptions& options,
                          const StereoMapStore& store, StereoSummary* summary_out) {
   StereoSummary& summary = *summary_out;
   const int n = static_cast<int>(problem.views.size());
-  const PatchMatchOptions& patch_match = options.patch_match;
-  const bool geometric = RunsGeometricPass(problem, patch_match);
-  summary.input_type =
-      StereoPassName(geometric ? StereoPass::kGeometric : StereoPass::kPhotometric);
+  const PatchMatchOptions patch_match = EffectivePatchMatchOptions(problem, options.patch_match);
+  summary.input_type = StereoPassName(patch_match.geom_consistency ? StereoPass::kGeometric
+                                                                   : StereoPass::kPhotometric);
   std::vector<StereoPass> passes = {StereoPass::kPhotometric};
-  if (geometric) passes.push_back(StereoPass::kGeometric);
+  if (patch_match.geom_consistency) passes.push_back(StereoPass::kGeometric);
   std::vector<char> has_photometric(n, 0);
   // Views whose photometric pass warm-started from maps of another size: those carry the coarser
   // resolution's detail and get more iterations than a warm start between nearby poses.
@@ -398,22 +396,29 @@ void RunPatchMatchStereo(const DenseStereoProblem& problem, const StereoOptions&
 
 }  // namespace
 
-bool RunsGeometricPass(const DenseStereoProblem& problem, const PatchMatchOptions& options) {
-  if (!options.geom_consistency) return false;
-  if (options.geom_consistency_max_sources <= 0) return true;
-  int min_sources = std::numeric_limits<int>::max();
+bool IsManySourceStereo(const DenseStereoProblem& problem, const PatchMatchOptions& options) {
+  if (options.many_sources <= 0) return false;
+  int num_references = 0;
   for (const StereoView& view : problem.views) {
     const int num_sources = static_cast<int>(view.source_indices.size());
-    if (num_sources > 0) min_sources = std::min(min_sources, num_sources);
+    if (num_sources == 0) continue;
+    if (num_sources < options.many_sources) return false;
+    ++num_references;
   }
-  if (min_sources == std::numeric_limits<int>::max() ||
-      min_sources <= options.geom_consistency_max_sources) {
-    return true;
-  }
-  LOG(INFO) << "PatchMatch without the geometric pass: every reference view has at least "
-            << min_sources << " sources (PatchMatchStereo.geom_consistency_max_sources "
-            << options.geom_consistency_max_sources << "); the fusion reads the photometric maps";
-  return false;
+  return num_references > 0;
+}
+
+PatchMatchOptions EffectivePatchMatchOptions(const DenseStereoProblem& problem,
+                                             const PatchMatchOptions& options) {
+  PatchMatchOptions effective = options;
+  if (!IsManySourceStereo(problem, options)) return effective;
+  effective.geom_consistency = false;
+  if (options.many_sources_window_step > 0)
+    effective.window_step = options.many_sources_window_step;
+  LOG(INFO) << "many-source stereo (every reference view has at least " << options.many_sources
+            << " sources, PatchMatchStereo.many_sources): the photometric pass only, window step "
+            << effective.window_step << "; the fusion reads the photometric maps";
+  return effective;
 }
 
 StereoSummary RunStereo(const DenseStereoProblem& problem, const StereoOptions& options,

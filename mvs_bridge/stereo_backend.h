@@ -105,10 +105,14 @@ struct StereoSummary {
   nlohmann::json ToJson() const;
 };
 
-// Whether the cpu backend runs the geometric pass on `problem`: options.geom_consistency, unless
-// every reference view (a view with sources) has more than options.geom_consistency_max_sources
-// sources (when that is > 0). Logs the choice when it skips the pass.
-bool RunsGeometricPass(const DenseStereoProblem& problem, const PatchMatchOptions& options);
+// Whether `problem` is a many-source stereo (PatchMatchOptions::many_sources > 0): every
+// reference view (a view with sources) has at least that many sources.
+bool IsManySourceStereo(const DenseStereoProblem& problem, const PatchMatchOptions& options);
+
+// The options the cpu backend runs `problem` with: `options`, and for a many-source stereo no
+// geometric pass and the window step many_sources_window_step (logged).
+PatchMatchOptions EffectivePatchMatchOptions(const DenseStereoProblem& problem,
+                                             const PatchMatchOptions& options);
 
 // Runs the cpu or sgbm backend on every view of `problem` (views without sources are skipped with
 // a LOG(WARNING)), writing through `store`. Memory: the images, plus one view's working state,

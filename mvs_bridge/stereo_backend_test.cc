@@ -83,11 +83,15 @@ TEST(StereoBackend, CpuWritesResumesAndOverwrites) {
   EXPECT_EQ(RunStereo(scene.problem, options, store).num_computed, 6);
 }
 
-TEST(StereoBackend, TheGeometricPassRunsOnlyWhereReferencesHaveFewSources) {
+TEST(StereoBackend, ManySourcesRunThePhotometricPassOnlyWithAWindowStep) {
   SyntheticStereoScene scene = SmallScene({-24.0, -12.0, 0.0, 12.0, 24.0});
   for (const StereoView& view : scene.problem.views) ASSERT_EQ(view.source_indices.size(), 4u);
   StereoOptions options = FastOptions("cpu");
-  EXPECT_FALSE(RunsGeometricPass(scene.problem, options.patch_match));  // 4 sources > 3
+  ASSERT_TRUE(IsManySourceStereo(scene.problem, options.patch_match));  // 4 sources each
+  const PatchMatchOptions effective =
+      EffectivePatchMatchOptions(scene.problem, options.patch_match);
+  EXPECT_FALSE(effective.geom_consistency);
+  EXPECT_EQ(effective.window_step, 2);
   testing::TemporaryDirectory dir;
   const StereoMapStore store(dir / "stereo");
   const StereoSummary summary = RunStereo(scene.problem, options, store);
@@ -97,14 +101,24 @@ TEST(StereoBackend, TheGeometricPassRunsOnlyWhereReferencesHaveFewSources) {
     EXPECT_TRUE(store.Has(view.name, StereoPass::kPhotometric)) << view.name;
     EXPECT_FALSE(store.Has(view.name, StereoPass::kGeometric)) << view.name;
   }
-  // No limit, or one reference with few sources: the geometric pass runs; off is off.
-  options.patch_match.geom_consistency_max_sources = 0;
-  EXPECT_TRUE(RunsGeometricPass(scene.problem, options.patch_match));
-  options.patch_match.geom_consistency_max_sources = 3;
+  const DepthErrorStats stats =
+      CompareDepth(store.ReadDepth("view2.png", StereoPass::kPhotometric, 80, 64),
+                   scene.true_depth[2], scene.problem.views[2].mask);
+  EXPECT_GT(stats.completeness, 0.6);
+  EXPECT_LT(stats.median_mm, 1.0);
+  // One reference with fewer sources, or the rule off: the options as given.
   scene.problem.views[2].source_indices = {1, 3};
-  EXPECT_TRUE(RunsGeometricPass(scene.problem, options.patch_match));
-  options.patch_match.geom_consistency = false;
-  EXPECT_FALSE(RunsGeometricPass(scene.problem, options.patch_match));
+  EXPECT_FALSE(IsManySourceStereo(scene.problem, options.patch_match));
+  EXPECT_TRUE(EffectivePatchMatchOptions(scene.problem, options.patch_match).geom_consistency);
+  scene.problem.views[2].source_indices = {0, 1, 3, 4};
+  options.patch_match.many_sources = 0;
+  EXPECT_FALSE(IsManySourceStereo(scene.problem, options.patch_match));
+  options.patch_match.many_sources = 4;
+  options.patch_match.many_sources_window_step = 0;
+  EXPECT_EQ(EffectivePatchMatchOptions(scene.problem, options.patch_match).window_step, 1);
+  // Views without sources are not references.
+  scene.problem.views[0].source_indices.clear();
+  EXPECT_TRUE(IsManySourceStereo(scene.problem, options.patch_match));
 }
 
 TEST(StereoBackend, SgbmWritesPhotometricMaps) {

@@ -107,15 +107,15 @@ TEST(PatchMatchStereoCli, CpuWritesMapsThenKeepsThem) {
 }
 
 // Five views: every reference has four sources, so the stereo stops after the photometric pass
-// (PatchMatchOptions::geom_consistency_max_sources), and stereo_fusion without an input type
-// fuses those maps, as the pipeline does.
+// (PatchMatchOptions::many_sources), and stereo_fusion without an input type fuses those maps,
+// as the pipeline does.
 TEST(PatchMatchStereoCli, ManySourcesSkipTheGeometricPassAndFusionFollows) {
   testing::TemporaryDirectory dir;
   const fs::path dense = dir / "dense";
   const SyntheticStereoScene scene = MakeWorkspace(dense, {-24.0, -12.0, 0.0, 12.0, 24.0});
   const auto result = RunDpface("patch_match_stereo --workspace_path " + Quote(dense) + Fast());
   ASSERT_EQ(result.exit_code, 0) << result.output;
-  EXPECT_NE(result.output.find("without the geometric pass"), std::string::npos) << result.output;
+  EXPECT_NE(result.output.find("many-source stereo"), std::string::npos) << result.output;
   const StereoMapStore store(dense / "stereo");
   for (const StereoView& view : scene.problem.views) {
     EXPECT_TRUE(store.Has(view.name, StereoPass::kPhotometric)) << view.name;

@@ -325,9 +325,11 @@ void AddPatchMatchStereoOptions(OptionManager* manager,
   manager->Add("PatchMatchStereo.perturbation", &pm.perturbation, "random refinement scale");
   manager->Add("PatchMatchStereo.geom_consistency", &pm.geom_consistency,
                "run the geometric-consistency pass");
-  manager->Add("PatchMatchStereo.geom_consistency_max_sources", &pm.geom_consistency_max_sources,
-               "skip the geometric pass when every reference has more sources than this (the "
-               "fusion reads the photometric maps; <= 0: no limit)");
+  manager->Add("PatchMatchStereo.many_sources", &pm.many_sources,
+               "when every reference has at least this many sources: no geometric pass (the "
+               "fusion reads the photometric maps) and the window step below (<= 0: never)");
+  manager->Add("PatchMatchStereo.many_sources_window_step", &pm.many_sources_window_step,
+               "matching window step of such a stereo, px (<= 0: window_step)");
   manager->Add("PatchMatchStereo.geom_consistency_regularizer", &pm.geom_consistency_regularizer,
                "weight of the geometric cost");
   manager->Add("PatchMatchStereo.geom_consistency_max_cost", &pm.geom_consistency_max_cost,
