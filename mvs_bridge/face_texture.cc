@@ -39,13 +39,16 @@ struct Raster {
 
 // Rasterises triangles given in index coordinates (x, y) with a depth per vertex. Screen-space
 // barycentrics l are turned into perspective-correct weights (l_i / z_i) / sum_j (l_j / z_j); with
-// every depth 1 they stay affine. The nearest triangle wins, the first one on ties.
+// every depth 1 they stay affine. The nearest triangle wins, the first one on ties. With
+// num_rows >= 0, only the rows [first_row, first_row + num_rows) of the width x height grid: the
+// raster has num_rows rows (row r of the grid at r - first_row), each as the whole grid's.
 Raster Rasterize(const std::vector<Eigen::Vector3d>& screen, const RowMatrixX3i& faces, int width,
-                 int height, int num_threads) {
+                 int height, int num_threads, int first_row = 0, int num_rows = -1) {
+  if (num_rows < 0) num_rows = height - first_row;
   Raster raster;
   raster.width = width;
-  raster.height = height;
-  const size_t size = static_cast<size_t>(width) * height;
+  raster.height = num_rows;
+  const size_t size = static_cast<size_t>(width) * num_rows;
   raster.depth.assign(size, kEmpty);
   raster.face.assign(size, -1);
   raster.b1.assign(size, 0);
@@ -53,48 +56,52 @@ Raster Rasterize(const std::vector<Eigen::Vector3d>& screen, const RowMatrixX3i&
   // Bands of rows in parallel, each drawing every triangle that reaches it in the triangles'
   // order: the same raster as one pass.
   constexpr int kBandRows = 64;
-  const int num_bands = (height + kBandRows - 1) / kBandRows;
-  ParallelFor(0, num_bands, [&](int band) {
-    const int band_begin = band * kBandRows;
-    const int band_end = std::min(height, band_begin + kBandRows) - 1;
-    for (int f = 0; f < faces.rows(); ++f) {
-      const Eigen::Vector3d& s0 = screen[faces(f, 0)];
-      const Eigen::Vector3d& s1 = screen[faces(f, 1)];
-      const Eigen::Vector3d& s2 = screen[faces(f, 2)];
-      const int row_begin = std::max(
-          band_begin, static_cast<int>(std::ceil(std::min({s0.y(), s1.y(), s2.y()}))));
-      const int row_end = std::min(
-          band_end, static_cast<int>(std::floor(std::max({s0.y(), s1.y(), s2.y()}))));
-      if (row_begin > row_end) continue;
-      if (!(s0.z() >= kNearMm && s1.z() >= kNearMm && s2.z() >= kNearMm)) continue;
-      const double area =
-          (s1.x() - s0.x()) * (s2.y() - s0.y()) - (s1.y() - s0.y()) * (s2.x() - s0.x());
-      if (!(std::abs(area) > 1e-12)) continue;
-      const int col_begin =
-          std::max(0, static_cast<int>(std::ceil(std::min({s0.x(), s1.x(), s2.x()}))));
-      const int col_end =
-          std::min(width - 1, static_cast<int>(std::floor(std::max({s0.x(), s1.x(), s2.x()}))));
-      for (int row = row_begin; row <= row_end; ++row) {
-        for (int col = col_begin; col <= col_end; ++col) {
-          // Edge functions over the signed area: both windings are drawn.
-          const double l1 =
-              ((col - s0.x()) * (s2.y() - s0.y()) - (row - s0.y()) * (s2.x() - s0.x())) / area;
-          const double l2 =
-              ((s1.x() - s0.x()) * (row - s0.y()) - (s1.y() - s0.y()) * (col - s0.x())) / area;
-          const double l0 = 1 - l1 - l2;
-          if (l0 < 0 || l1 < 0 || l2 < 0) continue;
-          const double inverse_depth = l0 / s0.z() + l1 / s1.z() + l2 / s2.z();
-          const double depth = 1 / inverse_depth;
-          const size_t index = static_cast<size_t>(row) * width + col;
-          if (!(depth < raster.depth[index])) continue;
-          raster.depth[index] = static_cast<float>(depth);
-          raster.face[index] = f;
-          raster.b1[index] = static_cast<float>(l1 / s1.z() * depth);
-          raster.b2[index] = static_cast<float>(l2 / s2.z() * depth);
+  const int last_row = std::min(height, first_row + num_rows) - 1;
+  const int num_bands = (num_rows + kBandRows - 1) / kBandRows;
+  ParallelFor(
+      0, num_bands,
+      [&](int band) {
+        const int band_begin = first_row + band * kBandRows;
+        const int band_end = std::min(last_row, band_begin + kBandRows - 1);
+        for (int f = 0; f < faces.rows(); ++f) {
+          const Eigen::Vector3d& s0 = screen[faces(f, 0)];
+          const Eigen::Vector3d& s1 = screen[faces(f, 1)];
+          const Eigen::Vector3d& s2 = screen[faces(f, 2)];
+          const int row_begin =
+              std::max(band_begin, static_cast<int>(std::ceil(std::min({s0.y(), s1.y(), s2.y()}))));
+          const int row_end =
+              std::min(band_end, static_cast<int>(std::floor(std::max({s0.y(), s1.y(), s2.y()}))));
+          if (row_begin > row_end) continue;
+          if (!(s0.z() >= kNearMm && s1.z() >= kNearMm && s2.z() >= kNearMm)) continue;
+          const double area =
+              (s1.x() - s0.x()) * (s2.y() - s0.y()) - (s1.y() - s0.y()) * (s2.x() - s0.x());
+          if (!(std::abs(area) > 1e-12)) continue;
+          const int col_begin =
+              std::max(0, static_cast<int>(std::ceil(std::min({s0.x(), s1.x(), s2.x()}))));
+          const int col_end =
+              std::min(width - 1, static_cast<int>(std::floor(std::max({s0.x(), s1.x(), s2.x()}))));
+          for (int row = row_begin; row <= row_end; ++row) {
+            for (int col = col_begin; col <= col_end; ++col) {
+              // Edge functions over the signed area: both windings are drawn.
+              const double l1 =
+                  ((col - s0.x()) * (s2.y() - s0.y()) - (row - s0.y()) * (s2.x() - s0.x())) / area;
+              const double l2 =
+                  ((s1.x() - s0.x()) * (row - s0.y()) - (s1.y() - s0.y()) * (col - s0.x())) / area;
+              const double l0 = 1 - l1 - l2;
+              if (l0 < 0 || l1 < 0 || l2 < 0) continue;
+              const double inverse_depth = l0 / s0.z() + l1 / s1.z() + l2 / s2.z();
+              const double depth = 1 / inverse_depth;
+              const size_t index = static_cast<size_t>(row - first_row) * width + col;
+              if (!(depth < raster.depth[index])) continue;
+              raster.depth[index] = static_cast<float>(depth);
+              raster.face[index] = f;
+              raster.b1[index] = static_cast<float>(l1 / s1.z() * depth);
+              raster.b2[index] = static_cast<float>(l2 / s2.z() * depth);
+            }
+          }
         }
-      }
-    }
-  }, num_threads, 1);
+      },
+      num_threads, 1);
   return raster;
 }
 
@@ -233,13 +240,22 @@ void PushPull(cv::Mat* colour, const cv::Mat& weight) {
   if (colour->rows <= 1 && colour->cols <= 1) return;
   if (cv::countNonZero(weight) == 0) return;
   const cv::Size half((colour->cols + 1) / 2, (colour->rows + 1) / 2);
-  cv::Mat premultiplied, coarse_colour, coarse_weight;
-  cv::Mat weight3;
-  cv::cvtColor(weight, weight3, cv::COLOR_GRAY2BGR);
-  cv::multiply(*colour, weight3, premultiplied);
+  cv::Mat coarse_colour, coarse_weight;
+  // colour times weight, per channel (as cv::multiply with the weight in three channels, without
+  // that 12-bytes-per-texel copy).
+  cv::Mat premultiplied(colour->size(), CV_32FC3);
+  for (int row = 0; row < colour->rows; ++row) {
+    const cv::Vec3f* c = colour->ptr<cv::Vec3f>(row);
+    const float* w = weight.ptr<float>(row);
+    cv::Vec3f* p = premultiplied.ptr<cv::Vec3f>(row);
+    for (int col = 0; col < colour->cols; ++col) {
+      p[col] = cv::Vec3f(c[col][0] * w[col], c[col][1] * w[col], c[col][2] * w[col]);
+    }
+  }
   // Sums over 2x2 blocks (INTER_AREA averages: times 4).
   cv::resize(premultiplied, coarse_colour, half, 0, 0, cv::INTER_AREA);
   cv::resize(weight, coarse_weight, half, 0, 0, cv::INTER_AREA);
+  premultiplied.release();  // not needed below: freed before the recursion (201 MB at 4096 px)
   for (int row = 0; row < half.height; ++row) {
     for (int col = 0; col < half.width; ++col) {
       float& w = coarse_weight.at<float>(row, col);
@@ -251,6 +267,8 @@ void PushPull(cv::Mat* colour, const cv::Mat& weight) {
   PushPull(&coarse_colour, coarse_weight);
   cv::Mat up;
   cv::resize(coarse_colour, up, colour->size(), 0, 0, cv::INTER_LINEAR);
+  coarse_colour.release();
+  coarse_weight.release();
   for (int row = 0; row < colour->rows; ++row) {
     for (int col = 0; col < colour->cols; ++col) {
       const float w = weight.at<float>(row, col);
@@ -585,41 +603,48 @@ FaceTexture BakeFaceTexture(const TriangleMesh& mesh, const FaceUvLayout& layout
     atlas_screen[v] =
         Eigen::Vector3d(layout.uvs(v, 0) * size - 0.5, (1 - layout.uvs(v, 1)) * size - 0.5, 1.0);
   }
-  const Raster charts = Rasterize(atlas_screen, mesh.faces, size, size, options.num_threads);
   cv::Mat colour(size, size, CV_32FC3, cv::Scalar::all(0));
   cv::Mat weight(size, size, CV_32F, cv::Scalar(0));
   std::vector<int> row_unseen(size, 0), row_texels(size, 0);
-  ParallelFor(
-      0, size,
-      [&](int row) {
-        for (int col = 0; col < size; ++col) {
-          const size_t index = static_cast<size_t>(row) * size + col;
-          const int f = charts.face[index];
-          if (f < 0) continue;
-          ++row_texels[row];
-          const float b1 = charts.b1[index], b2 = charts.b2[index], b0 = 1 - b1 - b2;
-          const int i0 = mesh.faces(f, 0), i1 = mesh.faces(f, 1), i2 = mesh.faces(f, 2);
-          const Eigen::Vector3d x =
-              b0 * mesh.vertices.row(i0) + b1 * mesh.vertices.row(i1) + b2 * mesh.vertices.row(i2);
-          const Eigen::Vector3d n =
-              (b0 * normals.row(i0) + b1 * normals.row(i1) + b2 * normals.row(i2)).normalized();
-          Eigen::Vector3f sum = Eigen::Vector3f::Zero();
-          float total = 0;
-          for (const PreparedView& view : prepared) {
-            const Observation seen = Observe(view, x, n, min_cos, options, true);
-            sum += seen.weight * seen.bgr;
-            total += seen.weight;
+  // The atlas's raster in bands of rows (16 bytes per texel: 268 MB for the whole of a 4096 px
+  // atlas), each texel as the whole raster has it.
+  constexpr int kAtlasBandRows = 512;
+  for (int first_row = 0; first_row < size; first_row += kAtlasBandRows) {
+    const int num_rows = std::min(kAtlasBandRows, size - first_row);
+    const Raster charts =
+        Rasterize(atlas_screen, mesh.faces, size, size, options.num_threads, first_row, num_rows);
+    ParallelFor(
+        first_row, first_row + num_rows,
+        [&](int row) {
+          for (int col = 0; col < size; ++col) {
+            const size_t index = static_cast<size_t>(row - first_row) * size + col;
+            const int f = charts.face[index];
+            if (f < 0) continue;
+            ++row_texels[row];
+            const float b1 = charts.b1[index], b2 = charts.b2[index], b0 = 1 - b1 - b2;
+            const int i0 = mesh.faces(f, 0), i1 = mesh.faces(f, 1), i2 = mesh.faces(f, 2);
+            const Eigen::Vector3d x = b0 * mesh.vertices.row(i0) + b1 * mesh.vertices.row(i1) +
+                                      b2 * mesh.vertices.row(i2);
+            const Eigen::Vector3d n =
+                (b0 * normals.row(i0) + b1 * normals.row(i1) + b2 * normals.row(i2)).normalized();
+            Eigen::Vector3f sum = Eigen::Vector3f::Zero();
+            float total = 0;
+            for (const PreparedView& view : prepared) {
+              const Observation seen = Observe(view, x, n, min_cos, options, true);
+              sum += seen.weight * seen.bgr;
+              total += seen.weight;
+            }
+            if (total > 0) {
+              const Eigen::Vector3f mean = sum / total;
+              colour.at<cv::Vec3f>(row, col) = cv::Vec3f(mean.x(), mean.y(), mean.z());
+              weight.at<float>(row, col) = 1;
+            } else {
+              ++row_unseen[row];
+            }
           }
-          if (total > 0) {
-            const Eigen::Vector3f mean = sum / total;
-            colour.at<cv::Vec3f>(row, col) = cv::Vec3f(mean.x(), mean.y(), mean.z());
-            weight.at<float>(row, col) = 1;
-          } else {
-            ++row_unseen[row];
-          }
-        }
-      },
-      options.num_threads, 8);
+        },
+        options.num_threads, 8);
+  }
   for (int row = 0; row < size; ++row) {
     texture.num_layout_texels += row_texels[row];
     texture.num_unseen_texels += row_unseen[row];
