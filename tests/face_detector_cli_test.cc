@@ -195,11 +195,17 @@ TEST_F(FaceDetectorCli, TheFilesDoNotDependOnTheThreads) {
   }
   EXPECT_EQ(contents[0], contents[1]);
 
-  AtomicWriteFile(images() / "a_empty.jpg", "");
-  AtomicWriteFile(images() / "z_empty.jpg", "");
-  const auto failing = Run("--FaceDetection.num_threads 3");
-  ExpectOneClearError(failing, "a_empty.jpg is an empty", "a_empty.jpg");
-  EXPECT_EQ(failing.output.find("z_empty.jpg is an empty"), std::string::npos) << failing.output;
+  // The first bad image in input order is a large photo without a face, which takes a worker
+  // tens of ms to reject; the second, an empty file, fails at once on the other worker. The error
+  // must still name the first: thrown in input order, not in the order the workers failed.
+  fs::remove_all(images());
+  fs::create_directories(images());
+  WriteTexture("a_no_face.png", 3000, 2000);
+  AtomicWriteFile(images() / "b_empty.jpg", "");
+  const auto failing = Run("--FaceDetection.num_threads 2");
+  ExpectOneClearError(failing, "no face found in image", "a_no_face.png");
+  EXPECT_NE(failing.output.find("a_no_face.png"), std::string::npos) << failing.output;
+  EXPECT_EQ(failing.output.find("b_empty.jpg is an empty"), std::string::npos) << failing.output;
 }
 
 TEST_F(FaceDetectorCli, BadOptions) {
