@@ -310,7 +310,8 @@ void AddPatchMatchStereoOptions(OptionManager* manager,
   manager->Add("PatchMatchStereo.depth_max", &pm.depth_max,
                "maximum depth, mm (-1: from the sparse points)");
   manager->Add("PatchMatchStereo.window_radius", &pm.window_radius, "matching window radius, px");
-  manager->Add("PatchMatchStereo.window_step", &pm.window_step, "matching window step, px");
+  manager->Add("PatchMatchStereo.window_step", &pm.window_step,
+               "matching window step, px (a many-source stereo uses many_sources_window_step)");
   manager->Add("PatchMatchStereo.sigma_spatial", &pm.sigma_spatial,
                "bilateral spatial sigma, px (-1: window_radius)");
   manager->Add("PatchMatchStereo.sigma_color", &pm.sigma_color,
@@ -324,7 +325,8 @@ void AddPatchMatchStereoOptions(OptionManager* manager,
   manager->Add("PatchMatchStereo.num_iterations", &pm.num_iterations, "iterations per pass");
   manager->Add("PatchMatchStereo.perturbation", &pm.perturbation, "random refinement scale");
   manager->Add("PatchMatchStereo.geom_consistency", &pm.geom_consistency,
-               "run the geometric-consistency pass");
+               "run the geometric-consistency pass (not in a many-source stereo: see "
+               "many_sources)");
   manager->Add("PatchMatchStereo.many_sources", &pm.many_sources,
                "when every reference has at least this many sources: no geometric pass (the "
                "fusion reads the photometric maps) and the window step below (<= 0: never)");
