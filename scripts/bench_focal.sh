@@ -6,10 +6,13 @@
 # pipeline (scripts/benchmark_random.sh), so the focal estimator can be tuned on the dev seeds.
 #
 # Usage: scripts/bench_focal.sh (--seeds FIRST COUNT | --cases NAME...) [--out DIR] [--tag TAG]
-#                               [-- pose_estimator flags...]
+#                               [--exact landmarks|prior|both] [-- pose_estimator flags...]
 #   dev seeds 1000-, test seeds 2000- (scripts/benchmark_random.sh's ranges; tune on dev only);
 #   --cases: datasets already in DIR/data (e.g. links to benchmark_random.sh's converted
 #   ../shared/data/dev_cases), named until the next option.
+#   --exact: the renderer's exact inputs in place of the detector's landmarks (landmarks: the
+#   dataset's landmarks_gt/), of the mean face (prior: its gt_landmarks3d.json as the 468-point
+#   prior), or both; where the pose error comes from (docs/benchmarks.md, "exact inputs").
 # DIR (default bench_out_focal/) keeps data/ and landmarks/ across runs (delete to redo them);
 # poses/TAG/ and the table are redone each run (TAG, default "run", names a variant: a binary or a
 # set of flags). DPFACE_BIN picks the binary.
@@ -23,17 +26,23 @@ FIRST=""
 COUNT=0
 NAMES=()
 TAG=run
+EXACT=""
 while (($#)); do
   case "$1" in
     --seeds) FIRST="$2"; COUNT="$3"; shift 2 ;;
     --cases) while [[ $# -gt 1 && "$2" != --* ]]; do NAMES+=("$2"); shift; done ;;
     --out) OUT="$2"; shift ;;
     --tag) TAG="$2"; shift ;;
+    --exact) EXACT="$2"; shift ;;
     --) shift; break ;;
     *) echo "bench_focal: unknown argument $1" >&2; exit 2 ;;
   esac
   shift
 done
+case "$EXACT" in
+  "" | landmarks | prior | both) ;;
+  *) echo "bench_focal: --exact takes landmarks, prior or both, not '$EXACT'" >&2; exit 2 ;;
+esac
 ((COUNT > 0 || ${#NAMES[@]} > 0)) || { echo "bench_focal: give --seeds FIRST COUNT or --cases" >&2; exit 2; }
 [[ -x "$BIN" ]] || { echo "bench_focal: $BIN not built" >&2; exit 1; }
 SHARED="${DPFACE_SHARED_DIR:-$ROOT/../shared}"
@@ -54,9 +63,19 @@ for name in "${NAMES[@]}"; do
       touch "$OUT/landmarks/$name/done" ||
       { echo "bench_focal: face_detector failed for $name" >&2; continue; }
   fi
+  landmarks="$OUT/landmarks/$name"
+  inputs=()
+  if [[ "$EXACT" == landmarks || "$EXACT" == both ]]; then landmarks="$OUT/data/$name/landmarks_gt"; fi
+  if [[ "$EXACT" == prior || "$EXACT" == both ]]; then
+    prior="$OUT/data/$name/gt_prior.npy"
+    [[ -f "$prior" ]] || /usr/bin/python3 -c 'import json, sys, numpy as np
+np.save(sys.argv[2], np.asarray(json.load(open(sys.argv[1]))["landmarks"], dtype=np.float64))' \
+      "$OUT/data/$name/gt_landmarks3d.json" "$prior"
+    inputs=(--Models.prior "$prior")
+  fi
   rm -rf "$OUT/poses/$TAG/$name" && mkdir -p "$OUT/poses/$TAG/$name"
   "$BIN" pose_estimator --image_path "$OUT/data/$name/images" \
-    --landmarks_path "$OUT/landmarks/$name" --output_path "$OUT/poses/$TAG/$name" "$@" \
+    --landmarks_path "$landmarks" --output_path "$OUT/poses/$TAG/$name" "${inputs[@]}" "$@" \
     >"$OUT/poses/$TAG/$name.log" 2>&1 || echo "bench_focal: pose_estimator failed for $name" >&2
   CASES+=("$name")
 done

@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
-"""Table of scripts/bench_focal.sh: per lighting mode and overall, the focal error (median,
-worst, %), the relative rotation error between the two views (median, deg) and the image matches
+"""Table of scripts/bench_focal.sh: per lighting mode and overall, the focal error (median, 90th
+percentile, worst, %), the relative rotation error between the two views (median, 90th
+percentile, worst, deg) and the image matches
 after the fundamental-matrix RANSAC (median), from OUT/poses/TAG/<case> (pose_estimator's model
 and .log) and OUT/data/<case> (cameras.json, conditions.json).
 
@@ -56,9 +57,9 @@ def main():
         r = "failed" if rotation is None else f"{rotation:.2f}"
         print(f"| {case} | {mode} | {exif} | {source} | {f} | {r} | {matches} |")
     print()
-    print("| lighting | cases | failed | focal err. median % | worst % | rel. rotation median deg "
-          "| matches median |")
-    print("|---|---|---|---|---|---|---|")
+    print("| lighting | cases | failed | focal err. median % | p90 % | worst % "
+          "| rel. rotation median deg | p90 deg | worst deg | matches median |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     modes = sorted({row[0] for row in rows.values()}) + ["all", "all, no EXIF focal"]
     for mode in modes:
         group = [row for row in rows.values()
@@ -66,13 +67,14 @@ def main():
         good = [row for row in group if row[3] is not None]
         matches = [row[5] for row in group if row[5] is not None]
         if not good:
-            print(f"| {mode} | {len(group)} | {len(group)} | - | - | - | - |")
+            print(f"| {mode} | {len(group)} | {len(group)} | - | - | - | - | - | - | - |")
             continue
         focal = [row[3] for row in good]
         rotation = [row[4] for row in good]
         print(f"| {mode} | {len(group)} | {len(group) - len(good)} | {np.median(focal):.1f} | "
-              f"{np.max(focal):.1f} | {np.median(rotation):.2f} | "
-              f"{np.median(matches) if matches else '-'} |")
+              f"{np.percentile(focal, 90):.1f} | {np.max(focal):.1f} | "
+              f"{np.median(rotation):.2f} | {np.percentile(rotation, 90):.2f} | "
+              f"{np.max(rotation):.2f} | {np.median(matches) if matches else '-'} |")
 
 
 if __name__ == "__main__":
