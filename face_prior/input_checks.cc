@@ -93,6 +93,8 @@ InputPairCheck MeasurePair(const fs::path& image_path, const ImagePose& a, const
   }
   const double size_a_px = BoundingBoxSize(a.landmarks_px);
   const double size_b_px = BoundingBoxSize(b.landmarks_px);
+  pair.face_size_a_px = size_a_px;
+  pair.face_size_b_px = size_b_px;
   // Two views and a matched pair without image matches need it (an LMedS fit, ~8 ms: 10 s over
   // the 1225 pairs of 50 views).
   if (pair.matched && (two_views || pair.num_matches == 0) && !pair.identical_files) {
@@ -307,18 +309,35 @@ std::string FusionError(const std::vector<InputPairCheck>& pairs, size_t num_fus
                         const InputCheckOptions& options) {
   std::string unmatched;
   std::string all;
+  bool all_small = true;  // every unmatched pair has a face too small to match
   for (const InputPairCheck& pair : pairs) {
     const std::string name = StrCat(pair.image_a, " and ", pair.image_b);
     all += (all.empty() ? "" : "; ") + name;
     if (pair.matched && pair.num_matches == 0 && !pair.identical_files) {
+      const double face_px = std::min(pair.face_size_a_px, pair.face_size_b_px);
+      const bool small = face_px > 0 && face_px < kMinMatchableFacePx;  // 0: not measured
+      all_small = all_small && small;
       unmatched += StrCat(unmatched.empty() ? "" : "; ", name, " (0 image matches of ",
-                          pair.num_candidates, " candidates)");
+                          pair.num_candidates, " candidates",
+                          small ? StrCat("; faces of ", std::lround(pair.face_size_a_px), " and ",
+                                         std::lround(pair.face_size_b_px), " px")
+                                : std::string(),
+                          ")");
     }
   }
   const bool too_few = num_fused_points < kMinFittablePoints;
   const bool unsupported = options.enabled && !unmatched.empty() &&
                            num_fused_points < static_cast<size_t>(options.min_fused_points);
   if (!too_few && !unsupported) return "";
+  if (!unmatched.empty() && all_small) {
+    return StrCat(unmatched, ": the faces are too small to match (stereo fused ", num_fused_points,
+                  " points; expected faces of at least ", kMinMatchableFacePx,
+                  " px across: photos taken nearer the face, or at a higher resolution",
+                  too_few ? std::string()
+                          : std::string("; --InputCheck.enabled 0 accepts a face that rests on "
+                                        "the prior"),
+                  ")");
+  }
   if (!unmatched.empty()) {
     return StrCat(unmatched, ": not photos of one face, or photos without overlap (stereo fused ",
                   num_fused_points, " points, InputCheck.min_fused_points ",

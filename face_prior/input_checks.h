@@ -49,6 +49,10 @@ namespace dpface {
 
 // Fewer fused points than this leave nothing to fit: always refused (FusionError).
 constexpr size_t kMinFittablePoints = 100;
+// Faces smaller than this (larger side of the landmark box, px) are named as the likely cause
+// when a pair gets no image matches: the bundled example's pair, downscaled, matched with faces
+// of 56 px and got none at 46 px (measured: docs/benchmarks.md, "Input checks").
+constexpr int kMinMatchableFacePx = 50;
 
 struct InputCheckOptions {
   // Run the checks (0: never refuse, never warn).
@@ -107,6 +111,8 @@ struct InputPairCheck {
   double landmark_residual = 0;  // the larger of the views' median PnP residuals / face size
   double residual_ratio = 1;     // larger over smaller normalised median residual
   bool focal_at_bound = false;   // either view's estimated focal at an end of its search range
+  double face_size_a_px = 0;     // larger side of each view's landmark box, px; 0: not measured
+  double face_size_b_px = 0;
 };
 
 struct InputCheckSummary {

@@ -110,6 +110,33 @@ TEST(FusionError, APairWithoutImageMatchesAndFewFusedPointsIsRefusedNamingIt) {
   EXPECT_EQ(FusionError(pairs, 17, off).find("--InputCheck.enabled 0"), std::string::npos);
 }
 
+// Faces under kMinMatchableFacePx are named as the cause; faces of a usable size are not.
+TEST(FusionError, PairsWithoutMatchesAndSmallFacesAreToldTheFacesAreTooSmall) {
+  const InputCheckOptions options;
+  InputPairCheck small = Pair("a.png", "b.png", 0, 29);
+  small.face_size_a_px = 45.4;
+  small.face_size_b_px = 60;
+  const std::string error = FusionError({small}, 816, options);
+  EXPECT_NE(error.find("a.png and b.png (0 image matches of 29 candidates; faces of 45 and 60 px)"),
+            std::string::npos)
+      << error;
+  EXPECT_NE(error.find("the faces are too small to match"), std::string::npos) << error;
+  EXPECT_NE(error.find("at least 50 px across"), std::string::npos) << error;
+  EXPECT_EQ(error.find("not photos of one face"), std::string::npos) << error;
+  EXPECT_NE(error.find("--InputCheck.enabled 0"), std::string::npos) << error;
+  EXPECT_EQ(FusionError({small}, 17, options).find("--InputCheck.enabled 0"), std::string::npos);
+  // One face of 50 px or more in each photo: not the size, the old reason.
+  InputPairCheck usable = small;
+  usable.face_size_a_px = 50;
+  const std::string other = FusionError({usable}, 816, options);
+  EXPECT_NE(other.find("not photos of one face"), std::string::npos) << other;
+  EXPECT_EQ(other.find("faces of"), std::string::npos) << other;
+  // A small pair beside an unmatched pair of usable faces: the size is not the whole story.
+  const std::string mixed = FusionError({small, usable}, 816, options);
+  EXPECT_NE(mixed.find("not photos of one face"), std::string::npos) << mixed;
+  EXPECT_NE(mixed.find("faces of 45 and 60 px"), std::string::npos) << mixed;
+}
+
 TEST(FusionError, WithImageMatchesOnlyAnEmptyFusionIsRefusedAndNoOneIsBlamed) {
   const InputCheckOptions options;
   const std::vector<InputPairCheck> pairs = {Pair("a.png", "b.png", 58, 219)};

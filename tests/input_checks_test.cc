@@ -162,6 +162,35 @@ TEST(InputChecks, TheSamePhotoTwiceHasNoBaseline) {
   EXPECT_NE(run.report.at("message").get<std::string>().find("no baseline"), std::string::npos);
 }
 
+// The bundled example rendered at 60 x 90 px: faces of about 40 px give no image matches, and the
+// error says the faces are too small (not "two people"), naming both photos and the sizes.
+TEST(InputChecks, FacesTooSmallToMatchAreNamedAsTheCause) {
+  DPFACE_REQUIRE_MODELS();
+  testing::TemporaryDirectory dir;
+  ASSERT_NO_FATAL_FAILURE(testing::SynthesizeCanonicalTwoViews(
+      dir / "example", "--Camera.width 60 --Camera.height 90"));
+  std::vector<std::pair<fs::path, std::string>> photos;
+  for (const std::string name : {"view_00.png", "view_01.png"}) {
+    photos.emplace_back(dir / "example" / "images" / name, name);
+  }
+  testing::TemporaryDirectory run_dir;
+  const ReconstructorRun run = ReconstructFiles(run_dir, photos);
+  EXPECT_NE(run.result.exit_code, 0) << run.result.output;
+  const std::string error = ErrorLine(run.result.output);
+  EXPECT_NE(error.find("view_00.png and view_01.png (0 image matches of "), std::string::npos)
+      << error;
+  EXPECT_NE(error.find("the faces are too small to match"), std::string::npos) << error;
+  EXPECT_EQ(error.find("not photos of one face"), std::string::npos) << error;
+  ASSERT_FALSE(run.report.is_null());
+  EXPECT_FALSE(run.report.at("success").get<bool>());
+  ASSERT_EQ(run.report.at("input_pairs").size(), 1u);
+  const nlohmann::json& pair = run.report.at("input_pairs")[0];
+  for (const char* key : {"face_size_a_px", "face_size_b_px"}) {
+    EXPECT_GT(pair.at(key).get<double>(), 20) << key;
+    EXPECT_LT(pair.at(key).get<double>(), 50) << key;
+  }
+}
+
 // The two Willis photos (other camera, expression and light): a third of the image-match
 // candidates fit one camera pair, but close to their epipolar lines, and the stereo fuses a few
 // hundred points, under InputCheck.min_fused_points. The run finishes on the face prior and says

@@ -38,7 +38,9 @@ std::vector<InputPairCheck> CheckInputs(const AutomaticReconstructorOptions& opt
                                     {"landmark_epipolar", pair.landmark_epipolar},
                                     {"landmark_residual", pair.landmark_residual},
                                     {"residual_ratio", pair.residual_ratio},
-                                    {"focal_at_bound", pair.focal_at_bound}});
+                                    {"focal_at_bound", pair.focal_at_bound},
+                                    {"face_size_a_px", pair.face_size_a_px},
+                                    {"face_size_b_px", pair.face_size_b_px}});
     const std::string line = StrCat(
         "Input check ", pair.image_a, " - ", pair.image_b, ": baseline ",
         FixedDigits(pair.baseline_deg, 1), " deg, ", pair.num_inliers, " of ",
