@@ -214,7 +214,23 @@ pid_t StartProcess(const std::vector<std::string>& words, const fs::path& log) {
   argv.push_back(nullptr);
   const int log_fd = open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (log_fd < 0) throw InputError("cannot write " + log.string() + ": " + std::strerror(errno));
+  // The stop signals are blocked across the fork: until the child has their default action back,
+  // a signal the batch forwards to it would run the batch's handler in the child (inherited from
+  // fork) and be lost at exec, and the subject would run to its end. Blocked, it waits, and the
+  // child dies of it as soon as it unblocks.
+  sigset_t stop_signals, previous_mask;
+  sigemptyset(&stop_signals);
+  sigaddset(&stop_signals, SIGINT);
+  sigaddset(&stop_signals, SIGTERM);
+  sigprocmask(SIG_BLOCK, &stop_signals, &previous_mask);
   const pid_t pid = fork();
+  if (pid == 0) {
+    signal(SIGINT, SIG_DFL);
+    signal(SIGTERM, SIG_DFL);
+    sigprocmask(SIG_SETMASK, &previous_mask, nullptr);
+  } else {
+    sigprocmask(SIG_SETMASK, &previous_mask, nullptr);
+  }
   if (pid < 0) {
     close(log_fd);
     throw InputError(std::string("cannot start a process: ") + std::strerror(errno));
