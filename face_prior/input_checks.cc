@@ -330,7 +330,8 @@ std::string FusionError(const std::vector<InputPairCheck>& pairs, size_t num_fus
                            num_fused_points < static_cast<size_t>(options.min_fused_points);
   if (!too_few && !unsupported) return "";
   if (!unmatched.empty() && all_small) {
-    return StrCat(unmatched, ": the faces are too small to match (stereo fused ", num_fused_points,
+    return StrCat(unmatched, ": a face under ", kMinMatchableFacePx,
+                  " px is too small to match (stereo fused ", num_fused_points,
                   " points; expected faces of at least ", kMinMatchableFacePx,
                   " px across: photos taken nearer the face, or at a higher resolution",
                   too_few ? std::string()

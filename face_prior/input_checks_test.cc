@@ -120,7 +120,7 @@ TEST(FusionError, PairsWithoutMatchesAndSmallFacesAreToldTheFacesAreTooSmall) {
   EXPECT_NE(error.find("a.png and b.png (0 image matches of 29 candidates; faces of 45 and 60 px)"),
             std::string::npos)
       << error;
-  EXPECT_NE(error.find("the faces are too small to match"), std::string::npos) << error;
+  EXPECT_NE(error.find("a face under 50 px is too small to match"), std::string::npos) << error;
   EXPECT_NE(error.find("at least 50 px across"), std::string::npos) << error;
   EXPECT_EQ(error.find("not photos of one face"), std::string::npos) << error;
   EXPECT_NE(error.find("--InputCheck.enabled 0"), std::string::npos) << error;

@@ -179,7 +179,7 @@ TEST(InputChecks, FacesTooSmallToMatchAreNamedAsTheCause) {
   const std::string error = ErrorLine(run.result.output);
   EXPECT_NE(error.find("view_00.png and view_01.png (0 image matches of "), std::string::npos)
       << error;
-  EXPECT_NE(error.find("the faces are too small to match"), std::string::npos) << error;
+  EXPECT_NE(error.find("a face under 50 px is too small to match"), std::string::npos) << error;
   EXPECT_EQ(error.find("not photos of one face"), std::string::npos) << error;
   ASSERT_FALSE(run.report.is_null());
   EXPECT_FALSE(run.report.at("success").get<bool>());
