@@ -292,17 +292,28 @@ InputCheckSummary CheckPoseInputs(const fs::path& image_path, const PoseEstimati
     const InputPairCheck& pair = summary.pairs.front();
     const std::string evidence = NotOneFaceEvidence(pair, ransac_max_error_px, options);
     if (!evidence.empty()) {
-      summary.error = StrCat(pair.image_a, " and ", pair.image_b,
-                             " do not look like one face: ", evidence,
-                             " (two people, or one person photographed apart: another "
-                             "expression, camera or light; expected two or more photos of one "
-                             "face from nearby directions; --InputCheck.enabled 0 goes on)");
+      summary.error = NotOneFaceError(pair, evidence);
       return summary;
     }
     WarnOfLittleOverlap(pair, options, &summary);
   }
   CheckUnmatchedViews(views, options, &summary);
   return summary;
+}
+
+std::string NotOneFaceError(const InputPairCheck& pair, const std::string& evidence) {
+  const double face_px = std::min(pair.face_size_a_px, pair.face_size_b_px);
+  const std::string blur_hint =
+      face_px > kBlurHintFacePx
+          ? StrCat("; faces of ", std::lround(pair.face_size_a_px), " and ",
+                   std::lround(pair.face_size_b_px),
+                   " px: if the photos are blurred, --FaceMatching.max_face_size_px 250 matches "
+                   "them smaller")
+          : std::string();
+  return StrCat(pair.image_a, " and ", pair.image_b, " do not look like one face: ", evidence,
+                " (two people, or one person photographed apart: another expression, camera or "
+                "light; expected two or more photos of one face from nearby directions",
+                blur_hint, "; --InputCheck.enabled 0 goes on)");
 }
 
 std::string FusionError(const std::vector<InputPairCheck>& pairs, size_t num_fused_points,

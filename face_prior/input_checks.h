@@ -53,6 +53,11 @@ constexpr size_t kMinFittablePoints = 100;
 // when a pair gets no image matches: the bundled example's pair, downscaled, matched with faces
 // of 56 px and got none at 46 px (measured: docs/benchmarks.md, "Input checks").
 constexpr int kMinMatchableFacePx = 50;
+// Two photos refused as not one face whose faces are both larger than this (px) are told how to
+// match them smaller in case they are blurred: a 12 MP pair with a Gaussian blur of 8 px is
+// refused at full resolution and passes matched at a 250 px face (measured: docs/benchmarks.md,
+// "Input checks").
+constexpr int kBlurHintFacePx = 500;
 
 struct InputCheckOptions {
   // Run the checks (0: never refuse, never warn).
@@ -138,6 +143,11 @@ InputCheckSummary CheckPoseInputs(const fs::path& image_path, const PoseEstimati
 // the images' names. `ransac_max_error_px` is FaceMatchingOptions::ransac_max_error_px.
 std::string NotOneFaceEvidence(const InputPairCheck& pair, double ransac_max_error_px,
                                const InputCheckOptions& options);
+
+// The one-line error for two photos that NotOneFaceEvidence refuses: both names, the evidence,
+// the likely causes, and how to go on; for faces over kBlurHintFacePx also how to match them
+// smaller.
+std::string NotOneFaceError(const InputPairCheck& pair, const std::string& evidence);
 
 // The verdict on the first reconstruction's fusion, given the pose stage's pairs: the error, or
 // "" to go on. Refused:

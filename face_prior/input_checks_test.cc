@@ -89,6 +89,25 @@ TEST(NotOneFaceEvidence, FewCandidatesNeedClearerEvidence) {
   EXPECT_NE(NotOneFaceEvidence(few, 1.0, exact), "");
 }
 
+// The refusal names both photos and the evidence; large faces also get the blur workaround.
+TEST(NotOneFaceError, NamesBothPhotosAndForLargeFacesTheBlurWorkaround) {
+  InputPairCheck pair = Pair("a.jpg", "b.jpg", 321, 525);
+  pair.face_size_a_px = 600.4;
+  pair.face_size_b_px = 619;
+  const std::string error = NotOneFaceError(pair, "only 61 % of the 525 candidates");
+  EXPECT_EQ(error.rfind("a.jpg and b.jpg do not look like one face: only 61 % of the 525", 0), 0u)
+      << error;
+  EXPECT_NE(error.find("(two people, or one person photographed apart"), std::string::npos);
+  EXPECT_NE(error.find("faces of 600 and 619 px: if the photos are blurred, "
+                       "--FaceMatching.max_face_size_px 250 matches them smaller"),
+            std::string::npos)
+      << error;
+  EXPECT_NE(error.find("--InputCheck.enabled 0 goes on)"), std::string::npos) << error;
+  // One face of 500 px or less: matching smaller would change little, no hint.
+  pair.face_size_b_px = 500;
+  EXPECT_EQ(NotOneFaceError(pair, "x").find("max_face_size_px"), std::string::npos);
+}
+
 TEST(FusionError, APairWithoutImageMatchesAndFewFusedPointsIsRefusedNamingIt) {
   const InputCheckOptions options;  // min_fused_points 2000
   const std::vector<InputPairCheck> pairs = {Pair("a.png", "b.png", 120, 300),
