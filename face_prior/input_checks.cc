@@ -184,6 +184,17 @@ void WarnOfLittleOverlap(const InputPairCheck& pair, const InputCheckOptions& op
       " px): the views overlap little, the face rests more on the prior"));
 }
 
+// The smaller of the pair's two faces, px (0: not measured).
+double SmallerFacePx(const InputPairCheck& pair) {
+  return std::min(pair.face_size_a_px, pair.face_size_b_px);
+}
+
+// "faces of 45 and 60 px", for the errors.
+std::string FaceSizes(const InputPairCheck& pair) {
+  return StrCat("faces of ", std::lround(pair.face_size_a_px), " and ",
+                std::lround(pair.face_size_b_px), " px");
+}
+
 }  // namespace
 
 std::string NotOneFaceEvidence(const InputPairCheck& pair, double ransac_max_error_px,
@@ -302,12 +313,10 @@ InputCheckSummary CheckPoseInputs(const fs::path& image_path, const PoseEstimati
 }
 
 std::string NotOneFaceError(const InputPairCheck& pair, const std::string& evidence) {
-  const double face_px = std::min(pair.face_size_a_px, pair.face_size_b_px);
   const std::string blur_hint =
-      face_px > kBlurHintFacePx
-          ? StrCat("; faces of ", std::lround(pair.face_size_a_px), " and ",
-                   std::lround(pair.face_size_b_px),
-                   " px: if the photos are blurred, --FaceMatching.max_face_size_px 250 matches "
+      SmallerFacePx(pair) > kBlurHintFacePx
+          ? StrCat("; ", FaceSizes(pair),
+                   ": if the photos are blurred, --FaceMatching.max_face_size_px 250 matches "
                    "them smaller")
           : std::string();
   return StrCat(pair.image_a, " and ", pair.image_b, " do not look like one face: ", evidence,
@@ -325,15 +334,12 @@ std::string FusionError(const std::vector<InputPairCheck>& pairs, size_t num_fus
     const std::string name = StrCat(pair.image_a, " and ", pair.image_b);
     all += (all.empty() ? "" : "; ") + name;
     if (pair.matched && pair.num_matches == 0 && !pair.identical_files) {
-      const double face_px = std::min(pair.face_size_a_px, pair.face_size_b_px);
+      const double face_px = SmallerFacePx(pair);
       const bool small = face_px > 0 && face_px < kMinMatchableFacePx;  // 0: not measured
       all_small = all_small && small;
-      unmatched += StrCat(unmatched.empty() ? "" : "; ", name, " (0 image matches of ",
-                          pair.num_candidates, " candidates",
-                          small ? StrCat("; faces of ", std::lround(pair.face_size_a_px), " and ",
-                                         std::lround(pair.face_size_b_px), " px")
-                                : std::string(),
-                          ")");
+      unmatched +=
+          StrCat(unmatched.empty() ? "" : "; ", name, " (0 image matches of ", pair.num_candidates,
+                 " candidates", small ? "; " + FaceSizes(pair) : std::string(), ")");
     }
   }
   const bool too_few = num_fused_points < kMinFittablePoints;
