@@ -1,4 +1,5 @@
-# Shared by scripts/benchmark.sh and scripts/benchmark_random.sh (sourced, not run): make a
+# Shared by scripts/benchmark.sh, benchmark_random.sh, bench_scaling.sh and bench_focal.sh
+# (sourced, not run): make a
 # dataset, run the pipeline on it and score its outputs. Needs BIN, OUT (with data/, runs/,
 # eval/, logs/) and SHARED set (bench_check_inputs sets it); EVAL_ITERATIONS=0 skips scoring
 # each FPR iteration's fit.
@@ -8,6 +9,12 @@ bench_check_inputs() {  # script-name: BIN built, SHARED (the shared data's pare
   SHARED="${DPFACE_SHARED_DIR:-$ROOT/../shared}"
   [[ -d "$SHARED/data" ]] || { echo "$1: shared data not found at $SHARED" >&2; exit 1; }
   export GLOG_logtostderr=1 QT_QPA_PLATFORM=offscreen
+}
+
+gt_prior_npy() {  # dataset-dir: writes DIR/gt_prior.npy, its gt_landmarks3d.json as a 468 x 3 prior
+  /usr/bin/python3 -c 'import json, sys, numpy as np
+np.save(sys.argv[2], np.asarray(json.load(open(sys.argv[1]))["landmarks"], dtype=np.float64))' \
+    "$1/gt_landmarks3d.json" "$1/gt_prior.npy"
 }
 
 synth() {  # name subject seed preset [synthesizer flags...]

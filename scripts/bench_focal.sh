@@ -46,6 +46,7 @@ esac
 ((COUNT > 0 || ${#NAMES[@]} > 0)) || { echo "bench_focal: give --seeds FIRST COUNT or --cases" >&2; exit 2; }
 [[ -x "$BIN" ]] || { echo "bench_focal: $BIN not built" >&2; exit 1; }
 SHARED="${DPFACE_SHARED_DIR:-$ROOT/../shared}"
+source "$ROOT/scripts/bench_common.sh"
 export GLOG_logtostderr=1
 mkdir -p "$OUT"/{data,landmarks,poses/$TAG,logs}
 for ((i = 0; i < COUNT; i++)); do NAMES+=("seed_$((FIRST + i))"); done
@@ -67,11 +68,8 @@ for name in "${NAMES[@]}"; do
   inputs=()
   if [[ "$EXACT" == landmarks || "$EXACT" == both ]]; then landmarks="$OUT/data/$name/landmarks_gt"; fi
   if [[ "$EXACT" == prior || "$EXACT" == both ]]; then
-    prior="$OUT/data/$name/gt_prior.npy"
-    [[ -f "$prior" ]] || /usr/bin/python3 -c 'import json, sys, numpy as np
-np.save(sys.argv[2], np.asarray(json.load(open(sys.argv[1]))["landmarks"], dtype=np.float64))' \
-      "$OUT/data/$name/gt_landmarks3d.json" "$prior"
-    inputs=(--Models.prior "$prior")
+    gt_prior_npy "$OUT/data/$name"
+    inputs=(--Models.prior "$OUT/data/$name/gt_prior.npy")
   fi
   rm -rf "$OUT/poses/$TAG/$name" && mkdir -p "$OUT/poses/$TAG/$name"
   "$BIN" pose_estimator --image_path "$OUT/data/$name/images" \

@@ -63,11 +63,10 @@ baseline() {  # case
 
 gt_inputs() {  # case -> prepares GT landmarks dir and GT prior
   local d="$OUT/data/$1"
+  gt_prior_npy "$d"
   /usr/bin/python3 - "$d" <<'EOF'
-import json, sys, numpy as np, os
+import json, sys, os
 d = sys.argv[1]
-lm = json.load(open(os.path.join(d, "gt_landmarks3d.json")))["landmarks"]
-np.save(os.path.join(d, "gt_prior.npy"), np.asarray(lm, dtype=np.float64))
 cams = json.load(open(os.path.join(d, "cameras.json")))
 views = cams["images"]
 f = views[0]["K"][0][0]
